@@ -1,6 +1,8 @@
-//! `fsm fit-occupant --training tests.csv`: real test results in place of the surrogate.
+//! `fsm fit-occupant --training tests.csv`: real test results in place of the surrogate; and
+//! `fsm fit-occupant --check`: the surrogate-vs-target table of a parameter table.
 
 use std::fmt::Write;
+use std::path::Path;
 use std::process::Command;
 
 fn fit(csv: &str) -> (std::process::Output, tempfile::TempDir) {
@@ -89,5 +91,49 @@ fn bad_training_files_name_the_problem() {
     assert!(
         !out.status.success() && e.contains("hic15") && e.contains("row 1"),
         "{e}"
+    );
+}
+
+#[test]
+fn check_prints_the_target_table_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("surrogate.toml");
+    let shipped = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/tables/occupant_surrogate.toml"),
+    )
+    .unwrap();
+    std::fs::write(&table, &shipped).unwrap();
+    let run = |t: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_fsm"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["fit-occupant", "--check", "--table"])
+            .arg(t)
+            .output()
+            .unwrap()
+    };
+    let out = run(&table);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.starts_with("| check | condition | surrogate | target |"));
+    // one row per check: the 20 of occupant::calibrate::checks
+    assert_eq!(
+        stdout.lines().filter(|l| l.starts_with("| ")).count(),
+        1 + 20
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("of 20 checks outside their target"));
+    assert_eq!(std::fs::read_to_string(&table).unwrap(), shipped);
+
+    // a table missing a key is an error naming the file and the key
+    std::fs::write(&table, shipped.replace("bag_residual_m", "bag_residue_m")).unwrap();
+    let out = run(&table);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("surrogate.toml") && err.contains("bag_residue_m"),
+        "{err}"
     );
 }

@@ -47,9 +47,10 @@ fn restraints_lower_injury_and_severity_raises_it() {
     assert!(defl.pass, "{}", defl.surrogate);
 }
 
-/// Every NCAP band. Not yet met by the calibration (see README, models-occupant-injury):
-/// belted HIC36 with and without air bag, belted chest g with and without air bag and the 5th
-/// female's chest ratio fall outside their bands.
+/// Every NCAP band. Not yet all met by the calibration (see README, models-occupant-injury):
+/// the belted driver's chest g without air bag (48.6 g against 49.5–54.5), the belted
+/// passenger's chest g with air bag (46.8 g against 48.5–53.5) and the 5th female's chest ratio
+/// (1.259 against 1.20–1.25) fall just outside their bands.
 #[test]
 #[ignore = "calibration does not yet meet every NCAP band; run with --ignored to see which"]
 fn every_ncap_band_is_met() {
@@ -59,4 +60,33 @@ fn every_ncap_band_is_met() {
         .map(|r| format!("{} ({}) = {:.3}", r.check, r.condition, r.surrogate))
         .collect();
     assert!(failing.is_empty(), "{failing:#?}");
+}
+
+/// The integration step of the shipped table is converged: halving it moves every point check
+/// (HIC, chest g, deflection) by less than 0.5 %.
+#[test]
+fn halving_the_step_changes_no_check() {
+    let pulses = calibration_pulses(
+        &VehicleSettings::default(),
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines"),
+    )
+    .unwrap();
+    let p = SurrogateParams::embedded();
+    let mut fine = p.clone();
+    fine.integration.step_s /= 2.0;
+    let d = DummyTable::embedded();
+    let a = checks(&p, &d, &pulses).unwrap();
+    let b = checks(&fine, &d, &pulses).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        let rel = (x.surrogate - y.surrogate).abs() / y.surrogate.abs().max(1e-9);
+        assert!(
+            rel < 5e-3,
+            "{} ({}): {} at step {} vs {} at half",
+            x.check,
+            x.condition,
+            x.surrogate,
+            p.integration.step_s,
+            y.surrogate
+        );
+    }
 }

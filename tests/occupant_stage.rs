@@ -1,8 +1,8 @@
 //! The occupant and injury stages end to end on the vehicle sweep, with a reduced design: every
 //! case gets a response, the stored coefficients reproduce it, and every harm vector is a
-//! probability vector.
+//! probability vector; the belt and the air bag each lower the mean P(AIS 3+).
 
-use fsm::domain::GridLevels;
+use fsm::domain::{Airbag, Belt, GridLevels, VehicleClass};
 use fsm::occupant::{run, ApproxFunctions, DesignSettings, OccupantSettings};
 use fsm::table::Columns;
 use fsm::vehicle::{run_sweep, VehicleSettings};
@@ -68,6 +68,37 @@ fn occupant_and_injury_stages_cover_every_case() {
     for i in 0..hv.height() {
         let sum: f64 = s.iter().map(|col| col[i]).sum();
         assert!((sum - 1.0).abs() < 1e-12 && s.iter().all(|col| col[i] >= 0.0));
+    }
+    // Over the whole grid, each restraint lowers the mean P(AIS 3+) of the harm vectors, in
+    // each vehicle class: the air bag for belted and unbelted occupants, the belt with and
+    // without an air bag.
+    let belt: Vec<Belt> = c.label("belt").unwrap();
+    let bag: Vec<Airbag> = c.label("airbag").unwrap();
+    let vehicle: Vec<VehicleClass> = c.label("vehicle").unwrap();
+    let mean_p3 = |v: VehicleClass, b: Belt, a: Airbag| {
+        let rows: Vec<usize> = (0..hv.height())
+            .filter(|&i| vehicle[i] == v && belt[i] == b && bag[i] == a)
+            .collect();
+        rows.iter()
+            .map(|&i| s[3..].iter().map(|col| col[i]).sum::<f64>())
+            .sum::<f64>()
+            / rows.len() as f64
+    };
+    for v in [VehicleClass::Car, VehicleClass::Ltv] {
+        let p = |b, a| mean_p3(v, b, a);
+        let (bb, bn) = (
+            p(Belt::Belted, Airbag::Available),
+            p(Belt::Belted, Airbag::Unavailable),
+        );
+        let (ub, un) = (
+            p(Belt::Unbelted, Airbag::Available),
+            p(Belt::Unbelted, Airbag::Unavailable),
+        );
+        println!(
+            "{v}: mean P(AIS 3+) belted {bb:.3} / {bn:.3}, unbelted {ub:.3} / {un:.3} (bag / none)"
+        );
+        assert!(bb < bn && ub < un, "{v}: the air bag must lower P(AIS 3+)");
+        assert!(bb < ub && bn < un, "{v}: the belt must lower P(AIS 3+)");
     }
     println!(
         "{}",

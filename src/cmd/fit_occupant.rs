@@ -6,7 +6,8 @@
 //! - `--calibrate [--table FILE] [--iters N]`: calibrate the surrogate's knobs (inside their
 //!   reference ranges) to the NCAP dummy responses on the vehicle stage's car barrier pulses,
 //!   rewrite their values in the parameter table atomically (comments kept) and print the
-//!   surrogate-vs-target table.
+//!   surrogate-vs-target table;
+//! - `--check [--table FILE]`: print that table for a parameter table without changing it.
 
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -18,7 +19,7 @@ use crate::occupant::{approx, training, SurrogateParams};
 use crate::vehicle::VehicleSettings;
 
 #[derive(Debug, clap::Args)]
-#[command(group(clap::ArgGroup::new("mode").required(true).args(["training", "calibrate"])))]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["training", "calibrate", "check"])))]
 pub struct FitOccupantArgs {
     /// CSV of test results: configuration, five pulse features, hic15, hic36, chest_g, chest_d_mm.
     #[arg(long)]
@@ -29,7 +30,10 @@ pub struct FitOccupantArgs {
     /// Calibrate the surrogate parameter table instead of fitting.
     #[arg(long)]
     pub calibrate: bool,
-    /// The parameter table calibration starts from and rewrites.
+    /// Print the surrogate-vs-target table of `--table` and change nothing.
+    #[arg(long)]
+    pub check: bool,
+    /// The parameter table calibration starts from and rewrites (or `--check` reads).
     #[arg(long, default_value = "pipelines/tables/occupant_surrogate.toml")]
     pub table: PathBuf,
     /// Nelder–Mead iterations of the calibration.
@@ -43,6 +47,7 @@ pub struct FitOccupantArgs {
 pub fn run(args: FitOccupantArgs) -> anyhow::Result<()> {
     match &args.training {
         Some(csv) => fit(csv, &args.out),
+        None if args.check => check_table(&args.table, &args.pipelines),
         None => calibrate_table(&args.table, args.iters, &args.pipelines),
     }
 }
@@ -84,6 +89,18 @@ pub fn checks_markdown(checks: &[Check]) -> String {
         ));
     }
     s
+}
+
+fn check_table(table: &Path, pipelines: &Path) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(table).with_context(|| format!("reading {}", table.display()))?;
+    let params = SurrogateParams::parse(&text, &table.display().to_string())?;
+    let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
+    let checks = calibrate::checks(&params, &DummyTable::embedded(), &pulses)?;
+    print!("{}", checks_markdown(&checks));
+    let failed = checks.iter().filter(|c| !c.pass).count();
+    eprintln!("{failed} of {} checks outside their target", checks.len());
+    Ok(())
 }
 
 fn calibrate_table(table: &Path, iters: u64, pipelines: &Path) -> anyhow::Result<()> {

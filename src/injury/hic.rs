@@ -37,7 +37,9 @@ fn hic_of(dv: f64, dt: f64) -> f64 {
     if dv <= 0.0 {
         0.0
     } else {
-        dt * (dv / dt).powf(2.5)
+        // m²·√m is powf(2.5) without the general power routine, which dominated profiles
+        let m = dv / dt;
+        dt * m * m * m.sqrt()
     }
 }
 
@@ -117,7 +119,7 @@ pub fn hic(signal: &Signal, window_s: f64) -> Result<Hic, SignalError> {
             pairs.push((dv * mean.powf(1.5), bi, bj));
         }
     }
-    pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
+    pairs.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
 
     let mut best = (0.0, 0usize, 1usize);
     for &(bound, bi, bj) in &pairs {

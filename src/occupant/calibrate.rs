@@ -243,6 +243,22 @@ pub fn checks(
             1.0,
             "field effectiveness [V]",
         ),
+        row(
+            "belt lowers chest_g (ratio)",
+            &format!("{c56}, no air bag"),
+            bn.chest_g / un.chest_g,
+            0.0,
+            1.0,
+            "field effectiveness [V]",
+        ),
+        row(
+            "belt lowers chest_g (ratio)",
+            &format!("{c56}, air bag"),
+            bb.chest_g / ub.chest_g,
+            0.0,
+            1.0,
+            "field effectiveness [V]",
+        ),
     ];
     // Severity: every response of the belted, bagged m50 driver rises from pulse to pulse.
     let mut prev: Option<Response> = None;
@@ -288,18 +304,24 @@ macro_rules! knob {
     };
 }
 
-pub const KNOBS: [Knob; 17] = [
+pub const KNOBS: &[Knob] = &[
     // shoulder belt 60-100 kN/m, slack 25-75 mm [R]
     knob!("belt.stiffness", belt.stiffness, 60e3, 100e3),
     knob!("belt.slack_m", belt.slack_m, 0.025, 0.075),
     // webbing and Hybrid III chest hysteresis (69-85 % [V]) as a viscous term [R]
     knob!("belt.damping", belt.damping, 200.0, 3000.0),
-    knob!("neck.stiffness", neck.stiffness, 2e4, 1.5e5),
-    knob!("neck.stop_stiffness", neck.stop_stiffness, 5e4, 3e5),
+    // Neck: the head's forward travel relative to the upper torso stands for neck flexion and
+    // torso pitch. About 80 N·m/rad [R] over a 0.1-0.2 m lever is a few kN/m, stiffening
+    // toward chin-chest contact after 0.08-0.20 m; the rubber neck is heavily damped [R].
+    knob!("neck.stiffness", neck.stiffness, 3e3, 1.5e5),
+    knob!("neck.travel_m", neck.travel_m, 0.08, 0.20),
+    knob!("neck.stop_stiffness", neck.stop_stiffness, 2e4, 3e5),
+    knob!("neck.damping", neck.damping, 100.0, 1000.0),
     knob!("chest.belt_share", chest.belt_share, 0.15, 0.6),
     knob!("chest.bag_share", chest.bag_share, 0.15, 0.6),
     knob!("spine.stiffness", spine.stiffness, 1e4, 1e5),
-    // driver: bag head 10-20 kN/m, torso plateau 2.5-4.5 kN [R]; rim 3-8 kN [R]
+    // driver: bag head 10-20 kN/m, torso plateau 2.5-4.5 kN [R]; rim 3-8 kN [R] reached by a
+    // belted head without air bag (belt-only heads strike the wheel [V-2nd])
     knob!(
         "seat.driver.bag_head_stiffness",
         seat.driver.bag_head_stiffness,
@@ -318,11 +340,50 @@ pub const KNOBS: [Knob; 17] = [
         3000.0,
         8000.0
     ),
+    knob!("seat.driver.head_gap_m", seat.driver.head_gap_m, 0.22, 0.45),
+    // collapsible column 4-7 kN [R], stroke 50-150 mm [R]
+    knob!(
+        "seat.driver.torso_plateau_n",
+        seat.driver.torso_plateau_n,
+        4000.0,
+        7000.0
+    ),
+    knob!(
+        "seat.driver.torso_stroke_m",
+        seat.driver.torso_stroke_m,
+        0.05,
+        0.15
+    ),
     knob!(
         "seat.driver.torso_gap_m",
         seat.driver.torso_gap_m,
-        0.20,
+        0.12,
         0.35
+    ),
+    knob!(
+        "seat.driver.bag_head_plateau_n",
+        seat.driver.bag_head_plateau_n,
+        1500.0,
+        4000.0
+    ),
+    knob!(
+        "seat.driver.bag_head_gap_m",
+        seat.driver.bag_head_gap_m,
+        0.10,
+        0.25
+    ),
+    // residual bag thickness once bottomed out [R]
+    knob!(
+        "seat.driver.bag_residual_m",
+        seat.driver.bag_residual_m,
+        0.0,
+        0.10
+    ),
+    knob!(
+        "seat.right_front.bag_residual_m",
+        seat.right_front.bag_residual_m,
+        0.0,
+        0.10
     ),
     // right front: the same reference ranges; windshield/header 4-10 kN, panel gap [R]
     knob!(
@@ -344,6 +405,12 @@ pub const KNOBS: [Knob; 17] = [
         10000.0
     ),
     knob!(
+        "seat.right_front.bag_head_plateau_n",
+        seat.right_front.bag_head_plateau_n,
+        1500.0,
+        4000.0
+    ),
+    knob!(
         "seat.right_front.bag_head_gap_m",
         seat.right_front.bag_head_gap_m,
         0.10,
@@ -355,6 +422,8 @@ pub const KNOBS: [Knob; 17] = [
         0.45,
         0.70
     ),
+    // smaller occupants sit closer to the wheel and panel [R]
+    knob!("size_gap_scale.f05", size_gap_scale.f05, 0.6, 0.95),
 ];
 
 fn sigmoid(x: f64) -> f64 {
@@ -384,8 +453,14 @@ pub fn knob_values(p: &SurrogateParams) -> Vec<(&'static str, f64)> {
 /// The squared log error of a point check against its band's centre (open bands only
 /// penalise falling short), or a fixed penalty for a failed ordering check.
 fn check_cost(r: &Check) -> f64 {
-    if r.check.contains("lowers") || r.check.contains("rise") {
+    if r.check.contains("rise") {
         return if r.pass { 0.0 } else { 0.5 };
+    }
+    if r.check.contains("lowers") {
+        // a ratio that must stay below 1: a step plus a slope toward it, so the search sees
+        // which way to go
+        let e = r.surrogate.max(1e-9).ln().max(0.0);
+        return if r.pass { 0.0 } else { 0.2 + 4.0 * e * e };
     }
     let (e, open) = if r.target_high.is_finite() {
         (

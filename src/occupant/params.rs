@@ -39,6 +39,7 @@ impl PerSize {
 #[serde(deny_unknown_fields)]
 pub struct Chest {
     pub stiffness: PerSize,
+    pub max_deflection_m: PerSize,
     pub belt_share: f64,
     pub bag_share: f64,
     pub clip: ClipKind,
@@ -95,6 +96,8 @@ pub struct SeatGeometry {
     pub torso_gap_m: f64,
     pub torso_stiffness: f64,
     pub torso_plateau_n: f64,
+    /// Stroke of the collapsing column or crushing panel before it bottoms out.
+    pub torso_stroke_m: f64,
     pub head_gap_m: f64,
     pub head_stiffness: f64,
     pub head_plateau_n: f64,
@@ -104,6 +107,9 @@ pub struct SeatGeometry {
     pub bag_head_gap_m: f64,
     pub bag_head_stiffness: f64,
     pub bag_head_plateau_n: f64,
+    /// Thickness of a deployed air bag left between the occupant and the wheel or panel when
+    /// it bottoms out: with the bag, the hard contacts engage this much later.
+    pub bag_residual_m: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -15,6 +15,9 @@ pub struct Contact {
     pub damping: f64,
     /// Unloading stiffness as a multiple of the loading stiffness (1 = elastic).
     pub unload_ratio: f64,
+    /// Travel along the plateau before the element bottoms out and stiffens again at its
+    /// loading stiffness (a collapsing column's stroke); infinite for none.
+    pub stroke_m: f64,
 }
 
 /// Memory of a contact: the largest deflection and the force reached there.
@@ -32,7 +35,17 @@ impl Contact {
             plateau_n: f64::INFINITY,
             damping: 0.0,
             unload_ratio: 1.0,
+            stroke_m: f64::INFINITY,
         }
+    }
+
+    pub fn with_stroke(mut self, stroke_m: f64) -> Self {
+        self.stroke_m = if stroke_m > 0.0 {
+            stroke_m
+        } else {
+            f64::INFINITY
+        };
+        self
     }
 
     pub fn with_plateau(mut self, plateau_n: f64) -> Self {
@@ -62,7 +75,8 @@ impl Contact {
             return 0.0;
         }
         let elastic = if d >= state.max_defl {
-            let f = (self.stiffness * d).min(self.plateau_n);
+            let bottomed = d - self.plateau_n / self.stiffness - self.stroke_m;
+            let f = (self.stiffness * d).min(self.plateau_n) + self.stiffness * bottomed.max(0.0);
             state.max_defl = d;
             state.max_force = f;
             f
@@ -92,5 +106,21 @@ mod tests {
         assert!((c.force(&mut s, 0.095, 0.0, 1.0) - 20.0).abs() < 1e-9);
         assert_eq!(c.force(&mut s, 0.08, 0.0, 1.0), 0.0);
         assert_eq!(c.force(&mut s, 0.10, 0.0, 0.5), 15.0);
+    }
+
+    #[test]
+    fn stroke_ends_the_plateau() {
+        // plateau 30 N reached at 0.03 m of deflection, 0.02 m of stroke, then 1000 N/m again
+        let c = Contact::new(0.0, 1000.0)
+            .with_plateau(30.0)
+            .with_stroke(0.02);
+        let mut s = ContactState::default();
+        assert!((c.force(&mut s, 0.045, 0.0, 1.0) - 30.0).abs() < 1e-12);
+        assert!((c.force(&mut s, 0.07, 0.0, 1.0) - 50.0).abs() < 1e-9);
+        let free = Contact::new(0.0, 1000.0).with_plateau(30.0);
+        assert_eq!(
+            free.force(&mut ContactState::default(), 0.07, 0.0, 1.0),
+            30.0
+        );
     }
 }

@@ -127,6 +127,8 @@ pub struct Model {
     /// Pelvis and legs.
     pub lower_kg: f64,
     pub chest_stiffness: f64,
+    /// Largest chest deflection: the sternum bottoms out on the spine.
+    pub chest_depth_m: f64,
     pub belt_share: f64,
     pub bag_share: f64,
     pub clip: ClipKind,
@@ -176,15 +178,19 @@ impl Model {
         let belted = cfg.belt == Belt::Belted;
         let bag = cfg.airbag == Airbag::Available;
         let k_chest = p.chest.stiffness.get(cfg.size);
-        // The belt and the bag load the torso through the chest: the share of their load on the
-        // sternum compresses it, so the torso's travel into them adds the chest deflection and
-        // the two act as springs in series.
+        // The belt, the bag and the wheel hub or panel load the torso through the chest: the
+        // share of their load on the sternum (all of the hub's) compresses it, so the torso's
+        // travel into them adds the chest deflection and the two act as springs in series.
         let series = |k: f64, share: f64| 1.0 / (1.0 / k + share / k_chest);
+        // A deployed bag stands between the occupant and the wheel or panel: they are struck
+        // through it only once it has bottomed out.
+        let behind_bag = if bag { geom.bag_residual_m } else { 0.0 };
         Model {
             head_kg: dummy.head_kg,
             body_kg: dummy.upper_body_kg - dummy.head_kg,
             lower_kg: dummy.mass_kg - dummy.upper_body_kg,
             chest_stiffness: k_chest,
+            chest_depth_m: p.chest.max_deflection_m.get(cfg.size),
             belt_share: p.chest.belt_share,
             bag_share: p.chest.bag_share,
             clip: p.chest.clip,
@@ -203,12 +209,16 @@ impl Model {
                     .with_unload_ratio(5.0),
             ),
             body_contact: Some(
-                Contact::new(geom.torso_gap_m * s, geom.torso_stiffness)
-                    .with_plateau(geom.torso_plateau_n)
-                    .with_unload_ratio(5.0),
+                Contact::new(
+                    geom.torso_gap_m * s + behind_bag,
+                    series(geom.torso_stiffness, 1.0),
+                )
+                .with_plateau(geom.torso_plateau_n)
+                .with_stroke(geom.torso_stroke_m)
+                .with_unload_ratio(5.0),
             ),
             head_contact: Some(
-                Contact::new(geom.head_gap_m * s, geom.head_stiffness)
+                Contact::new(geom.head_gap_m * s + behind_bag, geom.head_stiffness)
                     .with_plateau(geom.head_plateau_n),
             ),
             bag_body: bag.then(|| {
@@ -293,11 +303,13 @@ impl Model {
                 let r = uh - ub;
                 k * r + k_stop * (r - travel).max(0.0) + c * (vh - vb)
             });
-            let decel_b = (f_belt + f_body + f_bag_b + f_spine - f_neck) / self.body_kg;
+            // A bottomed-out bag passes the wheel's or panel's load on: the two act in series,
+            // so the occupant feels the larger, not their sum.
+            let decel_b = (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) / self.body_kg;
             let decel_l = (f_lap + f_knee - f_spine) / self.lower_kg;
-            let decel_h = (f_neck + f_head + f_bag_h) / self.head_kg;
+            let decel_h = (f_neck + f_head.max(f_bag_h)) / self.head_kg;
             chest_load_max =
-                chest_load_max.max(self.belt_share * f_belt + self.bag_share * f_bag_b + f_body);
+                chest_load_max.max(self.belt_share * f_belt + f_body.max(self.bag_share * f_bag_b));
             max_ub = max_ub.max(ub);
             max_uh = max_uh.max(uh);
             if step % every == 0 {
@@ -320,7 +332,8 @@ impl Model {
             hic36: injury::hic(&head, injury::HIC36_WINDOW_S).map_err(OccupantError::Signal)?,
             chest_g: injury::clip(&body, injury::CLIP_WINDOW_S, self.clip)
                 .map_err(OccupantError::Signal)?,
-            chest_d_mm: 1000.0 * chest_load_max / self.chest_stiffness,
+            // the sternum cannot travel further than the chest is deep
+            chest_d_mm: 1000.0 * (chest_load_max / self.chest_stiffness).min(self.chest_depth_m),
             peak_body_g: body.peak(),
             fire_time_s: fire.map(|f| f.0),
             max_body_travel_m: max_ub,
@@ -356,6 +369,7 @@ mod tests {
             body_kg,
             lower_kg: 1.0,
             chest_stiffness: 81e3,
+            chest_depth_m: f64::INFINITY,
             belt_share: 1.0,
             bag_share: 1.0,
             clip: ClipKind::Cumulative,

@@ -158,6 +158,8 @@ impl Run {
         let mut h = Sha256::new();
         h.update(name.as_bytes());
         h.update(env!("CARGO_PKG_VERSION").as_bytes());
+        // sources and embedded tables of this build (build.rs)
+        h.update(env!("FSM_BUILD_ID").as_bytes());
         h.update(serde_json::to_vec(settings).unwrap_or_default());
         for i in &inputs {
             h.update(i.sha256.as_bytes());
@@ -243,7 +245,7 @@ impl Run {
     /// Write `manifest.json` and return the stage reports of this run.
     pub fn finish(self) -> Result<Vec<StageReport>, PipelineError> {
         let manifest = serde_json::json!({
-            "tool": { "name": env!("CARGO_PKG_NAME"), "version": env!("CARGO_PKG_VERSION") },
+            "tool": { "name": env!("CARGO_PKG_NAME"), "version": env!("CARGO_PKG_VERSION"), "build_id": env!("FSM_BUILD_ID") },
             "pipeline_file": self.source.display().to_string(),
             "started_unix_s": self.started,
             "finished_unix_s": unix_now(),
