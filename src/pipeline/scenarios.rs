@@ -1,5 +1,7 @@
 //! Scenarios: pipeline files derived from the run's own (`base = "baseline.toml"`), listed under
-//! `[harm] scenarios`, evaluated after the baseline into `scenarios/<name>/`.
+//! `[harm] scenarios`, evaluated after the baseline into `scenarios/<name>/`. A scenario is a
+//! change to the pipeline being run ([`Pipeline::load_onto`]): run with a variant of its base, it
+//! applies its own keys to the variant's settings.
 //!
 //! What a scenario re-runs follows from what it changes. The crash environment — case weights and
 //! field tables — is the baseline's unless the scenario changes the statistics side (input,
@@ -56,7 +58,7 @@ pub fn changes_physics(base: &Pipeline, s: &Pipeline) -> bool {
 pub fn load_scenarios(p: &Pipeline) -> Result<Vec<Pipeline>, PipelineError> {
     let mut out: Vec<Pipeline> = Vec::new();
     for f in &p.harm.scenarios {
-        let mut s = Pipeline::load(p.resolve(f))?;
+        let mut s = Pipeline::load_onto(p.resolve(f), p)?;
         s.apply_overrides(&p.overrides);
         s.harm.scenarios.clear();
         if s.name == p.name {
@@ -272,5 +274,54 @@ mod override_tests {
         assert!(!s[0].input.synthesize_if_missing);
         // Same inputs as the baseline: the scenario reuses the baseline's statistics.
         assert!(!changes_statistics(&p, &s[0]));
+    }
+
+    #[test]
+    fn a_scenario_changes_the_variant_it_is_run_with_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let w = |f: &str, t: &str| std::fs::write(dir.path().join(f), t).unwrap();
+        w(
+            "base.toml",
+            "name = \"b\"\nyears = \"2005-2011\"\n[harm]\nscenarios = [\"s.toml\"]\n",
+        );
+        w(
+            "s.toml",
+            "base = \"base.toml\"\nname = \"s\"\n[vehicle]\nltv_stiffness = 0.85\n",
+        );
+        // a variant of the baseline with another surrogate table and years
+        w(
+            "variant.toml",
+            "base = \"base.toml\"\nname = \"v\"\nyears = \"2009\"\n[occupant]\nsurrogate = \"x.toml\"\n",
+        );
+        let v = Pipeline::load(dir.path().join("variant.toml")).unwrap();
+        let s = load_scenarios(&v).unwrap();
+        assert_eq!(s[0].name, "s");
+        assert_eq!(s[0].occupant.surrogate, v.occupant.surrogate);
+        assert_eq!(s[0].years.as_slice(), &[2009]);
+        assert_eq!(s[0].vehicle.ltv_stiffness, 0.85);
+        // only the vehicle side differs from the variant
+        assert!(!changes_statistics(&v, &s[0]));
+        let mut back = s[0].clone();
+        back.vehicle = v.vehicle.clone();
+        assert!(!changes_physics(&v, &back));
+
+        // run with the baseline itself, the scenario is its plain file
+        let b = Pipeline::load(dir.path().join("base.toml")).unwrap();
+        let mut plain = Pipeline::load(dir.path().join("s.toml")).unwrap();
+        plain.harm.scenarios.clear();
+        let s = load_scenarios(&b).unwrap();
+        assert_eq!(
+            serde_json::to_value(&s[0]).unwrap(),
+            serde_json::to_value(&plain).unwrap()
+        );
+
+        // a scenario of an unrelated pipeline is an error naming both files
+        w(
+            "other.toml",
+            "name = \"o\"\nyears = \"2005\"\n[harm]\nscenarios = [\"s.toml\"]\n",
+        );
+        let o = Pipeline::load(dir.path().join("other.toml")).unwrap();
+        let e = load_scenarios(&o).unwrap_err().to_string();
+        assert!(e.contains("s.toml") && e.contains("other.toml"), "{e}");
     }
 }

@@ -132,6 +132,44 @@ impl Pipeline {
         Ok(p)
     }
 
+    /// Read a scenario file as a change to the pipeline being run: the keys its own `base`
+    /// chain adds below the nearest file it shares with `run`'s chain are applied to `run`'s
+    /// merged settings. For a scenario of the run's own file this is its plain merged settings;
+    /// for a run of a variant of that file (say another surrogate table), the scenario keeps the
+    /// variant's settings and changes only what it names, so its comparison isolates its change.
+    pub fn load_onto(path: impl AsRef<Path>, run: &Pipeline) -> Result<Self, SettingsError> {
+        let path = path.as_ref();
+        // validates the scenario file and its chain on their own, with their file names
+        let alone = Self::load(path)?;
+        let scenario_chain = own_tables(path)?;
+        let run_chain = own_tables(&run.source)?;
+        let shared = scenario_chain
+            .iter()
+            .position(|(f, _)| run_chain.iter().any(|(g, _)| g == f))
+            .ok_or_else(|| SettingsError::Parse {
+                path: path.to_path_buf(),
+                message: format!(
+                    "a scenario must derive (through `base`) from the pipeline it is run with,                      {}, or from one of its bases",
+                    run.source.display()
+                ),
+            })?;
+        let mut merged = load_table(&run.source, &mut Vec::new())?;
+        for (_, own) in scenario_chain[..shared].iter().rev() {
+            merge_into(&mut merged, own.clone());
+        }
+        let mut p: Pipeline =
+            toml::Value::Table(merged)
+                .try_into()
+                .map_err(|e: toml::de::Error| SettingsError::Parse {
+                    path: path.to_path_buf(),
+                    message: with_suggestion(e.to_string()),
+                })?;
+        p.base = alone.base;
+        p.base_dir = alone.base_dir;
+        p.source = alone.source;
+        Ok(p)
+    }
+
     /// Parse pipeline TOML; `path` only labels errors.
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, SettingsError> {
         toml::from_str(text).map_err(|e| SettingsError::Parse {
@@ -212,6 +250,32 @@ fn load_table(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table, Sett
     merge_into(&mut merged, table);
     merged.insert("base".into(), toml::Value::String(base_rel.to_string()));
     Ok(merged)
+}
+
+/// The files of `path`'s `base` chain, nearest first, each canonical and with its own keys
+/// (without `base`). The chain was validated by [`load_table`].
+fn own_tables(path: &Path) -> Result<Vec<(PathBuf, toml::Table)>, SettingsError> {
+    let mut out = Vec::new();
+    let mut next = Some(path.to_path_buf());
+    while let Some(file) = next.take() {
+        let text = std::fs::read_to_string(&file).map_err(|source| SettingsError::Read {
+            path: file.clone(),
+            source,
+        })?;
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| SettingsError::Parse {
+            path: file.clone(),
+            message: e.to_string(),
+        })?;
+        if let Some(b) = table.remove("base").as_ref().and_then(|b| b.as_str()) {
+            next = Some(file.parent().unwrap_or(Path::new("")).join(b));
+        }
+        let canon = std::fs::canonicalize(&file).unwrap_or_else(|_| file.clone());
+        if out.iter().any(|(f, _)| *f == canon) {
+            break;
+        }
+        out.push((canon, table));
+    }
+    Ok(out)
 }
 
 /// Override `base` with `over`: tables merge recursively, everything else is replaced.

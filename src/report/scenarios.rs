@@ -272,6 +272,14 @@ fn pulses(doc: &mut Document, src: &Sources, dir: &str, name: &str) {
         .and_then(|d| pulse_pair(&d));
     for (i, (which, r)) in [("baseline", base), (name, scen)].into_iter().enumerate() {
         let fig = 12 + i;
+        // several re-simulated scenarios share one baseline figure
+        if i == 0
+            && doc
+                .svg(&format!("fig{fig}_pulses_{}.svg", slug(which)))
+                .is_some()
+        {
+            continue;
+        }
         match r {
             Ok((label, car, ltv)) => {
                 let chart = LineChart {
