@@ -127,11 +127,30 @@ fn validation_compares_every_field_row() {
     }
     // The fixture's field shares are the model's perturbed by up to ±30%, SE 15%: both outcomes occur.
     assert!(n_in > 0 && n_in < v.height(), "{n_in} of {}", v.height());
+    // "At least" columns: the model's share of MAIS ≥ level, recomputed here from the rows of
+    // the same group, and its own interval check.
+    let (mge, lo_ge, hi_ge) = (
+        col("model_at_least"),
+        col("at_least_ci_lo"),
+        col("at_least_ci_hi"),
+    );
+    let inside_ge = v.column("at_least_in_interval").unwrap().bool().unwrap();
+    for g in 0..v.height() / 7 {
+        for k in 0..7 {
+            let i = 7 * g + k;
+            let above: f64 = (7 * g + k..7 * g + 7).map(|j| model[j].unwrap()).sum();
+            assert!((mge[i].unwrap() - above).abs() < 1e-12, "row {i}");
+            let expect = lo_ge[i].unwrap() <= above && above <= hi_ge[i].unwrap();
+            assert_eq!(inside_ge.get(i), Some(expect), "row {i}");
+        }
+        assert!((mge[7 * g].unwrap() - 1.0).abs() < 1e-12);
+    }
     // A field group the model lacks keeps its row, with null model columns.
     let extra = df!("mode" => ["rollover"], "vehicle" => ["all"], "partner" => ["all"],
         "mais" => [3i32], "share" => [0.1], "share_se" => [0.01], "ci_lo" => [0.08],
         "ci_hi" => [0.12], "annual_occupants" => [10.0], "rows" => [5i64],
-        "unknown_share" => [0.0])
+        "unknown_share" => [0.0], "at_least_share" => [0.2], "at_least_se" => [0.01],
+        "at_least_ci_lo" => [0.18], "at_least_ci_hi" => [0.22])
     .unwrap();
     let v2 = harm::validation_table(&t.harm, &field.vstack(&extra).unwrap()).unwrap();
     assert_eq!(v2.height(), field.height() + 1);

@@ -558,7 +558,11 @@ fn field_tables_have_seven_shares_per_group_with_design_based_errors() {
             "ci_hi",
             "annual_occupants",
             "rows",
-            "unknown_share"
+            "unknown_share",
+            "at_least_share",
+            "at_least_se",
+            "at_least_ci_lo",
+            "at_least_ci_hi"
         ]
     );
     let (m, v, pa) = (strs(fm, "mode"), strs(fm, "vehicle"), strs(fm, "partner"));

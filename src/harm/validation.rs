@@ -8,7 +8,7 @@ use std::path::Path;
 use super::{tables, HarmError};
 use crate::table::Columns;
 
-const FIELD_COLUMNS: [&str; 11] = [
+const FIELD_COLUMNS: [&str; 15] = [
     "mode",
     "vehicle",
     "partner",
@@ -20,10 +20,14 @@ const FIELD_COLUMNS: [&str; 11] = [
     "annual_occupants",
     "rows",
     "unknown_share",
+    "at_least_share",
+    "at_least_se",
+    "at_least_ci_lo",
+    "at_least_ci_hi",
 ];
 
 /// Columns of `validation.parquet`, in order.
-pub const VALIDATION_COLUMNS: [&str; 16] = [
+pub const VALIDATION_COLUMNS: [&str; 22] = [
     "mode",
     "vehicle",
     "partner",
@@ -40,7 +44,33 @@ pub const VALIDATION_COLUMNS: [&str; 16] = [
     "field_annual_occupants",
     "field_rows",
     "field_unknown_share",
+    "model_at_least",
+    "field_at_least",
+    "field_at_least_se",
+    "at_least_ci_lo",
+    "at_least_ci_hi",
+    "at_least_in_interval",
 ];
+
+/// The model's share of MAIS ≥ each row's level within the row's group (null where the model
+/// lacks a level of the group).
+fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
+    let path = Path::new("validation.parquet");
+    let c = Columns::new(df, path);
+    let (m, v, w) = (c.str("mode")?, c.str("vehicle")?, c.str("partner")?);
+    let mais = c.i64("mais")?;
+    let share = c.f64("model_share")?;
+    let group = |i: usize| (m[i].clone(), v[i].clone(), w[i].clone());
+    Ok((0..df.height())
+        .map(|i| {
+            let level = mais[i]?;
+            (0..df.height())
+                .filter(|&j| group(j) == group(i) && mais[j].is_some_and(|k| k >= level))
+                .map(|j| share[j])
+                .sum::<Option<f64>>()
+        })
+        .collect())
+}
 
 /// Join the field table with the harm table. Every field row is kept; a field group the model
 /// does not have (a grid without that vehicle class, say) gets null model columns and a null
@@ -74,6 +104,14 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
             col("unknown_share")
                 .cast(DataType::Float64)
                 .alias("field_unknown_share"),
+            col("at_least_share")
+                .cast(DataType::Float64)
+                .alias("field_at_least"),
+            col("at_least_se")
+                .cast(DataType::Float64)
+                .alias("field_at_least_se"),
+            col("at_least_ci_lo").cast(DataType::Float64),
+            col("at_least_ci_hi").cast(DataType::Float64),
         ])
         .with_row_index("field_row", None);
     let model = harm.clone().lazy().select([
@@ -99,6 +137,17 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
                 .and(col("model_share").lt_eq(col("ci_hi"))))
             .alias("in_interval"),
         ])
+        .collect()?;
+    let model_at_least = at_least(&out)?;
+    let out = out
+        .lazy()
+        .with_column(lit(Series::new("model_at_least".into(), model_at_least)))
+        .with_column(
+            (col("model_at_least")
+                .gt_eq(col("at_least_ci_lo"))
+                .and(col("model_at_least").lt_eq(col("at_least_ci_hi"))))
+            .alias("at_least_in_interval"),
+        )
         .select(
             VALIDATION_COLUMNS
                 .iter()

@@ -24,6 +24,11 @@ pub struct Row {
     pub field_occupants: f64,
     pub rows: f64,
     pub unknown: f64,
+    /// Field share of MAIS ≥ this level and its own interval (NaN in tables written before
+    /// these columns existed).
+    pub at_least: f64,
+    pub at_least_lo: f64,
+    pub at_least_hi: f64,
 }
 
 impl Row {
@@ -77,6 +82,13 @@ pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
     let occ = f64s(df, "field_annual_occupants")?;
     let rows = f64s(df, "field_rows")?;
     let unk = f64s(df, "field_unknown_share")?;
+    // optional: older validation tables lack them and get the conservative interval
+    let optional = |c: &str| f64s(df, c).unwrap_or_else(|_| vec![None; df.height()]);
+    let (ge, ge_lo, ge_hi) = (
+        optional("field_at_least"),
+        optional("at_least_ci_lo"),
+        optional("at_least_ci_hi"),
+    );
     Ok((0..df.height())
         .map(|i| Row {
             mode: m[i].clone(),
@@ -92,6 +104,9 @@ pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
             field_occupants: occ[i].unwrap_or(f64::NAN),
             rows: rows[i].unwrap_or(f64::NAN),
             unknown: unk[i].unwrap_or(f64::NAN),
+            at_least: ge[i].unwrap_or(f64::NAN),
+            at_least_lo: ge_lo[i].unwrap_or(f64::NAN),
+            at_least_hi: ge_hi[i].unwrap_or(f64::NAN),
         })
         .collect())
 }
@@ -138,20 +153,38 @@ fn of_group<'a>(rows: &'a [Row], m: &str, v: &str, w: &str) -> Vec<&'a Row> {
     g
 }
 
-/// AIS 3+ share of a group: model, field, and a conservative field interval.
+/// AIS 3+ share of a group: model, field, and the field interval.
 pub struct Serious {
     pub model: Option<f64>,
     pub field: f64,
     pub lo: f64,
     pub hi: f64,
+    /// The interval is the conservative bound (an older table without `at_least` columns).
+    pub conservative: bool,
 }
 
-/// The field's AIS 3+ share with an interval whose half-width uses Σ SE_k, an upper bound of the
-/// SE of the sum (the field table gives no covariances), and the levels' own t multiplier.
+/// The field's AIS 3+ share with its design-based interval, estimated as one indicator
+/// (`at_least` columns). Tables without them get a conservative interval whose half-width
+/// uses Σ SE_k, an upper bound of the SE of the sum, and the levels' own t multiplier.
 pub fn serious(group: &[&Row]) -> Option<Serious> {
     let s: Vec<&&Row> = group.iter().filter(|r| r.mais >= SERIOUS_MIN_AIS).collect();
     if s.is_empty() {
         return None;
+    }
+    let model = s
+        .iter()
+        .map(|r| r.model)
+        .try_fold(0.0, |a, m| m.map(|m| a + m));
+    if let Some(r) = s.iter().find(|r| r.mais == SERIOUS_MIN_AIS) {
+        if r.at_least.is_finite() && r.at_least_lo.is_finite() && r.at_least_hi.is_finite() {
+            return Some(Serious {
+                model,
+                field: r.at_least,
+                lo: r.at_least_lo,
+                hi: r.at_least_hi,
+                conservative: false,
+            });
+        }
     }
     let field: f64 = s.iter().map(|r| r.field).sum();
     let se_sum: f64 = s.iter().map(|r| r.se).sum();
@@ -161,15 +194,12 @@ pub fn serious(group: &[&Row]) -> Option<Serious> {
         .map(|r| (r.hi - r.field) / r.se)
         .fold(f64::NAN, f64::max);
     let half = if t.is_finite() { t * se_sum } else { f64::NAN };
-    let model = s
-        .iter()
-        .map(|r| r.model)
-        .try_fold(0.0, |a, m| m.map(|m| a + m));
     Some(Serious {
         model,
         field,
         lo: (field - half).max(0.0),
         hi: field + half,
+        conservative: true,
     })
 }
 
@@ -187,12 +217,13 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             "group",
             "model",
             "field",
-            "field interval (conservative)",
+            "field 95% interval",
             "model inside",
             "field occupants / year",
         ],
     );
     let mut lines = Vec::new();
+    let mut conservative = false;
     for (m, v, w, file, title) in FIGURE_GROUPS {
         let g = of_group(rows, m, v, w);
         let serious_rows: Vec<&&Row> = g.iter().filter(|r| r.mais >= SERIOUS_MIN_AIS).collect();
@@ -235,6 +266,7 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             Err(e) => doc.note(format!("{title} could not be drawn: {e}")),
         }
         if let Some(s) = serious(&g) {
+            conservative |= s.conservative;
             let inside = s.model.map(|m| m >= s.lo && m <= s.hi);
             summary.row(vec![
                 group_label(m, v, w),
@@ -259,11 +291,19 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         }
     }
     doc.table(summary);
-    doc.p(
-        "The AIS 3+ field interval is conservative: the field table gives each level's standard error \
-         but not their covariances, so the interval uses the sum of the levels' SEs, an upper bound of \
-         the SE of their sum.",
-    );
+    if conservative {
+        doc.p(
+            "The AIS 3+ field interval is conservative: this validation table gives each level's \
+             standard error but no \"at least\" columns, so the interval uses the sum of the levels' \
+             SEs, an upper bound of the SE of their sum.",
+        );
+    } else {
+        doc.p(format!(
+            "The AIS {SERIOUS_MIN_AIS}+ field share and its interval are estimated directly, as the \
+             design-based share of occupants with MAIS {SERIOUS_MIN_AIS} or more \
+             (`validation.parquet`: field_at_least, at_least_ci_lo, at_least_ci_hi)."
+        ));
+    }
     let mut t = Table::new(
         "Every group and level (validation.parquet)",
         &[
@@ -467,4 +507,56 @@ pub fn group_total(g: &[&Row], f: impl Fn(&Row) -> f64) -> f64 {
 
 fn diff(r: &Row) -> f64 {
     r.model.map(|m| m - r.field).unwrap_or(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(mais: i32, field: f64, se: f64, at_least: f64) -> Row {
+        Row {
+            mode: ALL.into(),
+            vehicle: ALL.into(),
+            partner: ALL.into(),
+            mais,
+            model: Some(0.01),
+            field,
+            se,
+            lo: field - 2.0 * se,
+            hi: field + 2.0 * se,
+            inside: None,
+            field_occupants: 1.0,
+            rows: 1.0,
+            unknown: 0.0,
+            at_least,
+            at_least_lo: at_least - 0.005,
+            at_least_hi: at_least + 0.006,
+        }
+    }
+
+    #[test]
+    fn serious_uses_the_direct_interval_and_falls_back_to_the_bound() {
+        let levels = [
+            (3, 0.03, 0.004),
+            (4, 0.01, 0.002),
+            (5, 0.004, 0.001),
+            (6, 0.001, 0.0005),
+        ];
+        let direct: Vec<Row> = levels.iter().map(|&(k, f, s)| row(k, f, s, 0.05)).collect();
+        let s = serious(&direct.iter().collect::<Vec<_>>()).unwrap();
+        assert!(!s.conservative);
+        assert_eq!(s.field, 0.05);
+        assert!((s.lo - 0.045).abs() < 1e-15 && (s.hi - 0.056).abs() < 1e-15);
+        assert!((s.model.unwrap() - 0.04).abs() < 1e-15);
+
+        let old: Vec<Row> = levels
+            .iter()
+            .map(|&(k, f, se)| row(k, f, se, f64::NAN))
+            .collect();
+        let s = serious(&old.iter().collect::<Vec<_>>()).unwrap();
+        assert!(s.conservative);
+        // Σ shares ± t · Σ SE with the rows' own t = 2
+        assert!((s.field - 0.045).abs() < 1e-15);
+        assert!((s.hi - (0.045 + 2.0 * 0.0075)).abs() < 1e-12);
+    }
 }

@@ -5,6 +5,8 @@
 //! MAIS 7 (injured, severity unknown) and missing MAIS are left out of each share's denominator
 //! and reported as `unknown_share`. `annual_occupants` is share × the group's weighted occupants
 //! per year (unknowns included, i.e. assuming they are distributed like the known rows).
+//! `at_least_*` give the share of MAIS ≥ the row's level (AIS 3+ at level 3) estimated as its
+//! own indicator, so its interval is exact rather than a bound built from the levels' SEs.
 
 use polars::prelude::*;
 
@@ -57,6 +59,12 @@ pub struct FieldRow {
     pub annual_occupants: Option<f64>,
     pub rows: usize,
     pub unknown_share: f64,
+    /// Share of MAIS ≥ this level, with its own design-based SE and interval (not a sum of the
+    /// levels' SEs: the indicator of "at least" is estimated directly).
+    pub at_least: Option<f64>,
+    pub at_least_se: Option<f64>,
+    pub at_least_ci_lo: Option<f64>,
+    pub at_least_ci_hi: Option<f64>,
 }
 
 /// Every group × MAIS 0..6.
@@ -113,6 +121,15 @@ pub fn field_rows(
             let r = design.ratio(&y, &known);
             let share = (w_known > 0.0).then_some(r.estimate);
             let ci = r.interval(confidence);
+            let y_ge: Vec<f64> = occ
+                .rows
+                .iter()
+                .zip(&known)
+                .map(|(o, &k)| k * f64::from(u8::from(o.mais.is_some_and(|m| m >= level))))
+                .collect();
+            let r_ge = design.ratio(&y_ge, &known);
+            let at_least = share.and(Some(r_ge.estimate));
+            let ci_ge = r_ge.interval(confidence);
             out.push(FieldRow {
                 group: g,
                 mais: level,
@@ -123,6 +140,10 @@ pub fn field_rows(
                 annual_occupants: share.map(|s| s * w_group / n_years as f64),
                 rows,
                 unknown_share: unknown_share.max(0.0),
+                at_least,
+                at_least_se: at_least.and(r_ge.se),
+                at_least_ci_lo: at_least.and(ci_ge.map(|c| c.0)),
+                at_least_ci_hi: at_least.and(ci_ge.map(|c| c.1)),
             });
         }
     }
@@ -143,6 +164,10 @@ pub fn to_frame(rows: &[FieldRow]) -> PolarsResult<DataFrame> {
         "annual_occupants" => rows.iter().map(|r| r.annual_occupants).collect::<Vec<_>>(),
         "rows" => rows.iter().map(|r| r.rows as i64).collect::<Vec<_>>(),
         "unknown_share" => rows.iter().map(|r| r.unknown_share).collect::<Vec<_>>(),
+        "at_least_share" => rows.iter().map(|r| r.at_least).collect::<Vec<_>>(),
+        "at_least_se" => rows.iter().map(|r| r.at_least_se).collect::<Vec<_>>(),
+        "at_least_ci_lo" => rows.iter().map(|r| r.at_least_ci_lo).collect::<Vec<_>>(),
+        "at_least_ci_hi" => rows.iter().map(|r| r.at_least_ci_hi).collect::<Vec<_>>(),
     )
 }
 
@@ -206,7 +231,20 @@ mod tests {
             .find(|r| r.group.vehicle == Some(VehicleClass::Ltv) && r.group.mode.is_none())
             .unwrap();
         assert!(ltv.share.is_none() && ltv.rows == 0);
+        // "At least" shares: 1 at level 0, the sum of the shares above, and an SE of its own
+        // that is no larger than the sum of the levels' SEs (the bound the report once used).
+        for (k, r) in all.iter().enumerate() {
+            let above: f64 = all[k..].iter().filter_map(|q| q.share).sum();
+            assert!((r.at_least.unwrap() - above).abs() < 1e-12);
+            let se_sum: f64 = all[k..].iter().filter_map(|q| q.share_se).sum();
+            assert!(r.at_least_se.unwrap() <= se_sum + 1e-15);
+            let (lo, hi) = (r.at_least_ci_lo.unwrap(), r.at_least_ci_hi.unwrap());
+            assert!(lo <= r.at_least.unwrap() && r.at_least.unwrap() <= hi);
+        }
+        assert!((all[0].at_least.unwrap() - 1.0).abs() < 1e-12);
+        assert!(all[0].at_least_se.unwrap() < 1e-12);
+        assert!(ltv.at_least.is_none());
         let df = to_frame(&t).unwrap();
-        assert_eq!(df.width(), 11);
+        assert_eq!(df.width(), 15);
     }
 }

@@ -210,6 +210,7 @@ impl Fixture {
         let (mut m, mut v, mut w, mut mais) = (vec![], vec![], vec![], vec![]);
         let (mut share, mut se, mut lo, mut hi, mut occ, mut rows, mut unk) =
             (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+        let (mut ge_share, mut ge_se_v, mut ge_lo, mut ge_hi) = (vec![], vec![], vec![], vec![]);
         for (gm, gv, gw) in groups {
             let (e, t) = self.expected(|c| {
                 (gm == "all" || c.crash.mode.as_str() == gm)
@@ -222,6 +223,12 @@ impl Fixture {
                 .collect();
             let sum: f64 = noisy.iter().sum();
             for k in 0..7 {
+                let ge = noisy[k..].iter().sum::<f64>() / sum;
+                let ge_se = 0.1 * ge * (1.0 - ge) + 1e-4;
+                ge_share.push(ge);
+                ge_se_v.push(ge_se);
+                ge_lo.push((ge - 2.0 * ge_se).max(0.0));
+                ge_hi.push((ge + 2.0 * ge_se).min(1.0));
                 let sh = noisy[k] / sum;
                 let s_e = 0.15 * sh + 1e-4;
                 m.push(gm);
@@ -239,7 +246,8 @@ impl Fixture {
         }
         df!("mode" => m, "vehicle" => v, "partner" => w, "mais" => mais, "share" => share,
             "share_se" => se, "ci_lo" => lo, "ci_hi" => hi, "annual_occupants" => occ,
-            "rows" => rows, "unknown_share" => unk)
+            "rows" => rows, "unknown_share" => unk, "at_least_share" => ge_share,
+            "at_least_se" => ge_se_v, "at_least_ci_lo" => ge_lo, "at_least_ci_hi" => ge_hi)
         .unwrap()
     }
 }
