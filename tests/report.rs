@@ -155,6 +155,7 @@ fn harm_scenarios_and_report_run_end_to_end() {
     }
     // Optional tables the fixture lacks are named, not fatal.
     assert!(md.contains("No row ledger") && md.contains("No PDF fits"));
+    assert!(md.contains("No surrogate checks") && md.contains("No approximating functions"));
 
     // A second run reuses everything.
     let mut run = Run::open(&p, opts).unwrap();
@@ -174,7 +175,23 @@ fn report_numbers_match_the_tables() {
     let mut run = Run::open(&p, RunOptions::default()).unwrap();
     pipeline::run_harm(&mut run, &p).unwrap();
     let out = p.output_dir();
+    // The occupant stage's tables, when present, get their own section.
+    let mut checks = df!("check" => ["hic36", "chest_g"], "condition" => ["a", "b"],
+        "surrogate" => [680.0, 48.0], "target_low" => [660.0, 49.5],
+        "target_high" => [690.0, 54.5], "source" => ["s", "s"], "pass" => [true, false])
+    .unwrap();
+    fsm::table::write_parquet(out.join(files::OCCUPANT_CHECKS), &mut checks).unwrap();
+    let mut fits = df!("vehicle" => ["car", "ltv"], "size" => ["m50", "m50"],
+        "seat" => ["driver", "driver"], "belt" => ["belted", "belted"],
+        "airbag" => ["available", "available"], "target" => ["chest_g", "chest_g"],
+        "n" => [40i64, 40], "r2" => [0.9, 0.8], "rmse" => [2.0, 3.0], "loo_rmse" => [2.5, 3.5])
+    .unwrap();
+    fsm::table::write_parquet(out.join(files::APPROX_FITS), &mut fits).unwrap();
     let report = fsm::report::build(&out, "t").unwrap();
+    assert!(report.md.contains("1 of 2 checks outside their target"));
+    assert!(report
+        .md
+        .contains("| chest_g | 2 | 40–40 | 0.800 | 0.900 | 3.000 | 3.500 | 3.500 | ltv/m50/driver/belted/available |"));
     // The AIS 3+ model share of all occupants, recomputed from the fixture, appears in the report.
     let f = fixture(21);
     let (e, total) = f.expected(|_| true);

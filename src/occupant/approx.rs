@@ -223,7 +223,21 @@ pub fn fits_table(fits: &[Fit]) -> Result<DataFrame, OccupantError> {
 
 /// A Markdown summary of an `approx_fits` table: per target, the spread of R², RMSE and
 /// leave-one-out RMSE over the configurations, and the worst configuration by R².
-pub fn quality_markdown(fits: &DataFrame) -> Result<String, OccupantError> {
+/// Header of the regression-quality summary ([`quality_table`]).
+pub const QUALITY_HEADER: [&str; 9] = [
+    "target",
+    "fits",
+    "n per fit",
+    "R² min",
+    "R² median",
+    "RMSE median",
+    "LOO RMSE median",
+    "LOO RMSE max",
+    "worst R² configuration",
+];
+
+/// The regression-quality summary of a fit table, one row per target ([`QUALITY_HEADER`]).
+pub fn quality_table(fits: &DataFrame) -> Result<Vec<Vec<String>>, OccupantError> {
     let path = Path::new("approx_fits.parquet");
     let c = Columns::new(fits, path);
     let target = c.str("target")?;
@@ -245,11 +259,7 @@ pub fn quality_markdown(fits: &DataFrame) -> Result<String, OccupantError> {
             })
             .collect()
     };
-    let mut out = String::from(
-        "# Approximating functions: regression quality\n\n\
-         | target | fits | n per fit | R² min | R² median | RMSE median | LOO RMSE median | LOO RMSE max | worst R² configuration |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
-    );
+    let mut out = Vec::new();
     for t in Target::ALL {
         let rows: Vec<usize> = (0..fits.height())
             .filter(|&r| target[r].as_deref() == Some(t.as_str()))
@@ -280,19 +290,31 @@ pub fn quality_markdown(fits: &DataFrame) -> Result<String, OccupantError> {
         let nmin = rows.iter().filter_map(|&r| n[r]).min().unwrap_or(0);
         let nmax = rows.iter().filter_map(|&r| n[r]).max().unwrap_or(0);
         let lo_max = lo.iter().copied().fold(0.0, f64::max);
-        out.push_str(&format!(
-            "| {} | {} | {}–{} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} |\n",
-            t.as_str(),
-            rows.len(),
-            nmin,
-            nmax,
-            r2s.iter().copied().fold(f64::INFINITY, f64::min),
-            median(&mut r2s),
-            median(&mut rm),
-            median(&mut lo),
-            lo_max,
-            label[worst]
-        ));
+        let f3 = |x: f64| format!("{x:.3}");
+        out.push(vec![
+            t.as_str().to_string(),
+            rows.len().to_string(),
+            format!("{nmin}–{nmax}"),
+            f3(r2s.iter().copied().fold(f64::INFINITY, f64::min)),
+            f3(median(&mut r2s)),
+            f3(median(&mut rm)),
+            f3(median(&mut lo)),
+            f3(lo_max),
+            label[worst].clone(),
+        ]);
+    }
+    Ok(out)
+}
+
+/// [`quality_table`] as a Markdown document.
+pub fn quality_markdown(fits: &DataFrame) -> Result<String, OccupantError> {
+    let mut out = format!(
+        "# Approximating functions: regression quality\n\n| {} |\n|{}\n",
+        QUALITY_HEADER.join(" | "),
+        "---|".repeat(QUALITY_HEADER.len())
+    );
+    for row in quality_table(fits)? {
+        out.push_str(&format!("| {} |\n", row.join(" | ")));
     }
     Ok(out)
 }

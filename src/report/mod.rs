@@ -114,6 +114,7 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
             doc.note(format!("Cannot say without the validation table: {e}"));
         }
     }
+    provenance::occupant(&mut doc, &src);
     provenance::pdf_fits(&mut doc, &src);
     provenance::ledger(&mut doc, &src);
     provenance::stage_figures(&mut doc, &src);

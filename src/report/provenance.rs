@@ -1,13 +1,73 @@
-//! Where the numbers come from: the fitted PDFs, the row ledger, the other stages' figures and
+//! Where the numbers come from: the occupant surrogate against its targets and the quality of
+//! the approximating functions, the fitted PDFs, the row ledger, the other stages' figures and
 //! the last run's manifest. These tables are shown as their stages wrote them (columns read
 //! generically), so the report does not break when a stage adds a column.
 
-use super::document::Document;
-use super::frame::render;
+use super::document::{Document, Table};
+use super::frame::{bools, render};
 use super::sources::Sources;
 use crate::pipeline::files;
 
 const REPORT_FIGURE_PREFIX: &str = "fig";
+const APPROX_FIGURE_PREFIX: &str = "approx_quality";
+
+/// The surrogate-vs-target table of the occupant stage and the regression quality of the
+/// approximating functions, with their predicted-vs-training figures.
+pub fn occupant(doc: &mut Document, src: &Sources) {
+    doc.h(2, "Occupant surrogate and approximating functions");
+    match src.table(files::OCCUPANT_CHECKS) {
+        Ok(df) if df.height() > 0 => {
+            let failed = bools(&df, "pass")
+                .ok()
+                .map(|b| b.iter().filter(|p| **p == Some(false)).count());
+            doc.p(format!(
+                "The calibrated surrogate on the vehicle stage's car barrier pulses, against the \
+                 published dummy responses{}.",
+                failed.map_or(String::new(), |n| format!(
+                    ": {n} of {} checks outside their target",
+                    df.height()
+                ))
+            ));
+            doc.table(render(
+                &df,
+                "Surrogate vs target (occupant_checks.parquet)",
+                100,
+            ));
+        }
+        Ok(_) => doc
+            .p("Trained on test results: no surrogate checks (occupant_checks.parquet is empty)."),
+        Err(e) => doc.note(format!("No surrogate checks: {e}")),
+    }
+    match src
+        .table(files::APPROX_FITS)
+        .and_then(|df| crate::occupant::approx::quality_table(&df).map_err(|e| e.to_string()))
+    {
+        Ok(rows) => {
+            let mut t = Table::new(
+                "Approximating functions: regression quality (approx_fits.parquet)",
+                &crate::occupant::approx::QUALITY_HEADER,
+            );
+            for r in rows {
+                t.row(r);
+            }
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("No approximating functions: {e}")),
+    }
+    for f in src
+        .svg_files()
+        .into_iter()
+        .filter(|f| f.starts_with(APPROX_FIGURE_PREFIX))
+    {
+        if let Ok(svg) = src.text(&f) {
+            doc.external_figure(
+                &f,
+                svg,
+                format!("{f}: predicted against training, by restraint"),
+            );
+        }
+    }
+}
 
 pub fn pdf_fits(doc: &mut Document, src: &Sources) {
     doc.h(2, "Fitted distributions");
@@ -48,7 +108,11 @@ pub fn stage_figures(doc: &mut Document, src: &Sources) {
     let others: Vec<String> = src
         .svg_files()
         .into_iter()
-        .filter(|f| !f.starts_with(REPORT_FIGURE_PREFIX) && !is_pdf_figure(f))
+        .filter(|f| {
+            !f.starts_with(REPORT_FIGURE_PREFIX)
+                && !f.starts_with(APPROX_FIGURE_PREFIX)
+                && !is_pdf_figure(f)
+        })
         .collect();
     if others.is_empty() {
         return;
