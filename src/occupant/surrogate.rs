@@ -8,8 +8,11 @@
 //! bolster, the head by the neck (to the upper torso), the air bag and the wheel rim or
 //! windshield; the spine joins upper torso and lower body. HIC comes from the head's
 //! deceleration, chest g (3 ms clip) from the upper torso's, chest deflection from the anterior
-//! chest load (shares of the shoulder-belt and air-bag loads plus the wheel or panel) over the
-//! chest stiffness. Integration is semi-implicit Euler at a fixed small step.
+//! chest load (the shoulder belt's share plus the larger of the air bag's share and the wheel or
+//! panel load) over the chest stiffness, capped at the chest's depth. A deployed bag stands in
+//! front of the wheel, rim, panel and windshield: they engage only once it has bottomed out, and
+//! bag and structure act in series (the larger force, not the sum). Integration is
+//! semi-implicit Euler at a fixed small step.
 
 use serde::{Deserialize, Serialize};
 
