@@ -150,6 +150,18 @@ pub struct CrashKey {
     pub speed_index: usize,
 }
 
+/// The columns that name a case in every per-case table (with `case_id` beside them).
+pub const CASE_KEY_COLUMNS: [&str; 8] = [
+    "mode",
+    "vehicle",
+    "partner",
+    "speed_index",
+    "seat",
+    "size",
+    "belt",
+    "airbag",
+];
+
 /// One case `i` of the governing equation Harm = Σ p_i s_i.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Case {

@@ -119,12 +119,23 @@ fn check_prints_the_target_table_and_changes_nothing() {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.starts_with("| check | condition | surrogate | target |"));
-    // one row per check: the 20 of occupant::calibrate::checks
+    // one row per check of occupant::calibrate::checks, recomputed here
+    let n = fsm::occupant::calibrate::checks(
+        &fsm::occupant::SurrogateParams::embedded(),
+        &fsm::dummy::DummyTable::embedded(),
+        &fsm::occupant::stage::calibration_pulses(
+            &fsm::vehicle::VehicleSettings::default(),
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines"),
+        )
+        .unwrap(),
+    )
+    .unwrap()
+    .len();
     assert_eq!(
         stdout.lines().filter(|l| l.starts_with("| ")).count(),
-        1 + 20
+        1 + n
     );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("of 20 checks outside their target"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("of {n} checks outside")));
     assert_eq!(std::fs::read_to_string(&table).unwrap(), shipped);
 
     // a table missing a key is an error naming the file and the key

@@ -45,6 +45,17 @@ fn restraints_lower_injury_and_severity_raises_it() {
     assert!(unbelted.pass && unbelted.surrogate > 1000.0);
     let defl = c.iter().find(|r| r.check == "chest_d_mm").unwrap();
     assert!(defl.pass, "{}", defl.surrogate);
+    // every band of the calibration table is checked, once
+    let points = c
+        .iter()
+        .filter(|r| !r.check.contains("lowers") && !r.check.contains("rise"))
+        .count();
+    assert_eq!(
+        points,
+        fsm::occupant::calibrate::CalibrationTable::embedded()
+            .targets
+            .len()
+    );
 }
 
 /// Every NCAP band. Not yet all met by the calibration (see README, models-occupant-injury):

@@ -4,8 +4,8 @@
 //!   regression-quality summary (CSV columns in `occupant::training` and README,
 //!   models-occupant-injury); or
 //! - `--calibrate [--table FILE] [--iters N]`: calibrate the surrogate's knobs (inside their
-//!   reference ranges) to the NCAP dummy responses on the vehicle stage's car barrier pulses,
-//!   rewrite their values in the parameter table atomically (comments kept) and print the
+//!   ranges in `occupant_calibration.toml`) to the NCAP dummy responses on the vehicle stage's
+//!   car barrier pulses, rewrite their values in the parameter table atomically (comments kept) and print the
 //!   surrogate-vs-target table;
 //! - `--check [--table FILE]`: print that table for a parameter table without changing it.
 

@@ -10,16 +10,7 @@ use crate::domain::{Airbag, Belt, Mode, Partner, Seat, Size, VehicleClass};
 use crate::table::Columns;
 
 /// The case-key columns shared by `case_weights` and `harm_vectors`.
-pub const CASE_KEYS: [&str; 8] = [
-    "mode",
-    "vehicle",
-    "partner",
-    "speed_index",
-    "seat",
-    "size",
-    "belt",
-    "airbag",
-];
+pub use crate::domain::CASE_KEY_COLUMNS as CASE_KEYS;
 
 /// Harm-vector columns s0..s6.
 pub fn s_columns() -> Vec<String> {

@@ -11,19 +11,6 @@ use super::{CtiTable, HarmWeights, HicMetric, InjuryError, InjurySettings};
 use crate::domain::Size;
 use crate::table::Columns;
 
-/// Case key columns carried from `occupant_response` into `harm_vectors`.
-pub const KEY_COLUMNS: [&str; 9] = [
-    "case_id",
-    "mode",
-    "vehicle",
-    "partner",
-    "speed_index",
-    "seat",
-    "size",
-    "belt",
-    "airbag",
-];
-
 /// The loaded tables of one injury setting.
 #[derive(Debug, Clone)]
 pub struct HarmModel {
@@ -144,7 +131,9 @@ pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame
         governing.push(h.governing);
     }
 
-    let mut out = response.select(KEY_COLUMNS)?;
+    // case keys carried from `occupant_response` into `harm_vectors`
+    let keys = std::iter::once("case_id").chain(crate::domain::CASE_KEY_COLUMNS);
+    let mut out = response.select(keys)?;
     let mut add = |c: Column| out.with_column(c).map(|_| ());
     add(Column::new("hic15".into(), hic15))?;
     add(Column::new("hic36".into(), hic36))?;

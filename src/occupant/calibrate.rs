@@ -1,6 +1,7 @@
 //! Calibration of the surrogate to the published dummy responses
 //! (shared/reference/occupant-surrogate.md) and the plausibility table that reports
-//! surrogate against target for every check of issue 7:
+//! surrogate against target for every check of issue 7 (the bands below as this project reads
+//! them; the exact ones are in the calibration table):
 //!
 //! - 56 km/h car barrier, belted 50th male driver with air bag: HIC36 660–690 (MY1996–97 NCAP),
 //!   chest about 50 g, deflection 25–45 mm;
@@ -9,8 +10,10 @@
 //! - unbelted without air bag at 48 km/h: HIC36 above 1000;
 //! - belt and air bag each lower HIC and chest g; responses rise with crash severity.
 //!
-//! [`calibrate`] tunes a few [R] parameters by Nelder–Mead on log multipliers, minimising the
-//! squared log errors against the point targets plus a weak pull toward the starting values.
+//! The point targets' bands and the knobs' ranges, with their sources, are data:
+//! `pipelines/tables/occupant_calibration.toml` ([`CalibrationTable`]). [`calibrate`] tunes the
+//! [`KNOBS`] inside their ranges by Nelder–Mead on logit coordinates, minimising the squared log
+//! errors against the point targets and a penalty for every failed ordering check.
 
 use argmin::core::{CostFunction, Error as ArgminError, Executor};
 use argmin::solver::neldermead::NelderMead;
@@ -103,98 +106,81 @@ pub fn checks(
         source: source.into(),
         pass: v >= lo && v <= hi,
     };
-    let inf = f64::INFINITY;
+    // a point check: its band and source from the calibration table
+    let table = CalibrationTable::embedded();
+    let point = |check: &str, condition: &str, v: f64, id: &str| {
+        let b = table.target(id)?;
+        Ok::<_, OccupantError>(row(check, condition, v, b.low, b.high, &b.source))
+    };
     let c56 = "car barrier 56 km/h, m50 driver";
     let p56 = "car barrier 56 km/h, m50 right front";
     let mut out = vec![
-        row(
+        point(
             "hic36",
             &format!("{c56}, belted, air bag"),
             bb.hic36.value,
-            660.0,
-            690.0,
-            "NCAP MY1996-97 [V-2nd]",
-        ),
-        row(
+            "driver_bag_hic36",
+        )?,
+        point(
             "chest_g",
             &format!("{c56}, belted, air bag"),
             bb.chest_g,
-            47.5,
-            52.5,
-            "NCAP MY1996-97 about 50 g [V-2nd]",
-        ),
-        row(
+            "driver_bag_chest_g",
+        )?,
+        point(
             "chest_d_mm",
             &format!("{c56}, belted, air bag"),
             bb.chest_d_mm,
-            25.0,
-            45.0,
-            "typical with belt and bag [R]",
-        ),
-        row(
+            "driver_bag_chest_d_mm",
+        )?,
+        point(
             "hic36",
             &format!("{c56}, belted, no air bag"),
             bn.hic36.value,
-            950.0,
-            1100.0,
-            "NCAP MY1987-89 [V-2nd]",
-        ),
-        row(
+            "driver_nobag_hic36",
+        )?,
+        point(
             "chest_g",
             &format!("{c56}, belted, no air bag"),
             bn.chest_g,
-            49.5,
-            54.5,
-            "NCAP MY1987-89 about 52 g [V-2nd]",
-        ),
-        row(
+            "driver_nobag_chest_g",
+        )?,
+        point(
             "hic36",
             &format!("{p56}, belted, air bag"),
             pb.hic36.value,
-            592.0,
-            649.0,
-            "NCAP MY1996-97 passenger [V-2nd]",
-        ),
-        row(
+            "passenger_bag_hic36",
+        )?,
+        point(
             "chest_g",
             &format!("{p56}, belted, air bag"),
             pb.chest_g,
-            48.5,
-            53.5,
-            "NCAP MY1996-97 passenger 49.8-52.3 g [V-2nd]",
-        ),
-        row(
+            "passenger_bag_chest_g",
+        )?,
+        point(
             "hic36",
             &format!("{p56}, belted, no air bag"),
             pn.hic36.value,
-            739.0,
-            908.0,
-            "NCAP MY1987-89 passenger [V-2nd]",
-        ),
-        row(
+            "passenger_nobag_hic36",
+        )?,
+        point(
             "chest_g",
             &format!("{p56}, belted, no air bag"),
             pn.chest_g,
-            42.9,
-            46.3,
-            "NCAP MY1987-89 passenger [V-2nd]",
-        ),
-        row(
+            "passenger_nobag_chest_g",
+        )?,
+        point(
             "chest_g ratio f05/m50",
             "car barrier 48 km/h, driver, belted, air bag",
             f48.chest_g / m48.chest_g,
-            1.20,
-            1.25,
-            "Summers et al. about +23 % [V]",
-        ),
-        row(
+            "f05_m50_chest_g_ratio",
+        )?,
+        point(
             "hic36",
             "car barrier 48 km/h, m50 driver, unbelted, no air bag",
             un48.hic36.value,
-            1000.0,
-            inf,
-            "issue 7 plausibility",
-        ),
+            "unbelted_48_hic36",
+        )?,
         row(
             "air bag lowers hic36 (ratio)",
             &format!("{c56}, belted"),
@@ -289,8 +275,15 @@ pub fn checks(
     Ok(out)
 }
 
-/// A parameter calibration may move: its dotted path in the parameter file, accessor and the
-/// range it is held to (the reference ranges of occupant-surrogate.md where there is one).
+/// A parameter calibration may move: its dotted path in the parameter file and its accessor.
+/// Its range (the reference range of occupant-surrogate.md where there is one) is data, in the
+/// calibration table's `[knobs]`.
+pub struct KnobAccess {
+    pub path: &'static str,
+    pub get: fn(&mut SurrogateParams) -> &mut f64,
+}
+
+/// A knob with the range calibration holds it to.
 pub struct Knob {
     pub path: &'static str,
     pub get: fn(&mut SurrogateParams) -> &mut f64,
@@ -299,132 +292,168 @@ pub struct Knob {
 }
 
 macro_rules! knob {
-    ($path:literal, $($field:ident).+, $lo:expr, $hi:expr) => {
-        Knob { path: $path, get: |p| &mut p.$($field).+, low: $lo, high: $hi }
+    ($path:literal, $($field:ident).+) => {
+        KnobAccess { path: $path, get: |p| &mut p.$($field).+ }
     };
 }
 
-pub const KNOBS: &[Knob] = &[
-    // shoulder belt 60-100 kN/m, slack 25-75 mm [R]
-    knob!("belt.stiffness", belt.stiffness, 60e3, 100e3),
-    knob!("belt.slack_m", belt.slack_m, 0.025, 0.075),
-    // webbing and Hybrid III chest hysteresis (69-85 % [V]) as a viscous term [R]
-    knob!("belt.damping", belt.damping, 200.0, 3000.0),
-    // Neck: the head's forward travel relative to the upper torso stands for neck flexion and
-    // torso pitch. About 80 N·m/rad [R] over a 0.1-0.2 m lever is a few kN/m, stiffening
-    // toward chin-chest contact after 0.08-0.20 m; the rubber neck is heavily damped [R].
-    knob!("neck.stiffness", neck.stiffness, 3e3, 1.5e5),
-    knob!("neck.travel_m", neck.travel_m, 0.08, 0.20),
-    knob!("neck.stop_stiffness", neck.stop_stiffness, 2e4, 3e5),
-    knob!("neck.damping", neck.damping, 100.0, 1000.0),
-    knob!("chest.belt_share", chest.belt_share, 0.15, 0.6),
-    knob!("chest.bag_share", chest.bag_share, 0.15, 0.6),
-    knob!("spine.stiffness", spine.stiffness, 1e4, 1e5),
-    // driver: bag head 10-20 kN/m, torso plateau 2.5-4.5 kN [R]; rim 3-8 kN [R] reached by a
-    // belted head without air bag (belt-only heads strike the wheel [V-2nd])
+/// The knobs, in calibration order.
+pub const KNOBS: &[KnobAccess] = &[
+    knob!("belt.stiffness", belt.stiffness),
+    knob!("belt.slack_m", belt.slack_m),
+    knob!("belt.damping", belt.damping),
+    knob!("neck.stiffness", neck.stiffness),
+    knob!("neck.travel_m", neck.travel_m),
+    knob!("neck.stop_stiffness", neck.stop_stiffness),
+    knob!("neck.damping", neck.damping),
+    knob!("chest.belt_share", chest.belt_share),
+    knob!("chest.bag_share", chest.bag_share),
+    knob!("spine.stiffness", spine.stiffness),
     knob!(
         "seat.driver.bag_head_stiffness",
-        seat.driver.bag_head_stiffness,
-        10e3,
-        20e3
+        seat.driver.bag_head_stiffness
     ),
     knob!(
         "seat.driver.bag_torso_plateau_n",
-        seat.driver.bag_torso_plateau_n,
-        2500.0,
-        4500.0
+        seat.driver.bag_torso_plateau_n
     ),
-    knob!(
-        "seat.driver.head_plateau_n",
-        seat.driver.head_plateau_n,
-        3000.0,
-        8000.0
-    ),
-    knob!("seat.driver.head_gap_m", seat.driver.head_gap_m, 0.22, 0.45),
-    // collapsible column 4-7 kN [R], stroke 50-150 mm [R]
-    knob!(
-        "seat.driver.torso_plateau_n",
-        seat.driver.torso_plateau_n,
-        4000.0,
-        7000.0
-    ),
-    knob!(
-        "seat.driver.torso_stroke_m",
-        seat.driver.torso_stroke_m,
-        0.05,
-        0.15
-    ),
-    knob!(
-        "seat.driver.torso_gap_m",
-        seat.driver.torso_gap_m,
-        0.12,
-        0.35
-    ),
+    knob!("seat.driver.head_plateau_n", seat.driver.head_plateau_n),
+    knob!("seat.driver.head_gap_m", seat.driver.head_gap_m),
+    knob!("seat.driver.torso_plateau_n", seat.driver.torso_plateau_n),
+    knob!("seat.driver.torso_stroke_m", seat.driver.torso_stroke_m),
+    knob!("seat.driver.torso_gap_m", seat.driver.torso_gap_m),
     knob!(
         "seat.driver.bag_head_plateau_n",
-        seat.driver.bag_head_plateau_n,
-        1500.0,
-        4000.0
+        seat.driver.bag_head_plateau_n
     ),
-    knob!(
-        "seat.driver.bag_head_gap_m",
-        seat.driver.bag_head_gap_m,
-        0.10,
-        0.25
-    ),
-    // residual bag thickness once bottomed out [R]
-    knob!(
-        "seat.driver.bag_residual_m",
-        seat.driver.bag_residual_m,
-        0.0,
-        0.10
-    ),
+    knob!("seat.driver.bag_head_gap_m", seat.driver.bag_head_gap_m),
+    knob!("seat.driver.bag_residual_m", seat.driver.bag_residual_m),
     knob!(
         "seat.right_front.bag_residual_m",
-        seat.right_front.bag_residual_m,
-        0.0,
-        0.10
+        seat.right_front.bag_residual_m
     ),
-    // right front: the same reference ranges; windshield/header 4-10 kN, panel gap [R]
     knob!(
         "seat.right_front.bag_head_stiffness",
-        seat.right_front.bag_head_stiffness,
-        10e3,
-        20e3
+        seat.right_front.bag_head_stiffness
     ),
     knob!(
         "seat.right_front.bag_torso_plateau_n",
-        seat.right_front.bag_torso_plateau_n,
-        2500.0,
-        4500.0
+        seat.right_front.bag_torso_plateau_n
     ),
     knob!(
         "seat.right_front.head_plateau_n",
-        seat.right_front.head_plateau_n,
-        4000.0,
-        10000.0
+        seat.right_front.head_plateau_n
     ),
     knob!(
         "seat.right_front.bag_head_plateau_n",
-        seat.right_front.bag_head_plateau_n,
-        1500.0,
-        4000.0
+        seat.right_front.bag_head_plateau_n
     ),
     knob!(
         "seat.right_front.bag_head_gap_m",
-        seat.right_front.bag_head_gap_m,
-        0.10,
-        0.30
+        seat.right_front.bag_head_gap_m
     ),
-    knob!(
-        "seat.right_front.head_gap_m",
-        seat.right_front.head_gap_m,
-        0.45,
-        0.70
-    ),
-    // smaller occupants sit closer to the wheel and panel [R]
-    knob!("size_gap_scale.f05", size_gap_scale.f05, 0.6, 0.95),
+    knob!("seat.right_front.head_gap_m", seat.right_front.head_gap_m),
+    knob!("size_gap_scale.f05", size_gap_scale.f05),
 ];
+
+/// [`KNOBS`] with their ranges from `table`; every knob needs a range and every range a knob.
+pub fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
+    if let Some(extra) = table
+        .knobs
+        .keys()
+        .find(|k| !KNOBS.iter().any(|a| a.path == k.as_str()))
+    {
+        return Err(OccupantError::Calibration(format!(
+            "{}: range for unknown knob `{extra}`",
+            CALIBRATION_PATH
+        )));
+    }
+    KNOBS
+        .iter()
+        .map(|a| {
+            let r = table.knobs.get(a.path).ok_or_else(|| {
+                OccupantError::Calibration(format!(
+                    "{}: no range for knob `{}`",
+                    CALIBRATION_PATH, a.path
+                ))
+            })?;
+            Ok(Knob {
+                path: a.path,
+                get: a.get,
+                low: r.low,
+                high: r.high,
+            })
+        })
+        .collect()
+}
+
+/// Where the calibration table is embedded from.
+pub const CALIBRATION_PATH: &str = "pipelines/tables/occupant_calibration.toml";
+const CALIBRATION: &str = include_str!("../../pipelines/tables/occupant_calibration.toml");
+
+/// A point check's band and its source.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Band {
+    pub low: f64,
+    pub high: f64,
+    pub source: String,
+}
+
+/// A knob's range and its basis.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    pub low: f64,
+    pub high: f64,
+    pub basis: String,
+}
+
+/// `occupant_calibration.toml`: point-check bands by id and knob ranges by parameter path.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationTable {
+    pub targets: std::collections::BTreeMap<String, Band>,
+    pub knobs: std::collections::BTreeMap<String, Range>,
+}
+
+impl CalibrationTable {
+    pub fn parse(text: &str, path: &str) -> Result<Self, OccupantError> {
+        let t: CalibrationTable = toml::from_str(text).map_err(|e| OccupantError::Table {
+            path: path.to_string(),
+            message: e.to_string(),
+        })?;
+        let bad = t
+            .targets
+            .iter()
+            .map(|(k, b)| (k, b.low, b.high))
+            .chain(t.knobs.iter().map(|(k, r)| (k, r.low, r.high)))
+            .find(|(_, lo, hi)| lo.partial_cmp(hi) != Some(std::cmp::Ordering::Less));
+        if let Some((k, lo, hi)) = bad {
+            return Err(OccupantError::Table {
+                path: path.to_string(),
+                message: format!("`{k}`: need low < high, got {lo} and {hi}"),
+            });
+        }
+        Ok(t)
+    }
+
+    /// The shipped table, parsed once (the calibration loop reads it at every evaluation).
+    pub fn embedded() -> &'static Self {
+        static TABLE: std::sync::OnceLock<CalibrationTable> = std::sync::OnceLock::new();
+        // Checked by a unit test: the shipped table is valid.
+        TABLE.get_or_init(|| {
+            Self::parse(CALIBRATION, CALIBRATION_PATH).expect("embedded occupant_calibration.toml")
+        })
+    }
+
+    /// The band of point check `id`.
+    pub fn target(&self, id: &str) -> Result<&Band, OccupantError> {
+        self.targets.get(id).ok_or_else(|| {
+            OccupantError::Calibration(format!("{CALIBRATION_PATH}: no target `{id}`"))
+        })
+    }
+}
 
 fn sigmoid(x: f64) -> f64 {
     1.0 / (1.0 + (-x).exp())
@@ -436,9 +465,9 @@ fn logit(k: &Knob, v: f64) -> f64 {
     (u / (1.0 - u)).ln()
 }
 
-fn with_coordinates(base: &SurrogateParams, x: &[f64]) -> SurrogateParams {
+fn with_coordinates(knobs: &[Knob], base: &SurrogateParams, x: &[f64]) -> SurrogateParams {
     let mut p = base.clone();
-    for (k, xi) in KNOBS.iter().zip(x) {
+    for (k, xi) in knobs.iter().zip(x) {
         *(k.get)(&mut p) = k.low + (k.high - k.low) * sigmoid(*xi);
     }
     p
@@ -451,7 +480,7 @@ pub fn knob_values(p: &SurrogateParams) -> Vec<(&'static str, f64)> {
 }
 
 /// The squared log error of a point check against its band's centre (open bands only
-/// penalise falling short), or a fixed penalty for a failed ordering check.
+/// penalise falling short); for a failed ordering check a step plus a slope in its ratio.
 fn check_cost(r: &Check) -> f64 {
     if r.check.contains("rise") {
         return if r.pass { 0.0 } else { 0.5 };
@@ -480,6 +509,7 @@ fn check_cost(r: &Check) -> f64 {
 }
 
 struct Objective<'a> {
+    knobs: &'a [Knob],
     base: &'a SurrogateParams,
     dummies: &'a DummyTable,
     pulses: &'a CalibrationPulses,
@@ -489,7 +519,7 @@ impl CostFunction for Objective<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
-        let p = with_coordinates(self.base, x);
+        let p = with_coordinates(self.knobs, self.base, x);
         let Ok(c) = checks(&p, self.dummies, self.pulses) else {
             return Ok(1e6);
         };
@@ -505,8 +535,9 @@ pub fn calibrate(
     pulses: &CalibrationPulses,
     max_iters: u64,
 ) -> Result<(SurrogateParams, f64), OccupantError> {
+    let knobs = knobs(CalibrationTable::embedded())?;
     let mut q = base.clone();
-    let x0: Vec<f64> = KNOBS.iter().map(|k| logit(k, *(k.get)(&mut q))).collect();
+    let x0: Vec<f64> = knobs.iter().map(|k| logit(k, *(k.get)(&mut q))).collect();
     let mut simplex = vec![x0.clone()];
     for i in 0..x0.len() {
         let mut v = x0.clone();
@@ -517,6 +548,7 @@ pub fn calibrate(
         .with_sd_tolerance(1e-7)
         .map_err(|e| OccupantError::Calibration(e.to_string()))?;
     let problem = Objective {
+        knobs: &knobs,
         base,
         dummies,
         pulses,
@@ -530,7 +562,7 @@ pub fn calibrate(
         .best_param
         .clone()
         .ok_or_else(|| OccupantError::Calibration("no best parameter".into()))?;
-    Ok((with_coordinates(base, &best), res.state.best_cost))
+    Ok((with_coordinates(&knobs, base, &best), res.state.best_cost))
 }
 
 /// `text` (a parameter file) with the value of each `section.key` replaced, comments and
@@ -605,10 +637,33 @@ mod tests {
     }
 
     #[test]
+    fn calibration_table_needs_ordered_bands_and_a_range_per_knob() {
+        let t = CalibrationTable::embedded();
+        assert!(t.target("driver_bag_hic36").is_ok() && t.target("nope").is_err());
+        let e = CalibrationTable::parse(
+            "[targets.a]\nlow = 2.0\nhigh = 1.0\nsource = \"s\"\n[knobs]\n",
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("x.toml") && e.contains("`a`"), "{e}");
+        let mut short = t.clone();
+        short.knobs.remove("belt.stiffness");
+        let e = knobs(&short).err().unwrap().to_string();
+        assert!(e.contains("belt.stiffness"), "{e}");
+        let mut extra = t.clone();
+        let r = extra.knobs["belt.slack_m"].clone();
+        extra.knobs.insert("belt.nothing".into(), r);
+        assert!(knobs(&extra).is_err());
+    }
+
+    #[test]
     fn shipped_table_lies_inside_every_knob_range_and_round_trips() {
         let p = SurrogateParams::embedded();
+        let knobs = knobs(CalibrationTable::embedded()).unwrap();
+        assert_eq!(knobs.len(), KNOBS.len());
         for (path, v) in knob_values(&p) {
-            let k = KNOBS.iter().find(|k| k.path == path).unwrap();
+            let k = knobs.iter().find(|k| k.path == path).unwrap();
             assert!(
                 v >= k.low && v <= k.high,
                 "{path} = {v} outside [{}, {}]",

@@ -29,6 +29,8 @@ pub struct Row {
     pub at_least: f64,
     pub at_least_lo: f64,
     pub at_least_hi: f64,
+    /// The model's share of MAIS ≥ this level, as the harm stage computed it.
+    pub model_at_least: Option<f64>,
 }
 
 impl Row {
@@ -84,10 +86,11 @@ pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
     let unk = f64s(df, "field_unknown_share")?;
     // optional: older validation tables lack them and get the conservative interval
     let optional = |c: &str| f64s(df, c).unwrap_or_else(|_| vec![None; df.height()]);
-    let (ge, ge_lo, ge_hi) = (
+    let (ge, ge_lo, ge_hi, model_ge) = (
         optional("field_at_least"),
         optional("at_least_ci_lo"),
         optional("at_least_ci_hi"),
+        optional("model_at_least"),
     );
     Ok((0..df.height())
         .map(|i| Row {
@@ -107,6 +110,7 @@ pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
             at_least: ge[i].unwrap_or(f64::NAN),
             at_least_lo: ge_lo[i].unwrap_or(f64::NAN),
             at_least_hi: ge_hi[i].unwrap_or(f64::NAN),
+            model_at_least: model_ge[i],
         })
         .collect())
 }
@@ -171,14 +175,10 @@ pub fn serious(group: &[&Row]) -> Option<Serious> {
     if s.is_empty() {
         return None;
     }
-    let model = s
-        .iter()
-        .map(|r| r.model)
-        .try_fold(0.0, |a, m| m.map(|m| a + m));
     if let Some(r) = s.iter().find(|r| r.mais == SERIOUS_MIN_AIS) {
         if r.at_least.is_finite() && r.at_least_lo.is_finite() && r.at_least_hi.is_finite() {
             return Some(Serious {
-                model,
+                model: r.model_at_least,
                 field: r.at_least,
                 lo: r.at_least_lo,
                 hi: r.at_least_hi,
@@ -194,6 +194,10 @@ pub fn serious(group: &[&Row]) -> Option<Serious> {
         .map(|r| (r.hi - r.field) / r.se)
         .fold(f64::NAN, f64::max);
     let half = if t.is_finite() { t * se_sum } else { f64::NAN };
+    let model = s
+        .iter()
+        .map(|r| r.model)
+        .try_fold(0.0, |a, m| m.map(|m| a + m));
     Some(Serious {
         model,
         field,
@@ -531,6 +535,7 @@ mod tests {
             at_least,
             at_least_lo: at_least - 0.005,
             at_least_hi: at_least + 0.006,
+            model_at_least: at_least.is_finite().then_some(0.04),
         }
     }
 
