@@ -148,3 +148,53 @@ fn check_prints_the_target_table_and_changes_nothing() {
         "{err}"
     );
 }
+
+/// `--calibration FILE` replaces the shipped bands and knobs: a band moved away from the
+/// surrogate's value turns its check into a miss, and a range for a parameter that is not a
+/// knob is an error naming the file and the parameter.
+#[test]
+fn a_calibration_table_of_ones_own_sets_the_bands() {
+    let dir = tempfile::tempdir().unwrap();
+    let cal = dir.path().join("cal.toml");
+    let shipped = include_str!("../pipelines/tables/occupant_calibration.toml");
+    let check = |file: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_fsm"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["fit-occupant", "--check", "--calibration"])
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    // the shipped table as a file: every check passes
+    std::fs::write(&cal, shipped).unwrap();
+    let out = check(&cal);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).starts_with("0 of "));
+    // the driver's bagged HIC36 band moved to 100-200: that check (alone) now fails
+    let moved = shipped.replacen(
+        "[targets.driver_bag_hic36]\nlow = 660.0\nhigh = 690.0",
+        "[targets.driver_bag_hic36]\nlow = 100.0\nhigh = 200.0",
+        1,
+    );
+    assert_ne!(moved, shipped);
+    std::fs::write(&cal, &moved).unwrap();
+    let out = check(&cal);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let failing: Vec<&str> = stdout.lines().filter(|l| l.ends_with("**no** |")).collect();
+    assert_eq!(failing.len(), 1, "{stdout}");
+    assert!(failing[0].contains("hic36") && failing[0].contains("100–200"));
+    // an unknown knob
+    std::fs::write(
+        &cal,
+        format!("{shipped}\n[knobs.\"belt.colour\"]\nlow = 1.0\nhigh = 2.0\nbasis = \"x\"\n"),
+    )
+    .unwrap();
+    let out = check(&cal);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cal.toml") && err.contains("belt.colour"),
+        "{err}"
+    );
+}

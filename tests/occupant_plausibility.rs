@@ -58,12 +58,9 @@ fn restraints_lower_injury_and_severity_raises_it() {
     );
 }
 
-/// Every NCAP band. Not yet all met by the calibration (see README, models-occupant-injury):
-/// the belted driver's chest g without air bag (48.6 g against 49.5–54.5), the belted
-/// passenger's chest g with air bag (46.8 g against 48.5–53.5) and the 5th female's chest ratio
-/// (1.259 against 1.20–1.25) fall just outside their bands.
+/// Every band of the calibration table (NCAP, the 5th female's ratio, FMVSS 208 unbelted) and
+/// every ordering check is met by the shipped table.
 #[test]
-#[ignore = "calibration does not yet meet every NCAP band; run with --ignored to see which"]
 fn every_ncap_band_is_met() {
     let failing: Vec<String> = table()
         .iter()

@@ -36,6 +36,10 @@ pub struct FitOccupantArgs {
     /// The parameter table calibration starts from and rewrites (or `--check` reads).
     #[arg(long, default_value = "pipelines/tables/occupant_surrogate.toml")]
     pub table: PathBuf,
+    /// Calibration table (target bands and the knobs to move, with their ranges); the shipped
+    /// `pipelines/tables/occupant_calibration.toml` by default.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
     /// Nelder–Mead iterations of the calibration.
     #[arg(long, default_value_t = 1500)]
     pub iters: u64,
@@ -47,8 +51,14 @@ pub struct FitOccupantArgs {
 pub fn run(args: FitOccupantArgs) -> anyhow::Result<()> {
     match &args.training {
         Some(csv) => fit(csv, &args.out),
-        None if args.check => check_table(&args.table, &args.pipelines),
-        None => calibrate_table(&args.table, args.iters, &args.pipelines),
+        None => {
+            let cal = calibration_table(args.calibration.as_deref())?;
+            if args.check {
+                check_table(&args.table, &cal, &args.pipelines)
+            } else {
+                calibrate_table(&args.table, &cal, args.iters, &args.pipelines)
+            }
+        }
     }
 }
 
@@ -91,30 +101,54 @@ pub fn checks_markdown(checks: &[Check]) -> String {
     s
 }
 
-fn check_table(table: &Path, pipelines: &Path) -> anyhow::Result<()> {
+/// The calibration table at `path`, or the shipped one.
+fn calibration_table(path: Option<&Path>) -> anyhow::Result<calibrate::CalibrationTable> {
+    match path {
+        None => Ok(calibrate::CalibrationTable::embedded().clone()),
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let t = calibrate::CalibrationTable::parse(&text, &p.display().to_string())?;
+            calibrate::knobs(&t).with_context(|| format!("knobs of {}", p.display()))?;
+            Ok(t)
+        }
+    }
+}
+
+fn check_table(
+    table: &Path,
+    cal: &calibrate::CalibrationTable,
+    pipelines: &Path,
+) -> anyhow::Result<()> {
     let text =
         std::fs::read_to_string(table).with_context(|| format!("reading {}", table.display()))?;
     let params = SurrogateParams::parse(&text, &table.display().to_string())?;
     let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
-    let checks = calibrate::checks(&params, &DummyTable::embedded(), &pulses)?;
+    let checks = calibrate::checks_against(&params, &DummyTable::embedded(), &pulses, cal)?;
     print!("{}", checks_markdown(&checks));
     let failed = checks.iter().filter(|c| !c.pass).count();
     eprintln!("{failed} of {} checks outside their target", checks.len());
     Ok(())
 }
 
-fn calibrate_table(table: &Path, iters: u64, pipelines: &Path) -> anyhow::Result<()> {
+fn calibrate_table(
+    table: &Path,
+    cal: &calibrate::CalibrationTable,
+    iters: u64,
+    pipelines: &Path,
+) -> anyhow::Result<()> {
     let text =
         std::fs::read_to_string(table).with_context(|| format!("reading {}", table.display()))?;
     let base = SurrogateParams::parse(&text, &table.display().to_string())?;
     let dummies = DummyTable::embedded();
     let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
-    let (params, cost) = calibrate::calibrate(&base, &dummies, &pulses, iters)?;
-    let values = calibrate::knob_values(&params);
+    let (params, cost) = calibrate::calibrate(&base, &dummies, &pulses, cal, iters)?;
+    let knobs = calibrate::knobs(cal)?;
+    let values = calibrate::knob_values(&params, &knobs);
     let new_text = calibrate::rewrite_values(&text, &values)?;
     // the rewritten file must parse to the calibrated parameters before it replaces the old one
     let again = SurrogateParams::parse(&new_text, &table.display().to_string())?;
-    let checks = calibrate::checks(&again, &dummies, &pulses)?;
+    let checks = calibrate::checks_against(&again, &dummies, &pulses, cal)?;
     crate::table::write_text(table, &new_text)?;
     for (k, v) in &values {
         eprintln!("{k} = {v:.4e}");

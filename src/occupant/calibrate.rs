@@ -5,15 +5,19 @@
 //!
 //! - 56 km/h car barrier, belted 50th male driver with air bag: HIC36 660–690 (MY1996–97 NCAP),
 //!   chest about 50 g, deflection 25–45 mm;
-//! - the same without air bag: HIC36 950–1100, chest about 52 g (MY1987–89 NCAP);
+//! - the same without air bag: HIC36 950–1100, chest about 52 g (MY1987–89 NCAP); the right
+//!   front passenger's NCAP averages likewise;
 //! - 5th female chest g 20–25 % above the 50th male's (belted, 48 km/h);
-//! - unbelted without air bag at 48 km/h: HIC36 above 1000;
-//! - belt and air bag each lower HIC and chest g; responses rise with crash severity.
+//! - unbelted without air bag at 48 km/h: HIC36 above 1000; unbelted with air bag at 48 km/h:
+//!   within FMVSS 208's injury criteria, which the air-bag cars of the time were certified to;
+//! - belt and air bag each lower HIC and chest g at 56 km/h, and lower P(AIS 3+) at every speed
+//!   of the ladder 24–56 km/h; responses rise with crash severity.
 //!
-//! The point targets' bands and the knobs' ranges, with their sources, are data:
-//! `pipelines/tables/occupant_calibration.toml` ([`CalibrationTable`]). [`calibrate`] tunes the
-//! [`KNOBS`] inside their ranges by Nelder–Mead on logit coordinates, minimising the squared log
-//! errors against the point targets and a penalty for every failed ordering check.
+//! The point targets' bands, and the knobs calibration moves with their ranges, are data:
+//! `pipelines/tables/occupant_calibration.toml` ([`CalibrationTable`]; [`KNOBS`] lists every
+//! parameter that may be a knob). [`calibrate`] tunes the table's knobs inside their ranges by
+//! Nelder–Mead on logit coordinates, minimising the squared log distance of each point check
+//! from its band (zero well inside it) and a penalty for every failed ordering check.
 
 use argmin::core::{CostFunction, Error as ArgminError, Executor};
 use argmin::solver::neldermead::NelderMead;
@@ -44,6 +48,11 @@ pub struct Check {
     pub target_high: f64,
     pub source: String,
     pub pass: bool,
+    /// What calibration grades: the surrogate value, except for a chest deflection capped at
+    /// the chest's depth, where it is the uncapped load over the stiffness, so the search
+    /// still sees which way is down.
+    #[serde(skip)]
+    pub graded: f64,
 }
 
 fn cfg(size: Size, belt: Belt, airbag: Airbag) -> OccupantConfig {
@@ -69,11 +78,21 @@ fn sim(
     Model::new(p, d.get(c.size), &c).run(pulse)
 }
 
-/// Every plausibility check with the given parameters.
+/// Every plausibility check with the given parameters, against the shipped bands.
 pub fn checks(
     p: &SurrogateParams,
     d: &DummyTable,
     pulses: &CalibrationPulses,
+) -> Result<Vec<Check>, OccupantError> {
+    checks_against(p, d, pulses, CalibrationTable::embedded())
+}
+
+/// Every plausibility check with the given parameters, against the bands of `table`.
+pub fn checks_against(
+    p: &SurrogateParams,
+    d: &DummyTable,
+    pulses: &CalibrationPulses,
+    table: &CalibrationTable,
 ) -> Result<Vec<Check>, OccupantError> {
     use Airbag::{Available as Bag, Unavailable as NoBag};
     use Belt::{Belted, Unbelted};
@@ -82,6 +101,7 @@ pub fn checks(
     let ub = sim(p, d, cfg(Size::M50, Unbelted, Bag), &pulses.barrier_56)?;
     let un = sim(p, d, cfg(Size::M50, Unbelted, NoBag), &pulses.barrier_56)?;
     let un48 = sim(p, d, cfg(Size::M50, Unbelted, NoBag), &pulses.barrier_48)?;
+    let ub48 = sim(p, d, cfg(Size::M50, Unbelted, Bag), &pulses.barrier_48)?;
     let f48 = sim(p, d, cfg(Size::F05, Belted, Bag), &pulses.barrier_48)?;
     let m48 = sim(p, d, cfg(Size::M50, Belted, Bag), &pulses.barrier_48)?;
     let pb = sim(
@@ -105,9 +125,9 @@ pub fn checks(
         target_high: hi,
         source: source.into(),
         pass: v >= lo && v <= hi,
+        graded: v,
     };
     // a point check: its band and source from the calibration table
-    let table = CalibrationTable::embedded();
     let point = |check: &str, condition: &str, v: f64, id: &str| {
         let b = table.target(id)?;
         Ok::<_, OccupantError>(row(check, condition, v, b.low, b.high, &b.source))
@@ -127,12 +147,16 @@ pub fn checks(
             bb.chest_g,
             "driver_bag_chest_g",
         )?,
-        point(
-            "chest_d_mm",
-            &format!("{c56}, belted, air bag"),
-            bb.chest_d_mm,
-            "driver_bag_chest_d_mm",
-        )?,
+        graded(
+            point(
+                "chest_d_mm",
+                &format!("{c56}, belted, air bag"),
+                bb.chest_d_mm,
+                "driver_bag_chest_d_mm",
+            )?,
+            &bb,
+            p,
+        ),
         point(
             "hic36",
             &format!("{c56}, belted, no air bag"),
@@ -181,6 +205,28 @@ pub fn checks(
             un48.hic36.value,
             "unbelted_48_hic36",
         )?,
+        point(
+            "hic36",
+            "car barrier 48 km/h, m50 driver, unbelted, air bag",
+            ub48.hic36.value,
+            "fmvss208_unbelted_bag_hic36",
+        )?,
+        point(
+            "chest_g",
+            "car barrier 48 km/h, m50 driver, unbelted, air bag",
+            ub48.chest_g,
+            "fmvss208_unbelted_bag_chest_g",
+        )?,
+        graded(
+            point(
+                "chest_d_mm",
+                "car barrier 48 km/h, m50 driver, unbelted, air bag",
+                ub48.chest_d_mm,
+                "fmvss208_unbelted_bag_chest_d_mm",
+            )?,
+            &ub48,
+            p,
+        ),
         row(
             "air bag lowers hic36 (ratio)",
             &format!("{c56}, belted"),
@@ -246,33 +292,118 @@ pub fn checks(
             "field effectiveness [V]",
         ),
     ];
-    // Severity: every response of the belted, bagged m50 driver rises from pulse to pulse.
+    // Severity: every response of the belted, bagged m50 driver rises from pulse to pulse; and
+    // at every speed the belt, and for the unbelted the air bag, lowers the risk of AIS 3+ (the
+    // larger of head and chest, through the shipped risk curves): field effectiveness holds over
+    // the whole crash population, not only at the NCAP speed, and most field exposure lies
+    // well below it.
+    let risk = injury_model()?;
+    let p3 = |size: Size, r: &Response| -> Result<f64, OccupantError> {
+        let h = risk
+            .case(size, r.hic15.value, r.hic36.value, r.chest_g, r.chest_d_mm)
+            .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+        let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
+        Ok(at_least_3(&h.head).max(at_least_3(&h.chest)))
+    };
     let mut prev: Option<Response> = None;
     let mut rising = true;
-    for (_, pulse) in pulses.severity.iter().chain(
-        [
+    // the largest ratio over speeds and occupants: belted/unbelted with and without bag, bag/no
+    // bag unbelted
+    let (mut belt_bag, mut belt_nobag, mut bag_unbelted) = (0.0f64, 0.0f64, 0.0f64);
+    let ladder: Vec<(f64, CompartmentPulse)> = pulses
+        .severity
+        .iter()
+        .cloned()
+        .chain([
             (48.0, pulses.barrier_48.clone()),
             (56.0, pulses.barrier_56.clone()),
-        ]
-        .iter(),
-    ) {
-        let r = sim(p, d, cfg(Size::M50, Belted, Bag), pulse)?;
-        if let Some(q) = &prev {
-            rising &= r.hic36.value > q.hic36.value
-                && r.chest_g > q.chest_g
-                && r.chest_d_mm > q.chest_d_mm;
+        ])
+        .collect();
+    for (seat, size) in LADDER_OCCUPANTS {
+        for (_, pulse) in &ladder {
+            let run = |belt, bag| {
+                let r = sim(p, d, seat_cfg(*seat, *size, belt, bag), pulse)?;
+                Ok::<_, OccupantError>((p3(*size, &r)?, r))
+            };
+            let (pr, r) = run(Belted, Bag)?;
+            let (prn, _) = run(Belted, NoBag)?;
+            let (pu, _) = run(Unbelted, Bag)?;
+            let (pun, _) = run(Unbelted, NoBag)?;
+            belt_bag = belt_bag.max(pr / pu.max(1e-12));
+            belt_nobag = belt_nobag.max(prn / pun.max(1e-12));
+            bag_unbelted = bag_unbelted.max(pu / pun.max(1e-12));
+            if (*seat, *size) == (Seat::Driver, Size::M50) {
+                if let Some(q) = &prev {
+                    rising &= r.hic36.value > q.hic36.value
+                        && r.chest_g > q.chest_g
+                        && r.chest_d_mm > q.chest_d_mm;
+                }
+                prev = Some(r);
+            }
         }
-        prev = Some(r);
     }
-    out.push(row(
-        "responses rise with speed (1 = yes)",
-        "car barrier, m50 driver, belted, air bag",
-        if rising { 1.0 } else { 0.0 },
-        1.0,
-        1.0,
-        "issue 7 plausibility",
-    ));
+    let speeds = "car barrier 24-56 km/h, m50 driver";
+    out.extend([
+        row(
+            "belt lowers P(AIS 3+) at every speed (largest ratio)",
+            &format!("{speeds}, air bag"),
+            belt_bag,
+            0.0,
+            1.0,
+            "field effectiveness [V]",
+        ),
+        row(
+            "belt lowers P(AIS 3+) at every speed (largest ratio)",
+            &format!("{speeds}, no air bag"),
+            belt_nobag,
+            0.0,
+            1.0,
+            "field effectiveness [V]",
+        ),
+        row(
+            "air bag lowers P(AIS 3+) at every speed (largest ratio)",
+            &format!("{speeds}, unbelted"),
+            bag_unbelted,
+            0.0,
+            1.0,
+            "field effectiveness [V]",
+        ),
+        row(
+            "responses rise with speed (1 = yes)",
+            "car barrier, m50 driver, belted, air bag",
+            if rising { 1.0 } else { 0.0 },
+            1.0,
+            1.0,
+            "issue 7 plausibility",
+        ),
+    ]);
     Ok(out)
+}
+
+/// The occupants of the every-speed ordering checks: the 50th male driver, the NCAP
+/// dummy. Other sizes and the right front seat do not keep the order at low speeds (README,
+/// models-occupant-injury: the unbelted passenger without air bag strikes nothing at 24 km/h,
+/// and the belted chest reads high there), so they are not yet checked.
+const LADDER_OCCUPANTS: &[(Seat, Size)] = &[(Seat::Driver, Size::M50)];
+
+/// The shipped risk curves and harm weights (the pipeline's defaults), loaded once: the
+/// severity-wide ordering checks read P(AIS 3+) through them.
+fn injury_model() -> Result<&'static crate::injury::HarmModel, OccupantError> {
+    static MODEL: std::sync::OnceLock<Result<crate::injury::HarmModel, String>> =
+        std::sync::OnceLock::new();
+    MODEL
+        .get_or_init(|| {
+            crate::injury::HarmModel::load(&crate::injury::InjurySettings::default())
+                .map_err(|e| e.to_string())
+        })
+        .as_ref()
+        .map_err(|e| OccupantError::Calibration(format!("risk curves: {e}")))
+}
+
+/// A 50th male's deflection check, graded on the uncapped deflection.
+fn graded(mut c: Check, r: &Response, p: &SurrogateParams) -> Check {
+    c.graded = 1000.0 * r.chest_load_n / p.chest.stiffness.m50;
+    c
 }
 
 /// A parameter calibration may move: its dotted path in the parameter file and its accessor.
@@ -308,6 +439,7 @@ pub const KNOBS: &[KnobAccess] = &[
     knob!("neck.damping", neck.damping),
     knob!("chest.belt_share", chest.belt_share),
     knob!("chest.bag_share", chest.bag_share),
+    knob!("chest.structure_share", chest.structure_share),
     knob!("spine.stiffness", spine.stiffness),
     knob!(
         "seat.driver.bag_head_stiffness",
@@ -354,9 +486,29 @@ pub const KNOBS: &[KnobAccess] = &[
     ),
     knob!("seat.right_front.head_gap_m", seat.right_front.head_gap_m),
     knob!("size_gap_scale.f05", size_gap_scale.f05),
+    knob!("chest.stiffness.f05", chest.stiffness.f05),
+    knob!("chest.stiffness.m50", chest.stiffness.m50),
+    knob!("belt.lap_stiffness", belt.lap_stiffness),
+    knob!("knee.gap_m", knee.gap_m),
+    knob!("knee.plateau_n", knee.plateau_n),
+    knob!("airbag.inflate_s", airbag.inflate_s),
+    knob!(
+        "seat.driver.bag_torso_stiffness",
+        seat.driver.bag_torso_stiffness
+    ),
+    knob!(
+        "seat.right_front.bag_torso_stiffness",
+        seat.right_front.bag_torso_stiffness
+    ),
+    knob!(
+        "seat.right_front.bag_torso_gap_m",
+        seat.right_front.bag_torso_gap_m
+    ),
 ];
 
-/// [`KNOBS`] with their ranges from `table`; every knob needs a range and every range a knob.
+/// The knobs `table` gives a range, in [`KNOBS`] order: calibration moves those and leaves
+/// every other parameter at its value in the parameter table. A range for a parameter that is
+/// not in [`KNOBS`] is an error.
 pub fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
     if let Some(extra) = table
         .knobs
@@ -364,27 +516,20 @@ pub fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
         .find(|k| !KNOBS.iter().any(|a| a.path == k.as_str()))
     {
         return Err(OccupantError::Calibration(format!(
-            "{}: range for unknown knob `{extra}`",
-            CALIBRATION_PATH
+            "range for `{extra}`, which is not a knob (occupant::calibrate::KNOBS)"
         )));
     }
-    KNOBS
+    Ok(KNOBS
         .iter()
-        .map(|a| {
-            let r = table.knobs.get(a.path).ok_or_else(|| {
-                OccupantError::Calibration(format!(
-                    "{}: no range for knob `{}`",
-                    CALIBRATION_PATH, a.path
-                ))
-            })?;
-            Ok(Knob {
+        .filter_map(|a| {
+            table.knobs.get(a.path).map(|r| Knob {
                 path: a.path,
                 get: a.get,
                 low: r.low,
                 high: r.high,
             })
         })
-        .collect()
+        .collect())
 }
 
 /// Where the calibration table is embedded from.
@@ -473,14 +618,14 @@ fn with_coordinates(knobs: &[Knob], base: &SurrogateParams, x: &[f64]) -> Surrog
     p
 }
 
-/// Every knob's value in `p`, in [`KNOBS`] order.
-pub fn knob_values(p: &SurrogateParams) -> Vec<(&'static str, f64)> {
+/// The value in `p` of each of `knobs`.
+pub fn knob_values(p: &SurrogateParams, knobs: &[Knob]) -> Vec<(&'static str, f64)> {
     let mut q = p.clone();
-    KNOBS.iter().map(|k| (k.path, *(k.get)(&mut q))).collect()
+    knobs.iter().map(|k| (k.path, *(k.get)(&mut q))).collect()
 }
 
-/// The squared log error of a point check against its band's centre (open bands only
-/// penalise falling short); for a failed ordering check a step plus a slope in its ratio.
+/// The squared log distance of a point check from the inner part of its band (zero inside
+/// it); for a failed ordering check a step plus a slope in its ratio.
 fn check_cost(r: &Check) -> f64 {
     if r.check.contains("rise") {
         return if r.pass { 0.0 } else { 0.5 };
@@ -491,25 +636,33 @@ fn check_cost(r: &Check) -> f64 {
         let e = r.surrogate.max(1e-9).ln().max(0.0);
         return if r.pass { 0.0 } else { 0.2 + 4.0 * e * e };
     }
-    let (e, open) = if r.target_high.is_finite() {
-        (
-            (r.surrogate.max(1e-9) / (0.5 * (r.target_low + r.target_high))).ln(),
-            false,
-        )
+    // Point checks: zero cost inside the inner part of the band (2 % of its width in from each
+    // edge, so a calibrated value does not sit exactly on an edge), the squared log distance to
+    // that inner band outside it. Pulling every value to its band's centre would trade one
+    // band's miss for another's centring.
+    let (lo, hi) = if !r.target_high.is_finite() {
+        (1.05 * r.target_low, f64::INFINITY)
+    } else if r.target_low <= 0.0 {
+        // an upper limit (a regulation's): 5 % below it
+        (0.0, 0.95 * r.target_high)
     } else {
-        ((r.surrogate.max(1e-9) / (1.1 * r.target_low)).ln(), true)
+        let m = 0.02 * (r.target_high - r.target_low);
+        (r.target_low + m, r.target_high - m)
     };
-    let e = if open { e.min(0.0) } else { e };
-    // inside the band counts a quarter: the centre is preferred, not required
-    if r.pass {
-        0.25 * e * e
+    let v = r.graded.max(1e-9);
+    let e = if v < lo {
+        (v / lo).ln()
+    } else if v > hi {
+        (v / hi).ln()
     } else {
-        e * e
-    }
+        0.0
+    };
+    e * e
 }
 
 struct Objective<'a> {
     knobs: &'a [Knob],
+    table: &'a CalibrationTable,
     base: &'a SurrogateParams,
     dummies: &'a DummyTable,
     pulses: &'a CalibrationPulses,
@@ -520,7 +673,7 @@ impl CostFunction for Objective<'_> {
     type Output = f64;
     fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
         let p = with_coordinates(self.knobs, self.base, x);
-        let Ok(c) = checks(&p, self.dummies, self.pulses) else {
+        let Ok(c) = checks_against(&p, self.dummies, self.pulses, self.table) else {
             return Ok(1e6);
         };
         Ok(c.iter().map(check_cost).sum())
@@ -533,9 +686,10 @@ pub fn calibrate(
     base: &SurrogateParams,
     dummies: &DummyTable,
     pulses: &CalibrationPulses,
+    table: &CalibrationTable,
     max_iters: u64,
 ) -> Result<(SurrogateParams, f64), OccupantError> {
-    let knobs = knobs(CalibrationTable::embedded())?;
+    let knobs = knobs(table)?;
     let mut q = base.clone();
     let x0: Vec<f64> = knobs.iter().map(|k| logit(k, *(k.get)(&mut q))).collect();
     let mut simplex = vec![x0.clone()];
@@ -549,6 +703,7 @@ pub fn calibrate(
         .map_err(|e| OccupantError::Calibration(e.to_string()))?;
     let problem = Objective {
         knobs: &knobs,
+        table,
         base,
         dummies,
         pulses,
@@ -637,7 +792,7 @@ mod tests {
     }
 
     #[test]
-    fn calibration_table_needs_ordered_bands_and_a_range_per_knob() {
+    fn calibration_table_needs_ordered_bands_and_known_knobs() {
         let t = CalibrationTable::embedded();
         assert!(t.target("driver_bag_hic36").is_ok() && t.target("nope").is_err());
         let e = CalibrationTable::parse(
@@ -647,22 +802,80 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("x.toml") && e.contains("`a`"), "{e}");
+        // a parameter without a range is not calibrated
         let mut short = t.clone();
         short.knobs.remove("belt.stiffness");
-        let e = knobs(&short).err().unwrap().to_string();
-        assert!(e.contains("belt.stiffness"), "{e}");
+        let k = knobs(&short).unwrap();
+        assert_eq!(k.len(), t.knobs.len() - 1);
+        assert!(k.iter().all(|k| k.path != "belt.stiffness"));
         let mut extra = t.clone();
         let r = extra.knobs["belt.slack_m"].clone();
         extra.knobs.insert("belt.nothing".into(), r);
         assert!(knobs(&extra).is_err());
     }
 
+    fn point(v: f64, lo: f64, hi: f64) -> Check {
+        Check {
+            check: "chest_g".into(),
+            condition: "c".into(),
+            surrogate: v,
+            target_low: lo,
+            target_high: hi,
+            source: "s".into(),
+            pass: v >= lo && v <= hi,
+            graded: v,
+        }
+    }
+
+    #[test]
+    fn point_cost_is_zero_inside_the_inner_band_and_log_distance_outside() {
+        // band 40-50: inner band 40.2-49.8
+        assert_eq!(check_cost(&point(45.0, 40.0, 50.0)), 0.0);
+        assert_eq!(check_cost(&point(40.2, 40.0, 50.0)), 0.0);
+        assert!(check_cost(&point(40.1, 40.0, 50.0)) > 0.0);
+        let below = check_cost(&point(38.0, 40.0, 50.0));
+        assert!((below - (38.0f64 / 40.2).ln().powi(2)).abs() < 1e-15);
+        let above = check_cost(&point(52.0, 40.0, 50.0));
+        assert!((above - (52.0f64 / 49.8).ln().powi(2)).abs() < 1e-15);
+        // an upper limit (low 0): no cost up to 95 % of it
+        assert_eq!(check_cost(&point(10.0, 0.0, 60.0)), 0.0);
+        let over = check_cost(&point(66.0, 0.0, 60.0));
+        assert!((over - (66.0f64 / 57.0).ln().powi(2)).abs() < 1e-15);
+        // an open band: no cost from 105 % of its low end up
+        assert_eq!(check_cost(&point(2000.0, 1000.0, f64::INFINITY)), 0.0);
+        assert!(check_cost(&point(1000.0, 1000.0, f64::INFINITY)) > 0.0);
+        // a capped value is graded on what it would have been
+        let mut capped = point(100.0, 0.0, 76.2);
+        capped.graded = 130.0;
+        assert!(check_cost(&capped) > check_cost(&point(100.0, 0.0, 76.2)));
+    }
+
+    #[test]
+    fn the_parameter_table_marks_exactly_the_calibrated_knobs() {
+        let knobs = knobs(CalibrationTable::embedded()).unwrap();
+        let text = include_str!("../../pipelines/tables/occupant_surrogate.toml");
+        let mut section = String::new();
+        let mut marked = Vec::new();
+        for line in text.lines() {
+            let t = line.trim_start();
+            if let Some(rest) = t.strip_prefix('[') {
+                section = rest.split(']').next().unwrap().to_string();
+            } else if !t.starts_with('#') && t.contains('=') && t.contains("calibrated") {
+                marked.push(format!("{section}.{}", t.split('=').next().unwrap().trim()));
+            }
+        }
+        let mut expected: Vec<String> = knobs.iter().map(|k| k.path.to_string()).collect();
+        marked.sort();
+        expected.sort();
+        assert_eq!(marked, expected);
+    }
+
     #[test]
     fn shipped_table_lies_inside_every_knob_range_and_round_trips() {
         let p = SurrogateParams::embedded();
         let knobs = knobs(CalibrationTable::embedded()).unwrap();
-        assert_eq!(knobs.len(), KNOBS.len());
-        for (path, v) in knob_values(&p) {
+        assert!(!knobs.is_empty());
+        for (path, v) in knob_values(&p, &knobs) {
             let k = knobs.iter().find(|k| k.path == path).unwrap();
             assert!(
                 v >= k.low && v <= k.high,
@@ -672,9 +885,15 @@ mod tests {
             );
         }
         let text = include_str!("../../pipelines/tables/occupant_surrogate.toml");
-        let again =
-            SurrogateParams::parse(&rewrite_values(text, &knob_values(&p)).unwrap(), "x").unwrap();
-        for ((_, a), (_, b)) in knob_values(&p).iter().zip(knob_values(&again)) {
+        let again = SurrogateParams::parse(
+            &rewrite_values(text, &knob_values(&p, &knobs)).unwrap(),
+            "x",
+        )
+        .unwrap();
+        for ((_, a), (_, b)) in knob_values(&p, &knobs)
+            .iter()
+            .zip(knob_values(&again, &knobs))
+        {
             assert!((a - b).abs() <= 1e-4 * a.abs());
         }
     }

@@ -42,6 +42,8 @@ pub struct Chest {
     pub max_deflection_m: PerSize,
     pub belt_share: f64,
     pub bag_share: f64,
+    /// Share of the wheel hub's or instrument panel's load on the sternum.
+    pub structure_share: f64,
     pub clip: ClipKind,
 }
 
@@ -62,6 +64,8 @@ pub struct Belt {
     pub lap_slack_m: f64,
     pub lap_stiffness: f64,
     pub damping: f64,
+    /// Webbing tightening over which the damping builds up to its full value (m).
+    pub damping_depth_m: f64,
     /// 0 = no load limiter.
     pub load_limit_n: f64,
 }
@@ -171,8 +175,12 @@ impl SurrogateParams {
         if !(i.step_s > 0.0 && i.output_step_s >= i.step_s && i.max_duration_s > 0.0) {
             return bad("integration: need 0 < step_s <= output_step_s and max_duration_s > 0");
         }
-        if !(0.0..=1.0).contains(&p.chest.belt_share) || !(0.0..=1.0).contains(&p.chest.bag_share) {
-            return bad("chest.belt_share and chest.bag_share must lie in [0, 1]");
+        let c = &p.chest;
+        if ![c.belt_share, c.bag_share, c.structure_share]
+            .iter()
+            .all(|s| (0.0..=1.0).contains(s))
+        {
+            return bad("chest.belt_share, bag_share and structure_share must lie in [0, 1]");
         }
         let positive = [
             p.chest.stiffness.f05,
@@ -187,6 +195,9 @@ impl SurrogateParams {
         ];
         if positive.iter().any(|x| x.is_nan() || *x <= 0.0) {
             return bad("stiffnesses must be positive");
+        }
+        if !(p.belt.damping >= 0.0 && p.belt.damping_depth_m >= 0.0) {
+            return bad("belt.damping and belt.damping_depth_m must be >= 0");
         }
         Ok(p)
     }

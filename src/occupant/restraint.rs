@@ -13,6 +13,11 @@ pub struct Contact {
     pub plateau_n: f64,
     /// Viscous damping while engaged (N·s/m); it never makes the force pull.
     pub damping: f64,
+    /// Deflection over which the damping builds up linearly to its full value (m); 0 = at
+    /// once. A damper that acts in full the instant a gap closes makes the force jump by c·v
+    /// at contact, a step no belt or chest shows: webbing and chest resist in proportion to
+    /// how far they are loaded (the Hunt–Crossley form of contact damping).
+    pub damping_depth_m: f64,
     /// Unloading stiffness as a multiple of the loading stiffness (1 = elastic).
     pub unload_ratio: f64,
     /// Travel along the plateau before the element bottoms out and stiffens again at its
@@ -34,6 +39,7 @@ impl Contact {
             stiffness,
             plateau_n: f64::INFINITY,
             damping: 0.0,
+            damping_depth_m: 0.0,
             unload_ratio: 1.0,
             stroke_m: f64::INFINITY,
         }
@@ -57,8 +63,10 @@ impl Contact {
         self
     }
 
-    pub fn with_damping(mut self, c: f64) -> Self {
+    /// Damping `c` (N·s/m) reached after `depth_m` of deflection (0: at once).
+    pub fn with_damping(mut self, c: f64, depth_m: f64) -> Self {
         self.damping = c;
+        self.damping_depth_m = depth_m.max(0.0);
         self
     }
 
@@ -85,7 +93,12 @@ impl Contact {
             let f = state.max_force - self.unload_ratio * self.stiffness * (state.max_defl - d);
             f.max(0.0)
         };
-        (engagement * (elastic + self.damping * v)).max(0.0)
+        let ramp = if self.damping_depth_m > 0.0 {
+            (d / self.damping_depth_m).min(1.0)
+        } else {
+            1.0
+        };
+        (engagement * (elastic + ramp * self.damping * v)).max(0.0)
     }
 }
 
@@ -106,6 +119,24 @@ mod tests {
         assert!((c.force(&mut s, 0.095, 0.0, 1.0) - 20.0).abs() < 1e-9);
         assert_eq!(c.force(&mut s, 0.08, 0.0, 1.0), 0.0);
         assert_eq!(c.force(&mut s, 0.10, 0.0, 0.5), 15.0);
+    }
+
+    #[test]
+    fn damping_builds_up_over_its_depth() {
+        let c = Contact::new(0.01, 1000.0).with_damping(100.0, 0.02);
+        let mut s = ContactState::default();
+        // 1 µm past the gap: 1 mN elastic plus 1/20,000 of the 500 N viscous force, not a step
+        let f0 = c.force(&mut s, 0.010_001, 5.0, 1.0);
+        assert!((f0 - (1e-3 + 500.0 * 1e-6 / 0.02)).abs() < 1e-9, "{f0}");
+        // half way through the depth: half the damping
+        let mut s = ContactState::default();
+        assert!((c.force(&mut s, 0.02, 5.0, 1.0) - (10.0 + 0.5 * 500.0)).abs() < 1e-9);
+        // beyond it: all of it
+        let mut s = ContactState::default();
+        assert!((c.force(&mut s, 0.05, 5.0, 1.0) - (40.0 + 500.0)).abs() < 1e-9);
+        // depth 0 keeps the old, immediate damping
+        let d = Contact::new(0.0, 1000.0).with_damping(100.0, 0.0);
+        assert!((d.force(&mut ContactState::default(), 1e-9, 5.0, 1.0) - 500.0).abs() < 1e-5);
     }
 
     #[test]

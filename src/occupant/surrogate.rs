@@ -134,6 +134,8 @@ pub struct Model {
     pub chest_depth_m: f64,
     pub belt_share: f64,
     pub bag_share: f64,
+    /// Share of the hub's or panel's load on the sternum.
+    pub structure_share: f64,
     pub clip: ClipKind,
     /// Shoulder belt on the upper torso.
     pub belt: Option<Contact>,
@@ -164,6 +166,8 @@ pub struct Response {
     pub hic36: Hic,
     pub chest_g: f64,
     pub chest_d_mm: f64,
+    /// Peak anterior chest load (N): the deflection before the cap is this over the stiffness.
+    pub chest_load_n: f64,
     pub peak_body_g: f64,
     pub fire_time_s: Option<f64>,
     pub max_body_travel_m: f64,
@@ -182,7 +186,7 @@ impl Model {
         let bag = cfg.airbag == Airbag::Available;
         let k_chest = p.chest.stiffness.get(cfg.size);
         // The belt, the bag and the wheel hub or panel load the torso through the chest: the
-        // share of their load on the sternum (all of the hub's) compresses it, so the torso's
+        // share of their load on the sternum compresses it, so the torso's
         // travel into them adds the chest deflection and the two act as springs in series.
         let series = |k: f64, share: f64| 1.0 / (1.0 / k + share / k_chest);
         // A deployed bag stands between the occupant and the wheel or panel: they are struck
@@ -196,14 +200,16 @@ impl Model {
             chest_depth_m: p.chest.max_deflection_m.get(cfg.size),
             belt_share: p.chest.belt_share,
             bag_share: p.chest.bag_share,
+            structure_share: p.chest.structure_share,
             clip: p.chest.clip,
             belt: belted.then(|| {
                 Contact::new(p.belt.slack_m, series(p.belt.stiffness, p.chest.belt_share))
                     .with_plateau(p.belt.load_limit_n)
-                    .with_damping(p.belt.damping)
+                    .with_damping(p.belt.damping, p.belt.damping_depth_m)
             }),
             lap: belted.then(|| {
-                Contact::new(p.belt.lap_slack_m, p.belt.lap_stiffness).with_damping(p.belt.damping)
+                Contact::new(p.belt.lap_slack_m, p.belt.lap_stiffness)
+                    .with_damping(p.belt.damping, p.belt.damping_depth_m)
             }),
             spine: Some((p.spine.stiffness, p.spine.damping)),
             knee: Some(
@@ -214,7 +220,7 @@ impl Model {
             body_contact: Some(
                 Contact::new(
                     geom.torso_gap_m * s + behind_bag,
-                    series(geom.torso_stiffness, 1.0),
+                    series(geom.torso_stiffness, p.chest.structure_share),
                 )
                 .with_plateau(geom.torso_plateau_n)
                 .with_stroke(geom.torso_stroke_m)
@@ -311,8 +317,10 @@ impl Model {
             let decel_b = (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) / self.body_kg;
             let decel_l = (f_lap + f_knee - f_spine) / self.lower_kg;
             let decel_h = (f_neck + f_head.max(f_bag_h)) / self.head_kg;
-            chest_load_max =
-                chest_load_max.max(self.belt_share * f_belt + f_body.max(self.bag_share * f_bag_b));
+            chest_load_max = chest_load_max.max(
+                self.belt_share * f_belt
+                    + (self.structure_share * f_body).max(self.bag_share * f_bag_b),
+            );
             max_ub = max_ub.max(ub);
             max_uh = max_uh.max(uh);
             if step % every == 0 {
@@ -337,6 +345,7 @@ impl Model {
                 .map_err(OccupantError::Signal)?,
             // the sternum cannot travel further than the chest is deep
             chest_d_mm: 1000.0 * (chest_load_max / self.chest_stiffness).min(self.chest_depth_m),
+            chest_load_n: chest_load_max,
             peak_body_g: body.peak(),
             fire_time_s: fire.map(|f| f.0),
             max_body_travel_m: max_ub,
@@ -375,6 +384,7 @@ mod tests {
             chest_depth_m: f64::INFINITY,
             belt_share: 1.0,
             bag_share: 1.0,
+            structure_share: 1.0,
             clip: ClipKind::Cumulative,
             belt: None,
             lap: None,
