@@ -1,5 +1,6 @@
 //! `fsm fit-occupant --training tests.csv`: real test results in place of the surrogate; and
-//! `fsm fit-occupant --check`: the surrogate-vs-target table of a parameter table.
+//! `fsm fit-occupant --check`: the surrogate-vs-target table of a parameter table (and of a
+//! calibration table of one's own).
 
 use std::fmt::Write;
 use std::path::Path;
@@ -16,6 +17,16 @@ fn fit(csv: &str) -> (std::process::Output, tempfile::TempDir) {
         .output()
         .unwrap();
     (out, dir)
+}
+
+/// `fsm fit-occupant --check <option> <file>` from the crate root.
+fn check_with(option: &str, file: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fsm"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["fit-occupant", "--check", option])
+        .arg(file)
+        .output()
+        .unwrap()
 }
 
 const HEADER: &str = "vehicle,size,seat,belt,airbag,delta_v_kph,peak_g,t_peak_ms,peak_disp_m,t_peak_disp_ms,hic15,hic36,chest_g,chest_d_mm\n";
@@ -103,14 +114,7 @@ fn check_prints_the_target_table_and_changes_nothing() {
     )
     .unwrap();
     std::fs::write(&table, &shipped).unwrap();
-    let run = |t: &Path| {
-        Command::new(env!("CARGO_BIN_EXE_fsm"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["fit-occupant", "--check", "--table"])
-            .arg(t)
-            .output()
-            .unwrap()
-    };
+    let run = |t: &Path| check_with("--table", t);
     let out = run(&table);
     assert!(
         out.status.success(),
@@ -157,14 +161,7 @@ fn a_calibration_table_of_ones_own_sets_the_bands() {
     let dir = tempfile::tempdir().unwrap();
     let cal = dir.path().join("cal.toml");
     let shipped = include_str!("../pipelines/tables/occupant_calibration.toml");
-    let check = |file: &Path| {
-        Command::new(env!("CARGO_BIN_EXE_fsm"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["fit-occupant", "--check", "--calibration"])
-            .arg(file)
-            .output()
-            .unwrap()
-    };
+    let check = |file: &Path| check_with("--calibration", file);
     // the shipped table as a file: every check passes
     std::fs::write(&cal, shipped).unwrap();
     let out = check(&cal);

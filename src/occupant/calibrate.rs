@@ -78,6 +78,14 @@ fn sim(
     Model::new(p, d.get(c.size), &c).run(pulse)
 }
 
+/// One occupant's runs on one pulse, in the four restraint states.
+struct Restraints {
+    belted_bag: Response,
+    belted_nobag: Response,
+    unbelted_bag: Response,
+    unbelted_nobag: Response,
+}
+
 /// Every plausibility check with the given parameters, against the shipped bands.
 pub fn checks(
     p: &SurrogateParams,
@@ -96,14 +104,34 @@ pub fn checks_against(
 ) -> Result<Vec<Check>, OccupantError> {
     use Airbag::{Available as Bag, Unavailable as NoBag};
     use Belt::{Belted, Unbelted};
-    let bb = sim(p, d, cfg(Size::M50, Belted, Bag), &pulses.barrier_56)?;
-    let bn = sim(p, d, cfg(Size::M50, Belted, NoBag), &pulses.barrier_56)?;
-    let ub = sim(p, d, cfg(Size::M50, Unbelted, Bag), &pulses.barrier_56)?;
-    let un = sim(p, d, cfg(Size::M50, Unbelted, NoBag), &pulses.barrier_56)?;
-    let un48 = sim(p, d, cfg(Size::M50, Unbelted, NoBag), &pulses.barrier_48)?;
-    let ub48 = sim(p, d, cfg(Size::M50, Unbelted, Bag), &pulses.barrier_48)?;
+    // The 50th male driver in all four restraint states on every pulse of the severity ladder
+    // (24, 32, 40, 48, 56 km/h): the 48 and 56 km/h point checks and the ordering checks read
+    // these runs, so each is simulated once.
+    let ladder: Vec<&CompartmentPulse> = pulses
+        .severity
+        .iter()
+        .map(|(_, pulse)| pulse)
+        .chain([&pulses.barrier_48, &pulses.barrier_56])
+        .collect();
+    let mut runs = Vec::with_capacity(ladder.len());
+    for pulse in &ladder {
+        let run = |belt, bag| sim(p, d, cfg(Size::M50, belt, bag), pulse);
+        runs.push(Restraints {
+            belted_bag: run(Belted, Bag)?,
+            belted_nobag: run(Belted, NoBag)?,
+            unbelted_bag: run(Unbelted, Bag)?,
+            unbelted_nobag: run(Unbelted, NoBag)?,
+        });
+    }
+    let (at48, at56) = (&runs[runs.len() - 2], &runs[runs.len() - 1]);
+    let (bb, bn, ub, un) = (
+        &at56.belted_bag,
+        &at56.belted_nobag,
+        &at56.unbelted_bag,
+        &at56.unbelted_nobag,
+    );
+    let (m48, ub48, un48) = (&at48.belted_bag, &at48.unbelted_bag, &at48.unbelted_nobag);
     let f48 = sim(p, d, cfg(Size::F05, Belted, Bag), &pulses.barrier_48)?;
-    let m48 = sim(p, d, cfg(Size::M50, Belted, Bag), &pulses.barrier_48)?;
     let pb = sim(
         p,
         d,
@@ -154,7 +182,7 @@ pub fn checks_against(
                 bb.chest_d_mm,
                 "driver_bag_chest_d_mm",
             )?,
-            &bb,
+            bb,
             p,
         ),
         point(
@@ -224,7 +252,7 @@ pub fn checks_against(
                 ub48.chest_d_mm,
                 "fmvss208_unbelted_bag_chest_d_mm",
             )?,
-            &ub48,
+            ub48,
             p,
         ),
         row(
@@ -298,50 +326,35 @@ pub fn checks_against(
     // the whole crash population, not only at the NCAP speed, and most field exposure lies
     // well below it.
     let risk = injury_model()?;
-    let p3 = |size: Size, r: &Response| -> Result<f64, OccupantError> {
+    let p3 = |r: &Response| -> Result<f64, OccupantError> {
         let h = risk
-            .case(size, r.hic15.value, r.hic36.value, r.chest_g, r.chest_d_mm)
+            .case(
+                Size::M50,
+                r.hic15.value,
+                r.hic36.value,
+                r.chest_g,
+                r.chest_d_mm,
+            )
             .map_err(|e| OccupantError::Calibration(e.to_string()))?;
         let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
         Ok(at_least_3(&h.head).max(at_least_3(&h.chest)))
     };
-    let mut prev: Option<Response> = None;
-    let mut rising = true;
-    // the largest ratio over speeds and occupants: belted/unbelted with and without bag, bag/no
-    // bag unbelted
+    // the largest ratio over the speeds: belted/unbelted with and without bag, bag/no bag
+    // unbelted. Only the 50th male driver, the NCAP dummy: other sizes and the right front seat
+    // do not keep the order at low speeds (README, models-occupant-injury: the unbelted
+    // passenger without air bag strikes nothing at 24 km/h, the belted chest reads high there).
     let (mut belt_bag, mut belt_nobag, mut bag_unbelted) = (0.0f64, 0.0f64, 0.0f64);
-    let ladder: Vec<(f64, CompartmentPulse)> = pulses
-        .severity
-        .iter()
-        .cloned()
-        .chain([
-            (48.0, pulses.barrier_48.clone()),
-            (56.0, pulses.barrier_56.clone()),
-        ])
-        .collect();
-    for (seat, size) in LADDER_OCCUPANTS {
-        for (_, pulse) in &ladder {
-            let run = |belt, bag| {
-                let r = sim(p, d, seat_cfg(*seat, *size, belt, bag), pulse)?;
-                Ok::<_, OccupantError>((p3(*size, &r)?, r))
-            };
-            let (pr, r) = run(Belted, Bag)?;
-            let (prn, _) = run(Belted, NoBag)?;
-            let (pu, _) = run(Unbelted, Bag)?;
-            let (pun, _) = run(Unbelted, NoBag)?;
-            belt_bag = belt_bag.max(pr / pu.max(1e-12));
-            belt_nobag = belt_nobag.max(prn / pun.max(1e-12));
-            bag_unbelted = bag_unbelted.max(pu / pun.max(1e-12));
-            if (*seat, *size) == (Seat::Driver, Size::M50) {
-                if let Some(q) = &prev {
-                    rising &= r.hic36.value > q.hic36.value
-                        && r.chest_g > q.chest_g
-                        && r.chest_d_mm > q.chest_d_mm;
-                }
-                prev = Some(r);
-            }
-        }
+    for r in &runs {
+        let (pr, prn) = (p3(&r.belted_bag)?, p3(&r.belted_nobag)?);
+        let (pu, pun) = (p3(&r.unbelted_bag)?, p3(&r.unbelted_nobag)?);
+        belt_bag = belt_bag.max(pr / pu.max(1e-12));
+        belt_nobag = belt_nobag.max(prn / pun.max(1e-12));
+        bag_unbelted = bag_unbelted.max(pu / pun.max(1e-12));
     }
+    let rising = runs.windows(2).all(|w| {
+        let (q, r) = (&w[0].belted_bag, &w[1].belted_bag);
+        r.hic36.value > q.hic36.value && r.chest_g > q.chest_g && r.chest_d_mm > q.chest_d_mm
+    });
     let speeds = "car barrier 24-56 km/h, m50 driver";
     out.extend([
         row(
@@ -380,12 +393,6 @@ pub fn checks_against(
     Ok(out)
 }
 
-/// The occupants of the every-speed ordering checks: the 50th male driver, the NCAP
-/// dummy. Other sizes and the right front seat do not keep the order at low speeds (README,
-/// models-occupant-injury: the unbelted passenger without air bag strikes nothing at 24 km/h,
-/// and the belted chest reads high there), so they are not yet checked.
-const LADDER_OCCUPANTS: &[(Seat, Size)] = &[(Seat::Driver, Size::M50)];
-
 /// The shipped risk curves and harm weights (the pipeline's defaults), loaded once: the
 /// severity-wide ordering checks read P(AIS 3+) through them.
 fn injury_model() -> Result<&'static crate::injury::HarmModel, OccupantError> {
@@ -422,88 +429,57 @@ pub struct Knob {
     pub high: f64,
 }
 
+/// A knob from its field path: the dotted path in the parameter file is the same path, so it is
+/// written once.
 macro_rules! knob {
-    ($path:literal, $($field:ident).+) => {
-        KnobAccess { path: $path, get: |p| &mut p.$($field).+ }
+    ($first:ident $(. $rest:ident)+) => {
+        KnobAccess {
+            path: concat!(stringify!($first) $(, ".", stringify!($rest))+),
+            get: |p| &mut p.$first $(. $rest)+,
+        }
     };
 }
 
 /// The knobs, in calibration order.
 pub const KNOBS: &[KnobAccess] = &[
-    knob!("belt.stiffness", belt.stiffness),
-    knob!("belt.slack_m", belt.slack_m),
-    knob!("belt.damping", belt.damping),
-    knob!("neck.stiffness", neck.stiffness),
-    knob!("neck.travel_m", neck.travel_m),
-    knob!("neck.stop_stiffness", neck.stop_stiffness),
-    knob!("neck.damping", neck.damping),
-    knob!("chest.belt_share", chest.belt_share),
-    knob!("chest.bag_share", chest.bag_share),
-    knob!("chest.structure_share", chest.structure_share),
-    knob!("spine.stiffness", spine.stiffness),
-    knob!(
-        "seat.driver.bag_head_stiffness",
-        seat.driver.bag_head_stiffness
-    ),
-    knob!(
-        "seat.driver.bag_torso_plateau_n",
-        seat.driver.bag_torso_plateau_n
-    ),
-    knob!("seat.driver.head_plateau_n", seat.driver.head_plateau_n),
-    knob!("seat.driver.head_gap_m", seat.driver.head_gap_m),
-    knob!("seat.driver.torso_plateau_n", seat.driver.torso_plateau_n),
-    knob!("seat.driver.torso_stroke_m", seat.driver.torso_stroke_m),
-    knob!("seat.driver.torso_gap_m", seat.driver.torso_gap_m),
-    knob!(
-        "seat.driver.bag_head_plateau_n",
-        seat.driver.bag_head_plateau_n
-    ),
-    knob!("seat.driver.bag_head_gap_m", seat.driver.bag_head_gap_m),
-    knob!("seat.driver.bag_residual_m", seat.driver.bag_residual_m),
-    knob!(
-        "seat.right_front.bag_residual_m",
-        seat.right_front.bag_residual_m
-    ),
-    knob!(
-        "seat.right_front.bag_head_stiffness",
-        seat.right_front.bag_head_stiffness
-    ),
-    knob!(
-        "seat.right_front.bag_torso_plateau_n",
-        seat.right_front.bag_torso_plateau_n
-    ),
-    knob!(
-        "seat.right_front.head_plateau_n",
-        seat.right_front.head_plateau_n
-    ),
-    knob!(
-        "seat.right_front.bag_head_plateau_n",
-        seat.right_front.bag_head_plateau_n
-    ),
-    knob!(
-        "seat.right_front.bag_head_gap_m",
-        seat.right_front.bag_head_gap_m
-    ),
-    knob!("seat.right_front.head_gap_m", seat.right_front.head_gap_m),
-    knob!("size_gap_scale.f05", size_gap_scale.f05),
-    knob!("chest.stiffness.f05", chest.stiffness.f05),
-    knob!("chest.stiffness.m50", chest.stiffness.m50),
-    knob!("belt.lap_stiffness", belt.lap_stiffness),
-    knob!("knee.gap_m", knee.gap_m),
-    knob!("knee.plateau_n", knee.plateau_n),
-    knob!("airbag.inflate_s", airbag.inflate_s),
-    knob!(
-        "seat.driver.bag_torso_stiffness",
-        seat.driver.bag_torso_stiffness
-    ),
-    knob!(
-        "seat.right_front.bag_torso_stiffness",
-        seat.right_front.bag_torso_stiffness
-    ),
-    knob!(
-        "seat.right_front.bag_torso_gap_m",
-        seat.right_front.bag_torso_gap_m
-    ),
+    knob!(belt.stiffness),
+    knob!(belt.slack_m),
+    knob!(belt.damping),
+    knob!(neck.stiffness),
+    knob!(neck.travel_m),
+    knob!(neck.stop_stiffness),
+    knob!(neck.damping),
+    knob!(chest.belt_share),
+    knob!(chest.bag_share),
+    knob!(chest.structure_share),
+    knob!(spine.stiffness),
+    knob!(seat.driver.bag_head_stiffness),
+    knob!(seat.driver.bag_torso_plateau_n),
+    knob!(seat.driver.head_plateau_n),
+    knob!(seat.driver.head_gap_m),
+    knob!(seat.driver.torso_plateau_n),
+    knob!(seat.driver.torso_stroke_m),
+    knob!(seat.driver.torso_gap_m),
+    knob!(seat.driver.bag_head_plateau_n),
+    knob!(seat.driver.bag_head_gap_m),
+    knob!(seat.driver.bag_residual_m),
+    knob!(seat.right_front.bag_residual_m),
+    knob!(seat.right_front.bag_head_stiffness),
+    knob!(seat.right_front.bag_torso_plateau_n),
+    knob!(seat.right_front.head_plateau_n),
+    knob!(seat.right_front.bag_head_plateau_n),
+    knob!(seat.right_front.bag_head_gap_m),
+    knob!(seat.right_front.head_gap_m),
+    knob!(size_gap_scale.f05),
+    knob!(chest.stiffness.f05),
+    knob!(chest.stiffness.m50),
+    knob!(belt.lap_stiffness),
+    knob!(knee.gap_m),
+    knob!(knee.plateau_n),
+    knob!(airbag.inflate_s),
+    knob!(seat.driver.bag_torso_stiffness),
+    knob!(seat.right_front.bag_torso_stiffness),
+    knob!(seat.right_front.bag_torso_gap_m),
 ];
 
 /// The knobs `table` gives a range, in [`KNOBS`] order: calibration moves those and leaves
@@ -680,8 +656,8 @@ impl CostFunction for Objective<'_> {
     }
 }
 
-/// Tune [`KNOBS`] inside their ranges from `base` by Nelder–Mead on logit coordinates;
-/// returns the calibrated parameters and the final cost.
+/// Tune the knobs `table` gives a range (see [`knobs`]) inside those ranges from `base` by
+/// Nelder–Mead on logit coordinates; returns the calibrated parameters and the final cost.
 pub fn calibrate(
     base: &SurrogateParams,
     dummies: &DummyTable,

@@ -9,18 +9,10 @@ use super::mle::{Sample, Value};
 
 /// sup |F̂_w(x) − F(x)| over the exact rows (`None` without exact rows).
 pub fn weighted_ks(s: &Sample, d: &Dist) -> Option<f64> {
-    let mut pts: Vec<(f64, f64)> = s
-        .obs
-        .iter()
-        .filter_map(|o| match o.value {
-            Value::Exact(x) => Some((x, o.weight)),
-            Value::Interval(..) => None,
-        })
-        .collect();
+    let pts = s.exact_sorted();
     if pts.is_empty() {
         return None;
     }
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total: f64 = pts.iter().map(|p| p.1).sum();
     let mut below = 0.0;
     let mut dmax: f64 = 0.0;
