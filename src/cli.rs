@@ -33,4 +33,8 @@ pub enum Command {
     FitOccupant(cmd::fit_occupant::FitOccupantArgs),
     /// Rebuild the validation report from a run's existing outputs.
     Report(cmd::report::ReportArgs),
+    /// Fit the field-fitted quantities on the fit years and write their table.
+    Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Harm totals of a finished run on finer and coarser speed grids.
+    Converge(cmd::converge::ConvergeArgs),
 }

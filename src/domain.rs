@@ -2,7 +2,8 @@
 //!
 //! Every stage names categories by the same lowercase strings (they are the Parquet values, so
 //! BI tools group on them directly). The grid of cases follows from the level lists, which are
-//! pipeline settings; with the defaults it has the methodology's 1,008 cases.
+//! pipeline settings; the methodology's grid of 1,008 cases has 7 speeds, the default 10
+//! (1,440 cases).
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -196,7 +197,7 @@ impl Default for GridLevels {
             sizes: Size::ALL.to_vec(),
             belts: Belt::ALL.to_vec(),
             airbags: Airbag::ALL.to_vec(),
-            n_speeds: 7,
+            n_speeds: 10,
         }
     }
 }
@@ -267,12 +268,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_grid_has_the_methodologys_1008_cases() {
-        let g = GridLevels::default();
+    fn the_methodologys_grid_has_1008_cases() {
+        let g = GridLevels {
+            n_speeds: 7,
+            ..GridLevels::default()
+        };
         // 2 single configs + 4 head-on pairs = 6 crash configurations.
         assert_eq!(g.crash_configs().len(), 6);
         let cases = g.cases();
-        assert_eq!(cases.len(), 6 * 7 * 2 * 3 * 2 * 2);
+        assert_eq!(cases.len(), 1008);
+        assert_eq!(GridLevels::default().cases().len(), 6 * 10 * 2 * 3 * 2 * 2);
         let mut ids: Vec<u32> = cases.iter().map(|c| c.case_id).collect();
         ids.dedup();
         assert_eq!(ids.len(), cases.len());

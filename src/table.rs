@@ -219,6 +219,15 @@ impl<'a> Columns<'a> {
         Ok(ca.iter().collect())
     }
 
+    /// A boolean column, nulls as `None`.
+    pub fn bool(&self, name: &str) -> Result<Vec<Option<bool>>, TableError> {
+        let col = self.column(name)?;
+        let ca = col
+            .bool()
+            .map_err(|_| self.wrong_type(name, "a boolean", col.dtype()))?;
+        Ok(ca.iter().collect())
+    }
+
     /// A string column, nulls as `None`.
     pub fn str(&self, name: &str) -> Result<Vec<Option<String>>, TableError> {
         let col = self.column(name)?;

@@ -352,6 +352,7 @@ fn occupants_schema_is_the_agreed_one() {
         ("sex", "str"),
         ("age", "i32"),
         ("mais", "i32"),
+        ("fatal", "bool"),
         // Why a value is missing (SAS missing codes; `indistinct` from CSV): cds::sas::missing.
         ("mais_missing", "str"),
         ("height_cm_missing", "str"),

@@ -4,8 +4,9 @@
 mod harm_fixture;
 
 use fsm::domain::{Case, Label};
+use fsm::field_fit::FieldCalibration;
 use fsm::harm::{self, HarmSettings};
-use harm_fixture::{fixture, harm_map, partner_of, N};
+use harm_fixture::{fixture, harm_map, partner_of, BANDS, N};
 use polars::prelude::*;
 
 fn rel_close(a: f64, b: f64, tol: f64) -> bool {
@@ -21,13 +22,8 @@ fn group_filter<'a>(m: &'a str, v: &'a str, w: &'a str) -> impl Fn(&Case) -> boo
 }
 
 fn run_default(f: &harm_fixture::Fixture) -> harm::HarmTables {
-    harm::run(
-        &HarmSettings::default(),
-        &f.case_weights(),
-        &f.harm_vectors(),
-        &f.field_mais(7),
-    )
-    .unwrap()
+    let cal = FieldCalibration::embedded();
+    harm::run(&HarmSettings::default(), &f.tables(7).inputs(&cal)).unwrap()
 }
 
 #[test]
@@ -121,7 +117,9 @@ fn validation_compares_every_field_row() {
     for i in 0..v.height() {
         let (m, f) = (model[i].unwrap(), fs[i].unwrap());
         assert!((d[i].unwrap() - (m - f)).abs() < 1e-15);
-        let expect = lo[i].unwrap() <= m && m <= hi[i].unwrap();
+        // the stated tolerance of the interval check
+        let tol = harm::dose::INTERVAL_TOLERANCE;
+        let expect = lo[i].unwrap() - tol <= m && m <= hi[i].unwrap() + tol;
         assert_eq!(inside.get(i), Some(expect), "row {i}");
         n_in += expect as usize;
     }
@@ -140,7 +138,8 @@ fn validation_compares_every_field_row() {
             let i = 7 * g + k;
             let above: f64 = (7 * g + k..7 * g + 7).map(|j| model[j].unwrap()).sum();
             assert!((mge[i].unwrap() - above).abs() < 1e-12, "row {i}");
-            let expect = lo_ge[i].unwrap() <= above && above <= hi_ge[i].unwrap();
+            let tol = harm::dose::INTERVAL_TOLERANCE;
+            let expect = lo_ge[i].unwrap() - tol <= above && above <= hi_ge[i].unwrap() + tol;
             assert_eq!(inside_ge.get(i), Some(expect), "row {i}");
         }
         assert!((mge[7 * g].unwrap() - 1.0).abs() < 1e-12);
@@ -152,7 +151,20 @@ fn validation_compares_every_field_row() {
         "unknown_share" => [0.0], "at_least_share" => [0.2], "at_least_se" => [0.01],
         "at_least_ci_lo" => [0.18], "at_least_ci_hi" => [0.22])
     .unwrap();
-    let v2 = harm::validation_table(&t.harm, &field.vstack(&extra).unwrap()).unwrap();
+    let extra = extra
+        .lazy()
+        .with_columns([lit("all").alias("sample"), lit("2005-2006").alias("years")])
+        .select(
+            field
+                .get_column_names()
+                .iter()
+                .map(|c| polars::prelude::col(c.as_str()))
+                .collect::<Vec<_>>(),
+        )
+        .collect()
+        .unwrap();
+    let v2 = harm::validation_table(&t.harm, &field.vstack(&extra).unwrap(), "all", "in_sample")
+        .unwrap();
     assert_eq!(v2.height(), field.height() + 1);
     let last = v2.height() - 1;
     assert!(v2
@@ -174,9 +186,18 @@ fn validation_compares_every_field_row() {
 #[test]
 fn bad_inputs_are_errors_naming_table_and_place() {
     let f = fixture(5);
-    let (cw, hv, fm) = (f.case_weights(), f.harm_vectors(), f.field_mais(1));
+    let (cw, hv) = (f.case_weights(), f.harm_vectors());
     let s = HarmSettings::default();
-    let err = |cw: &DataFrame, hv: &DataFrame| harm::run(&s, cw, hv, &fm).unwrap_err().to_string();
+    let cal = FieldCalibration::embedded();
+    let base = f.tables(1);
+    let err = |cw: &DataFrame, hv: &DataFrame| {
+        let inputs = harm::HarmInputs {
+            case_weights: cw,
+            harm_vectors: hv,
+            ..base.inputs(&cal)
+        };
+        harm::run(&s, &inputs).unwrap_err().to_string()
+    };
 
     let e = err(&cw, &hv.slice(1, hv.height() - 1));
     assert!(e.contains("harm_vectors") && e.contains("case_id 1"), "{e}");
@@ -309,7 +330,8 @@ fn rate_settings_flow_through_the_stage() {
     let f = fixture(7);
     let mut s = HarmSettings::default();
     s.weights.airbag_rate = Some(1.0);
-    let t = harm::run(&s, &f.case_weights(), &f.harm_vectors(), &f.field_mais(1)).unwrap();
+    let cal = FieldCalibration::embedded();
+    let t = harm::run(&s, &f.tables(1).inputs(&cal)).unwrap();
     let bag = t.case_weights.column("airbag").unwrap().str().unwrap();
     let p = t.case_weights.column("p").unwrap().f64().unwrap();
     for (b, p) in bag.iter().zip(p.iter()) {
@@ -531,4 +553,148 @@ fn change_table_columns_partition_the_total() {
         .unwrap()
         .into_no_null_iter()
         .all(|x| x == 0.0));
+}
+
+#[test]
+fn expected_deaths_are_the_mais_distribution_times_the_calibration_table() {
+    let f = fixture(11);
+    let cal = FieldCalibration::embedded();
+    let t = harm::run(&HarmSettings::default(), &f.tables(3).inputs(&cal)).unwrap();
+    let deaths = t.harm.column("expected_deaths").unwrap().f64().unwrap();
+    let map = harm_map(&t.harm);
+    // Recompute the total environment's deaths at each level by a loop over cases and bands.
+    for k in 0..7usize {
+        let mut want = 0.0;
+        for ((c, p), s) in f.cases.iter().zip(&f.p).zip(&f.s) {
+            let fr = f.band_fractions(c);
+            let d: f64 = (0..4).map(|b| fr[b] * cal.death.p(k as u8, b)).sum();
+            want += N * p * s[k] * d;
+        }
+        let row = (0..t.harm.height())
+            .find(|&i| {
+                let m = t.harm.column("mode").unwrap().str().unwrap().get(i);
+                let v = t.harm.column("vehicle").unwrap().str().unwrap().get(i);
+                let l = t.harm.column("mais").unwrap().i32().unwrap().get(i);
+                m == Some("all") && v == Some("all") && l == Some(k as i32)
+            })
+            .unwrap();
+        let got = deaths.get(row).unwrap();
+        assert!(rel_close(got, want, 1e-12), "MAIS {k}: {got} vs {want}");
+        // Deaths at a level never exceed the occupants at that level.
+        assert!(got <= map[&("all".into(), "all".into(), "all".into(), k as i32)].0 + 1e-9);
+    }
+    assert!(
+        cal.death.p(6, 3) > 0.9,
+        "MAIS 6 is nearly always fatal in the field"
+    );
+}
+
+/// The band integration on a planted case grid: every case's weight is split over the bands by
+/// its planted fractions, so the model's MAIS 3+ share in a band × belt cell is a weighted mean
+/// with a known answer, computed here by a loop.
+#[test]
+fn dose_response_integrates_each_band_over_the_cases_severity_intervals() {
+    let f = fixture(12);
+    let cal = FieldCalibration::embedded();
+    let t = harm::run(&HarmSettings::default(), &f.tables(4).inputs(&cal)).unwrap();
+    let d = &t.dose_response;
+    assert_eq!(d.height(), f.field_dose().height());
+    let s = |c: &str| d.column(c).unwrap().str().unwrap().clone();
+    let (band, belt, outcome) = (s("band"), s("belt"), s("outcome"));
+    let model = d.column("model_share").unwrap().f64().unwrap();
+    let inside = d.column("in_interval").unwrap().bool().unwrap();
+    let rel = s("fit_relation");
+    let mut checked = 0;
+    for i in 0..d.height() {
+        let (b, bl, o) = (
+            band.get(i).unwrap(),
+            belt.get(i).unwrap(),
+            outcome.get(i).unwrap(),
+        );
+        let (mut num, mut den) = (0.0, 0.0);
+        for ((c, p), sv) in f.cases.iter().zip(&f.p).zip(&f.s) {
+            if bl != "all" && c.belt.as_str() != bl {
+                continue;
+            }
+            let fr = f.band_fractions(c);
+            for (k, fb) in fr.iter().enumerate() {
+                if b != "all" && BANDS[k] != b {
+                    continue;
+                }
+                let outcome_p = if o == "death" {
+                    (0..7).map(|m| sv[m] * cal.death.p(m as u8, k)).sum::<f64>()
+                } else {
+                    sv[3..].iter().sum::<f64>()
+                };
+                num += p * fb * outcome_p;
+                den += p * fb;
+            }
+        }
+        let got = model.get(i).unwrap();
+        assert!(
+            rel_close(got, num / den, 1e-12),
+            "{b}/{bl}/{o}: {got} vs {}",
+            num / den
+        );
+        assert_eq!(inside.get(i), Some((0.03..=0.07).contains(&got)));
+        assert_eq!(rel.get(i), Some("in_sample"));
+        checked += 1;
+    }
+    assert_eq!(checked, 5 * 3 * 2);
+    // The fixture's harm worsens with speed: MAIS 3+ rises over the lower bands (it saturates
+    // near 1 in the top two).
+    let m3 = |b: &str| {
+        (0..d.height())
+            .find(|&i| {
+                band.get(i) == Some(b)
+                    && belt.get(i) == Some("all")
+                    && outcome.get(i) == Some("mais3plus")
+            })
+            .map(|i| model.get(i).unwrap())
+            .unwrap()
+    };
+    let rising: Vec<f64> = BANDS.iter().map(|b| m3(b)).collect();
+    assert!(rising[..3].windows(2).all(|w| w[0] < w[1]), "{rising:?}");
+    assert!(rising[3] > rising[1], "{rising:?}");
+}
+
+#[test]
+fn a_rate_scenarios_shift_table_explains_its_change_table() {
+    let f = fixture(13);
+    let cal = FieldCalibration::embedded();
+    let tables = f.tables(5);
+    let base = harm::run(&HarmSettings::default(), &tables.inputs(&cal)).unwrap();
+    let mut s = HarmSettings::default();
+    s.weights.belt_rate = Some(0.97);
+    let scen = harm::run(&s, &tables.inputs(&cal)).unwrap();
+    let shift =
+        harm::shift_table(&base.case_weights, &scen.case_weights, &f.harm_vectors()).unwrap();
+    let ch = harm::change_table(&scen.harm, &base.harm).unwrap();
+    let label = ch.column("column").unwrap().str().unwrap();
+    let change = ch.column("change").unwrap().f64().unwrap();
+    let sc = shift.column("change").unwrap().f64().unwrap();
+    let (before, after) = (
+        shift.column("share_before").unwrap().f64().unwrap(),
+        shift.column("share_after").unwrap().f64().unwrap(),
+    );
+    let moved = shift
+        .column("moved_occupants")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(0)
+        .unwrap();
+    assert!(moved > 0.0);
+    let total: Vec<f64> = (0..ch.height())
+        .filter(|&i| label.get(i) == Some("total"))
+        .map(|i| change.get(i).unwrap())
+        .collect();
+    for (k, t) in total.iter().enumerate() {
+        let c = sc.get(k).unwrap();
+        assert!((c - t).abs() < 1e-6 * N, "MAIS {k}: {c} vs {t}");
+        let by_shares = moved * (after.get(k).unwrap() - before.get(k).unwrap());
+        assert!((c - by_shares).abs() < 1e-6 * N);
+    }
+    // Belts lower the fixture's severe levels: the moved occupants are less often MAIS 6.
+    assert!(after.get(6).unwrap() < before.get(6).unwrap());
 }

@@ -26,7 +26,7 @@ fn occupant_and_injury_stages_cover_every_case() {
     };
     let t = run(&settings, &vs, &grid, &sweep.pulse_features, &base, &bar).unwrap();
     assert_eq!(t.approx_fits.height(), 48 * 4);
-    assert_eq!(t.occupant_response.height(), 1008);
+    assert_eq!(t.occupant_response.height(), grid.cases().len());
     assert!(t.plausibility.height() > 10);
 
     let p = Path::new("approx_fits.parquet");
@@ -60,7 +60,7 @@ fn occupant_and_injury_stages_cover_every_case() {
     assert!(hic.iter().all(|h| h.is_finite() && *h > 0.0));
 
     let hv = fsm::injury::run(&Default::default(), &t.occupant_response).unwrap();
-    assert_eq!(hv.height(), 1008);
+    assert_eq!(hv.height(), grid.cases().len());
     let c = Columns::new(&hv, Path::new("harm_vectors.parquet"));
     let s: Vec<Vec<f64>> = (0..7)
         .map(|k| c.f64_required(&format!("s{k}")).unwrap())

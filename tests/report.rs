@@ -38,6 +38,8 @@ fn setup(dir: &Path) -> Pipeline {
     write_parquet(out.join(files::CASE_WEIGHTS), &mut f.case_weights()).unwrap();
     write_parquet(out.join(files::HARM_VECTORS), &mut f.harm_vectors()).unwrap();
     write_parquet(out.join(files::FIELD_MAIS), &mut f.field_mais(3)).unwrap();
+    write_parquet(out.join(files::FIELD_DOSE), &mut f.field_dose()).unwrap();
+    write_parquet(out.join(files::CASE_BANDS), &mut f.case_bands()).unwrap();
     p
 }
 
@@ -57,6 +59,14 @@ fn upstream_stats(
             (
                 files::FIELD_MAIS.into(),
                 pipeline::Output::Table(f.field_mais(3)),
+            ),
+            (
+                files::FIELD_DOSE.into(),
+                pipeline::Output::Table(f.field_dose()),
+            ),
+            (
+                files::CASE_BANDS.into(),
+                pipeline::Output::Table(f.case_bands()),
             ),
         ])
     })?;
@@ -145,6 +155,9 @@ fn harm_scenarios_and_report_run_end_to_end() {
         "Car occupants worse off",
         "AIS 3–6 rising with LTV share",
         "helping the LTV",
+        "Dose-response: injury by crash severity and restraint",
+        "What the simulated body regions account for",
+        "Where `belts-90` moves occupants",
     ] {
         assert!(html.contains(needle), "report.html lacks {needle}");
     }

@@ -10,8 +10,6 @@ mod common;
 use fsm::cds::sas::fixture;
 use fsm::cds::sas::missing::OCCUPANT_MISSING;
 use fsm::cds::{self, IngestTables, SubsetSettings};
-use fsm::domain::GridLevels;
-use fsm::stats::{self, StatsSettings};
 use indicatif::ProgressBar;
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
@@ -224,17 +222,7 @@ fn sas_inputs_give_the_csv_tables_2005_2011() {
     assert_same_tables(csv, &sas, &YEARS, "SAS 2005-2011");
 
     // The statistics stage on either occupant table: same field MAIS tables, CPTs and weights.
-    let stats = |occ: &DataFrame| {
-        stats::run(
-            &StatsSettings::default(),
-            &GridLevels::default(),
-            occ,
-            None,
-            YEARS.len(),
-            &ProgressBar::hidden(),
-        )
-        .unwrap()
-    };
+    let stats = |occ: &DataFrame| common::stats_default(occ, &YEARS);
     let (a, b) = (stats(&csv.occupants), stats(&sas.occupants));
     assert!(a.field_mais.height() > 0);
     assert!(

@@ -133,13 +133,36 @@ fn planted(n_clusters: usize, seed: u64) -> DataFrame {
             s("sex"),
             Column::new("age".into(), vec![Some(40i32); n]),
             Column::new("mais".into(), mais),
+            Column::new("fatal".into(), vec![Some(false); n]),
         ],
     )
     .unwrap()
 }
 
+fn try_run(
+    df: &DataFrame,
+    s: &StatsSettings,
+    pf: Option<&DataFrame>,
+) -> Result<stats::StatsTables, stats::StatsError> {
+    let v = fsm::vehicle::VehicleSettings::default();
+    let speeds = stats::speed::Speeds {
+        single: v.barrier_speeds_kph.clone(),
+        headon: v.headon_speeds_kph.clone(),
+    };
+    let years: fsm::years::Years = "2005-2006".parse().unwrap();
+    let validation = stats::ValidationSettings::default();
+    let inputs = stats::StatsInputs {
+        occupants: df,
+        pulse_features: pf,
+        years: &years,
+        validation: &validation,
+        impact_speeds: &speeds,
+    };
+    stats::run(s, &GridLevels::default(), &inputs, &ProgressBar::hidden())
+}
+
 fn run(df: &DataFrame, s: &StatsSettings, pf: Option<&DataFrame>) -> stats::StatsTables {
-    stats::run(s, &GridLevels::default(), df, pf, 2, &ProgressBar::hidden()).unwrap()
+    try_run(df, s, pf).unwrap()
 }
 
 fn strs(df: &DataFrame, c: &str) -> Vec<String> {
@@ -163,11 +186,11 @@ fn f64s(df: &DataFrame, c: &str) -> Vec<Option<f64>> {
 }
 
 #[test]
-fn case_weights_are_1008_rows_summing_to_one_and_equal_the_product_of_the_cpt() {
+fn case_weights_cover_the_grid_summing_to_one_and_equal_the_product_of_the_cpt() {
     let df = planted(60, 1);
     let t = run(&df, &StatsSettings::default(), None);
     let w = &t.case_weights;
-    assert_eq!(w.height(), 1008);
+    assert_eq!(w.height(), GridLevels::default().cases().len());
     let names: Vec<&str> = w.get_column_names().iter().map(|s| s.as_str()).collect();
     assert_eq!(
         names,
@@ -179,6 +202,8 @@ fn case_weights_are_1008_rows_summing_to_one_and_equal_the_product_of_the_cpt() 
             "speed_index",
             "impact_speed_kph",
             "delta_v_kph",
+            "severity_lo_kph",
+            "severity_hi_kph",
             "seat",
             "size",
             "belt",
@@ -548,6 +573,8 @@ fn field_tables_have_seven_shares_per_group_with_design_based_errors() {
     assert_eq!(
         names,
         [
+            "sample",
+            "years",
             "mode",
             "vehicle",
             "partner",
@@ -653,6 +680,7 @@ fn simulated_delta_vs_come_from_pulse_features_when_given() {
         "closing_speed_kph" => keys.iter().map(|k| 20.0 + 8.0 * k.speed_index as f64).collect::<Vec<_>>(),
         "mass_kg" => vec![1500.0; keys.len()],
         "delta_v_kph" => keys.iter().map(|k| 22.0 + 9.0 * k.speed_index as f64).collect::<Vec<_>>(),
+        "crash_delta_v_kph" => keys.iter().map(|k| 19.0 + 8.0 * k.speed_index as f64).collect::<Vec<_>>(),
     )
     .unwrap();
     let t = run(&df, &StatsSettings::default(), Some(&pf));
@@ -661,8 +689,34 @@ fn simulated_delta_vs_come_from_pulse_features_when_given() {
         .iter()
         .filter(|s| !s.is_empty())
         .all(|s| s == "pulse_features"));
+    // The default severity is the crash-phase velocity change; the bins follow it.
     let dv = f64s(&t.case_weights, "delta_v_kph");
-    assert_eq!(dv[0], Some(22.0));
+    assert_eq!(dv[0], Some(19.0));
+    let (lo, hi) = (
+        f64s(&t.case_weights, "severity_lo_kph"),
+        f64s(&t.case_weights, "severity_hi_kph"),
+    );
+    assert_eq!((lo[0], hi[0]), (Some(0.0), Some(23.0)));
+    let rebound = StatsSettings {
+        severity: stats::Severity::WithRebound,
+        ..Default::default()
+    };
+    let t2 = run(&df, &rebound, Some(&pf));
+    assert_eq!(f64s(&t2.case_weights, "delta_v_kph")[0], Some(22.0));
+    // A named correction scales the field scale.
+    let corrected = StatsSettings {
+        severity: stats::Severity::WithRebound,
+        delta_v_correction: "ng2006_total".into(),
+        ..Default::default()
+    };
+    let t3 = run(&df, &corrected, Some(&pf));
+    let d3 = f64s(&t3.case_weights, "delta_v_kph")[0].unwrap();
+    assert!((d3 - 22.0 * 0.77).abs() < 1e-12);
+    let wrong = StatsSettings {
+        delta_v_correction: "ng2006_total".into(),
+        ..Default::default()
+    };
+    assert!(try_run(&df, &wrong, Some(&pf)).is_err());
     // Forcing the stand-in ignores the table.
     let mut s = StatsSettings {
         delta_v_source: DeltaVSource::Momentum,
@@ -674,16 +728,7 @@ fn simulated_delta_vs_come_from_pulse_features_when_given() {
         .any(|s| s == "momentum_standin"));
     // Asking for pulse features without them is an error.
     s.delta_v_source = DeltaVSource::PulseFeatures;
-    let e = stats::run(
-        &s,
-        &GridLevels::default(),
-        &df,
-        None,
-        2,
-        &ProgressBar::hidden(),
-    )
-    .err()
-    .unwrap();
+    let e = try_run(&df, &s, None).err().unwrap();
     assert!(e.to_string().contains("pulse_features"), "{e}");
 }
 
@@ -706,6 +751,8 @@ fn run_stats_writes_the_tables_reuses_them_and_picks_up_pulse_features() {
         "pdf_fits.parquet",
         "case_weights.parquet",
         "field_mais.parquet",
+        "field_dose.parquet",
+        "case_bands.parquet",
     ] {
         assert!(r.outputs.iter().any(|o| o.path == f), "{f}");
     }
@@ -717,7 +764,7 @@ fn run_stats_writes_the_tables_reuses_them_and_picks_up_pulse_features() {
         6
     );
     let w = fsm::table::read_parquet(dir.path().join("case_weights.parquet")).unwrap();
-    assert_eq!(w.height(), 1008);
+    assert_eq!(w.height(), GridLevels::default().cases().len());
     // Same inputs and settings: reused.
     let again = pipeline::run_stats(&mut run, &p).unwrap();
     assert_eq!(again.status, "cached");
@@ -730,6 +777,7 @@ fn run_stats_writes_the_tables_reuses_them_and_picks_up_pulse_features() {
         "speed_index" => keys.iter().map(|k| k.speed_index as i32).collect::<Vec<_>>(),
         "impact_speed_kph" => keys.iter().map(|k| 20.0 + 8.0 * k.speed_index as f64).collect::<Vec<_>>(),
         "delta_v_kph" => keys.iter().map(|k| 22.0 + 9.0 * k.speed_index as f64).collect::<Vec<_>>(),
+        "crash_delta_v_kph" => keys.iter().map(|k| 20.0 + 8.0 * k.speed_index as f64).collect::<Vec<_>>(),
     )
     .unwrap();
     fsm::table::write_parquet(dir.path().join("pulse_features.parquet"), &mut pf).unwrap();

@@ -6,7 +6,7 @@ mod common;
 
 use fsm::cds::{self, SubsetSettings};
 use fsm::domain::GridLevels;
-use fsm::stats::{self, StatsSettings};
+use fsm::stats;
 use indicatif::ProgressBar;
 use polars::prelude::*;
 use std::time::Instant;
@@ -48,15 +48,7 @@ fn real_2005_2011_case_weights_fits_and_field_tables() {
     .unwrap();
     let t_ingest = t0.elapsed();
     let t1 = Instant::now();
-    let t = stats::run(
-        &StatsSettings::default(),
-        &GridLevels::default(),
-        &ing.occupants,
-        None,
-        YEARS.len(),
-        &ProgressBar::hidden(),
-    )
-    .unwrap();
+    let t = common::stats_default(&ing.occupants, &YEARS);
     let t_stats = t1.elapsed();
     eprintln!(
         "occupant rows {}; ingest {:.2} s, stats {:.2} s (debug build)",
@@ -69,7 +61,7 @@ fn real_2005_2011_case_weights_fits_and_field_tables() {
         .into_iter()
         .map(Option::unwrap)
         .collect();
-    assert_eq!(p.len(), 1008);
+    assert_eq!(p.len(), GridLevels::default().cases().len());
     assert!(p.iter().all(|&x| x >= 0.0));
     assert!((p.iter().sum::<f64>() - 1.0).abs() <= 1e-12);
     let annual: f64 = col_f64(&t.case_weights, "annual_occupants")

@@ -14,11 +14,15 @@ fn vehicle_stage_writes_tables_and_figures_and_caches() {
     assert_eq!(r.status, "ran");
     assert_eq!(r.inputs.len(), 2, "both model files are hashed inputs");
     let f = read_parquet(out.path().join("pulse_features.parquet")).unwrap();
-    assert_eq!(f.height(), 42);
+    assert_eq!(f.height(), p.grid.crash_keys().len());
     let path = out.path().join("pulse_features.parquet");
     let cols = Columns::new(&f, &path);
     let dv = cols.f64_required("delta_v_kph").unwrap();
     assert!(dv.iter().all(|v| *v > 0.0));
+    // The crash-phase change leaves out the rebound: below the whole change, at least the
+    // impact speed's share of the common velocity.
+    let cp = cols.f64_required("crash_delta_v_kph").unwrap();
+    assert!(cp.iter().zip(&dv).all(|(c, d)| *c > 0.0 && c < d));
     for svg in ["pulses_barrier.svg", "pulses_headon.svg"] {
         let text = std::fs::read_to_string(out.path().join(svg)).unwrap();
         assert!(

@@ -185,3 +185,40 @@ fn identical_vehicles_head_on_equal_a_barrier_crash() {
         assert!(d < 1e-6, "vehicle {i}: max difference {d} g");
     }
 }
+
+/// The crash-phase delta-V (the severity scale of the case weights) is the velocity change to
+/// the common velocity: at the instant the two vehicles' centres of mass move together (the
+/// closing speed of the centres of mass crosses zero) each one's change from its impact speed
+/// equals the closed form V·m_other/(m_a + m_b); for a barrier it is the impact speed, reached
+/// when the vehicle's centre of mass stops.
+#[test]
+fn crash_phase_delta_v_is_the_change_to_the_common_velocity() {
+    use fsm::vehicle::sweep::crash_phase_delta_v_mps;
+    let car = model("car");
+    let ltv = model("ltv");
+    let o = SimOptions::default();
+    for (a, b, va, vb) in [(&car, &ltv, 56.0, 56.0), (&ltv, &car, 30.0, 70.0)] {
+        let r = simulate_headon(a, b, va, vb, &o).unwrap();
+        let (ta, tb) = (&r.vehicles[0], &r.vehicles[1]);
+        // Closing speed of the centres of mass (each velocity along its own travel).
+        let i = (0..r.t_s.len())
+            .find(|&i| ta.cm_velocity_mps[i] + tb.cm_velocity_mps[i] <= 0.0)
+            .expect("the vehicles reach a common velocity");
+        for (w, t) in [(0, ta), (1, tb)] {
+            let sim = t.impact_speed_mps - t.cm_velocity_mps[i];
+            let closed = crash_phase_delta_v_mps(&r, w);
+            let (m, n) = (t.mass_kg, r.vehicles[1 - w].mass_kg);
+            let v = (va + vb) / 3.6;
+            assert!((closed - v * n / (m + n)).abs() < 1e-9);
+            // within the change over one output step of the sampled record
+            let step = (t.cm_velocity_mps[i - 1] - t.cm_velocity_mps[i]).abs();
+            assert!((sim - closed).abs() <= step + 1e-6, "{sim} vs {closed}");
+        }
+        // Less than the pulse's whole change, which includes the rebound.
+        let whole = ta.impact_speed_mps - ta.cm_velocity_mps.last().unwrap();
+        assert!(crash_phase_delta_v_mps(&r, 0) < whole);
+    }
+    let r = simulate_barrier(&car, 56.0, &o).unwrap();
+    assert!((crash_phase_delta_v_mps(&r, 0) - 56.0 / 3.6).abs() < 1e-12);
+    assert!(r.vehicles[0].cm_velocity_mps.iter().any(|v| *v <= 0.0));
+}

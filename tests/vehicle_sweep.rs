@@ -1,4 +1,5 @@
-//! The sweep: 35 simulations → 42 subject pulses keyed as the grid lists them, and its tables.
+//! The sweep: 5 simulations a speed (2 barrier, 3 head-on pairs) → 6 subject pulses a speed
+//! keyed as the grid lists them, and its tables.
 mod common;
 
 use fsm::domain::{GridLevels, Mode, Partner, VehicleClass};
@@ -12,12 +13,13 @@ fn sweep_gives_one_subject_pulse_per_crash_key() {
     let bar = ProgressBar::hidden();
     let base = common::project_path("pipelines");
     let t = run_sweep(&settings, &grid, &base, &bar).unwrap();
-    assert_eq!(bar.length(), Some(35), "35 simulations");
-    assert_eq!(bar.position(), 35);
+    let n = grid.n_speeds as u64;
+    assert_eq!(bar.length(), Some(5 * n), "5 simulations a speed");
+    assert_eq!(bar.position(), 5 * n);
     let keys = grid.crash_keys();
-    assert_eq!(t.subjects.len(), 42);
+    assert_eq!(t.subjects.len(), 6 * n as usize);
     assert!(t.subjects.iter().zip(&keys).all(|(s, k)| s.key == *k));
-    assert_eq!(t.pulse_features.height(), 42);
+    assert_eq!(t.pulse_features.height(), 6 * n as usize);
     let names: Vec<String> = t
         .pulse_features
         .get_column_names()
@@ -33,6 +35,7 @@ fn sweep_gives_one_subject_pulse_per_crash_key() {
         "closing_speed_kph",
         "mass_kg",
         "delta_v_kph",
+        "crash_delta_v_kph",
         "peak_g",
         "t_peak_ms",
         "peak_disp_m",
@@ -95,7 +98,7 @@ fn speed_list_length_must_match_the_grid() {
     .unwrap()
     .to_string();
     assert!(
-        e.contains("barrier_speeds_kph") && e.contains("n_speeds = 7"),
+        e.contains("barrier_speeds_kph") && e.contains(&format!("n_speeds = {}", grid.n_speeds)),
         "{e}"
     );
 }

@@ -54,6 +54,12 @@ pub const MAIS_CODES: &[i32] = &[0, 1, 2, 3, 4, 5, 6, 7, 9];
 /// The value written for "injured, severity unknown" in `occupants.mais`.
 pub const MAIS_INJURED_UNKNOWN: i32 = 7;
 
+/// OA.DEATH (format DEATH): 0 not fatal; 1–95 fatal, coded by the time from crash to death;
+/// 96 death ruled disease; 99 unknown. A death ruled disease is not a crash death and 99 is not
+/// known, so both leave `occupants.fatal` null (out of a death share's denominator).
+pub const DEATH_NOT_FATAL: i32 = 0;
+pub const DEATH_FATAL: RangeInclusive<i32> = 1..=95;
+
 /// OA.SEX: 1 male, 2 female (not pregnant), 3–6 female pregnant (trimester 1, 2, 3, unknown).
 pub const SEX_CODES: &[i32] = &[1, 2, 3, 4, 5, 6];
 pub const SEX_MALE: i32 = 1;

@@ -306,6 +306,7 @@ pub fn run(
                 subset::sex_expr(col("SEX")).alias("sex"),
                 col("AGE").alias("age"),
                 subset::mais_expr(col("MAIS")).alias("mais"),
+                subset::fatal_expr(col("DEATH")).alias("fatal"),
             ]
             .into_iter()
             .chain(super::sas::missing::occupant_missing_exprs(&missing))

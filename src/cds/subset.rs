@@ -228,6 +228,21 @@ pub fn mais_expr(mais: Expr) -> Expr {
         .otherwise(lit(NULL).cast(DataType::Int32))
 }
 
+/// `occupants.fatal`: OA.DEATH 1–95 true, 0 false, null otherwise (96 ruled disease, 99
+/// unknown, not collected).
+pub fn fatal_expr(death: Expr) -> Expr {
+    when(death.clone().eq(lit(cb::DEATH_NOT_FATAL)))
+        .then(lit(false))
+        .when(
+            death
+                .clone()
+                .gt_eq(lit(*cb::DEATH_FATAL.start()))
+                .and(death.lt_eq(lit(*cb::DEATH_FATAL.end()))),
+        )
+        .then(lit(true))
+        .otherwise(lit(NULL).cast(DataType::Boolean))
+}
+
 /// `occupants.dv_est_band`: DVEST 1–5, null otherwise.
 pub fn dv_band_expr(dvest: Expr) -> Expr {
     when(dvest.clone().gt_eq(lit(1)).and(dvest.clone().lt_eq(lit(5))))
@@ -254,6 +269,23 @@ mod tests {
             .iter()
             .map(|v| v.map(str::to_string))
             .collect()
+    }
+
+    #[test]
+    fn death_codes_decode_to_fatal() {
+        let codes = [
+            Some(0),
+            Some(1),
+            Some(60),
+            Some(95),
+            Some(96),
+            Some(99),
+            None,
+        ];
+        let got = eval(&codes, fatal_expr(col("x")));
+        let want = ["false", "true", "true", "true"].map(|s| Some(s.to_string()));
+        assert_eq!(&got[..4], &want);
+        assert_eq!(&got[4..], &[None, None, None]);
     }
 
     fn codes() -> Vec<Option<i32>> {

@@ -81,6 +81,7 @@ pub fn columns(table: TableKind) -> &'static [(&'static str, Kind)] {
             ("MANUSE", Int),
             ("BAGAVAIL", Int),
             ("MAIS", Int),
+            ("DEATH", Int),
             ("RATWGT", Float),
         ],
     }

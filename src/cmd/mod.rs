@@ -1,6 +1,8 @@
 //! The command layer: each subcommand turns its raw flags into validated settings, calls the
 //! library, and prints. This is the CLI edge, where errors become `anyhow` reports.
 
+pub mod calibrate;
+pub mod converge;
 pub mod extract;
 pub mod fit_occupant;
 pub mod ingest;
@@ -23,6 +25,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Metrics(a) => metrics::run(a),
         Command::FitOccupant(a) => fit_occupant::run(a),
         Command::Report(a) => report::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
+        Command::Converge(a) => converge::run(a),
     }
 }
 

@@ -40,7 +40,7 @@ const GROUPINGS: [Grouping; 5] = [
 const GROUP_COLUMNS: [&str; 3] = ["mode", "vehicle", "partner"];
 
 /// Columns of `harm.parquet`, in order.
-pub const HARM_COLUMNS: [&str; 7] = [
+pub const HARM_COLUMNS: [&str; 8] = [
     "mode",
     "vehicle",
     "partner",
@@ -48,18 +48,31 @@ pub const HARM_COLUMNS: [&str; 7] = [
     "expected_occupants",
     "share",
     "group_occupants",
+    "expected_deaths",
 ];
 
-/// The harm table of joined cases (case keys, `annual_occupants`, s0..s6), long format: one row
-/// per group and AIS level with `expected_occupants`, `share` (of the group's occupants; null for
-/// a group with none) and `group_occupants`.
+/// The harm table of joined cases (case keys, `annual_occupants`, s0..s6, and optionally
+/// d0..d6 = P(death | MAIS k) of each case), long format: one row per group and AIS level with
+/// `expected_occupants`, `share` (of the group's occupants; null for a group with none),
+/// `group_occupants` and `expected_deaths` (deaths among the occupants at that level; null
+/// without d columns).
 pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
-    let base = cases.clone().lazy().with_columns(
-        s_columns()
-            .iter()
-            .map(|c| (col("annual_occupants") * col(c.as_str())).alias(format!("c{}", &c[1..])))
-            .collect::<Vec<_>>(),
-    );
+    let has_death = cases.column("d0").is_ok();
+    let mut per_case: Vec<Expr> = s_columns()
+        .iter()
+        .map(|c| (col("annual_occupants") * col(c.as_str())).alias(format!("c{}", &c[1..])))
+        .collect();
+    for k in AIS_LEVELS {
+        per_case.push(if has_death {
+            (col("annual_occupants")
+                * col(format!("s{k}").as_str())
+                * col(format!("d{k}").as_str()))
+            .alias(format!("e{k}"))
+        } else {
+            lit(NULL).cast(DataType::Float64).alias(format!("e{k}"))
+        });
+    }
+    let base = cases.clone().lazy().with_columns(per_case);
     let mut wide = Vec::new();
     for (gi, g) in GROUPINGS.iter().enumerate() {
         let mut lf = base.clone();
@@ -69,6 +82,14 @@ pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
         let mut aggs: Vec<Expr> = AIS_LEVELS
             .map(|k| col(format!("c{k}").as_str()).sum())
             .collect();
+        aggs.extend(AIS_LEVELS.map(|k| {
+            let e = col(format!("e{k}").as_str());
+            if has_death {
+                e.sum()
+            } else {
+                e.first()
+            }
+        }));
         aggs.push(col("annual_occupants").sum().alias("group_occupants"));
         let lf = if g.keys.is_empty() {
             lf.select(aggs)
@@ -87,6 +108,7 @@ pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
             .map(|c| col(*c))
             .collect();
         order.extend(AIS_LEVELS.map(|k| col(format!("c{k}").as_str())));
+        order.extend(AIS_LEVELS.map(|k| col(format!("e{k}").as_str())));
         order.push(col("group_occupants"));
         wide.push(lf.with_columns(fill).select(order));
     }
@@ -107,6 +129,7 @@ pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
                     .otherwise(lit(NULL).cast(DataType::Float64))
                     .alias("share"),
                 col("group_occupants"),
+                col(format!("e{k}").as_str()).alias("expected_deaths"),
             ]),
         );
     }

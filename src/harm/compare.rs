@@ -77,3 +77,92 @@ pub fn change_table(scenario: &DataFrame, reference: &DataFrame) -> Result<DataF
         .collect()?;
     Ok(out)
 }
+
+/// Columns of `shift.parquet`, in order.
+pub const SHIFT_COLUMNS: [&str; 5] = [
+    "mais",
+    "moved_occupants",
+    "share_before",
+    "share_after",
+    "change",
+];
+
+/// Where a weights-only scenario moves occupants: of the annual occupants whose case weight it
+/// moves (N Σ max(Δp, 0), equal to N Σ max(−Δp, 0) since Σ Δp = 0), the share at each MAIS level
+/// in the cases that lose weight (`share_before`) and in those that gain it (`share_after`), from
+/// the same harm vectors. A level rises exactly where `share_after` > `share_before`: e.g. belts
+/// that turn MAIS 3+ injuries into MAIS 1–2 raise the MAIS 1–2 counts. `change` = moved ×
+/// (after − before) is the scenario's change at that level.
+pub fn shift_table(
+    reference: &DataFrame,
+    scenario: &DataFrame,
+    hv: &DataFrame,
+) -> Result<DataFrame, HarmError> {
+    let side = |df: &DataFrame, p: &str, n: &str| {
+        df.clone().lazy().select([
+            col("case_id"),
+            col("p").alias(p),
+            col("annual_occupants").alias(n),
+        ])
+    };
+    let joined = side(reference, "p0", "n0")
+        .join(
+            side(scenario, "p1", "n1"),
+            [col("case_id")],
+            [col("case_id")],
+            JoinArgs::new(JoinType::Inner),
+        )
+        .join(
+            hv.clone().lazy(),
+            [col("case_id")],
+            [col("case_id")],
+            JoinArgs::new(JoinType::Inner),
+        )
+        .sort(["case_id"], Default::default())
+        .collect()?;
+    if joined.height() != reference.height() || joined.height() != scenario.height() {
+        return Err(HarmError::input(
+            "harm_case_weights.parquet",
+            "scenario and reference case weights do not cover the same cases".to_string(),
+        ));
+    }
+    let c = |n: &str| -> Result<Vec<f64>, HarmError> {
+        Ok(joined
+            .column(n)?
+            .f64()?
+            .iter()
+            .map(|v| v.unwrap_or(0.0))
+            .collect())
+    };
+    let (n0, n1) = (c("n0")?, c("n1")?);
+    let s: Vec<Vec<f64>> = super::AIS_LEVELS
+        .map(|k| c(&format!("s{k}")))
+        .collect::<Result<_, _>>()?;
+    let mut moved = 0.0;
+    let (mut before, mut after) = (vec![0.0; s.len()], vec![0.0; s.len()]);
+    for i in 0..joined.height() {
+        let d = n1[i] - n0[i];
+        if d > 0.0 {
+            moved += d;
+        }
+        for (k, sk) in s.iter().enumerate() {
+            if d > 0.0 {
+                after[k] += d * sk[i];
+            } else {
+                before[k] -= d * sk[i];
+            }
+        }
+    }
+    let share = |v: &[f64]| -> Vec<Option<f64>> {
+        v.iter().map(|x| (moved > 0.0).then(|| x / moved)).collect()
+    };
+    let (b, a) = (share(&before), share(&after));
+    let change: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
+    Ok(df!(
+        "mais" => super::AIS_LEVELS.collect::<Vec<i32>>(),
+        "moved_occupants" => vec![moved; s.len()],
+        "share_before" => b,
+        "share_after" => a,
+        "change" => change,
+    )?)
+}

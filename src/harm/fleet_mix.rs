@@ -84,7 +84,7 @@ pub fn reweight_fleet_mix(cw: &DataFrame, s: f64, s0: f64) -> Result<DataFrame, 
 }
 
 /// Columns of `fleet_mix.parquet`, in order.
-pub const FLEET_MIX_COLUMNS: [&str; 9] = [
+pub const FLEET_MIX_COLUMNS: [&str; 10] = [
     "ltv_share",
     "is_baseline",
     "mode",
@@ -94,6 +94,7 @@ pub const FLEET_MIX_COLUMNS: [&str; 9] = [
     "expected_occupants",
     "share",
     "group_occupants",
+    "expected_deaths",
 ];
 
 /// The harm table at every LTV share of the sweep, plus the baseline share itself (flagged

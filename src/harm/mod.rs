@@ -6,8 +6,10 @@
 
 pub mod aggregate;
 pub mod compare;
+pub mod dose;
 pub mod fleet_mix;
 pub mod inputs;
+pub mod regions;
 pub mod settings;
 pub mod validation;
 pub mod weights;
@@ -15,7 +17,7 @@ pub mod weights;
 use polars::prelude::*;
 
 pub use aggregate::harm_table;
-pub use compare::{change_table, TABLE2_COLUMNS};
+pub use compare::{change_table, shift_table, TABLE2_COLUMNS};
 pub use fleet_mix::{baseline_ltv_share, fleet_mix_sweep, reweight_fleet_mix};
 pub use settings::{FleetMixSettings, HarmSettings, WeightSettings};
 pub use validation::validation_table;
@@ -67,29 +69,36 @@ impl HarmError {
 /// The stage's outputs.
 #[derive(Debug, Clone)]
 pub struct HarmTables {
-    /// `harm.parquet`: expected annual occupants per AIS level by group (long).
+    /// `harm.parquet`: expected annual occupants (and deaths) per AIS level by group (long).
     pub harm: DataFrame,
-    /// `validation.parquet`: model against field for every group of `field_mais`.
+    /// `validation.parquet`: model against field for every sample and group of `field_mais`.
     pub validation: DataFrame,
+    /// `dose_response.parquet`: model against field by delta-V band, belt, air bag and vehicle.
+    pub dose_response: DataFrame,
+    /// `region_coverage.parquet`: the share of the field's MAIS k+ each simulated region explains.
+    pub region_coverage: DataFrame,
     /// `fleet_mix.parquet`: the harm table at each LTV fleet share of the sweep (empty sweep: `None`).
     pub fleet_mix: Option<DataFrame>,
     /// The case weights after the `[harm.weights]` adjustments (equal to the input without any).
     pub case_weights: DataFrame,
 }
 
-/// The harm stage: apply the weight settings, compute harm by group, validate against the field
-/// tables and run the fleet-mix sweep.
-pub fn run(
-    settings: &HarmSettings,
-    case_weights: &DataFrame,
-    harm_vectors: &DataFrame,
-    field_mais: &DataFrame,
-) -> Result<HarmTables, HarmError> {
-    settings.validate()?;
-    let cw = inputs::check_case_weights(case_weights)?;
-    let hv = inputs::check_harm_vectors(harm_vectors)?;
-    let rated = apply_rates(&cw, &settings.weights)?;
-    let cw = match settings.weights.ltv_share {
+/// What the harm stage reads.
+pub struct HarmInputs<'a> {
+    pub case_weights: &'a DataFrame,
+    pub harm_vectors: &'a DataFrame,
+    /// Every sample's field tables (the stats stage's `field_mais`, `field_dose`) and band
+    /// weights (`case_bands`).
+    pub field_mais: &'a DataFrame,
+    pub field_dose: &'a DataFrame,
+    pub case_bands: &'a DataFrame,
+    pub calibration: &'a crate::field_fit::FieldCalibration,
+}
+
+/// The weight settings applied to checked case weights: rates, then the fleet share.
+fn adjusted(settings: &HarmSettings, cw: &DataFrame) -> Result<(DataFrame, DataFrame), HarmError> {
+    let rated = apply_rates(cw, &settings.weights)?;
+    let out = match settings.weights.ltv_share {
         Some(s) => {
             let s0 = match settings.fleet_mix.baseline_ltv_share {
                 Some(s0) => s0,
@@ -99,8 +108,68 @@ pub fn run(
         }
         None => rated.clone(),
     };
-    let harm = harm_table(&inputs::join_cases(&cw, &hv)?)?;
-    let validation = validation_table(&harm, field_mais)?;
+    Ok((rated, out))
+}
+
+/// The harm stage: apply the weight settings, compute harm (and expected deaths) by group,
+/// validate every sample against its field tables, the dose-response table, and the fleet-mix
+/// sweep.
+pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, HarmError> {
+    settings.validate()?;
+    let cw = inputs::check_case_weights(inputs.case_weights)?;
+    let samples = dose::read_case_bands(inputs.case_bands)?;
+    let all = samples
+        .iter()
+        .find(|s| s.sample == "all")
+        .ok_or_else(|| HarmError::input(dose::CASE_BANDS, "has no sample `all`"))?;
+    // The run's case weights are the `all` sample's.
+    let ids = cw.column("case_id")?.i64()?;
+    let p = cw.column("p")?.f64()?;
+    for (id, p) in ids.iter().zip(p.iter()) {
+        let (id, p) = (id.unwrap_or_default(), p.unwrap_or_default());
+        let q = all.cases.get(&id).map(|c| c.0);
+        if q.is_none_or(|q| (q - p).abs() > 1e-12 * p.abs().max(1e-300)) {
+            return Err(HarmError::input(
+                dose::CASE_BANDS,
+                format!("case {id}: sample `all` has p = {q:?}, case_weights.parquet {p} (were they written by the same stats run?)"),
+            ));
+        }
+    }
+    let death = all.death_given_level(&inputs.calibration.death);
+    let hv = dose::with_death_columns(&inputs::check_harm_vectors(inputs.harm_vectors)?, &death)?;
+    let checked = cw;
+    let (rated, cw) = adjusted(settings, &checked)?;
+    let joined = inputs::join_cases(&cw, &hv)?;
+    let harm = harm_table(&joined)?;
+
+    let mut validation = Vec::new();
+    let mut joined_by_sample = Vec::new();
+    for sc in &samples {
+        let relation = inputs.calibration.relation(&sc.years.parse().map_err(
+            |e: crate::years::YearsError| HarmError::input(dose::CASE_BANDS, e.to_string()),
+        )?);
+        let j = if sc.sample == "all" {
+            joined.clone()
+        } else {
+            let base = inputs::check_case_weights(&sc.case_weights(&checked)?)?;
+            inputs::join_cases(&adjusted(settings, &base)?.1, &hv)?
+        };
+        let h = if sc.sample == "all" {
+            harm.clone()
+        } else {
+            harm_table(&j)?
+        };
+        validation.push(validation_table(&h, inputs.field_mais, &sc.sample, relation)?.lazy());
+        joined_by_sample.push(j);
+    }
+    let validation = concat(validation, UnionArgs::default())?.collect()?;
+    let models: Vec<dose::SampleModel> = samples
+        .iter()
+        .zip(&joined_by_sample)
+        .map(|(cases, joined)| dose::SampleModel { cases, joined })
+        .collect();
+    let dose_response = dose::dose_response(inputs.field_dose, &models, inputs.calibration)?;
+    let region_coverage = regions::region_coverage(&cw, inputs.harm_vectors, inputs.field_mais)?;
     // The sweep starts from the baseline fleet (rates applied, fleet share not).
     let fleet_mix = if settings.fleet_mix.ltv_shares.is_empty() {
         None
@@ -110,6 +179,8 @@ pub fn run(
     Ok(HarmTables {
         harm,
         validation,
+        dose_response,
+        region_coverage,
         fleet_mix,
         case_weights: cw,
     })

@@ -17,6 +17,9 @@ pub struct HarmSettings {
     /// Scenario pipeline files (relative to this pipeline file) evaluated after the baseline;
     /// each says `base = "<this file>"` and overrides what it changes.
     pub scenarios: Vec<PathBuf>,
+    /// Table of field-fitted quantities (`fsm calibrate`); default: the embedded
+    /// `pipelines/tables/field_calibration.toml`.
+    pub field_calibration: Option<PathBuf>,
 }
 
 /// `[harm.weights]`: replace one factor of the case weights by a rate.
@@ -81,8 +84,8 @@ impl HarmSettings {
     }
 
     /// The settings the harm stage's outputs depend on (the scenario list does not change them).
-    pub fn stage_fingerprint(&self) -> (&WeightSettings, &FleetMixSettings) {
-        (&self.weights, &self.fleet_mix)
+    pub fn stage_fingerprint(&self) -> (&WeightSettings, &FleetMixSettings, &Option<PathBuf>) {
+        (&self.weights, &self.fleet_mix, &self.field_calibration)
     }
 }
 

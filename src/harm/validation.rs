@@ -8,7 +8,9 @@ use std::path::Path;
 use super::{tables, HarmError};
 use crate::table::Columns;
 
-const FIELD_COLUMNS: [&str; 15] = [
+const FIELD_COLUMNS: [&str; 17] = [
+    "sample",
+    "years",
     "mode",
     "vehicle",
     "partner",
@@ -27,7 +29,10 @@ const FIELD_COLUMNS: [&str; 15] = [
 ];
 
 /// Columns of `validation.parquet`, in order.
-pub const VALIDATION_COLUMNS: [&str; 22] = [
+pub const VALIDATION_COLUMNS: [&str; 25] = [
+    "sample",
+    "years",
+    "fit_relation",
     "mode",
     "vehicle",
     "partner",
@@ -72,23 +77,36 @@ fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
         .collect())
 }
 
-/// Join the field table with the harm table. Every field row is kept; a field group the model
-/// does not have (a grid without that vehicle class, say) gets null model columns and a null
-/// `in_interval`, which the report lists.
-pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<DataFrame, HarmError> {
+/// Join one sample's rows of the field table with the harm table of that sample's case weights.
+/// Every field row of the sample is kept; a field group the model does not have (a grid
+/// without that vehicle class, say) gets null model columns and a null `in_interval`, which the
+/// report lists. `fit_relation` says how the sample's years stand to the fit years of the
+/// field-fitted quantities. A share counts as inside its interval within
+/// [`INTERVAL_TOLERANCE`](super::dose::INTERVAL_TOLERANCE).
+pub fn validation_table(
+    harm: &DataFrame,
+    field_mais: &DataFrame,
+    sample: &str,
+    fit_relation: &str,
+) -> Result<DataFrame, HarmError> {
     let path = Path::new(tables::FIELD_MAIS);
     let cols = Columns::new(field_mais, path);
-    for c in ["mode", "vehicle", "partner"] {
+    for c in ["sample", "years", "mode", "vehicle", "partner"] {
         cols.str(c)?;
     }
     cols.i64("mais")?;
-    for c in &FIELD_COLUMNS[4..] {
+    for c in &FIELD_COLUMNS[6..] {
         cols.f64(c)?;
     }
+    let tol = super::dose::INTERVAL_TOLERANCE;
     let field = field_mais
         .clone()
         .lazy()
+        .filter(col("sample").eq(lit(sample.to_string())))
         .select([
+            col("sample"),
+            col("years"),
+            lit(fit_relation.to_string()).alias("fit_relation"),
             col("mode"),
             col("vehicle"),
             col("partner"),
@@ -133,8 +151,8 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
                 .otherwise(lit(NULL).cast(DataType::Float64))
                 .alias("z"),
             (col("model_share")
-                .gt_eq(col("ci_lo"))
-                .and(col("model_share").lt_eq(col("ci_hi"))))
+                .gt_eq(col("ci_lo") - lit(tol))
+                .and(col("model_share").lt_eq(col("ci_hi") + lit(tol))))
             .alias("in_interval"),
         ])
         .collect()?;
@@ -144,8 +162,8 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
         .with_column(lit(Series::new("model_at_least".into(), model_at_least)))
         .with_column(
             (col("model_at_least")
-                .gt_eq(col("at_least_ci_lo"))
-                .and(col("model_at_least").lt_eq(col("at_least_ci_hi"))))
+                .gt_eq(col("at_least_ci_lo") - lit(tol))
+                .and(col("model_at_least").lt_eq(col("at_least_ci_hi") + lit(tol))))
             .alias("at_least_in_interval"),
         )
         .select(

@@ -24,7 +24,7 @@ pub use harm_weights::HarmWeights;
 pub use hic::{hic, hic_reference, Hic};
 pub use risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 pub use signal::{Signal, SignalError};
-pub use vectors::{run, HarmModel};
+pub use vectors::{combine_max, run, HarmModel};
 
 /// HIC windows (49 CFR 571.208 S6.2).
 pub const HIC15_WINDOW_S: f64 = 0.015;
@@ -40,6 +40,18 @@ pub enum HicMetric {
     Hic36,
 }
 
+/// How the body regions' AIS vectors make a case's MAIS distribution (its harm vector).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Combine {
+    /// MAIS is the maximum over regions, the regions independent given the case:
+    /// P(MAIS ≤ k) = Π_r P(AIS_r ≤ k) (default).
+    #[default]
+    IndependentMax,
+    /// The paper's rule: the region whose vector scores the higher harm governs alone.
+    Governing,
+}
+
 /// `[injury]` settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -50,6 +62,8 @@ pub struct InjurySettings {
     pub cti_curves: String,
     /// Which HIC the head curves take.
     pub hic_metric: HicMetric,
+    /// How the regions' vectors combine into the case's MAIS distribution.
+    pub combine: Combine,
     /// Risk-curve table (TOML); the embedded `pipelines/tables/risk_curves.toml` when absent.
     pub risk_curves: Option<PathBuf>,
     /// Harm-weight table (TOML); the embedded `pipelines/tables/harm_weights.toml` when absent.
@@ -64,6 +78,7 @@ impl Default for InjurySettings {
             hic_curves: "prasad_mertz".into(),
             cti_curves: "kleinberger_logistic".into(),
             hic_metric: HicMetric::Hic36,
+            combine: Combine::IndependentMax,
             risk_curves: None,
             harm_weights: None,
             cti_intercepts: None,

@@ -1,13 +1,16 @@
 //! Harm vectors: for every case, CTI from its chest acceleration and deflection, the head and
 //! chest AIS probability vectors from the selected risk curves, each scored with the harm
-//! weights; the higher-scoring vector is the case's s_i (ties go to the head).
+//! weights, and the case's MAIS distribution s_i: by default the maximum over the regions
+//! taken as independent given the case (P(MAIS ≤ k) = Π_r P(AIS_r ≤ k)); with
+//! `combine = "governing"` the paper's rule, the higher-scoring region's vector (ties go to the
+//! head). The per-region vectors stay in the table.
 
 use crate::injury::DataTable;
 use polars::prelude::*;
 use std::path::Path;
 
 use super::risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
-use super::{CtiTable, HarmWeights, HicMetric, InjuryError, InjurySettings};
+use super::{Combine, CtiTable, HarmWeights, HicMetric, InjuryError, InjurySettings};
 use crate::domain::Size;
 use crate::table::Columns;
 
@@ -19,6 +22,7 @@ pub struct HarmModel {
     pub weights: HarmWeights,
     pub cti: CtiTable,
     pub hic_metric: HicMetric,
+    pub combine: Combine,
 }
 
 /// One case's injury outcome.
@@ -29,18 +33,39 @@ pub struct CaseHarm {
     pub chest: [f64; AIS_LEVELS],
     pub head_score: f64,
     pub chest_score: f64,
+    /// The region whose vector scores the higher harm.
     pub governing: &'static str,
+    /// The harm vector s_i: the case's MAIS distribution.
+    pub s: [f64; AIS_LEVELS],
 }
 
 impl CaseHarm {
     /// The harm vector s_i.
     pub fn s(&self) -> &[f64; AIS_LEVELS] {
-        if self.governing == "head" {
-            &self.head
-        } else {
-            &self.chest
+        &self.s
+    }
+}
+
+/// The distribution of the maximum of independent AIS levels: P(MAIS ≤ k) = Π_r P(AIS_r ≤ k),
+/// differenced back into a probability vector.
+pub fn combine_max(vectors: &[[f64; AIS_LEVELS]]) -> [f64; AIS_LEVELS] {
+    let mut cdf = [1.0; AIS_LEVELS];
+    for v in vectors {
+        let mut c = 0.0;
+        for (k, x) in v.iter().enumerate() {
+            c += x;
+            cdf[k] *= c.min(1.0);
         }
     }
+    let mut out = [0.0; AIS_LEVELS];
+    let mut prev = 0.0;
+    for k in 0..AIS_LEVELS {
+        // the last level takes the rest, so rounding never leaves the vector short of 1
+        let c = if k + 1 == AIS_LEVELS { 1.0 } else { cdf[k] };
+        out[k] = (c - prev).max(0.0);
+        prev = c.max(prev);
+    }
+    out
 }
 
 impl HarmModel {
@@ -53,6 +78,7 @@ impl HarmModel {
             weights: HarmWeights::load_or_embedded(settings.harm_weights.as_deref())?,
             cti: CtiTable::load_or_embedded(settings.cti_intercepts.as_deref())?,
             hic_metric: settings.hic_metric,
+            combine: settings.combine,
         })
     }
 
@@ -73,17 +99,20 @@ impl HarmModel {
         let chest = self.cti_curves.ais_vector(cti)?;
         let head_score = self.weights.score(&head);
         let chest_score = self.weights.score(&chest);
+        let head_governs = head_score >= chest_score;
+        let s = match self.combine {
+            Combine::IndependentMax => combine_max(&[head, chest]),
+            Combine::Governing if head_governs => head,
+            Combine::Governing => chest,
+        };
         Ok(CaseHarm {
             cti,
             head,
             chest,
             head_score,
             chest_score,
-            governing: if head_score >= chest_score {
-                "head"
-            } else {
-                "chest"
-            },
+            governing: if head_governs { "head" } else { "chest" },
+            s,
         })
     }
 }
@@ -178,7 +207,11 @@ mod tests {
     fn the_higher_scoring_vector_governs() {
         // row 1: a severe head and a mild chest; row 2: a mild head and a severe chest.
         let df = response([1500.0, 150.0], [30.0, 70.0], [20.0, 70.0]);
-        let out = run(&InjurySettings::default(), &df).unwrap();
+        let governing = InjurySettings {
+            combine: Combine::Governing,
+            ..InjurySettings::default()
+        };
+        let out = run(&governing, &df).unwrap();
         assert_eq!(out.height(), 2);
         let gov: Vec<_> = out
             .column("governing")
@@ -188,7 +221,7 @@ mod tests {
             .iter()
             .collect();
         assert_eq!(gov, vec![Some("head"), Some("chest")]);
-        let model = HarmModel::load(&InjurySettings::default()).unwrap();
+        let model = HarmModel::load(&governing).unwrap();
         let h = model.case(Size::F05, 105.0, 150.0, 70.0, 70.0).unwrap();
         // CTI of the 5th female: 70/73 + 70/83
         assert!((h.cti - (70.0 / 73.0 + 70.0 / 83.0)).abs() < 1e-12);
@@ -205,6 +238,51 @@ mod tests {
             assert_eq!(s, h.chest[k]);
         }
         assert!(h.chest_score > h.head_score);
+    }
+
+    #[test]
+    fn regions_combine_as_a_maximum_of_independent_levels() {
+        // Hand-computed: head P(0..2) = (0.5, 0.3, 0.2), chest (0.6, 0.1, 0.3).
+        // CDFs: head 0.5, 0.8, 1; chest 0.6, 0.7, 1 → product 0.30, 0.56, 1
+        // → MAIS (0.30, 0.26, 0.44).
+        let mut head = [0.0; AIS_LEVELS];
+        let mut chest = [0.0; AIS_LEVELS];
+        head[..3].copy_from_slice(&[0.5, 0.3, 0.2]);
+        chest[..3].copy_from_slice(&[0.6, 0.1, 0.3]);
+        let m = combine_max(&[head, chest]);
+        for (k, want) in [0.30, 0.26, 0.44, 0.0, 0.0, 0.0, 0.0].iter().enumerate() {
+            assert!((m[k] - want).abs() < 1e-12, "level {k}: {} vs {want}", m[k]);
+        }
+        // One region: itself; a certain MAIS 0 region changes nothing.
+        let one = combine_max(&[head]);
+        assert!((0..AIS_LEVELS).all(|k| (one[k] - head[k]).abs() < 1e-15));
+        let mut zero = [0.0; AIS_LEVELS];
+        zero[0] = 1.0;
+        let m = combine_max(&[head, zero]);
+        for k in 0..AIS_LEVELS {
+            assert!((m[k] - head[k]).abs() < 1e-15);
+        }
+        // The default setting uses it: s is the combination, not either region.
+        let df = response([1500.0, 150.0], [30.0, 70.0], [20.0, 70.0]);
+        let out = run(&InjurySettings::default(), &df).unwrap();
+        let model = HarmModel::load(&InjurySettings::default()).unwrap();
+        let h = model
+            .case(Size::M50, 1500.0 * 0.7, 1500.0, 30.0, 20.0)
+            .unwrap();
+        let want = combine_max(&[h.head, h.chest]);
+        for (k, w) in want.iter().enumerate() {
+            let s = out
+                .column(&format!("s{k}"))
+                .unwrap()
+                .f64()
+                .unwrap()
+                .get(0)
+                .unwrap();
+            assert!((s - w).abs() < 1e-15);
+        }
+        // Serious injury is at least as likely as in either region alone.
+        let ge3 = |v: &[f64; AIS_LEVELS]| v[3..].iter().sum::<f64>();
+        assert!(ge3(&h.s) >= ge3(&h.head).max(ge3(&h.chest)) - 1e-15);
     }
 
     #[test]

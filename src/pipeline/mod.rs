@@ -2,14 +2,14 @@
 //! skips a stage whose inputs and settings hash the same as last time, writes outputs atomically,
 //! shows a progress bar, and records the run in `manifest.json`.
 
+pub mod convergence;
 pub mod runner;
 pub mod scenarios;
 pub mod settings;
-pub mod years;
 
+pub use crate::years::Years;
 pub use runner::{Output, PipelineError, Run, RunOptions, StageReport};
 pub use settings::{Pipeline, SettingsError};
-pub use years::Years;
 
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
@@ -23,15 +23,23 @@ pub mod files {
     pub const OCCUPANTS: &str = "occupants.parquet";
     pub const LEDGER: &str = "ledger.parquet";
     pub const QUARANTINE: &str = "quarantine.parquet";
-    pub use crate::stats::files::{CASE_WEIGHTS, CPT, FIELD_MAIS, PDF_FITS};
+    pub use crate::stats::files::{
+        CASE_BANDS, CASE_WEIGHTS, CPT, FIELD_DOSE, FIELD_MAIS, PDF_FITS,
+    };
     pub const PULSES: &str = "pulses.parquet";
     pub const PULSE_FEATURES: &str = "pulse_features.parquet";
     pub const HARM_VECTORS: &str = "harm_vectors.parquet";
     pub const HARM: &str = "harm.parquet";
     pub const VALIDATION: &str = "validation.parquet";
+    pub const DOSE_RESPONSE: &str = "dose_response.parquet";
+    pub const REGION_COVERAGE: &str = "region_coverage.parquet";
+    /// Harm totals on other speed grids (`fsm converge`).
+    pub const CONVERGENCE: &str = "convergence.parquet";
     pub const FLEET_MIX: &str = "fleet_mix.parquet";
     /// Weights after a scenario's `[harm.weights]` changes (harm stage).
     pub const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
+    /// Where a weights-only scenario moves occupants, by MAIS level.
+    pub const SHIFT: &str = "shift.parquet";
     /// A scenario's change against its reference (Table 2 layout, long).
     pub const CHANGE: &str = "change.parquet";
     /// What a scenario is and what it re-ran.
@@ -80,19 +88,40 @@ pub fn run_ingest(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
     })
 }
 
-/// Where the harm stage reads its three tables.
+/// Where the harm stage reads its tables.
 #[derive(Debug, Clone)]
 pub struct HarmInputs {
     pub case_weights: PathBuf,
     pub harm_vectors: PathBuf,
     pub field_mais: PathBuf,
+    pub field_dose: PathBuf,
+    pub case_bands: PathBuf,
 }
 
-/// The three tables, read.
+/// The tables, read.
 pub struct HarmInputTables {
     pub case_weights: DataFrame,
     pub harm_vectors: DataFrame,
     pub field_mais: DataFrame,
+    pub field_dose: DataFrame,
+    pub case_bands: DataFrame,
+}
+
+impl HarmInputTables {
+    /// The harm stage's view, with the field calibration table.
+    pub fn inputs<'a>(
+        &'a self,
+        calibration: &'a crate::field_fit::FieldCalibration,
+    ) -> crate::harm::HarmInputs<'a> {
+        crate::harm::HarmInputs {
+            case_weights: &self.case_weights,
+            harm_vectors: &self.harm_vectors,
+            field_mais: &self.field_mais,
+            field_dose: &self.field_dose,
+            case_bands: &self.case_bands,
+            calibration,
+        }
+    }
 }
 
 impl HarmInputs {
@@ -101,6 +130,8 @@ impl HarmInputs {
             self.case_weights.clone(),
             self.harm_vectors.clone(),
             self.field_mais.clone(),
+            self.field_dose.clone(),
+            self.case_bands.clone(),
         ]
     }
     pub fn read(&self) -> Result<HarmInputTables, crate::table::TableError> {
@@ -108,6 +139,8 @@ impl HarmInputs {
             case_weights: read_parquet(&self.case_weights)?,
             harm_vectors: read_parquet(&self.harm_vectors)?,
             field_mais: read_parquet(&self.field_mais)?,
+            field_dose: read_parquet(&self.field_dose)?,
+            case_bands: read_parquet(&self.case_bands)?,
         })
     }
 }
@@ -118,39 +151,80 @@ pub fn harm_inputs_in(dir: &Path) -> HarmInputs {
         case_weights: dir.join(files::CASE_WEIGHTS),
         harm_vectors: dir.join(files::HARM_VECTORS),
         field_mais: dir.join(files::FIELD_MAIS),
+        field_dose: dir.join(files::FIELD_DOSE),
+        case_bands: dir.join(files::CASE_BANDS),
     }
 }
 
-/// The harm stage: harm, validation and the fleet-mix sweep from the run's case weights, harm
-/// vectors and field tables.
+/// The field calibration table of a pipeline (`[harm] field_calibration`, else the embedded
+/// one), checked against its `[validation]` settings: fitted on the pipeline's fit years and
+/// dose-response bands. The file, when there is one, is returned for the stage fingerprint.
+pub fn field_calibration(
+    p: &Pipeline,
+) -> Result<(crate::field_fit::FieldCalibration, Option<PathBuf>), PipelineError> {
+    let path = p.harm.field_calibration.as_ref().map(|f| p.resolve(f));
+    let t = crate::field_fit::FieldCalibration::load_or_embedded(path.as_deref()).map_err(|e| {
+        PipelineError::Stage {
+            stage: "harm".into(),
+            message: e.to_string(),
+        }
+    })?;
+    let name = path
+        .as_ref()
+        .map_or(crate::field_fit::EMBEDDED_PATH.to_string(), |p| {
+            p.display().to_string()
+        });
+    let bad = |message: String| PipelineError::Stage {
+        stage: "harm".into(),
+        message: format!("{name}: {message}"),
+    };
+    if let Some(fy) = &p.validation.fit_years {
+        if *fy != t.fit_years {
+            return Err(bad(format!(
+                "fitted on the accident years {}, but the pipeline's [validation] fit_years are {fy} \
+                 (rerun `fsm calibrate`, or set fit_years to the table's)",
+                t.fit_years
+            )));
+        }
+    }
+    t.death.check_bands(&p.validation.bands()).map_err(bad)?;
+    Ok((t, path))
+}
+
+/// The harm stage: harm, validation, dose-response and the fleet-mix sweep from the run's case
+/// weights, harm vectors and field tables.
 pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let inputs = harm_inputs_in(run.out_dir());
-    run.stage(
-        "harm",
-        &inputs.paths(),
-        &p.harm.stage_fingerprint(),
-        |bar| {
-            let t = inputs.read()?;
-            let h = crate::harm::run(&p.harm, &t.case_weights, &t.harm_vectors, &t.field_mais)
-                .map_err(|e| PipelineError::Stage {
-                    stage: "harm".into(),
-                    message: e.to_string(),
-                })?;
-            bar.inc(1);
-            let mut out = vec![
-                (files::HARM.into(), Output::Table(h.harm)),
-                (files::VALIDATION.into(), Output::Table(h.validation)),
-                (
-                    files::HARM_CASE_WEIGHTS.into(),
-                    Output::Table(h.case_weights),
-                ),
-            ];
-            if let Some(fm) = h.fleet_mix {
-                out.push((files::FLEET_MIX.into(), Output::Table(fm)));
+    let (calibration, cal_file) = field_calibration(p)?;
+    let mut files_in = inputs.paths();
+    files_in.extend(cal_file);
+    run.stage("harm", &files_in, &p.harm.stage_fingerprint(), |bar| {
+        let t = inputs.read()?;
+        let h = crate::harm::run(&p.harm, &t.inputs(&calibration)).map_err(|e| {
+            PipelineError::Stage {
+                stage: "harm".into(),
+                message: e.to_string(),
             }
-            Ok(out)
-        },
-    )
+        })?;
+        bar.inc(1);
+        let mut out = vec![
+            (files::HARM.into(), Output::Table(h.harm)),
+            (files::VALIDATION.into(), Output::Table(h.validation)),
+            (files::DOSE_RESPONSE.into(), Output::Table(h.dose_response)),
+            (
+                files::REGION_COVERAGE.into(),
+                Output::Table(h.region_coverage),
+            ),
+            (
+                files::HARM_CASE_WEIGHTS.into(),
+                Output::Table(h.case_weights),
+            ),
+        ];
+        if let Some(fm) = h.fleet_mix {
+            out.push((files::FLEET_MIX.into(), Output::Table(fm)));
+        }
+        Ok(out)
+    })
 }
 
 /// The statistics stage: `occupants.parquet` (and `pulse_features.parquet` when the run has it)
@@ -163,6 +237,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         &mut settings.standin_file,
         &mut settings.dvest_bands_file,
         &mut settings.dummies_file,
+        &mut settings.corrections_file,
     ] {
         if let Some(path) = f.as_mut() {
             *path = p.resolve(path);
@@ -178,41 +253,56 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             &settings.standin_file,
             &settings.dvest_bands_file,
             &settings.dummies_file,
+            &settings.corrections_file,
         ]
         .into_iter()
         .flatten()
         .cloned(),
     );
-    let n_years = p.years.as_slice().len();
-    run.stage(
-        "stats",
-        &inputs,
-        &(&settings, &p.grid, p.years.to_string()),
-        |bar| {
-            let occ = crate::table::read_parquet(&occupants)?;
-            let pf = if use_pulses {
-                Some(crate::table::read_parquet(&pulses)?)
-            } else {
-                None
-            };
-            let t = stats::run(&settings, &p.grid, &occ, pf.as_ref(), n_years, bar)?;
-            let mut out = vec![
-                (stats::files::CPT.into(), Output::Table(t.cpt)),
-                (stats::files::PDF_FITS.into(), Output::Table(t.pdf_fits)),
-                (
-                    stats::files::CASE_WEIGHTS.into(),
-                    Output::Table(t.case_weights),
-                ),
-                (stats::files::FIELD_MAIS.into(), Output::Table(t.field_mais)),
-            ];
-            out.extend(
-                t.charts
-                    .into_iter()
-                    .map(|(name, svg)| (name, Output::File(svg.into_bytes()))),
-            );
-            Ok(out)
-        },
-    )
+    let speeds = stats::speed::Speeds {
+        single: p.vehicle.barrier_speeds_kph.clone(),
+        headon: p.vehicle.headon_speeds_kph.clone(),
+    };
+    let fingerprint = (
+        &settings,
+        &p.grid,
+        p.years.to_string(),
+        &p.validation,
+        (&speeds.single, &speeds.headon),
+    );
+    run.stage("stats", &inputs, &fingerprint, |bar| {
+        let occ = crate::table::read_parquet(&occupants)?;
+        let pf = if use_pulses {
+            Some(crate::table::read_parquet(&pulses)?)
+        } else {
+            None
+        };
+        let inputs = stats::StatsInputs {
+            occupants: &occ,
+            pulse_features: pf.as_ref(),
+            years: &p.years,
+            validation: &p.validation,
+            impact_speeds: &speeds,
+        };
+        let t = stats::run(&settings, &p.grid, &inputs, bar)?;
+        let mut out = vec![
+            (stats::files::CPT.into(), Output::Table(t.cpt)),
+            (stats::files::PDF_FITS.into(), Output::Table(t.pdf_fits)),
+            (
+                stats::files::CASE_WEIGHTS.into(),
+                Output::Table(t.case_weights),
+            ),
+            (stats::files::FIELD_MAIS.into(), Output::Table(t.field_mais)),
+            (stats::files::FIELD_DOSE.into(), Output::Table(t.field_dose)),
+            (stats::files::CASE_BANDS.into(), Output::Table(t.case_bands)),
+        ];
+        out.extend(
+            t.charts
+                .into_iter()
+                .map(|(name, svg)| (name, Output::File(svg.into_bytes()))),
+        );
+        Ok(out)
+    })
 }
 
 /// The files the report reads that exist in `dir` (its own figures excluded), for caching.

@@ -120,6 +120,8 @@ pub fn run_scenarios(
                 sub_reports.extend((upstream.statistics)(&mut sub, &s)?);
                 inputs.case_weights = dir.join(files::CASE_WEIGHTS);
                 inputs.field_mais = dir.join(files::FIELD_MAIS);
+                inputs.field_dose = dir.join(files::FIELD_DOSE);
+                inputs.case_bands = dir.join(files::CASE_BANDS);
             }
             if physics {
                 // A vehicle-design change keeps the baseline's approximating functions (the
@@ -152,15 +154,19 @@ pub fn run_scenarios(
             resimulated: physics,
             reweighted_field: stats,
         };
+        let (calibration, cal_file) = super::field_calibration(&s)?;
         let mut files_in = inputs.paths();
         files_in.push(run.path(files::HARM));
+        files_in.push(run.path(files::HARM_CASE_WEIGHTS));
         files_in.push(base_inputs.harm_vectors.clone());
+        files_in.extend(cal_file);
         let settings = (s.harm.stage_fingerprint(), &info);
+        let base_case_weights = run.path(files::HARM_CASE_WEIGHTS);
         let r = run.stage(&stage, &files_in, &settings, |bar| {
             bar.set_length(3);
             let t = inputs.read().map_err(|e| stage_err(&stage, e))?;
-            let tables = harm::run(&s.harm, &t.case_weights, &t.harm_vectors, &t.field_mais)
-                .map_err(|e| stage_err(&stage, e))?;
+            let tables =
+                harm::run(&s.harm, &t.inputs(&calibration)).map_err(|e| stage_err(&stage, e))?;
             bar.inc(1);
             let baseline_harm = read_parquet(run_path(&base_inputs, files::HARM))?;
             let mut change = tag(
@@ -171,8 +177,12 @@ pub fn run_scenarios(
             if physics {
                 // The unmodified vehicles under this scenario's weights.
                 let base_hv = read_parquet(&base_inputs.harm_vectors)?;
-                let reference = harm::run(&s.harm, &t.case_weights, &base_hv, &t.field_mais)
-                    .map_err(|e| stage_err(&stage, e))?;
+                let reference_inputs = harm::HarmInputs {
+                    harm_vectors: &base_hv,
+                    ..t.inputs(&calibration)
+                };
+                let reference =
+                    harm::run(&s.harm, &reference_inputs).map_err(|e| stage_err(&stage, e))?;
                 let c = tag(
                     harm::change_table(&tables.harm, &reference.harm)
                         .map_err(|e| stage_err(&stage, e))?,
@@ -181,6 +191,16 @@ pub fn run_scenarios(
                 change = change.vstack(&c).map_err(|e| stage_err(&stage, e))?;
             }
             bar.inc(1);
+            // A weights-only scenario: where it moves occupants, level by level.
+            let shift = if !physics && !stats {
+                let base_cw = read_parquet(&base_case_weights)?;
+                Some(
+                    harm::shift_table(&base_cw, &tables.case_weights, &t.harm_vectors)
+                        .map_err(|e| stage_err(&stage, e))?,
+                )
+            } else {
+                None
+            };
             let mut out = vec![
                 (
                     format!("{prefix}{}", files::HARM),
@@ -189,6 +209,10 @@ pub fn run_scenarios(
                 (
                     format!("{prefix}{}", files::VALIDATION),
                     Output::Table(tables.validation),
+                ),
+                (
+                    format!("{prefix}{}", files::DOSE_RESPONSE),
+                    Output::Table(tables.dose_response),
                 ),
                 (
                     format!("{prefix}{}", files::HARM_CASE_WEIGHTS),
@@ -202,6 +226,9 @@ pub fn run_scenarios(
             ];
             if let Some(fm) = tables.fleet_mix {
                 out.push((format!("{prefix}{}", files::FLEET_MIX), Output::Table(fm)));
+            }
+            if let Some(sh) = shift {
+                out.push((format!("{prefix}{}", files::SHIFT), Output::Table(sh)));
             }
             bar.inc(1);
             Ok(out)

@@ -10,8 +10,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use super::years::Years;
 use crate::domain::GridLevels;
+use crate::years::Years;
 
 /// Errors loading a pipeline file.
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +83,9 @@ pub struct Pipeline {
     pub injury: crate::injury::InjurySettings,
     #[serde(default)]
     pub harm: crate::harm::HarmSettings,
+    /// The fit/check split of field-fitted quantities and the dose-response bands.
+    #[serde(default)]
+    pub validation: crate::stats::ValidationSettings,
     /// Folder of the pipeline file; relative paths in the file resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -412,6 +415,6 @@ mod tests {
         let p = Pipeline::from_toml("name = \"x\"\nyears = [2005, 2006]\n", Path::new("p.toml"))
             .unwrap();
         assert_eq!(p.years.as_slice(), &[2005, 2006]);
-        assert_eq!(p.grid.cases().len(), 1008);
+        assert_eq!(p.grid.cases().len(), 1440);
     }
 }

@@ -5,6 +5,7 @@
 pub mod aggressivity;
 pub mod chart;
 pub mod document;
+pub mod dose;
 pub mod fleet_mix;
 pub mod frame;
 pub mod harm_view;
@@ -90,7 +91,7 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
 
     let rows = src
         .table(files::VALIDATION)
-        .and_then(|df| validation::read_rows(&df));
+        .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
     match &rows {
         Ok(rows) => findings.extend(validation::section(&mut doc, rows)),
         Err(e) => {
@@ -98,6 +99,9 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
             doc.note(format!("No validation: {e}"));
         }
     }
+    findings.extend(dose::section(&mut doc, &src));
+    dose::regions_section(&mut doc, &src);
+    dose::convergence_section(&mut doc, &src);
     match src.table(files::HARM).and_then(|df| harm_view::read(&df)) {
         Ok(h) => findings.extend(aggressivity::section(&mut doc, &h)),
         Err(e) => {

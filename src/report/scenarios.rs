@@ -5,7 +5,7 @@ use polars::prelude::DataFrame;
 
 use super::chart::{LineChart, Series, SeriesKind};
 use super::document::{Document, Table};
-use super::frame::{count, f64s, signed_count, strs, Res};
+use super::frame::{count, f64s, pct, signed_count, strs, Res};
 use super::sources::{Sources, SCENARIOS_DIR};
 use crate::harm::{SERIOUS_MIN_AIS, TABLE2_COLUMNS};
 
@@ -200,9 +200,89 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
                 info.name,
                 signed_count(tot)
             ));
+            if let Some(line) = shift(doc, src, &rel(crate::pipeline::files::SHIFT), &info.name) {
+                findings.push(line);
+            }
         }
     }
     findings
+}
+
+/// Where a weights-only scenario moves occupants (`shift.parquet`): the MAIS distribution of
+/// the cases that lose weight against those that gain it. Every level that rises is named with
+/// the reason the table gives; returns a finding line when a serious level rises.
+fn shift(doc: &mut Document, src: &Sources, file: &str, name: &str) -> Option<String> {
+    let df = src.table(file).ok()?;
+    // (MAIS, moved occupants, share before, share after, change)
+    type ShiftRow = (i32, f64, f64, f64, f64);
+    let read = || -> Res<Vec<ShiftRow>> {
+        let (k, moved, before, after, change) = (
+            f64s(&df, "mais")?,
+            f64s(&df, "moved_occupants")?,
+            f64s(&df, "share_before")?,
+            f64s(&df, "share_after")?,
+            f64s(&df, "change")?,
+        );
+        Ok((0..df.height())
+            .map(|i| {
+                (
+                    k[i].unwrap_or(-1.0) as i32,
+                    moved[i].unwrap_or(f64::NAN),
+                    before[i].unwrap_or(f64::NAN),
+                    after[i].unwrap_or(f64::NAN),
+                    change[i].unwrap_or(f64::NAN),
+                )
+            })
+            .collect())
+    };
+    let rows = match read() {
+        Ok(r) => r,
+        Err(e) => {
+            doc.note(format!("{file}: {e}"));
+            return None;
+        }
+    };
+    let moved = rows.first().map_or(0.0, |r| r.1);
+    let mut t = Table::new(
+        format!(
+            "Where `{name}` moves occupants: {} occupants a year change case; their MAIS distribution in the cases they leave and in those they join",
+            count(moved)
+        ),
+        &["MAIS", "before (cases losing weight)", "after (cases gaining it)", "change / year"],
+    );
+    for r in &rows {
+        t.row(vec![r.0.to_string(), pct(r.2), pct(r.3), signed_count(r.4)]);
+    }
+    doc.table(t);
+    let risen: Vec<&ShiftRow> = rows.iter().filter(|r| r.4 > 0.5).collect();
+    if risen.is_empty() {
+        doc.p(format!(
+            "`{name}` lowers every MAIS level but 0: the occupants it moves are less often at each injured level afterwards."
+        ));
+        return None;
+    }
+    let levels: Vec<String> = risen
+        .iter()
+        .map(|r| {
+            format!(
+                "MAIS {} ({} → {}, {})",
+                r.0,
+                pct(r.2),
+                pct(r.3),
+                signed_count(r.4)
+            )
+        })
+        .collect();
+    doc.p(format!(
+        "Why some levels rise: the occupants `{name}` moves end in cases where these levels are more          likely than where they came from — {}. A level rises exactly when the share after exceeds          the share before; a restraint that turns serious injuries into moderate ones raises the          moderate levels while it lowers the serious ones.",
+        levels.join("; ")
+    ));
+    risen.iter().any(|r| r.0 >= SERIOUS_MIN_AIS).then(|| {
+        format!(
+            "Scenario `{name}` raises a serious level: {} (see its scenario section).",
+            levels.join("; ")
+        )
+    })
 }
 
 /// The car's and the LTV's pulses of the car–LTV head-on crash nearest 58 + 58 km/h.

@@ -68,6 +68,19 @@ pub fn group_label(m: &str, v: &str, w: &str) -> String {
     }
 }
 
+/// The rows of sample `all` (the run's years) of a validation table; older tables without
+/// samples are all one sample.
+pub fn sample_all(df: DataFrame) -> Res<DataFrame> {
+    if df.column("sample").is_err() {
+        return Ok(df);
+    }
+    use polars::prelude::*;
+    df.lazy()
+        .filter(col("sample").eq(lit("all")))
+        .collect()
+        .map_err(|e| format!("validation.parquet: {e}"))
+}
+
 pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
     let (m, v, w) = (
         strs(df, "mode")?,

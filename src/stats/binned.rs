@@ -5,19 +5,62 @@
 use std::collections::BTreeMap;
 
 use super::cpt::{given_string, grid_cells, resolve, CptRow, FactorTable};
+use super::dose::DoseBands;
 use super::fit::{bin_probabilities, fit_delta_v, DvBands, GroupFit};
 use super::input::Occ;
 use super::settings::{Factor, StatsSettings, Var};
 use super::speed::{bins_around, SubjectDv};
 use super::stature::fit_stature;
 use super::StatsError;
-use crate::domain::{Case, GridLevels, Label, Size};
+use crate::domain::{Case, CrashKey, GridLevels, Label, Size};
 use crate::dummy::DummyTable;
 
 /// A fitted factor: its CPT rows and the group fits behind them (one per distinct group).
 pub struct Fitted {
     pub table: FactorTable,
     pub fits: Vec<GroupFit>,
+    /// Speed factor only: for each crash key, the share of its bin's probability in each
+    /// dose-response band (summing to 1).
+    pub band_fractions: Vec<(CrashKey, Vec<f64>)>,
+}
+
+/// The share of a bin's probability under `dist` in each band: the bin cut at the band edges,
+/// each part integrated by the same checked quadrature as the bins themselves.
+fn band_fractions(
+    dist: &super::family::Dist,
+    (lo, hi): (f64, f64),
+    bands: &DoseBands,
+    limit: f64,
+) -> Result<Vec<f64>, StatsError> {
+    let tol = super::quadrature::Tolerance::default();
+    let breaks = dist.breakpoints();
+    let mut out = vec![0.0; bands.len()];
+    for (i, o) in out.iter_mut().enumerate() {
+        let (a, b) = bands.interval(i);
+        let (a, b) = (a.max(lo), b.min(hi));
+        if b > a {
+            let inner: Vec<f64> = breaks.iter().copied().filter(|&x| x > a && x < b).collect();
+            *o = super::quadrature::checked_bin(
+                |x| dist.pdf(x),
+                dist.prob(a, b),
+                a,
+                b,
+                &inner,
+                &tol,
+                limit,
+            )?
+            .0;
+        }
+    }
+    let total: f64 = out.iter().sum();
+    if total > 0.0 && total.is_finite() {
+        out.iter_mut().for_each(|p| *p /= total);
+    } else {
+        // A bin the fitted PDF gives no mass: its (zero) weight goes to the band it starts in.
+        out.iter_mut().for_each(|p| *p = 0.0);
+        out[bands.of_value(lo).unwrap_or(0)] = 1.0;
+    }
+    Ok(out)
 }
 
 /// Fits keyed by group, computed once per group.
@@ -48,12 +91,14 @@ pub fn speed_factor(
     dvs: &[SubjectDv],
     dv_source: &str,
     bands: &DvBands,
+    dose: &DoseBands,
 ) -> Result<Fitted, StatsError> {
     let vars = &s.conditioning.speed;
     let key_vars = vec![Var::Mode, Var::Vehicle, Var::Partner];
     let usable = |o: &Occ| super::fit::delta_v_value(o, bands).is_some();
     let mut cache = FitCache::default();
     let mut rows = Vec::new();
+    let mut fractions = Vec::new();
     for (mode, vehicle, partner) in grid.crash_configs() {
         let config: Vec<&SubjectDv> = dvs
             .iter()
@@ -86,6 +131,10 @@ pub fn speed_factor(
             &[mode.as_str(), vehicle.as_str(), partner.as_str()],
         );
         for ((d, (lo, hi)), (p, check)) in config.iter().zip(&bins).zip(probs) {
+            fractions.push((
+                d.key,
+                band_fractions(dist, (*lo, *hi), dose, s.quadrature_check)?,
+            ));
             rows.push(CptRow {
                 factor: Factor::Speed,
                 given: given.clone(),
@@ -110,6 +159,7 @@ pub fn speed_factor(
     Ok(Fitted {
         table: FactorTable::new(Factor::Speed, key_vars, rows),
         fits: cache.fits.into_values().collect(),
+        band_fractions: fractions,
     })
 }
 
@@ -175,5 +225,49 @@ pub fn size_factor(
     Ok(Fitted {
         table: FactorTable::new(Factor::Size, vars.clone(), rows),
         fits: cache.fits.into_values().collect(),
+        band_fractions: Vec::new(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stats::family::{Dist, Family};
+
+    /// A planted case bin of a Weibull(k = 2, λ = 20 km/h) severity PDF cut by the default
+    /// dose-response bands: each fraction is the closed-form CDF difference over the overlap,
+    /// over the bin's own probability.
+    #[test]
+    fn band_fractions_are_closed_form_cdf_shares_of_the_bin() {
+        let d = Dist::new(Family::Weibull, &[2.0, 20.0]).expect("valid Weibull");
+        let cdf = |x: f64| 1.0 - (-(x / 20.0f64).powi(2)).exp();
+        let bands = crate::stats::dose::ValidationSettings::default().bands();
+        for (lo, hi) in [
+            (12.0, 36.0),
+            (20.0, 48.0),
+            (50.0, f64::INFINITY),
+            (0.0, 10.0),
+        ] {
+            let f = band_fractions(&d, (lo, hi), &bands, 1e-9).unwrap();
+            let total = if hi.is_finite() { cdf(hi) } else { 1.0 } - cdf(lo);
+            for (i, fi) in f.iter().enumerate() {
+                let (a, b) = bands.interval(i);
+                let (a, b) = (a.max(lo), b.min(hi));
+                let want = if b > a {
+                    ((if b.is_finite() { cdf(b) } else { 1.0 }) - cdf(a)) / total
+                } else {
+                    0.0
+                };
+                assert!(
+                    (fi - want).abs() < 1e-10,
+                    "bin {lo}-{hi} band {i}: {fi} vs {want}"
+                );
+            }
+            assert!((f.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+        // A bin the PDF gives no mass goes whole to the band it starts in.
+        let narrow = Dist::new(Family::Weibull, &[2.0, 1.0]).unwrap();
+        let f = band_fractions(&narrow, (140.0, f64::INFINITY), &bands, 1e-9).unwrap();
+        assert_eq!(f, vec![0.0, 0.0, 0.0, 1.0]);
+    }
 }

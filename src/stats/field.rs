@@ -10,6 +10,7 @@
 
 use polars::prelude::*;
 
+use super::dose::Sample;
 use super::input::Occupants;
 use super::survey::Design;
 use crate::domain::{GridLevels, Label, Mode, Partner, VehicleClass};
@@ -50,6 +51,9 @@ pub fn groups(grid: &GridLevels) -> Vec<Group> {
 /// One row of `field_mais.parquet`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldRow {
+    /// The sample (`all`, `fit`, `check`) and its accident years.
+    pub sample: &'static str,
+    pub years: String,
     pub group: Group,
     pub mais: u8,
     pub share: Option<f64>,
@@ -67,13 +71,14 @@ pub struct FieldRow {
     pub at_least_ci_hi: Option<f64>,
 }
 
-/// Every group × MAIS 0..6.
+/// Every group × MAIS 0..6 of one sample (its occupants, `occ`, and years).
 pub fn field_rows(
+    sample: &Sample,
     occ: &Occupants,
     grid: &GridLevels,
-    n_years: usize,
     confidence: f64,
 ) -> Vec<FieldRow> {
+    let n_years = sample.years.len();
     let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
     let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
     let design = Design {
@@ -131,6 +136,8 @@ pub fn field_rows(
             let at_least = share.and(Some(r_ge.estimate));
             let ci_ge = r_ge.interval(confidence);
             out.push(FieldRow {
+                sample: sample.name,
+                years: sample.years.to_string(),
                 group: g,
                 mais: level,
                 share,
@@ -153,6 +160,8 @@ pub fn field_rows(
 pub fn to_frame(rows: &[FieldRow]) -> PolarsResult<DataFrame> {
     let all = |v: Option<&'static str>| v.unwrap_or("all");
     df!(
+        "sample" => rows.iter().map(|r| r.sample).collect::<Vec<_>>(),
+        "years" => rows.iter().map(|r| r.years.as_str()).collect::<Vec<_>>(),
         "mode" => rows.iter().map(|r| all(r.group.mode.map(Label::as_str))).collect::<Vec<_>>(),
         "vehicle" => rows.iter().map(|r| all(r.group.vehicle.map(Label::as_str))).collect::<Vec<_>>(),
         "partner" => rows.iter().map(|r| all(r.group.partner.map(Label::as_str))).collect::<Vec<_>>(),
@@ -205,7 +214,11 @@ mod tests {
             rows.push(r);
         }
         let occ = Occupants::from_frame(&frame(&rows)).unwrap();
-        let t = field_rows(&occ, &GridLevels::default(), 2, 0.95);
+        let sample = Sample {
+            name: "all",
+            years: crate::years::Years::new(vec![2005, 2006]).unwrap(),
+        };
+        let t = field_rows(&sample, &occ, &GridLevels::default(), 0.95);
         assert_eq!(t.len(), 13 * 7);
         let all: Vec<&FieldRow> = t
             .iter()
@@ -245,6 +258,6 @@ mod tests {
         assert!(all[0].at_least_se.unwrap() < 1e-12);
         assert!(ltv.at_least.is_none());
         let df = to_frame(&t).unwrap();
-        assert_eq!(df.width(), 15);
+        assert_eq!(df.width(), 17);
     }
 }

@@ -35,6 +35,12 @@ pub struct Occ {
     pub sex: Option<Sex>,
     /// 0..6 known, 7 injured with unknown severity, `None` unknown.
     pub mais: Option<u8>,
+    /// OA.AGE, years; `None` unknown.
+    pub age: Option<u8>,
+    /// Died of the crash (OA.DEATH 1–95); `None` unknown or death ruled disease.
+    pub fatal: Option<bool>,
+    /// Accident year.
+    pub year: u16,
 }
 
 /// Rows plus the cluster list.
@@ -105,6 +111,8 @@ impl Occupants {
         let height = cols.f64("height_cm")?;
         let sex = cols.str("sex")?;
         let mais = cols.i64("mais")?;
+        let age = cols.i64("age")?;
+        let fatal = cols.bool("fatal")?;
 
         let mut cluster_of: HashMap<(i64, i64), usize> = HashMap::new();
         let mut clusters = Vec::new();
@@ -155,6 +163,13 @@ impl Occupants {
                 Some(m @ 0..=7) => Some(m as u8),
                 Some(m) => return Err(bad("mais", r, format!("{m} is not 0..7 or null"))),
             };
+            let age = match age[i] {
+                None => None,
+                Some(a @ 0..=120) => Some(a as u8),
+                Some(a) => return Err(bad("age", r, format!("{a} is not an age in years"))),
+            };
+            let year_u16 = u16::try_from(year[i])
+                .map_err(|_| bad("year", r, format!("{} is not an accident year", year[i])))?;
             let key = (year[i], psu[i]);
             let next = clusters.len();
             let cluster = *cluster_of.entry(key).or_insert(next);
@@ -175,9 +190,31 @@ impl Occupants {
                 height_cm: height[i],
                 sex,
                 mais,
+                age,
+                fatal: fatal[i],
+                year: year_u16,
             });
         }
         Ok(Occupants { rows, clusters })
+    }
+
+    /// The rows of some accident years, with their clusters renumbered.
+    pub fn of_years(&self, years: &[u16]) -> Occupants {
+        let mut map: HashMap<usize, usize> = HashMap::new();
+        let mut clusters = Vec::new();
+        let mut rows = Vec::new();
+        for o in self.rows.iter().filter(|o| years.contains(&o.year)) {
+            let next = clusters.len();
+            let c = *map.entry(o.cluster).or_insert(next);
+            if c == next {
+                clusters.push(self.clusters[o.cluster]);
+            }
+            rows.push(Occ {
+                cluster: c,
+                ..o.clone()
+            });
+        }
+        Occupants { rows, clusters }
     }
 
     pub fn total_weight(&self) -> f64 {
@@ -205,6 +242,7 @@ pub(crate) mod testdata {
         pub height: Option<f64>,
         pub sex: Option<&'static str>,
         pub mais: Option<i32>,
+        pub fatal: Option<bool>,
     }
 
     pub fn frame(rows: &[Row]) -> DataFrame {
@@ -228,6 +266,7 @@ pub(crate) mod testdata {
             "sex" => rows.iter().map(|r| r.sex).collect::<Vec<_>>(),
             "age" => vec![Some(30i32); rows.len()],
             "mais" => rows.iter().map(|r| r.mais).collect::<Vec<_>>(),
+            "fatal" => rows.iter().map(|r| r.fatal).collect::<Vec<_>>(),
         )
         .expect("test frame")
     }
@@ -248,6 +287,7 @@ pub(crate) mod testdata {
             height: Some(175.0),
             sex: Some("male"),
             mais: Some(0),
+            fatal: Some(false),
         }
     }
 }

@@ -3,12 +3,13 @@
 //! From the in-scope occupants it builds weighted conditional probability tables for the
 //! discrete factors ([`cpt`]), delta-V and stature PDFs by weighted maximum likelihood
 //! ([`mle`], [`fit`], [`stature`]) integrated over the case bins by adaptive Gauss–Kronrod
-//! quadrature ([`quadrature`], [`binned`]), the 1,008 case weights p_i ([`weights`]), and the
+//! quadrature ([`quadrature`], [`binned`]), the case weights p_i ([`weights`]), and the
 //! field MAIS tables with design-based standard errors ([`field`], [`survey`]).
 
 pub mod binned;
 pub mod charts;
 pub mod cpt;
+pub mod dose;
 pub mod family;
 pub mod field;
 pub mod fit;
@@ -25,12 +26,14 @@ pub mod weights;
 use indicatif::ProgressBar;
 use polars::prelude::*;
 
-pub use settings::{Conditioning, DeltaVSource, Factor, StatsSettings, Var};
+pub use dose::ValidationSettings;
+pub use settings::{Conditioning, DeltaVSource, Factor, Severity, StatsSettings, Var};
 
 use crate::domain::{GridLevels, Label, Size};
 use crate::dummy::DummyTable;
 use crate::report::chart::ChartError;
 use crate::table::TableError;
+use crate::years::Years;
 use cpt::{CptRow, FactorTable};
 use fit::{DvBands, GroupFit};
 use input::Occupants;
@@ -41,6 +44,8 @@ pub mod files {
     pub const PDF_FITS: &str = "pdf_fits.parquet";
     pub const CASE_WEIGHTS: &str = "case_weights.parquet";
     pub const FIELD_MAIS: &str = "field_mais.parquet";
+    pub const FIELD_DOSE: &str = "field_dose.parquet";
+    pub const CASE_BANDS: &str = "case_bands.parquet";
     pub use super::speed::PULSE_FEATURES;
 }
 
@@ -67,6 +72,8 @@ pub enum StatsError {
     Chart(#[from] ChartError),
     #[error("occupants.parquet has no rows")]
     NoRows,
+    #[error("occupants.parquet has no rows in the {sample} years {years}")]
+    EmptySample { sample: String, years: String },
 }
 
 /// The stage's outputs.
@@ -74,12 +81,35 @@ pub struct StatsTables {
     pub cpt: DataFrame,
     pub pdf_fits: DataFrame,
     pub case_weights: DataFrame,
+    /// Every sample (all years, fit years, check years): MAIS 0..6 by group.
     pub field_mais: DataFrame,
+    /// Every sample: MAIS ≥ k and death by delta-V band × belt × air bag × vehicle.
+    pub field_dose: DataFrame,
+    /// Every sample: each case's weight and the share of it in each dose-response band.
+    pub case_bands: DataFrame,
     /// (file name, SVG document) per fit group.
     pub charts: Vec<(String, String)>,
 }
 
-fn load_tables(s: &StatsSettings) -> Result<(DvBands, speed::Standin, DummyTable), StatsError> {
+/// What the stage reads besides its settings.
+pub struct StatsInputs<'a> {
+    pub occupants: &'a DataFrame,
+    pub pulse_features: Option<&'a DataFrame>,
+    /// The run's accident years (every year of `occupants`).
+    pub years: &'a Years,
+    pub validation: &'a ValidationSettings,
+    /// The vehicle stage's impact speeds (the stand-in uses them unless its table has its own).
+    pub impact_speeds: &'a speed::Speeds,
+}
+
+struct Tables {
+    bands: DvBands,
+    standin: speed::Standin,
+    dummies: DummyTable,
+    corrections: speed::Corrections,
+}
+
+fn load_tables(s: &StatsSettings) -> Result<Tables, StatsError> {
     let bands = match &s.dvest_bands_file {
         Some(p) => DvBands::load(p).map_err(StatsError::DataTable)?,
         None => DvBands::embedded(),
@@ -92,31 +122,47 @@ fn load_tables(s: &StatsSettings) -> Result<(DvBands, speed::Standin, DummyTable
         Some(p) => DummyTable::load(p).map_err(|e| StatsError::DataTable(e.to_string()))?,
         None => DummyTable::embedded(),
     };
-    Ok((bands, standin, dummies))
+    let corrections = match &s.corrections_file {
+        Some(p) => speed::Corrections::load(p).map_err(StatsError::DataTable)?,
+        None => speed::Corrections::embedded(),
+    };
+    Ok(Tables {
+        bands,
+        standin,
+        dummies,
+        corrections,
+    })
 }
 
-/// Build every table of the stage. `n_years` is the number of accident years of `occupants`.
-pub fn run(
+/// One sample's estimates: the factors of eq. (3), the case weights and the field tables.
+struct Estimate {
+    discrete: Vec<FactorTable>,
+    speed: binned::Fitted,
+    size: binned::Fitted,
+    weights: Vec<weights::CaseWeight>,
+    annual: f64,
+    field: Vec<field::FieldRow>,
+    dose: Vec<dose::FieldDoseRow>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn estimate(
     settings: &StatsSettings,
     grid: &GridLevels,
-    occupants: &DataFrame,
-    pulse_features: Option<&DataFrame>,
-    n_years: usize,
-    progress: &ProgressBar,
-) -> Result<StatsTables, StatsError> {
-    settings.validate().map_err(StatsError::Settings)?;
-    if n_years == 0 {
-        return Err(StatsError::Settings("no accident years".into()));
-    }
-    let (bands, standin, dummies) = load_tables(settings)?;
-    let occ = Occupants::from_frame(occupants)?;
+    sample: &dose::Sample,
+    occ: &Occupants,
+    dvs: &[speed::SubjectDv],
+    dv_source: &str,
+    t: &Tables,
+    validation: &ValidationSettings,
+) -> Result<Estimate, StatsError> {
     if occ.rows.is_empty() {
-        return Err(StatsError::NoRows);
+        return Err(StatsError::EmptySample {
+            sample: sample.name.into(),
+            years: sample.years.to_string(),
+        });
     }
     let cases = grid.cases();
-    progress.set_length(10);
-    progress.set_message("conditional probability tables");
-
     let cond = &settings.conditioning;
     let min = settings.min_cell_rows;
     let mut discrete = Vec::new();
@@ -128,58 +174,149 @@ pub fn run(
         Factor::Airbag,
     ] {
         discrete.push(cpt::discrete(f, cond.of(f), &occ.rows, &cases, min)?);
-        progress.inc(1);
     }
+    let dose_bands = validation.bands();
+    let speed = binned::speed_factor(
+        settings,
+        grid,
+        &occ.rows,
+        dvs,
+        dv_source,
+        &t.bands,
+        &dose_bands,
+    )?;
+    let sizes: Vec<Size> = grid.sizes.clone();
+    let size = binned::size_factor(settings, &cases, &occ.rows, &t.dummies, &sizes)?;
+    let mut tables: Vec<&FactorTable> = discrete.iter().collect();
+    tables.insert(2, &speed.table);
+    tables.insert(4, &size.table);
+    let w = weights::case_weights(&cases, &tables, dvs).map_err(StatsError::Weights)?;
+    let n_years = sample.years.len();
+    let annual = occ.total_weight() / n_years as f64;
+    let field = field::field_rows(sample, occ, grid, settings.confidence);
+    let dose = dose::field_dose_rows(
+        sample,
+        occ,
+        &dose_bands,
+        &t.bands,
+        validation,
+        &grid.vehicles,
+        settings.confidence,
+    );
+    Ok(Estimate {
+        discrete,
+        speed,
+        size,
+        weights: w,
+        annual,
+        field,
+        dose,
+    })
+}
 
-    progress.set_message("delta-V fits");
-    let (dvs, dv_source) = match (settings.delta_v_source, pulse_features) {
-        (DeltaVSource::PulseFeatures | DeltaVSource::Auto, Some(df)) => {
-            (speed::from_pulse_features(df, grid)?, "pulse_features")
-        }
+/// Build every table of the stage: the case weights of the run's years, and the field tables
+/// and band weights of every sample (all years; fit and check years apart).
+pub fn run(
+    settings: &StatsSettings,
+    grid: &GridLevels,
+    inputs: &StatsInputs,
+    progress: &ProgressBar,
+) -> Result<StatsTables, StatsError> {
+    settings.validate().map_err(StatsError::Settings)?;
+    inputs.validation.validate().map_err(StatsError::Settings)?;
+    if inputs.years.is_empty() {
+        return Err(StatsError::Settings("no accident years".into()));
+    }
+    let t = load_tables(settings)?;
+    let factor = t
+        .corrections
+        .factor(&settings.delta_v_correction, settings.severity)
+        .map_err(StatsError::Settings)?;
+    let occ = Occupants::from_frame(inputs.occupants)?;
+    if occ.rows.is_empty() {
+        return Err(StatsError::NoRows);
+    }
+    let samples = dose::samples(inputs.years, inputs.validation);
+    progress.set_length(2 + samples.len() as u64);
+    progress.set_message("case severities");
+    let (mut dvs, dv_source) = match (settings.delta_v_source, inputs.pulse_features) {
+        (DeltaVSource::PulseFeatures | DeltaVSource::Auto, Some(df)) => (
+            speed::from_pulse_features(df, grid, settings.severity)?,
+            "pulse_features",
+        ),
         (DeltaVSource::PulseFeatures, None) => {
             return Err(StatsError::Settings(
                 "delta_v_source = \"pulse_features\" but the run has no pulse_features.parquet (run the vehicle stage, or use \"auto\" / \"momentum\")".into(),
             ))
         }
         (DeltaVSource::Momentum | DeltaVSource::Auto, _) => (
-            standin.delta_vs(grid).map_err(StatsError::DataTable)?,
+            t.standin
+                .delta_vs(grid, settings.severity, inputs.impact_speeds)
+                .map_err(StatsError::DataTable)?,
             "momentum_standin",
         ),
     };
-    let speed = binned::speed_factor(settings, grid, &occ.rows, &dvs, dv_source, &bands)?;
-    progress.inc(1);
-    progress.set_message("stature fits");
-    let sizes: Vec<Size> = grid.sizes.clone();
-    let size = binned::size_factor(settings, &cases, &occ.rows, &dummies, &sizes)?;
-    progress.inc(1);
-
-    progress.set_message("case weights");
-    let mut tables: Vec<&FactorTable> = discrete.iter().collect();
-    tables.insert(2, &speed.table);
-    tables.insert(4, &size.table);
-    let w = weights::case_weights(&cases, &tables, &dvs).map_err(StatsError::Weights)?;
-    let annual = occ.total_weight() / n_years as f64;
-    let case_weights = weights::to_frame(&w, annual)?;
+    // The field scale: a named correction of the recorded delta-V (1 by default).
+    for d in &mut dvs {
+        d.delta_v_kph *= factor;
+    }
     progress.inc(1);
 
-    progress.set_message("field MAIS tables");
-    let field = field::field_rows(&occ, grid, n_years, settings.confidence);
-    let field_mais = field::to_frame(&field)?;
-    progress.inc(1);
+    let mut estimates = Vec::new();
+    for sample in &samples {
+        progress.set_message(format!("{} years {}", sample.name, sample.years));
+        let occ_s = if sample.name == "all" {
+            occ.clone()
+        } else {
+            occ.of_years(sample.years.as_slice())
+        };
+        estimates.push(estimate(
+            settings,
+            grid,
+            sample,
+            &occ_s,
+            &dvs,
+            dv_source,
+            &t,
+            inputs.validation,
+        )?);
+        progress.inc(1);
+    }
+    let all = &estimates[0];
+    let case_weights = weights::to_frame(&all.weights, &all.speed, all.annual)?;
+    let field_rows: Vec<field::FieldRow> = estimates.iter().flat_map(|e| e.field.clone()).collect();
+    let field_mais = field::to_frame(&field_rows)?;
+    let dose_rows: Vec<dose::FieldDoseRow> =
+        estimates.iter().flat_map(|e| e.dose.clone()).collect();
+    let dose_bands = inputs.validation.bands();
+    let field_dose = dose::field_dose_frame(&dose_rows, &dose_bands)?;
+    let case_bands = weights::case_bands_frame(
+        samples
+            .iter()
+            .zip(&estimates)
+            .map(|(s, e)| weights::SampleWeights {
+                sample: s,
+                weights: &e.weights,
+                fractions: &e.speed.band_fractions,
+                annual: e.annual,
+            }),
+        &dose_bands,
+    )?;
 
     progress.set_message("charts");
     let mut charts = Vec::new();
-    for g in &speed.fits {
+    for g in &all.speed.fits {
         charts.push((
             charts::file_name(g),
-            charts::fit_chart(g, settings.histogram_bin_kph, Some(&bands), Vec::new())?,
+            charts::fit_chart(g, settings.histogram_bin_kph, Some(&t.bands), Vec::new())?,
         ));
     }
-    for g in &size.fits {
-        let markers = dummies
+    for g in &all.size.fits {
+        let markers = t
+            .dummies
             .dummy
             .iter()
-            .filter(|d| sizes.contains(&d.size))
+            .filter(|d| grid.sizes.contains(&d.size))
             .map(|d| (d.stature_cm, d.size.as_str().to_string()))
             .collect();
         charts.push((
@@ -189,13 +326,18 @@ pub fn run(
     }
     progress.inc(1);
 
+    let mut tables: Vec<&FactorTable> = all.discrete.iter().collect();
+    tables.insert(2, &all.speed.table);
+    tables.insert(4, &all.size.table);
     let all_rows: Vec<&CptRow> = tables.iter().flat_map(|t| t.rows.iter()).collect();
-    let fits: Vec<&GroupFit> = speed.fits.iter().chain(&size.fits).collect();
+    let fits: Vec<&GroupFit> = all.speed.fits.iter().chain(&all.size.fits).collect();
     Ok(StatsTables {
         cpt: cpt_frame(&all_rows)?,
         pdf_fits: pdf_frame(&fits)?,
         case_weights,
         field_mais,
+        field_dose,
+        case_bands,
         charts,
     })
 }

@@ -210,6 +210,29 @@ pub enum DeltaVSource {
     Momentum,
 }
 
+/// Which velocity change of a simulated crash places it on the field's delta-V scale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Severity {
+    /// Velocity change to the common velocity, without rebound: what GV.DVTOTAL (WinSMASH /
+    /// CRASH3) reconstructs — the impact speed in a rigid-barrier crash, V·m₂/(m₁ + m₂) for
+    /// vehicle 1 in a head-on at closing speed V.
+    #[default]
+    CrashPhase,
+    /// The pulse's whole velocity change including rebound (the approximating functions' first
+    /// feature; the paper's severity scale).
+    WithRebound,
+}
+
+impl Severity {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Severity::CrashPhase => "crash_phase",
+            Severity::WithRebound => "with_rebound",
+        }
+    }
+}
+
 /// `[stats]` settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -228,6 +251,14 @@ pub struct StatsSettings {
     /// `pdf_fits.excluded_rows`). 220 is the OA.HEIGHT top code (≥ 219.5 cm).
     pub stature_range_cm: [f64; 2],
     pub delta_v_source: DeltaVSource,
+    /// Which simulated velocity change is a case's severity on the field's delta-V scale.
+    pub severity: Severity,
+    /// A named correction of the field delta-V (e.g. WinSMASH against event-data-recorder
+    /// delta-V) from the correction table; `none` by default.
+    pub delta_v_correction: String,
+    /// Table of delta-V corrections; default: embedded
+    /// `pipelines/tables/delta_v_corrections.toml`.
+    pub corrections_file: Option<PathBuf>,
     /// Momentum stand-in table (impact speeds, masses, restitution); default: embedded
     /// `pipelines/tables/delta_v_standin.toml`.
     pub standin_file: Option<PathBuf>,
@@ -254,6 +285,9 @@ impl Default for StatsSettings {
             stature_families: vec![Family::Normal, Family::SexMixture, Family::NormalMixture],
             stature_range_cm: [120.0, 220.0],
             delta_v_source: DeltaVSource::Auto,
+            severity: Severity::CrashPhase,
+            delta_v_correction: "none".into(),
+            corrections_file: None,
             standin_file: None,
             dvest_bands_file: None,
             dummies_file: None,

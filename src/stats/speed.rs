@@ -1,24 +1,31 @@
-//! p(speed | vehicle, mode): the subject delta-V of every simulated crash (from the vehicle
-//! stage's `pulse_features.parquet`, or the momentum/restitution stand-in), bins around those
-//! delta-Vs (edges at the midpoints, the first from 0, the last to ∞), and the fitted delta-V
-//! PDF of the crash's group integrated over each bin.
+//! p(speed | vehicle, mode): the severity of every simulated crash on the field's delta-V scale
+//! (from the vehicle stage's `pulse_features.parquet`, or the momentum/restitution stand-in),
+//! bins around those severities (edges at the midpoints, the first from 0, the last to ∞), and
+//! the fitted delta-V PDF of the crash's group integrated over each bin.
+//!
+//! The severity is the crash-phase velocity change by default (`[stats] severity`), the
+//! quantity GV.DVTOTAL reconstructs, times an optional named correction of the field scale
+//! (`[stats] delta_v_correction`, table `delta_v_corrections.toml`).
 
 use polars::prelude::DataFrame;
 use serde::Deserialize;
 use std::collections::HashMap;
 use std::path::Path;
 
+use super::settings::Severity;
 use crate::domain::{CrashKey, GridLevels, Mode, Partner, VehicleClass};
 use crate::table::{Columns, TableError};
 
 pub const PULSE_FEATURES: &str = "pulse_features.parquet";
 const EMBEDDED_STANDIN: &str = include_str!("../../pipelines/tables/delta_v_standin.toml");
+const EMBEDDED_CORRECTIONS: &str = include_str!("../../pipelines/tables/delta_v_corrections.toml");
 
-/// The subject delta-V of one simulated crash.
+/// The severity of one simulated crash.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SubjectDv {
     pub key: CrashKey,
     pub impact_speed_kph: f64,
+    /// Severity on the field's delta-V scale (the bins are built around it), km/h.
     pub delta_v_kph: f64,
 }
 
@@ -29,6 +36,7 @@ pub struct Masses {
     pub ltv: f64,
 }
 
+/// Impact speeds per mode, one per speed index.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Speeds {
@@ -44,7 +52,10 @@ pub struct Standin {
     pub restitution_barrier: f64,
     pub restitution_headon: f64,
     pub mass_kg: Masses,
-    pub impact_speed_kph: Speeds,
+    /// The stand-in's own speed lists; absent, the vehicle stage's (`[vehicle]` speed lists),
+    /// so stand-in and simulation describe the same cases.
+    #[serde(default)]
+    pub impact_speed_kph: Option<Speeds>,
 }
 
 impl Standin {
@@ -70,15 +81,8 @@ impl Standin {
         if !(t.mass_kg.car > 0.0 && t.mass_kg.ltv > 0.0) {
             return Err(format!("{path}: masses must be positive"));
         }
-        for (m, v) in [
-            ("single", &t.impact_speed_kph.single),
-            ("headon", &t.impact_speed_kph.headon),
-        ] {
-            if v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-                return Err(format!(
-                    "{path}: impact_speed_kph.{m} must be positive speeds"
-                ));
-            }
+        if let Some(sp) = &t.impact_speed_kph {
+            check_speeds(sp).map_err(|m| format!("{path}: {m}"))?;
         }
         Ok(t)
     }
@@ -90,11 +94,20 @@ impl Standin {
         }
     }
 
-    /// Subject delta-V of every crash key of the grid.
-    pub fn delta_vs(&self, grid: &GridLevels) -> Result<Vec<SubjectDv>, String> {
+    /// Severity of every crash key of the grid: the momentum change to the common velocity,
+    /// times (1 + e) when the severity includes rebound. `speeds` are the vehicle stage's lists,
+    /// used unless the table has its own.
+    pub fn delta_vs(
+        &self,
+        grid: &GridLevels,
+        severity: Severity,
+        speeds: &Speeds,
+    ) -> Result<Vec<SubjectDv>, String> {
+        let speeds = self.impact_speed_kph.as_ref().unwrap_or(speeds);
+        check_speeds(speeds)?;
         for (m, v) in [
-            (Mode::Single, &self.impact_speed_kph.single),
-            (Mode::HeadOn, &self.impact_speed_kph.headon),
+            (Mode::Single, &speeds.single),
+            (Mode::HeadOn, &speeds.headon),
         ] {
             if grid.modes.contains(&m) && v.len() != grid.n_speeds {
                 return Err(format!(
@@ -104,22 +117,26 @@ impl Standin {
                 ));
             }
         }
+        let rebound = |e: f64| match severity {
+            Severity::CrashPhase => 1.0,
+            Severity::WithRebound => 1.0 + e,
+        };
         Ok(grid
             .crash_keys()
             .into_iter()
             .map(|key| {
                 let (v, dv) = match (key.mode, key.partner.class()) {
                     (Mode::HeadOn, Some(p)) => {
-                        let v = self.impact_speed_kph.headon[key.speed_index];
+                        let v = speeds.headon[key.speed_index];
                         let (ms, mp) = (self.mass(key.vehicle), self.mass(p));
                         (
                             v,
-                            2.0 * v * mp / (ms + mp) * (1.0 + self.restitution_headon),
+                            2.0 * v * mp / (ms + mp) * rebound(self.restitution_headon),
                         )
                     }
                     _ => {
-                        let v = self.impact_speed_kph.single[key.speed_index];
-                        (v, v * (1.0 + self.restitution_barrier))
+                        let v = speeds.single[key.speed_index];
+                        (v, v * rebound(self.restitution_barrier))
                     }
                 };
                 SubjectDv {
@@ -132,12 +149,122 @@ impl Standin {
     }
 }
 
+fn check_speeds(sp: &Speeds) -> Result<(), String> {
+    for (m, v) in [("single", &sp.single), ("headon", &sp.headon)] {
+        if v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(format!("impact_speed_kph.{m} must be positive speeds"));
+        }
+    }
+    Ok(())
+}
+
+/// Which simulated velocity change a correction is meant for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AppliesTo {
+    Any,
+    CrashPhase,
+    WithRebound,
+}
+
+/// One named correction of the field delta-V scale.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Correction {
+    pub name: String,
+    /// Field delta-V per simulated delta-V.
+    pub factor: f64,
+    pub applies_to: AppliesTo,
+    pub source: String,
+}
+
+/// The table of delta-V corrections.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Corrections {
+    pub correction: Vec<Correction>,
+}
+
+impl Corrections {
+    pub fn embedded() -> Corrections {
+        // Part of the source tree; checked by a unit test.
+        Self::parse(
+            EMBEDDED_CORRECTIONS,
+            "pipelines/tables/delta_v_corrections.toml",
+        )
+        .expect("embedded delta_v_corrections.toml is valid")
+    }
+
+    pub fn load(path: &Path) -> Result<Corrections, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, path: &str) -> Result<Corrections, String> {
+        let t: Corrections = toml::from_str(text).map_err(|e| format!("{path}: {e}"))?;
+        for (i, c) in t.correction.iter().enumerate() {
+            if !(c.factor.is_finite() && c.factor > 0.0) {
+                return Err(format!(
+                    "{path}: correction `{}`: factor {} must be positive",
+                    c.name, c.factor
+                ));
+            }
+            if t.correction[..i].iter().any(|d| d.name == c.name) {
+                return Err(format!("{path}: correction `{}` is listed twice", c.name));
+            }
+        }
+        Ok(t)
+    }
+
+    /// The factor of the named correction, checked against the severity it is applied to.
+    pub fn factor(&self, name: &str, severity: Severity) -> Result<f64, String> {
+        let c = self
+            .correction
+            .iter()
+            .find(|c| c.name == name)
+            .ok_or_else(|| {
+                format!(
+                    "stats.delta_v_correction = `{name}` is not in the correction table (known: {})",
+                    self.correction
+                        .iter()
+                        .map(|c| c.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })?;
+        let fits = matches!(
+            (c.applies_to, severity),
+            (AppliesTo::Any, _)
+                | (AppliesTo::CrashPhase, Severity::CrashPhase)
+                | (AppliesTo::WithRebound, Severity::WithRebound)
+        );
+        if !fits {
+            return Err(format!(
+                "stats.delta_v_correction = `{name}` corrects the {:?} velocity change, but stats.severity is `{}`",
+                c.applies_to,
+                severity.as_str()
+            ));
+        }
+        Ok(c.factor)
+    }
+}
+
+/// The `pulse_features` column holding a severity.
+pub fn severity_column(severity: Severity) -> &'static str {
+    match severity {
+        Severity::CrashPhase => "crash_delta_v_kph",
+        Severity::WithRebound => "delta_v_kph",
+    }
+}
+
 /// Subject delta-Vs from the vehicle stage's `pulse_features.parquet`: one row per crash key
 /// of the grid (extra rows for keys outside the grid are ignored).
 pub fn from_pulse_features(
     df: &DataFrame,
     grid: &GridLevels,
+    severity: Severity,
 ) -> Result<Vec<SubjectDv>, TableError> {
+    let column = severity_column(severity);
     let path = Path::new(PULSE_FEATURES);
     let cols = Columns::new(df, path);
     let mode: Vec<Mode> = cols.label("mode")?;
@@ -145,7 +272,7 @@ pub fn from_pulse_features(
     let partner: Vec<Partner> = cols.label("partner")?;
     let speed = cols.i64("speed_index")?;
     let impact = cols.f64("impact_speed_kph")?;
-    let dv = cols.f64("delta_v_kph")?;
+    let dv = cols.f64(column)?;
     let bad = |column: &str, problem: String| TableError::Column {
         path: path.into(),
         column: column.into(),
@@ -164,7 +291,7 @@ pub fn from_pulse_features(
         };
         let d = dv[i].filter(|d| d.is_finite() && *d > 0.0).ok_or_else(|| {
             bad(
-                "delta_v_kph",
+                column,
                 format!("row {r}: {:?} is not a positive delta-V", dv[i]),
             )
         })?;
@@ -188,7 +315,7 @@ pub fn from_pulse_features(
                 })
                 .ok_or_else(|| {
                     bad(
-                        "delta_v_kph",
+                        column,
                         format!(
                             "has no row for crash mode={} vehicle={} partner={} speed_index={}",
                             key.mode, key.vehicle, key.partner, key.speed_index
@@ -236,8 +363,16 @@ mod tests {
     #[test]
     fn standin_reproduces_the_papers_section_6_delta_vs() {
         let s = Standin::embedded();
-        let g = GridLevels::default();
-        let dvs = s.delta_vs(&g).unwrap();
+        let g = GridLevels {
+            n_speeds: 7,
+            ..GridLevels::default()
+        };
+        // The paper's speed lists (section 6: 78 km/h per vehicle at the top).
+        let paper = Speeds {
+            single: vec![24.0, 32.0, 40.0, 48.0, 56.0, 64.0, 80.0],
+            headon: vec![24.0, 32.0, 40.0, 48.0, 58.0, 68.0, 78.0],
+        };
+        let dvs = s.delta_vs(&g, Severity::WithRebound, &paper).unwrap();
         assert_eq!(dvs.len(), 6 * 7);
         let at = |v, p| {
             dvs.iter()
@@ -258,7 +393,43 @@ mod tests {
         assert!((car.delta_v_kph / ltv.delta_v_kph - 1900.0 / 1600.0).abs() < 1e-12);
         let mut g5 = g.clone();
         g5.n_speeds = 5;
-        assert!(s.delta_vs(&g5).unwrap_err().contains("has 7 speeds"));
+        let e = s.delta_vs(&g5, Severity::WithRebound, &paper).unwrap_err();
+        assert!(e.contains("has 7 speeds"), "{e}");
+        // Crash-phase severity: the barrier impact speed, and the change to the common
+        // velocity in a head-on (2v · m_p / (m_s + m_p)), no restitution.
+        let cp = s.delta_vs(&g, Severity::CrashPhase, &paper).unwrap();
+        let car = cp
+            .iter()
+            .find(|d| {
+                d.key.mode == Mode::HeadOn
+                    && d.key.partner == Partner::Ltv
+                    && d.key.vehicle == VehicleClass::Car
+                    && d.key.speed_index == 6
+            })
+            .unwrap();
+        assert!((car.delta_v_kph - 156.0 * 1900.0 / 3500.0).abs() < 1e-9);
+        let barrier = cp.iter().find(|d| d.key.mode == Mode::Single).unwrap();
+        assert_eq!(barrier.delta_v_kph, barrier.impact_speed_kph);
+    }
+
+    #[test]
+    fn corrections_are_named_and_checked_against_the_severity() {
+        let c = Corrections::embedded();
+        assert_eq!(c.factor("none", Severity::CrashPhase).unwrap(), 1.0);
+        assert_eq!(c.factor("none", Severity::WithRebound).unwrap(), 1.0);
+        assert_eq!(
+            c.factor("ng2006_total", Severity::WithRebound).unwrap(),
+            0.77
+        );
+        let e = c.factor("ng2006_total", Severity::CrashPhase).unwrap_err();
+        assert!(e.contains("crash_phase"), "{e}");
+        let e = c.factor("nope", Severity::CrashPhase).unwrap_err();
+        assert!(e.contains("nope") && e.contains("none"), "{e}");
+        assert!(Corrections::parse(
+            "[[correction]]\nname = \"a\"\nfactor = -1\napplies_to = \"any\"\nsource = \"\"\n",
+            "t.toml"
+        )
+        .is_err());
     }
 
     #[test]
@@ -281,17 +452,24 @@ mod tests {
                 "speed_index" => k.iter().map(|k| k.speed_index as i32).collect::<Vec<_>>(),
                 "impact_speed_kph" => k.iter().map(|k| 10.0 + k.speed_index as f64).collect::<Vec<_>>(),
                 "delta_v_kph" => k.iter().map(|k| 12.0 + k.speed_index as f64).collect::<Vec<_>>(),
+                "crash_delta_v_kph" => k.iter().map(|k| 10.0 + k.speed_index as f64).collect::<Vec<_>>(),
             )
             .unwrap()
         };
-        let all = from_pulse_features(&mk(keys.len()), &g).unwrap();
-        assert_eq!(all.len(), 42);
+        let n = keys.len();
+        let last = g.n_speeds - 1;
+        let all = from_pulse_features(&mk(n), &g, Severity::WithRebound).unwrap();
+        assert_eq!(all.len(), n);
         assert_eq!(all[3].delta_v_kph, 15.0);
-        let e = from_pulse_features(&mk(keys.len() - 1), &g)
+        let cp = from_pulse_features(&mk(n), &g, Severity::CrashPhase).unwrap();
+        assert_eq!(cp[3].delta_v_kph, 13.0);
+        let e = from_pulse_features(&mk(n - 1), &g, Severity::CrashPhase)
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("pulse_features.parquet") && e.contains("speed_index=6"),
+            e.contains("pulse_features.parquet")
+                && e.contains("crash_delta_v_kph")
+                && e.contains(&format!("speed_index={last}")),
             "{e}"
         );
     }

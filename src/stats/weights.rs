@@ -4,7 +4,9 @@
 use polars::prelude::*;
 use std::collections::HashMap;
 
+use super::binned::Fitted;
 use super::cpt::FactorTable;
+use super::dose::{DoseBands, Sample};
 use super::speed::SubjectDv;
 use crate::domain::{Case, CrashKey, Label};
 
@@ -73,8 +75,30 @@ pub fn case_weights(
     Ok(out)
 }
 
-/// `case_weights.parquet`; `annual` = N, the weighted occupants per year.
-pub fn to_frame(w: &[CaseWeight], annual: f64) -> PolarsResult<DataFrame> {
+/// The severity interval (bin) of every crash key: the speed factor's rows, in the order its
+/// band fractions were computed.
+fn bins_by_key(speed: &Fitted) -> HashMap<CrashKey, (f64, f64)> {
+    speed
+        .band_fractions
+        .iter()
+        .zip(&speed.table.rows)
+        .map(|((k, _), r)| {
+            (
+                *k,
+                (
+                    r.bin_lo.unwrap_or(f64::NAN),
+                    r.bin_hi.unwrap_or(f64::INFINITY),
+                ),
+            )
+        })
+        .collect()
+}
+
+/// `case_weights.parquet`; `annual` = N, the weighted occupants per year. `speed` is the speed
+/// factor the weights were built with (its bins are the cases' severity intervals).
+pub fn to_frame(w: &[CaseWeight], speed: &Fitted, annual: f64) -> PolarsResult<DataFrame> {
+    let bins = bins_by_key(speed);
+    let bin = |w: &CaseWeight| bins.get(&w.case.crash).copied();
     df!(
         "case_id" => w.iter().map(|w| w.case.case_id as i32).collect::<Vec<_>>(),
         "mode" => w.iter().map(|w| w.case.crash.mode.as_str()).collect::<Vec<_>>(),
@@ -83,11 +107,62 @@ pub fn to_frame(w: &[CaseWeight], annual: f64) -> PolarsResult<DataFrame> {
         "speed_index" => w.iter().map(|w| w.case.crash.speed_index as i32).collect::<Vec<_>>(),
         "impact_speed_kph" => w.iter().map(|w| w.impact_speed_kph).collect::<Vec<_>>(),
         "delta_v_kph" => w.iter().map(|w| w.delta_v_kph).collect::<Vec<_>>(),
+        "severity_lo_kph" => w.iter().map(|w| bin(w).map(|b| b.0)).collect::<Vec<_>>(),
+        "severity_hi_kph" => w.iter().map(|w| bin(w).map(|b| b.1).filter(|h| h.is_finite())).collect::<Vec<_>>(),
         "seat" => w.iter().map(|w| w.case.seat.as_str()).collect::<Vec<_>>(),
         "size" => w.iter().map(|w| w.case.size.as_str()).collect::<Vec<_>>(),
         "belt" => w.iter().map(|w| w.case.belt.as_str()).collect::<Vec<_>>(),
         "airbag" => w.iter().map(|w| w.case.airbag.as_str()).collect::<Vec<_>>(),
         "p" => w.iter().map(|w| w.p).collect::<Vec<_>>(),
         "annual_occupants" => w.iter().map(|w| w.p * annual).collect::<Vec<_>>(),
+    )
+}
+
+/// One sample's case weights and band fractions.
+pub struct SampleWeights<'a> {
+    pub sample: &'a Sample,
+    pub weights: &'a [CaseWeight],
+    pub fractions: &'a [(CrashKey, Vec<f64>)],
+    /// N: the sample's weighted occupants per year.
+    pub annual: f64,
+}
+
+/// `case_bands.parquet`: for every sample, case and dose-response band, the case's weight p,
+/// the share `fraction` of it whose severity falls in the band (Σ over bands = 1), and
+/// `p_band` = p · fraction.
+pub fn case_bands_frame<'a>(
+    samples: impl Iterator<Item = SampleWeights<'a>>,
+    bands: &DoseBands,
+) -> PolarsResult<DataFrame> {
+    let (mut sample, mut years, mut id, mut band) = (vec![], vec![], vec![], vec![]);
+    let (mut p, mut n, mut frac, mut pb) = (vec![], vec![], vec![], vec![]);
+    for s in samples {
+        let f: HashMap<CrashKey, &Vec<f64>> = s.fractions.iter().map(|(k, v)| (*k, v)).collect();
+        let years_s = s.sample.years.to_string();
+        for w in s.weights {
+            let fr = f.get(&w.case.crash).ok_or_else(
+                || polars_err!(ComputeError: "case {} has no band fractions", w.case.case_id),
+            )?;
+            for (b, &x) in fr.iter().enumerate() {
+                sample.push(s.sample.name);
+                years.push(years_s.clone());
+                id.push(w.case.case_id as i32);
+                band.push(bands.label(b));
+                p.push(w.p);
+                n.push(s.annual);
+                frac.push(x);
+                pb.push(w.p * x);
+            }
+        }
+    }
+    df!(
+        "sample" => sample,
+        "years" => years,
+        "case_id" => id,
+        "band" => band,
+        "p" => p,
+        "environment_occupants" => n,
+        "fraction" => frac,
+        "p_band" => pb,
     )
 }

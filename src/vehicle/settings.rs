@@ -39,14 +39,20 @@ pub struct VehicleSettings {
     pub figure_ltv_stiffness: f64,
 }
 
+/// The default impact speeds of both modes (head-on: per vehicle), km/h.
+pub const DEFAULT_SPEEDS_KPH: [f64; 10] =
+    [8.0, 16.0, 24.0, 32.0, 40.0, 48.0, 56.0, 64.0, 72.0, 80.0];
+
 impl Default for VehicleSettings {
     fn default() -> Self {
         VehicleSettings {
             car_model: PathBuf::from("vehicles/car.toml"),
             ltv_model: PathBuf::from("vehicles/ltv.toml"),
-            // Emphasise severe crashes (paper section 2), up to 80 km/h barrier.
-            barrier_speeds_kph: vec![24.0, 32.0, 40.0, 48.0, 56.0, 64.0, 80.0],
-            headon_speeds_kph: vec![24.0, 32.0, 40.0, 48.0, 58.0, 68.0, 78.0],
+            // Every 8 km/h from 8 to 80: the field's delta-V mass lies mostly below 30 km/h, so
+            // the grid starts low enough that no case stands for crashes of half its severity
+            // (the paper's 24-80 km/h put 87 % of the weight on the 24 km/h case).
+            barrier_speeds_kph: DEFAULT_SPEEDS_KPH.to_vec(),
+            headon_speeds_kph: DEFAULT_SPEEDS_KPH.to_vec(),
             car_stiffness: 1.0,
             ltv_stiffness: 1.0,
             step_s: 1.0e-5,

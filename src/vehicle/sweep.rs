@@ -40,6 +40,9 @@ pub struct SubjectPulse {
     /// Compartment displacement since first contact, m.
     pub disp_m: Vec<f64>,
     pub features: PulseFeatures,
+    /// Crash-phase velocity change to the common velocity, without rebound (see
+    /// [`crash_phase_delta_v_mps`]), km/h.
+    pub crash_delta_v_kph: f64,
 }
 
 /// The stage's outputs.
@@ -218,6 +221,7 @@ pub fn subject(
     let v: &VehicleTrace = &run.vehicles[which];
     let dt = run.t_s[1] - run.t_s[0];
     let features = pulse_features_with_speed(&run.t_s, &v.accel_g, v.impact_speed_mps)?;
+    let crash_delta_v_kph = crash_phase_delta_v_mps(run, which) * 3.6;
     Ok(SubjectPulse {
         key,
         impact_speed_kph,
@@ -229,7 +233,27 @@ pub fn subject(
         velocity_mps: v.velocity_mps.clone(),
         disp_m: v.disp_m.clone(),
         features,
+        crash_delta_v_kph,
     })
+}
+
+/// The subject's velocity change from impact to the common velocity of the crash, with no
+/// restitution: the quantity NASS CDS's GV.DVTOTAL reconstructs (WinSMASH / CRASH3 works from
+/// crush energy and momentum conservation to the common velocity at maximum crush). For a
+/// rigid barrier the common velocity is 0, so it is the impact speed; for two vehicles of
+/// masses m₁, m₂ meeting head-on at v₁, v₂ (each along its own travel) it is
+/// (v₁ + v₂)·m₂/(m₁ + m₂) for vehicle 1. Total vehicle masses are used (the whole vehicle
+/// reaches the common velocity), m/s.
+pub fn crash_phase_delta_v_mps(run: &CrashRun, which: usize) -> f64 {
+    let me = &run.vehicles[which];
+    match run.vehicles.len() {
+        2 => {
+            let other = &run.vehicles[1 - which];
+            (me.impact_speed_mps + other.impact_speed_mps) * other.mass_kg
+                / (me.mass_kg + other.mass_kg)
+        }
+        _ => me.impact_speed_mps,
+    }
 }
 
 fn polars_err(table: &str) -> impl Fn(PolarsError) -> VehicleError + '_ {
@@ -250,6 +274,7 @@ fn features_table(subjects: &[SubjectPulse]) -> Result<DataFrame, VehicleError> 
         "closing_speed_kph" => col(|s| s.closing_speed_kph),
         "mass_kg" => col(|s| s.mass_kg),
         "delta_v_kph" => col(|s| s.features.delta_v_kph),
+        "crash_delta_v_kph" => col(|s| s.crash_delta_v_kph),
         "peak_g" => col(|s| s.features.peak_g),
         "t_peak_ms" => col(|s| s.features.t_peak_ms),
         "peak_disp_m" => col(|s| s.features.peak_disp_m),

@@ -33,3 +33,32 @@ pub fn real_data_dir() -> Option<PathBuf> {
 pub fn project_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
+
+/// The statistics stage on an occupants table with its default settings, the default grid and
+/// the vehicle stage's default speeds (momentum stand-in severities), one sample.
+pub fn stats_default(
+    occupants: &polars::prelude::DataFrame,
+    years: &[u16],
+) -> fsm::stats::StatsTables {
+    let v = fsm::vehicle::VehicleSettings::default();
+    let speeds = fsm::stats::speed::Speeds {
+        single: v.barrier_speeds_kph.clone(),
+        headon: v.headon_speeds_kph.clone(),
+    };
+    let years = fsm::years::Years::new(years.to_vec()).expect("years");
+    let validation = fsm::stats::ValidationSettings::default();
+    let inputs = fsm::stats::StatsInputs {
+        occupants,
+        pulse_features: None,
+        years: &years,
+        validation: &validation,
+        impact_speeds: &speeds,
+    };
+    fsm::stats::run(
+        &fsm::stats::StatsSettings::default(),
+        &fsm::domain::GridLevels::default(),
+        &inputs,
+        &indicatif::ProgressBar::hidden(),
+    )
+    .expect("statistics stage")
+}

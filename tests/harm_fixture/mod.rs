@@ -10,6 +10,35 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 
 pub const N: f64 = 391_000.0;
+/// The fixture's accident years (inside the embedded calibration table's fit years).
+pub const YEARS: &str = "2005-2006";
+/// The dose-response bands of the default `[validation]` settings.
+pub const BANDS: [&str; 4] = ["0-24", "25-39", "40-54", "55+"];
+
+/// Every stage table the harm stage reads.
+pub struct Tables {
+    pub case_weights: DataFrame,
+    pub harm_vectors: DataFrame,
+    pub field_mais: DataFrame,
+    pub field_dose: DataFrame,
+    pub case_bands: DataFrame,
+}
+
+impl Tables {
+    pub fn inputs<'a>(
+        &'a self,
+        calibration: &'a fsm::field_fit::FieldCalibration,
+    ) -> fsm::harm::HarmInputs<'a> {
+        fsm::harm::HarmInputs {
+            case_weights: &self.case_weights,
+            harm_vectors: &self.harm_vectors,
+            field_mais: &self.field_mais,
+            field_dose: &self.field_dose,
+            case_bands: &self.case_bands,
+            calibration,
+        }
+    }
+}
 
 /// Known factors of the fixture's case weights.
 pub struct Fixture {
@@ -135,6 +164,91 @@ fn key_columns(cases: &[Case]) -> Vec<Column> {
 }
 
 impl Fixture {
+    /// Every input table, the field tables drawn with `seed`.
+    pub fn tables(&self, seed: u64) -> Tables {
+        Tables {
+            case_weights: self.case_weights(),
+            harm_vectors: self.harm_vectors(),
+            field_mais: self.field_mais(seed),
+            field_dose: self.field_dose(),
+            case_bands: self.case_bands(),
+        }
+    }
+
+    /// A case's band fractions: speed index i sits mostly in band ⌊i/3⌋, a third of it in the
+    /// next band up (the top band keeps all).
+    pub fn band_fractions(&self, c: &Case) -> [f64; 4] {
+        let b = (c.crash.speed_index / 3).min(3);
+        let mut f = [0.0; 4];
+        if b == 3 {
+            f[3] = 1.0;
+        } else {
+            f[b] = 2.0 / 3.0;
+            f[b + 1] = 1.0 / 3.0;
+        }
+        f
+    }
+
+    /// `case_bands` of one sample `all`.
+    pub fn case_bands(&self) -> DataFrame {
+        let (mut id, mut band, mut p, mut frac, mut pb) = (vec![], vec![], vec![], vec![], vec![]);
+        for (c, pi) in self.cases.iter().zip(&self.p) {
+            for (b, fb) in self.band_fractions(c).iter().enumerate() {
+                id.push(c.case_id as i32);
+                band.push(BANDS[b]);
+                p.push(*pi);
+                frac.push(*fb);
+                pb.push(pi * fb);
+            }
+        }
+        let n = id.len();
+        df!(
+            "sample" => vec!["all"; n],
+            "years" => vec![YEARS; n],
+            "case_id" => id,
+            "band" => band,
+            "p" => p,
+            "environment_occupants" => vec![N; n],
+            "fraction" => frac,
+            "p_band" => pb,
+        )
+        .unwrap()
+    }
+
+    /// `field_dose` rows of every band (and `all`) × belt (and `all`), both air bag states and
+    /// vehicles marginalised, for MAIS 3+ and death: share 5% ± 2%.
+    pub fn field_dose(&self) -> DataFrame {
+        let mut rows: Vec<(String, &str, &str)> = Vec::new();
+        for b in BANDS.iter().copied().chain(["all"]) {
+            for belt in ["belted", "unbelted", "all"] {
+                for outcome in ["mais3plus", "death"] {
+                    rows.push((b.to_string(), belt, outcome));
+                }
+            }
+        }
+        let n = rows.len();
+        df!(
+            "sample" => vec!["all"; n],
+            "years" => vec![YEARS; n],
+            "band" => rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
+            "band_lo_kph" => vec![None::<f64>; n],
+            "band_hi_kph" => vec![None::<f64>; n],
+            "belt" => rows.iter().map(|r| r.1).collect::<Vec<_>>(),
+            "airbag" => vec!["all"; n],
+            "vehicle" => vec!["all"; n],
+            "outcome" => rows.iter().map(|r| r.2).collect::<Vec<_>>(),
+            "share" => vec![0.05; n],
+            "se" => vec![0.01; n],
+            "ci_lo" => vec![0.03; n],
+            "ci_hi" => vec![0.07; n],
+            "rows" => vec![500i64; n],
+            "events" => vec![25i64; n],
+            "annual_occupants" => vec![1000.0; n],
+            "unknown_share" => vec![0.0; n],
+        )
+        .unwrap()
+    }
+
     pub fn case_weights(&self) -> DataFrame {
         let mut cols = key_columns(&self.cases);
         cols.push(Column::new(
@@ -244,7 +358,9 @@ impl Fixture {
                 unk.push(0.03);
             }
         }
-        df!("mode" => m, "vehicle" => v, "partner" => w, "mais" => mais, "share" => share,
+        let n = m.len();
+        df!("sample" => vec!["all"; n], "years" => vec![YEARS; n],
+            "mode" => m, "vehicle" => v, "partner" => w, "mais" => mais, "share" => share,
             "share_se" => se, "ci_lo" => lo, "ci_hi" => hi, "annual_occupants" => occ,
             "rows" => rows, "unknown_share" => unk, "at_least_share" => ge_share,
             "at_least_se" => ge_se_v, "at_least_ci_lo" => ge_lo, "at_least_ci_hi" => ge_hi)

@@ -88,6 +88,7 @@ struct OccPicks {
     manuse: Pick,
     bag: Pick,
     mais: BTreeMap<String, Pick>,
+    death: BTreeMap<String, Pick>,
     height_missing: f64,
 }
 
@@ -105,6 +106,11 @@ impl OccPicks {
                 .iter()
                 .map(|(k, v)| (k.clone(), Pick::new(v)))
                 .collect(),
+            death: s
+                .death_by_mais
+                .iter()
+                .map(|(k, v)| (k.clone(), Pick::new(v)))
+                .collect(),
             height_missing: s.height_missing,
         }
     }
@@ -115,7 +121,7 @@ const GV_HEADER: &str =
     "\"\",\"BODYTYPE\",\"CASEID\",\"CASENO\",\"DVEST\",\"DVTOTAL\",\"PSU\",\"RATWGT\",\"VEHNO\"";
 const VE_HEADER: &str =
     "\"\",\"CASEID\",\"CASENO\",\"DOF1\",\"GAD1\",\"OBJCONT1\",\"PSU\",\"RATWGT\",\"VEHNO\"";
-const OA_HEADER: &str = "\"\",\"AGE\",\"BAGAVAIL\",\"CASEID\",\"CASENO\",\"HEIGHT\",\"MAIS\",\"MANUSE\",\"OCCNO\",\"PSU\",\"RATWGT\",\"SEATPOS\",\"SEX\",\"VEHNO\"";
+const OA_HEADER: &str = "\"\",\"AGE\",\"BAGAVAIL\",\"CASEID\",\"CASENO\",\"DEATH\",\"HEIGHT\",\"MAIS\",\"MANUSE\",\"OCCNO\",\"PSU\",\"RATWGT\",\"SEATPOS\",\"SEX\",\"VEHNO\"";
 
 fn quoted(token: &str) -> String {
     if token == "NA" {
@@ -318,10 +324,16 @@ fn generate_year(t: &SynthTargets, year: u16, s: &SynthSettings) -> [String; 3] 
                     .or_else(|| occ.mais.get("unknown"))
                     .map_or("NA", |p| p.draw(&mut rng))
                     .to_string();
+                // The measured shares collapse the time-to-death codes 1–95 to `fatal`; the
+                // sample writes them as code 1.
+                let death = match occ.death.get(&mais).map_or("NA", |p| p.draw(&mut rng)) {
+                    "fatal" => "1".to_string(),
+                    d => d.to_string(),
+                };
                 no += 1;
                 let _ = writeln!(
                     oa,
-                    "\"{no}\",{age},{},{},{caseno},{height},{mais},{},{o},{psu},{w:.3},{seat},{sex},{v}",
+                    "\"{no}\",{age},{},{},{caseno},{death},{height},{mais},{},{o},{psu},{w:.3},{seat},{sex},{v}",
                     occ.bag.draw(&mut rng),
                     quoted(&caseid),
                     occ.manuse.draw(&mut rng),

@@ -30,6 +30,9 @@ pub struct OccupantShares {
     pub bagavail: Shares,
     /// MAIS by delta-V band of the vehicle (`lt25`, `25-39`, `40-54`, `ge55`, `unknown`).
     pub mais_by_dv_band: BTreeMap<String, Shares>,
+    /// OA.DEATH by MAIS (token as written: `0`, `fatal` for the time-to-death codes 1–95,
+    /// `96`, `99`, `NA`).
+    pub death_by_mais: BTreeMap<String, Shares>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -109,6 +112,14 @@ fn round(x: f64) -> f64 {
 
 fn token<T: ToString>(v: Option<T>) -> String {
     v.map(|v| v.to_string()).unwrap_or_else(|| "NA".into())
+}
+
+/// OA.DEATH as the synthetic sample's token: the time-to-death codes collapse to `fatal`.
+fn death_token(v: Option<i32>) -> String {
+    match v {
+        Some(c) if cb::DEATH_FATAL.contains(&c) => "fatal".into(),
+        v => token(v),
+    }
 }
 
 fn ints(df: &DataFrame, c: &str) -> Result<Vec<Option<i32>>, CdsError> {
@@ -348,6 +359,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         ints(&oa, "BAGAVAIL")?,
         ints(&oa, "MAIS")?,
     );
+    let death = ints(&oa, "DEATH")?;
     let mut per_vehicle: HashMap<Veh, usize> = HashMap::new();
     struct Acc {
         first: Counter,
@@ -359,6 +371,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         manuse: Counter,
         bag: Counter,
         mais: BTreeMap<String, Counter>,
+        death: BTreeMap<String, Counter>,
     }
     let new_acc = || Acc {
         first: Counter::new(),
@@ -370,6 +383,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         manuse: Counter::new(),
         bag: Counter::new(),
         mais: BTreeMap::new(),
+        death: BTreeMap::new(),
     };
     let (mut early, mut late) = (new_acc(), new_acc());
     let (mut hm, mut hf) = (Vec::new(), Vec::new());
@@ -406,6 +420,10 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             .entry(band.to_string())
             .or_insert_with(Counter::new)
             .add(token(mais[i]));
+        a.death
+            .entry(token(mais[i]))
+            .or_insert_with(Counter::new)
+            .add(death_token(death[i]));
     }
     let mut occ_per = Counter::new();
     for i in 0..gy.len() {
@@ -430,6 +448,11 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             .iter()
             .map(|(k, c)| (k.clone(), c.shares()))
             .collect(),
+        death_by_mais: a
+            .death
+            .iter()
+            .map(|(k, c)| (k.clone(), c.shares()))
+            .collect(),
     };
     let (dm, ds) = mean_sd(&ln_dv);
     let (wm, ws) = mean_sd(&ln_w);
@@ -444,7 +467,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default()
         ),
-        years: crate::pipeline::Years::new(years.to_vec())
+        years: crate::years::Years::new(years.to_vec())
             .map(|y| y.to_string())
             .unwrap_or_default(),
         case_type: ctype.shares(),

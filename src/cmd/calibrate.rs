@@ -1,0 +1,104 @@
+//! `fsm calibrate <pipeline.toml> [--raw DIR] [--fit-years YEARS] [--out FILE]`: fit the
+//! field-fitted quantities (today P(death | MAIS, delta-V band)) on the fit years only and write
+//! the table every run applies unchanged (`[harm] field_calibration`, by default
+//! `pipelines/tables/field_calibration.toml` beside the pipeline file).
+
+use anyhow::Context;
+use indicatif::ProgressBar;
+use std::path::PathBuf;
+
+use crate::field_fit;
+use crate::pipeline::{Pipeline, Years};
+
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// Pipeline file (TOML): its subset rules, [validation] split and bands are used.
+    pub pipeline: PathBuf,
+    /// Folder of raw CDS tables (overrides `[input] raw`).
+    #[arg(long, value_name = "DIR")]
+    pub raw: Option<PathBuf>,
+    /// The accident years to fit on (default: the pipeline's [validation] fit_years).
+    #[arg(long, value_name = "YEARS")]
+    pub fit_years: Option<Years>,
+    /// Where to write the table (default: the pipeline's [harm] field_calibration, else
+    /// tables/field_calibration.toml beside the pipeline file).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
+    let mut p = Pipeline::load(&args.pipeline)?;
+    let cwd = std::env::current_dir().context("cannot read the working directory")?;
+    let fit_years = match (&args.fit_years, &p.validation.fit_years) {
+        (Some(y), _) | (None, Some(y)) => y.clone(),
+        (None, None) => anyhow::bail!(
+            "{}: no fit years: set [validation] fit_years or pass --fit-years",
+            args.pipeline.display()
+        ),
+    };
+    p.apply_overrides(&crate::pipeline::settings::Overrides {
+        raw: args.raw.as_ref().map(|r| cwd.join(r)),
+        years: Some(fit_years.clone()),
+    });
+    crate::pipeline::prepare_raw(&p)?;
+    let raw = p.raw_dir();
+    let files = crate::cds::input_files(&raw, fit_years.as_slice())?;
+    let bar = ProgressBar::hidden();
+    let t = crate::cds::ingest(&raw, fit_years.as_slice(), &p.subset, &bar)?;
+    let dvest = match &p.stats.dvest_bands_file {
+        Some(f) => crate::stats::fit::DvBands::load(&p.resolve(f)).map_err(anyhow::Error::msg)?,
+        None => crate::stats::fit::DvBands::embedded(),
+    };
+    let cal = field_fit::fit(&t.occupants, &fit_years, &files, &p.validation, &dvest)?;
+    let out = match (&args.out, &p.harm.field_calibration) {
+        (Some(o), _) => cwd.join(o),
+        (None, Some(f)) => p.resolve(f),
+        (None, None) => p.base_dir.join("tables").join("field_calibration.toml"),
+    };
+    crate::table::write_text(&out, &cal.to_toml()?)?;
+    println!(
+        "P(death | MAIS, delta-V band), fitted on {fit_years} ({} occupants, {} files):",
+        t.occupants.height(),
+        files.len()
+    );
+    let bands = cal.death.bands();
+    let labels: Vec<String> = (0..bands.len()).map(|b| bands.label(b)).collect();
+    println!(
+        "{:>6}  {}",
+        "MAIS",
+        labels
+            .iter()
+            .map(|l| format!("{l:>20}"))
+            .collect::<String>()
+    );
+    for k in 0..=6u8 {
+        let cells: String = labels
+            .iter()
+            .map(|l| {
+                let c = cal
+                    .death
+                    .cell
+                    .iter()
+                    .find(|c| c.mais == k && &c.band == l)
+                    .expect("every cell is fitted");
+                format!(
+                    "{:>20}",
+                    format!(
+                        "{:.4} ({}/{}){}",
+                        c.p,
+                        c.deaths,
+                        c.rows,
+                        if c.pooled { "*" } else { "" }
+                    )
+                )
+            })
+            .collect();
+        println!("{k:>6}  {cells}");
+    }
+    println!(
+        "(deaths/rows; * = pooled over bands, fewer than {} rows)",
+        cal.death.min_rows
+    );
+    println!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,393 @@
+//! Model against field by crash severity and restraint: `dose_response.parquet`.
+//!
+//! For every sample (all years; fit and check years apart), delta-V band × belt × air bag ×
+//! vehicle cell (with `all` margins) and outcome (MAIS ≥ k, death), the model's share is
+//! Σ_i p_iB P_i(outcome) / Σ_i p_iB over the cases i of the cell, with p_iB = p_i · f_iB the
+//! part of case i's weight whose severity lies in band B — the band integrated over the case's
+//! severity interval (the stats stage's `case_bands`), not assigned by the case's label. A
+//! case's probability of death is Σ_k s_ik · P(death | MAIS k, band B) from the field
+//! calibration table. Beside it: the field's design-based share and interval
+//! (`field_dose.parquet`) and whether the model lies inside.
+
+use polars::prelude::*;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use super::inputs::s_columns;
+use super::{HarmError, ALL};
+use crate::field_fit::{DeathTable, FieldCalibration};
+use crate::table::Columns;
+
+pub const CASE_BANDS: &str = "case_bands.parquet";
+pub const FIELD_DOSE: &str = "field_dose.parquet";
+
+/// How far outside the field interval a model share may lie and still count as inside: the
+/// interval ends and the shares are computed in floating point (a share equal to an end must
+/// not flip with rounding).
+pub const INTERVAL_TOLERANCE: f64 = 1e-9;
+
+/// One sample's case weights and band fractions, by case id.
+#[derive(Debug, Clone)]
+pub struct SampleCases {
+    pub sample: String,
+    pub years: String,
+    /// N: the sample's weighted occupants a year.
+    pub environment_occupants: f64,
+    /// case_id → (p, fraction in each band).
+    pub cases: BTreeMap<i64, (f64, Vec<f64>)>,
+    /// Band labels, in order.
+    pub bands: Vec<String>,
+}
+
+/// Read `case_bands.parquet` into one [`SampleCases`] per sample, in table order.
+pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
+    let path = Path::new(CASE_BANDS);
+    let c = Columns::new(df, path);
+    let sample = c.str("sample")?;
+    let years = c.str("years")?;
+    let id = c.i64("case_id")?;
+    let band = c.str("band")?;
+    let p = c.f64_required("p")?;
+    let n = c.f64_required("environment_occupants")?;
+    let frac = c.f64_required("fraction")?;
+    let mut out: Vec<SampleCases> = Vec::new();
+    for r in 0..df.height() {
+        let bad = |col: &str, what: &str| HarmError::Column {
+            table: CASE_BANDS.into(),
+            column: col.into(),
+            problem: format!("row {}: {what}", r + 1),
+        };
+        let s = sample[r].clone().ok_or_else(|| bad("sample", "is null"))?;
+        let b = band[r].clone().ok_or_else(|| bad("band", "is null"))?;
+        let i = id[r].ok_or_else(|| bad("case_id", "is null"))?;
+        if !(frac[r].is_finite() && (0.0..=1.0 + 1e-12).contains(&frac[r])) {
+            return Err(bad("fraction", "is not a share in [0, 1]"));
+        }
+        if out.last().is_none_or(|l| l.sample != s) {
+            if out.iter().any(|l| l.sample == s) {
+                return Err(bad("sample", "sample rows are not contiguous"));
+            }
+            out.push(SampleCases {
+                sample: s.clone(),
+                years: years[r].clone().unwrap_or_default(),
+                environment_occupants: n[r],
+                cases: BTreeMap::new(),
+                bands: Vec::new(),
+            });
+        }
+        let sc = out.last_mut().expect("pushed above");
+        if !sc.bands.contains(&b) {
+            sc.bands.push(b.clone());
+        }
+        let entry = sc.cases.entry(i).or_insert((p[r], Vec::new()));
+        entry.1.push(frac[r]);
+    }
+    for sc in &out {
+        for (id, (_, f)) in &sc.cases {
+            let sum: f64 = f.iter().sum();
+            if f.len() != sc.bands.len() || (sum - 1.0).abs() > 1e-9 {
+                return Err(HarmError::input(
+                    CASE_BANDS,
+                    format!(
+                        "sample {}, case {id}: band fractions {f:?} do not cover the {} bands once (sum {sum})",
+                        sc.sample,
+                        sc.bands.len()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl SampleCases {
+    /// Checked case weights `cw` (any sample's: the keys are the same) with this sample's p
+    /// and annual occupants.
+    pub fn case_weights(&self, cw: &DataFrame) -> Result<DataFrame, HarmError> {
+        let ids = cw.column("case_id")?.i64()?;
+        let mut p = Vec::with_capacity(cw.height());
+        for id in ids.iter() {
+            let id = id.unwrap_or_default();
+            let (pi, _) = self.cases.get(&id).ok_or_else(|| {
+                HarmError::input(
+                    CASE_BANDS,
+                    format!("sample {} has no weight for case {id}", self.sample),
+                )
+            })?;
+            p.push(*pi);
+        }
+        let n: Vec<f64> = p.iter().map(|x| x * self.environment_occupants).collect();
+        let mut out = cw.clone();
+        out.with_column(Column::new("p".into(), p))?;
+        out.with_column(Column::new("annual_occupants".into(), n))?;
+        Ok(out)
+    }
+
+    /// Per case, P(death | MAIS k) for k = 0..6: P(death | k, band) averaged over the bands
+    /// with the case's band fractions.
+    pub fn death_given_level(&self, table: &DeathTable) -> HashMap<i64, [f64; 7]> {
+        self.cases
+            .iter()
+            .map(|(id, (_, f))| {
+                let mut d = [0.0; 7];
+                for (k, dk) in d.iter_mut().enumerate() {
+                    *dk = f
+                        .iter()
+                        .enumerate()
+                        .map(|(b, fb)| fb * table.p(k as u8, b))
+                        .sum();
+                }
+                (*id, d)
+            })
+            .collect()
+    }
+}
+
+/// Add `d0`..`d6` (P(death | MAIS k) of each case) to joined cases.
+pub fn with_death_columns(
+    cases: &DataFrame,
+    death: &HashMap<i64, [f64; 7]>,
+) -> Result<DataFrame, HarmError> {
+    let ids = cases.column("case_id")?.i64()?;
+    let mut cols: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(cases.height())).collect();
+    for id in ids.iter() {
+        let id = id.unwrap_or_default();
+        let d = death.get(&id).ok_or_else(|| {
+            HarmError::input(CASE_BANDS, format!("no band fractions for case {id}"))
+        })?;
+        for (k, c) in cols.iter_mut().enumerate() {
+            c.push(d[k]);
+        }
+    }
+    let mut out = cases.clone();
+    for (k, c) in cols.into_iter().enumerate() {
+        out.with_column(Column::new(format!("d{k}").into(), c))?;
+    }
+    Ok(out)
+}
+
+/// The model's side of one cell: Σ p_iB, Σ p_iB P(MAIS ≥ k) (k = 1..6), Σ p_iB P(death).
+#[derive(Debug, Clone, Default)]
+struct Sums {
+    weight: f64,
+    at_least: [f64; 7],
+    death: f64,
+}
+
+/// Cell key: (band, belt, airbag, vehicle) labels with `all` margins.
+type CellKey = (String, String, String, String);
+
+/// The model's dose-response shares of one sample: joined cases of the sample (case keys, p,
+/// annual occupants, s0..s6) and its band fractions. Keys of every cell the cases reach.
+fn model_cells(
+    cases: &DataFrame,
+    sc: &SampleCases,
+    table: &DeathTable,
+) -> Result<HashMap<CellKey, Sums>, HarmError> {
+    let path = Path::new("joined cases");
+    let c = Columns::new(cases, path);
+    let id = c.i64("case_id")?;
+    let belt = c.str("belt")?;
+    let bag = c.str("airbag")?;
+    let veh = c.str("vehicle")?;
+    let p = c.f64_required("p")?;
+    let s: Vec<Vec<f64>> = s_columns()
+        .iter()
+        .map(|n| c.f64_required(n))
+        .collect::<Result<_, _>>()?;
+    let mut out: HashMap<CellKey, Sums> = HashMap::new();
+    for r in 0..cases.height() {
+        let i = id[r].unwrap_or_default();
+        let (_, f) = sc.cases.get(&i).ok_or_else(|| {
+            HarmError::input(CASE_BANDS, format!("sample {}: no case {i}", sc.sample))
+        })?;
+        let sk: Vec<f64> = s.iter().map(|col| col[r]).collect();
+        let mut ge = [0.0; 7];
+        let mut acc = 0.0;
+        for k in (0..7).rev() {
+            acc += sk[k];
+            ge[k] = acc;
+        }
+        let labels = |v: &Option<String>| [v.clone().unwrap_or_default(), ALL.to_string()];
+        for (b, fb) in f.iter().enumerate() {
+            let pb = p[r] * fb;
+            if pb == 0.0 {
+                continue;
+            }
+            let death: f64 = (0..7).map(|k| sk[k] * table.p(k as u8, b)).sum();
+            for band in [sc.bands[b].clone(), ALL.to_string()] {
+                for bl in labels(&belt[r]) {
+                    for ab in labels(&bag[r]) {
+                        for vh in labels(&veh[r]) {
+                            let e = out
+                                .entry((band.clone(), bl.clone(), ab.clone(), vh))
+                                .or_default();
+                            e.weight += pb;
+                            for (acc, g) in e.at_least.iter_mut().zip(&ge) {
+                                *acc += pb * g;
+                            }
+                            e.death += pb * death;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Columns of `dose_response.parquet`, in order.
+pub const DOSE_RESPONSE_COLUMNS: [&str; 23] = [
+    "sample",
+    "years",
+    "fit_relation",
+    "band",
+    "band_lo_kph",
+    "band_hi_kph",
+    "belt",
+    "airbag",
+    "vehicle",
+    "outcome",
+    "model_share",
+    "model_occupants",
+    "model_cases_weight",
+    "field_share",
+    "field_se",
+    "ci_lo",
+    "ci_hi",
+    "difference",
+    "in_interval",
+    "field_rows",
+    "field_events",
+    "field_annual_occupants",
+    "field_unknown_share",
+];
+
+/// One sample's model cells, from its (rated) case weights joined with the harm vectors.
+pub struct SampleModel<'a> {
+    pub cases: &'a SampleCases,
+    pub joined: &'a DataFrame,
+}
+
+/// `dose_response.parquet`: every row of `field_dose` with the model's share beside it.
+pub fn dose_response(
+    field_dose: &DataFrame,
+    models: &[SampleModel],
+    calibration: &FieldCalibration,
+) -> Result<DataFrame, HarmError> {
+    let path = Path::new(FIELD_DOSE);
+    let c = Columns::new(field_dose, path);
+    let sample = c.str("sample")?;
+    let years = c.str("years")?;
+    let band = c.str("band")?;
+    let belt = c.str("belt")?;
+    let bag = c.str("airbag")?;
+    let veh = c.str("vehicle")?;
+    let outcome = c.str("outcome")?;
+    let share = c.f64("share")?;
+    let (lo, hi) = (c.f64("ci_lo")?, c.f64("ci_hi")?);
+    let mut cells: HashMap<String, (HashMap<CellKey, Sums>, f64)> = HashMap::new();
+    for m in models {
+        cells.insert(
+            m.cases.sample.clone(),
+            (
+                model_cells(m.joined, m.cases, &calibration.death)?,
+                m.cases.environment_occupants,
+            ),
+        );
+    }
+    let n = field_dose.height();
+    let (mut model, mut occ, mut wsum, mut rel) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    for r in 0..n {
+        let s = sample[r].clone().unwrap_or_default();
+        let y: crate::years::Years = years[r].clone().unwrap_or_default().parse().map_err(
+            |e: crate::years::YearsError| HarmError::Column {
+                table: FIELD_DOSE.into(),
+                column: "years".into(),
+                problem: format!("row {}: {e}", r + 1),
+            },
+        )?;
+        rel.push(calibration.relation(&y));
+        let key: CellKey = (
+            band[r].clone().unwrap_or_default(),
+            belt[r].clone().unwrap_or_default(),
+            bag[r].clone().unwrap_or_default(),
+            veh[r].clone().unwrap_or_default(),
+        );
+        let got = cells
+            .get(&s)
+            .and_then(|(m, n)| m.get(&key).map(|x| (x, *n)));
+        let o = outcome[r].clone().unwrap_or_default();
+        let value = got.and_then(|(sums, _)| {
+            if sums.weight <= 0.0 {
+                return None;
+            }
+            let num = if o == "death" {
+                sums.death
+            } else {
+                let k: usize = o
+                    .trim_start_matches("mais")
+                    .trim_end_matches("plus")
+                    .parse()
+                    .ok()?;
+                *sums.at_least.get(k)?
+            };
+            Some(num / sums.weight)
+        });
+        model.push(value);
+        occ.push(got.and_then(|(sums, n_env)| value.map(|v| v * sums.weight * n_env)));
+        wsum.push(got.map(|(sums, _)| sums.weight));
+    }
+    let inside: Vec<Option<bool>> = (0..n)
+        .map(|r| match (model[r], lo[r], hi[r]) {
+            (Some(m), Some(a), Some(b)) => {
+                Some(m >= a - INTERVAL_TOLERANCE && m <= b + INTERVAL_TOLERANCE)
+            }
+            _ => None,
+        })
+        .collect();
+    let diff: Vec<Option<f64>> = (0..n).map(|r| Some(model[r]? - share[r]?)).collect();
+    let out = field_dose
+        .clone()
+        .lazy()
+        .with_columns([
+            lit(Series::new("fit_relation".into(), rel)),
+            lit(Series::new("model_share".into(), model)),
+            lit(Series::new("model_occupants".into(), occ)),
+            lit(Series::new("model_cases_weight".into(), wsum)),
+            lit(Series::new("difference".into(), diff)),
+            lit(Series::new("in_interval".into(), inside)),
+        ])
+        .rename(
+            [
+                "share",
+                "se",
+                "rows",
+                "events",
+                "annual_occupants",
+                "unknown_share",
+            ],
+            [
+                "field_share",
+                "field_se",
+                "field_rows",
+                "field_events",
+                "field_annual_occupants",
+                "field_unknown_share",
+            ],
+            true,
+        )
+        .select(
+            DOSE_RESPONSE_COLUMNS
+                .iter()
+                .map(|c| col(*c))
+                .collect::<Vec<_>>(),
+        )
+        .collect()?;
+    Ok(out)
+}

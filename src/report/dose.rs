@@ -1,0 +1,491 @@
+//! Dose-response (does injury rise with crash severity and fall with restraint use as in the
+//! field?), read from `dose_response.parquet`; how much of the field's injury the simulated
+//! regions explain (`region_coverage.parquet`); and the speed-grid convergence table
+//! (`convergence.parquet`, when `fsm converge` wrote one).
+
+use polars::prelude::DataFrame;
+
+use super::chart::{BarChart, BarGroup};
+use super::document::{Document, Table};
+use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res};
+use super::sources::Sources;
+use crate::harm::ALL;
+use crate::pipeline::files;
+
+/// Cells with fewer field rows than this are shown but not counted in the verdicts.
+pub const MIN_ROWS: f64 = 100.0;
+
+/// One row of the dose-response table, as the report reads it.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub sample: String,
+    pub years: String,
+    pub relation: String,
+    pub band: String,
+    pub belt: String,
+    pub airbag: String,
+    pub vehicle: String,
+    pub outcome: String,
+    pub model: Option<f64>,
+    pub model_occupants: Option<f64>,
+    pub field: Option<f64>,
+    pub lo: Option<f64>,
+    pub hi: Option<f64>,
+    pub inside: Option<bool>,
+    pub rows: f64,
+    pub events: f64,
+    pub field_occupants: f64,
+}
+
+pub fn read(df: &DataFrame) -> Res<Vec<Row>> {
+    let s = |c: &str| strs(df, c);
+    let f = |c: &str| f64s(df, c);
+    let (sample, years, rel, band) = (s("sample")?, s("years")?, s("fit_relation")?, s("band")?);
+    let (belt, bag, veh, outcome) = (s("belt")?, s("airbag")?, s("vehicle")?, s("outcome")?);
+    let (model, model_occ, field) = (f("model_share")?, f("model_occupants")?, f("field_share")?);
+    let (lo, hi, rows, events, occ) = (
+        f("ci_lo")?,
+        f("ci_hi")?,
+        f("field_rows")?,
+        f("field_events")?,
+        f("field_annual_occupants")?,
+    );
+    let inside = bools(df, "in_interval")?;
+    Ok((0..df.height())
+        .map(|i| Row {
+            sample: sample[i].clone(),
+            years: years[i].clone(),
+            relation: rel[i].clone(),
+            band: band[i].clone(),
+            belt: belt[i].clone(),
+            airbag: bag[i].clone(),
+            vehicle: veh[i].clone(),
+            outcome: outcome[i].clone(),
+            model: model[i],
+            model_occupants: model_occ[i],
+            field: field[i],
+            lo: lo[i],
+            hi: hi[i],
+            inside: inside[i],
+            rows: rows[i].unwrap_or(0.0),
+            events: events[i].unwrap_or(0.0),
+            field_occupants: occ[i].unwrap_or(f64::NAN),
+        })
+        .collect())
+}
+
+fn yes_no(b: Option<bool>) -> String {
+    match b {
+        Some(true) => "yes".into(),
+        Some(false) => "**no**".into(),
+        None => "—".into(),
+    }
+}
+
+fn interval(r: &Row) -> String {
+    match (r.lo, r.hi) {
+        (Some(a), Some(b)) => format!("{} – {}", pct(a), pct(b)),
+        _ => "—".into(),
+    }
+}
+
+fn relation_label(r: &str) -> &'static str {
+    match r {
+        "in_sample" => "in sample",
+        "out_of_sample" => "out of sample",
+        _ => "partly in sample",
+    }
+}
+
+/// Band labels in table order (the `all` margin last).
+fn bands(rows: &[Row]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in rows {
+        if r.band != ALL && !out.contains(&r.band) {
+            out.push(r.band.clone());
+        }
+    }
+    out.push(ALL.into());
+    out
+}
+
+fn samples(rows: &[Row]) -> Vec<(String, String, String)> {
+    let mut out: Vec<(String, String, String)> = Vec::new();
+    for r in rows {
+        if !out.iter().any(|s| s.0 == r.sample) {
+            out.push((r.sample.clone(), r.years.clone(), r.relation.clone()));
+        }
+    }
+    out
+}
+
+fn find<'a>(
+    rows: &'a [Row],
+    sample: &str,
+    band: &str,
+    belt: &str,
+    outcome: &str,
+) -> Option<&'a Row> {
+    rows.iter().find(|r| {
+        r.sample == sample
+            && r.band == band
+            && r.belt == belt
+            && r.airbag == ALL
+            && r.vehicle == ALL
+            && r.outcome == outcome
+    })
+}
+
+/// The counts of cells inside their interval: (inside, judged) over the rows `keep` selects
+/// with at least [`MIN_ROWS`] field rows.
+pub fn inside_count(rows: &[Row], keep: impl Fn(&Row) -> bool) -> (usize, usize) {
+    let judged: Vec<&Row> = rows
+        .iter()
+        .filter(|r| keep(r) && r.rows >= MIN_ROWS && r.inside.is_some())
+        .collect();
+    (
+        judged.iter().filter(|r| r.inside == Some(true)).count(),
+        judged.len(),
+    )
+}
+
+/// The dose-response section; returns lines for the findings.
+pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
+    doc.h(2, "Dose-response: injury by crash severity and restraint");
+    let rows = match src.table(files::DOSE_RESPONSE).and_then(|df| read(&df)) {
+        Ok(r) => r,
+        Err(e) => {
+            doc.note(format!("No dose-response table: {e}"));
+            return Vec::new();
+        }
+    };
+    doc.p(
+        "Share of occupants with MAIS ≥ k and of deaths in each GV.DVTOTAL band, by belt use, air \
+         bag availability and vehicle class: the field's design-weighted share with its 95% \
+         interval ((year, PSU) clusters), against the model's share from the cases whose severity \
+         interval overlaps the band, each weighted by the part of its probability inside the band \
+         (the fitted delta-V PDF integrated over the overlap). A case's severity is its \
+         crash-phase velocity change, the quantity DVTOTAL reconstructs. Deaths: the model's MAIS \
+         distribution times P(death | MAIS, band) fitted on the fit years. Each sample is marked \
+         in or out of sample with respect to the fit years of the field-fitted quantities.",
+    );
+    let mut findings = Vec::new();
+    let samples = samples(&rows);
+    let bands = bands(&rows);
+
+    // Verdict counts.
+    let mut t = Table::new(
+        format!(
+            "Cells inside the field's 95% interval (cells with at least {} field rows)",
+            MIN_ROWS
+        ),
+        &[
+            "sample",
+            "years",
+            "MAIS 3+ by band × belt",
+            "every MAIS k+ cell",
+            "deaths by band",
+        ],
+    );
+    for (s, y, rel) in &samples {
+        let mais3 = inside_count(&rows, |r| {
+            r.sample == *s
+                && r.outcome == "mais3plus"
+                && r.band != ALL
+                && r.belt != ALL
+                && r.airbag == ALL
+                && r.vehicle == ALL
+        });
+        let every = inside_count(&rows, |r| r.sample == *s && r.outcome.starts_with("mais"));
+        let deaths = inside_count(&rows, |r| {
+            r.sample == *s
+                && r.outcome == "death"
+                && r.band != ALL
+                && r.belt == ALL
+                && r.airbag == ALL
+                && r.vehicle == ALL
+        });
+        let frac = |(a, b): (usize, usize)| format!("{a} of {b}");
+        t.row(vec![
+            format!("{s} ({})", relation_label(rel)),
+            y.clone(),
+            frac(mais3),
+            frac(every),
+            frac(deaths),
+        ]);
+        findings.push(format!(
+            "Dose-response, {s} years {y} ({}): MAIS 3+ inside the field interval in {} of {} band × belt cells; {} of {} MAIS k+ cells overall.",
+            relation_label(rel),
+            mais3.0,
+            mais3.1,
+            every.0,
+            every.1
+        ));
+    }
+    doc.table(t);
+
+    // Figure and table of MAIS 3+ by band × belt, per sample.
+    for (s, y, rel) in &samples {
+        let mut cats = Vec::new();
+        let (mut field, mut iv, mut model) = (Vec::new(), Vec::new(), Vec::new());
+        for b in &bands {
+            for belt in ["belted", "unbelted"] {
+                if let Some(r) = find(&rows, s, b, belt, "mais3plus") {
+                    cats.push(format!("{b} {belt}"));
+                    field.push(r.field.unwrap_or(f64::NAN));
+                    iv.push((r.lo.unwrap_or(f64::NAN), r.hi.unwrap_or(f64::NAN)));
+                    model.push(r.model.unwrap_or(f64::NAN));
+                }
+            }
+        }
+        if cats.is_empty() {
+            continue;
+        }
+        let chart = BarChart {
+            title: format!("MAIS 3+ by delta-V band and belt use, {s} years {y}"),
+            y_label: "share of occupants".into(),
+            categories: cats,
+            groups: vec![
+                BarGroup {
+                    label: "field".into(),
+                    values: field,
+                    intervals: Some(iv),
+                },
+                BarGroup {
+                    label: "model".into(),
+                    values: model,
+                    intervals: None,
+                },
+            ],
+        };
+        let file = format!("fig_dose_mais3_{s}.svg");
+        match chart.to_svg(900, 420) {
+            Ok(svg) => doc.figure(
+                &file,
+                svg,
+                format!(
+                    "MAIS 3+ share by GV.DVTOTAL band (km/h) and belt use, {s} years {y} ({}): field with its 95% interval, and model.",
+                    relation_label(rel)
+                ),
+            ),
+            Err(e) => doc.note(format!("{file} could not be drawn: {e}")),
+        }
+    }
+    let mut t = Table::new(
+        "MAIS 3+ share by band and belt use (all air bag states and vehicles)",
+        &[
+            "sample",
+            "band km/h",
+            "belt",
+            "model",
+            "field",
+            "95% interval",
+            "inside",
+            "field rows",
+        ],
+    );
+    for (s, _, _) in &samples {
+        for b in &bands {
+            for belt in ["belted", "unbelted", ALL] {
+                if let Some(r) = find(&rows, s, b, belt, "mais3plus") {
+                    t.row(vec![
+                        s.clone(),
+                        b.clone(),
+                        belt.into(),
+                        opt_pct(r.model),
+                        opt_pct(r.field),
+                        interval(r),
+                        yes_no(r.inside),
+                        count(r.rows),
+                    ]);
+                }
+            }
+        }
+    }
+    doc.table(t);
+
+    // Restraint: unbelted over belted MAIS 3+.
+    let mut t = Table::new(
+        "Unbelted / belted MAIS 3+ ratio",
+        &["sample", "band km/h", "model", "field"],
+    );
+    for (s, _, _) in &samples {
+        for b in &bands {
+            let ratio = |f: &dyn Fn(&Row) -> Option<f64>| {
+                let u = find(&rows, s, b, "unbelted", "mais3plus").and_then(f)?;
+                let k = find(&rows, s, b, "belted", "mais3plus").and_then(f)?;
+                (k > 0.0).then(|| u / k)
+            };
+            let m = ratio(&|r| r.model);
+            let f = ratio(&|r| r.field);
+            if m.is_some() || f.is_some() {
+                let x = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}×"));
+                t.row(vec![s.clone(), b.clone(), x(m), x(f)]);
+                if s == "all" && b == ALL {
+                    findings.push(format!(
+                        "Belts: unbelted occupants have {} the MAIS 3+ share of belted ones in the model, {} in the field.",
+                        x(m),
+                        x(f)
+                    ));
+                }
+            }
+        }
+    }
+    doc.table(t);
+
+    // Deaths by band.
+    let mut t = Table::new(
+        "Deaths a year by band (all occupants): model (MAIS distribution × P(death | MAIS, band)) against field (OA.DEATH 1–95)",
+        &["sample", "band km/h", "model deaths", "field deaths", "model / field", "field death rows", "inside"],
+    );
+    for (s, _, _) in &samples {
+        for b in &bands {
+            if let Some(r) = find(&rows, s, b, ALL, "death") {
+                let fd = r.field.map(|f| f * r.field_occupants);
+                let ratio = match (r.model_occupants, fd) {
+                    (Some(m), Some(f)) if f > 0.0 => format!("{:.2}", m / f),
+                    _ => "—".into(),
+                };
+                t.row(vec![
+                    s.clone(),
+                    b.clone(),
+                    r.model_occupants.map_or("—".into(), count),
+                    fd.map_or("—".into(), count),
+                    ratio,
+                    count(r.events),
+                    yes_no(r.inside),
+                ]);
+            }
+        }
+    }
+    doc.table(t);
+    doc.p(format!(
+        "`dose_response.parquet` holds every cell (band × belt × air bag × vehicle, with `all` \
+         margins) and outcome (MAIS 1+ … 6+, death) for each sample; verdicts count cells with at \
+         least {MIN_ROWS} field rows."
+    ));
+    findings
+}
+
+/// How much of the field's MAIS k+ the simulated regions explain.
+pub fn regions_section(doc: &mut Document, src: &Sources) {
+    doc.h(2, "What the simulated body regions account for");
+    let df = match src.table(files::REGION_COVERAGE) {
+        Ok(df) => df,
+        Err(e) => {
+            doc.note(format!("No region coverage table: {e}"));
+            return;
+        }
+    };
+    let read = || -> Res<Table> {
+        let (region, mais) = (strs(&df, "region")?, f64s(&df, "mais")?);
+        let (model, field, cov) = (
+            f64s(&df, "model_share")?,
+            f64s(&df, "field_share")?,
+            f64s(&df, "coverage")?,
+        );
+        let mut t = Table::new(
+            "Share of all occupants with AIS ≥ k in each simulated region, and in their combination (MAIS), against the field's MAIS ≥ k",
+            &["region", "level", "model", "field MAIS ≥ k", "model / field"],
+        );
+        for i in 0..df.height() {
+            let k = mais[i].unwrap_or(0.0) as i32;
+            if k != 2 && k != 3 {
+                continue;
+            }
+            t.row(vec![
+                region[i].clone(),
+                format!("{k}+"),
+                opt_pct(model[i]),
+                opt_pct(field[i]),
+                cov[i].map_or("—".into(), |c| format!("{:.0}%", 100.0 * c)),
+            ]);
+        }
+        Ok(t)
+    };
+    match read() {
+        Ok(t) => {
+            doc.p(
+                "The field's MAIS is the maximum over all body regions; the model simulates only \
+                 some. Each region's row is the share of occupants the model gives AIS ≥ k in that \
+                 region alone; `mais` combines the regions as a maximum of independent levels. \
+                 A ratio below 100% for `mais` is injury of regions the model does not simulate \
+                 (or too little in those it does); above, too much.",
+            );
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("region_coverage.parquet: {e}")),
+    }
+}
+
+/// The speed-grid convergence table, when `fsm converge` has written one.
+pub fn convergence_section(doc: &mut Document, src: &Sources) {
+    let Ok(df) = src.table(files::CONVERGENCE) else {
+        return;
+    };
+    doc.h(2, "Speed-grid convergence");
+    let read = || -> Res<Table> {
+        let (grid, n, mais) = (
+            strs(&df, "grid")?,
+            f64s(&df, "n_speeds")?,
+            f64s(&df, "mais")?,
+        );
+        let (occ, share, deaths) = (
+            f64s(&df, "expected_occupants")?,
+            f64s(&df, "share")?,
+            f64s(&df, "expected_deaths")?,
+        );
+        let mut labels: Vec<(String, f64)> = Vec::new();
+        for i in 0..df.height() {
+            if !labels.iter().any(|l| l.0 == grid[i]) {
+                labels.push((grid[i].clone(), n[i].unwrap_or(0.0)));
+            }
+        }
+        let mut t = Table::new(
+            "Harm totals with the run's speed grid and with evenly spaced grids over its range",
+            &[
+                "grid",
+                "speeds",
+                "MAIS 0",
+                "MAIS 1",
+                "MAIS 2",
+                "MAIS 3",
+                "MAIS 4",
+                "MAIS 5",
+                "MAIS 6",
+                "AIS 3–6 / year",
+                "deaths / year",
+            ],
+        );
+        for (g, ns) in &labels {
+            let at =
+                |k: i32| (0..df.height()).find(|&i| grid[i] == *g && mais[i] == Some(f64::from(k)));
+            let mut cells = vec![g.clone(), format!("{ns}")];
+            for k in 0..=6 {
+                cells.push(
+                    at(k)
+                        .and_then(|i| share[i])
+                        .map_or("—".into(), |s| format!("{:.2}%", 100.0 * s)),
+                );
+            }
+            let serious: f64 = (3..=6).filter_map(at).filter_map(|i| occ[i]).sum();
+            let d: f64 = (0..=6).filter_map(at).filter_map(|i| deaths[i]).sum();
+            cells.push(count(serious));
+            cells.push(count(d));
+            t.row(cells);
+        }
+        Ok(t)
+    };
+    match read() {
+        Ok(t) => {
+            doc.p(
+                "`fsm converge`: the same run (occupants, approximating functions, calibration) \
+                 recomputed with evenly spaced impact-speed grids of 7 to 20 speeds over the run's \
+                 speed range. Totals that no longer move as speeds are added show the grid is fine \
+                 enough.",
+            );
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("convergence.parquet: {e}")),
+    }
+}
