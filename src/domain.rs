@@ -2,8 +2,8 @@
 //!
 //! Every stage names categories by the same lowercase strings (they are the Parquet values, so
 //! BI tools group on them directly). The grid of cases follows from the level lists, which are
-//! pipeline settings; the methodology's grid of 1,008 cases has 7 speeds, the default 10
-//! (1,440 cases).
+//! pipeline settings; the methodology's grid of 1,008 cases has 7 speeds and no age bands, the
+//! default 10 speeds and 3 age bands (4,320 cases).
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -120,6 +120,31 @@ label_enum!(
     }
 );
 
+label_enum!(
+    /// Occupant age band (OA.AGE; the subset keeps occupants 13 and older).
+    AgeBand, "age" {
+        Young => "13-34",
+        Middle => "35-59",
+        Older => "60+",
+    }
+);
+
+impl AgeBand {
+    /// Lower ages of the bands after the first, years: a band runs to the next one's start.
+    pub const STARTS: [u8; 2] = [35, 60];
+
+    /// The band of an age in years.
+    pub fn of_years(age: u8) -> AgeBand {
+        if age < Self::STARTS[0] {
+            AgeBand::Young
+        } else if age < Self::STARTS[1] {
+            AgeBand::Middle
+        } else {
+            AgeBand::Older
+        }
+    }
+}
+
 impl Partner {
     /// The partner as a vehicle class, `None` for single-vehicle crashes.
     pub fn class(self) -> Option<VehicleClass> {
@@ -152,7 +177,7 @@ pub struct CrashKey {
 }
 
 /// The columns that name a case in every per-case table (with `case_id` beside them).
-pub const CASE_KEY_COLUMNS: [&str; 8] = [
+pub const CASE_KEY_COLUMNS: [&str; 9] = [
     "mode",
     "vehicle",
     "partner",
@@ -161,6 +186,7 @@ pub const CASE_KEY_COLUMNS: [&str; 8] = [
     "size",
     "belt",
     "airbag",
+    "age",
 ];
 
 /// One case `i` of the governing equation Harm = Σ p_i s_i.
@@ -172,6 +198,7 @@ pub struct Case {
     pub size: Size,
     pub belt: Belt,
     pub airbag: Airbag,
+    pub age: AgeBand,
 }
 
 /// The level lists from which the case grid follows (pipeline settings).
@@ -184,6 +211,7 @@ pub struct GridLevels {
     pub sizes: Vec<Size>,
     pub belts: Vec<Belt>,
     pub airbags: Vec<Airbag>,
+    pub ages: Vec<AgeBand>,
     /// Number of simulated impact speeds per mode (the speed lists live in the vehicle settings).
     pub n_speeds: usize,
 }
@@ -197,6 +225,7 @@ impl Default for GridLevels {
             sizes: Size::ALL.to_vec(),
             belts: Belt::ALL.to_vec(),
             airbags: Airbag::ALL.to_vec(),
+            ages: AgeBand::ALL.to_vec(),
             n_speeds: 10,
         }
     }
@@ -246,14 +275,17 @@ impl GridLevels {
                 for &size in &self.sizes {
                     for &belt in &self.belts {
                         for &airbag in &self.airbags {
-                            out.push(Case {
-                                case_id: out.len() as u32 + 1,
-                                crash,
-                                seat,
-                                size,
-                                belt,
-                                airbag,
-                            });
+                            for &age in &self.ages {
+                                out.push(Case {
+                                    case_id: out.len() as u32 + 1,
+                                    crash,
+                                    seat,
+                                    size,
+                                    belt,
+                                    airbag,
+                                    age,
+                                });
+                            }
                         }
                     }
                 }
@@ -271,13 +303,17 @@ mod tests {
     fn the_methodologys_grid_has_1008_cases() {
         let g = GridLevels {
             n_speeds: 7,
+            ages: vec![AgeBand::Young],
             ..GridLevels::default()
         };
         // 2 single configs + 4 head-on pairs = 6 crash configurations.
         assert_eq!(g.crash_configs().len(), 6);
         let cases = g.cases();
         assert_eq!(cases.len(), 1008);
-        assert_eq!(GridLevels::default().cases().len(), 6 * 10 * 2 * 3 * 2 * 2);
+        assert_eq!(GridLevels::default().cases().len(), 6 * 10 * 2 * 3 * 2 * 2 * 3);
+        assert_eq!(AgeBand::of_years(34), AgeBand::Young);
+        assert_eq!(AgeBand::of_years(35), AgeBand::Middle);
+        assert_eq!(AgeBand::of_years(97), AgeBand::Older);
         let mut ids: Vec<u32> = cases.iter().map(|c| c.case_id).collect();
         ids.dedup();
         assert_eq!(ids.len(), cases.len());

@@ -131,7 +131,11 @@ fn planted(n_clusters: usize, seed: u64) -> DataFrame {
             Column::new("dv_est_band".into(), band),
             Column::new("height_cm".into(), height),
             s("sex"),
-            Column::new("age".into(), vec![Some(40i32); n]),
+            // every age band occurs
+            Column::new(
+                "age".into(),
+                (0..n).map(|i| Some(13 + (i * 17 % 70) as i32)).collect::<Vec<_>>(),
+            ),
             Column::new("mais".into(), mais),
             Column::new("fatal".into(), vec![Some(false); n]),
         ],
@@ -208,6 +212,7 @@ fn case_weights_cover_the_grid_summing_to_one_and_equal_the_product_of_the_cpt()
             "size",
             "belt",
             "airbag",
+            "age",
             "p",
             "annual_occupants"
         ]
@@ -254,6 +259,11 @@ fn case_weights_cover_the_grid_summing_to_one_and_equal_the_product_of_the_cpt()
                 "airbag",
                 format!("seat={},vehicle={v}", c.seat),
                 c.airbag.as_str().into(),
+            )
+            * get(
+                "age",
+                format!("seat={},belt={}", c.seat, c.belt),
+                c.age.as_str().into(),
             );
         assert!((expect - p[i]).abs() <= 1e-15, "case {}", c.case_id);
     }
@@ -349,6 +359,16 @@ fn every_discrete_factor_reproduces_a_direct_weighted_recomputation() {
         .collect();
     vp.with_column(Column::new("vehicle_partner".into(), joined))
         .unwrap();
+    let mut ab = df.clone();
+    let bands: Vec<Option<&str>> = df
+        .column("age")
+        .unwrap()
+        .i32()
+        .unwrap()
+        .iter()
+        .map(|a| a.map(|a| fsm::domain::AgeBand::of_years(a as u8).as_str()))
+        .collect();
+    ab.with_column(Column::new("age".into(), bands)).unwrap();
     let mut checked = 0;
     for (factor, by, target, frame) in [
         ("mode", vec![], "mode", &df),
@@ -356,6 +376,7 @@ fn every_discrete_factor_reproduces_a_direct_weighted_recomputation() {
         ("seat", vec!["vehicle"], "seat", &df),
         ("belt", vec!["seat", "vehicle"], "belt", &df),
         ("airbag", vec!["seat", "vehicle"], "airbag", &df),
+        ("age", vec!["seat", "belt"], "age", &ab),
     ] {
         let direct = direct_shares(frame, &by, target);
         let rows: Vec<usize> = (0..cpt.height()).filter(|&i| f[i] == factor).collect();
@@ -380,8 +401,8 @@ fn every_discrete_factor_reproduces_a_direct_weighted_recomputation() {
         }
         assert!(sums.values().all(|s| (s - 1.0).abs() < 1e-12));
     }
-    // mode 2 + vehicle_partner 6 + seat 4 + belt 8 + airbag 8.
-    assert_eq!(checked, 28);
+    // mode 2 + vehicle_partner 6 + seat 4 + belt 8 + airbag 8 + age 12.
+    assert_eq!(checked, 40);
 }
 
 fn parse_params(s: &str) -> Vec<f64> {

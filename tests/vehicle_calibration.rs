@@ -3,7 +3,9 @@ mod common;
 
 use argmin::core::{CostFunction, Error, Executor, State};
 use argmin::solver::neldermead::NelderMead;
-use fsm::vehicle::calibration::{embedded_targets, evaluate, markdown_table, Achieved, Target};
+use fsm::vehicle::calibration::{
+    embedded_targets, evaluate, markdown_table, Achieved, Quantity, Target,
+};
 use fsm::vehicle::model::ModelSpec;
 use fsm::vehicle::{SimOptions, VehicleModel};
 use std::path::Path;
@@ -30,19 +32,51 @@ fn shipped_models_meet_their_calibration_targets() {
         .filter(|r| r.target.required && !r.met())
         .collect();
     assert!(missed.is_empty(), "targets missed: {missed:#?}");
-    // The one documented miss (car peak against the ×0.85 LTV) must still show the effect the
+    // The documented misses. The car peak against the ×0.85 LTV must still show the effect the
     // paper reports: a clearly lower car peak than the baseline, within a few g of the target.
     let base = rows
         .iter()
         .find(|r| r.target.label == "car vs LTV head-on 58 + 58 km/h: car peak")
         .unwrap();
-    for r in rows.iter().filter(|r| !r.target.required) {
+    let softer: Vec<&Achieved> = rows
+        .iter()
+        .filter(|r| !r.target.required && r.target.partner_stiffness != 1.0)
+        .collect();
+    assert_eq!(softer.len(), 1);
+    for r in softer {
         assert!(
             r.value < 0.9 * base.value,
             "{r:?} vs baseline {}",
             base.value
         );
         assert!(r.value < r.target.max + 1.0, "{r:?}");
+    }
+    // The paper's head-on delta-Vs include its models' rebound (restitution about 0.26): ours,
+    // with the measured restitution the rebound targets hold, lie between the crash-phase
+    // change to the common velocity and the paper's values.
+    let headon_dv: Vec<&Achieved> = rows
+        .iter()
+        .filter(|r| {
+            !r.target.required
+                && r.target.partner.is_some()
+                && r.target.quantity == Quantity::DeltaVKph
+        })
+        .collect();
+    assert_eq!(headon_dv.len(), 2);
+    for r in headon_dv {
+        let (me, other) = match r.target.vehicle {
+            fsm::domain::VehicleClass::Car => (model("car"), model("ltv")),
+            fsm::domain::VehicleClass::Ltv => (model("ltv"), model("car")),
+        };
+        let (m, n) = (me.total_mass_kg(), other.total_mass_kg());
+        let crash_phase = 2.0 * r.target.speed_kph * n / (m + n);
+        assert!(
+            crash_phase < r.value && r.value < r.target.nominal,
+            "{}: {} not between {crash_phase} and {}",
+            r.target.label,
+            r.value,
+            r.target.nominal
+        );
     }
 }
 
@@ -158,8 +192,11 @@ impl CostFunction for Problem {
         let Ok(rows) = evaluate(&self.targets, &c, &l, &self.opts) else {
             return Ok(1e9);
         };
+        // The paper's head-on delta-Vs (its models' rebound) do not pull the search; the other
+        // documented miss (the car peak against the softer LTV) still does.
         Ok(rows
             .iter()
+            .filter(|r| r.target.required || r.target.quantity != Quantity::DeltaVKph)
             .map(|r| {
                 let t = &r.target;
                 let half = 0.5 * (t.max - t.min).max(1e-9);

@@ -6,7 +6,7 @@ use polars::prelude::*;
 use std::path::Path;
 
 use super::{tables, HarmError};
-use crate::domain::{Airbag, Belt, Mode, Partner, Seat, Size, VehicleClass};
+use crate::domain::{AgeBand, Airbag, Belt, Mode, Partner, Seat, Size, VehicleClass};
 use crate::table::Columns;
 
 /// The case-key columns shared by `case_weights` and `harm_vectors`.
@@ -39,6 +39,7 @@ fn check_labels(cols: &Columns) -> Result<(), HarmError> {
     cols.label::<Size>("size")?;
     cols.label::<Belt>("belt")?;
     cols.label::<Airbag>("airbag")?;
+    cols.label::<AgeBand>("age")?;
     Ok(())
 }
 

@@ -6,11 +6,13 @@
 //! `pipelines/tables/` with its provenance; the tables are embedded and a pipeline may point at
 //! its own copies.
 
+pub mod age;
 pub mod chest;
 pub mod cti;
 pub mod figures;
 pub mod harm_weights;
 pub mod hic;
+pub mod kth;
 pub mod risk;
 pub mod signal;
 pub mod vectors;
@@ -60,16 +62,25 @@ pub struct InjurySettings {
     pub hic_curves: String,
     /// Name of the CTI curve set in the risk-curve table.
     pub cti_curves: String,
+    /// Name of the femur-load (knee–thigh–hip) curve set in the risk-curve table.
+    pub kth_curves: String,
     /// Which HIC the head curves take.
     pub hic_metric: HicMetric,
     /// How the regions' vectors combine into the case's MAIS distribution.
     pub combine: Combine,
+    /// Scale the chest metric by the occupant's age band (Kent et al. 2003 tolerance, the
+    /// age-tolerance table): the cadaver-based curves stand for old subjects.
+    pub chest_age: bool,
     /// Risk-curve table (TOML); the embedded `pipelines/tables/risk_curves.toml` when absent.
     pub risk_curves: Option<PathBuf>,
     /// Harm-weight table (TOML); the embedded `pipelines/tables/harm_weights.toml` when absent.
     pub harm_weights: Option<PathBuf>,
     /// CTI intercept table (TOML); the embedded `pipelines/tables/cti_intercepts.toml` when absent.
     pub cti_intercepts: Option<PathBuf>,
+    /// Knee–thigh–hip tolerance by size (TOML); the embedded `pipelines/tables/kth_tolerance.toml`.
+    pub kth_tolerance: Option<PathBuf>,
+    /// Chest tolerance by age (TOML); the embedded `pipelines/tables/age_tolerance.toml`.
+    pub age_tolerance: Option<PathBuf>,
 }
 
 impl Default for InjurySettings {
@@ -77,11 +88,15 @@ impl Default for InjurySettings {
         InjurySettings {
             hic_curves: "prasad_mertz".into(),
             cti_curves: "kleinberger_logistic".into(),
+            kth_curves: "kuppa_2001".into(),
             hic_metric: HicMetric::Hic36,
             combine: Combine::IndependentMax,
+            chest_age: true,
             risk_curves: None,
             harm_weights: None,
             cti_intercepts: None,
+            kth_tolerance: None,
+            age_tolerance: None,
         }
     }
 }
@@ -102,13 +117,21 @@ impl InjurySettings {
             risk_curves: r(&self.risk_curves),
             harm_weights: r(&self.harm_weights),
             cti_intercepts: r(&self.cti_intercepts),
+            kth_tolerance: r(&self.kth_tolerance),
+            age_tolerance: r(&self.age_tolerance),
             ..self.clone()
         }
     }
 
     /// Table files these settings read (for the stage's cache fingerprint).
     pub fn table_files(&self) -> Vec<PathBuf> {
-        [&self.risk_curves, &self.harm_weights, &self.cti_intercepts]
+        [
+            &self.risk_curves,
+            &self.harm_weights,
+            &self.cti_intercepts,
+            &self.kth_tolerance,
+            &self.age_tolerance,
+        ]
             .into_iter()
             .flatten()
             .cloned()

@@ -17,6 +17,9 @@ use super::InjuryError;
 pub enum Metric {
     Hic,
     Cti,
+    /// Peak axial femur load of one leg, kN (knee–thigh–hip curves), scaled to the mid-size
+    /// male's tolerance.
+    Femur,
 }
 
 /// A curve's functional form and parameters.
@@ -31,6 +34,8 @@ pub enum Form {
     Weibull { lambda: f64, k: f64 },
     /// P(x) = P_base(x − dx): an explicit extrapolation from another curve of the set.
     Shifted { base: u8, dx: f64 },
+    /// P = 0: a level the region does not reach (e.g. AIS 4+ of the knee–thigh–hip complex).
+    Zero,
 }
 
 /// One curve P(AIS ≥ n).
@@ -117,6 +122,7 @@ impl CurveSet {
                 Form::Logistic { a, b, c } => a.is_finite() && b.is_finite() && c.is_finite(),
                 Form::Lognormal { mu, sigma } => mu.is_finite() && sigma > 0.0,
                 Form::Weibull { lambda, k } => lambda > 0.0 && k > 0.0,
+                Form::Zero => true,
                 Form::Shifted { base, dx } => {
                     dx.is_finite()
                         && self
@@ -205,6 +211,7 @@ fn eval(form: &Form, x: f64) -> f64 {
             0.5 * statrs::function::erf::erfc(-z / std::f64::consts::SQRT_2)
         }
         Form::Weibull { lambda, k } => 1.0 - (-(x / lambda).powf(k)).exp(),
+        Form::Zero => 0.0,
         Form::Shifted { .. } => unreachable!("shifted curves are resolved by CurveSet::raw"),
     }
 }
@@ -260,6 +267,23 @@ mod tests {
         for x in [0.3, 0.8, 1.5, 2.5] {
             assert!(lg.raw(1, x) >= lg.raw(2, x) && lg.raw(6, x) <= lg.raw(5, x));
         }
+    }
+
+    #[test]
+    fn kuppa_femur_curves_match_their_closed_forms() {
+        let f = RiskCurveFile::embedded();
+        let k = f.get("kuppa_2001", Metric::Femur).unwrap();
+        // P(KTH AIS 2+) = 1 / (1 + exp(5.7949 − 0.5196 F)): 50 % at F = 11.15 kN.
+        let f50 = 5.7949 / 0.5196;
+        assert!((k.raw(2, f50) - 0.5).abs() < 1e-12);
+        assert!((k.raw(2, 6.0) - 1.0 / (1.0 + (5.7949f64 - 0.5196 * 6.0).exp())).abs() < 1e-12);
+        assert!((k.raw(3, 10.0) - 1.0 / (1.0 + (4.9795f64 - 0.326 * 10.0).exp())).abs() < 1e-12);
+        // no AIS 4+ from the femur; the clamped AIS 3+ never exceeds AIS 2+
+        let e = k.exceedance(1.0).unwrap();
+        assert_eq!(e[4], 0.0);
+        assert!(e[3] <= e[2]);
+        let v = k.ais_vector(15.0).unwrap();
+        assert!((v.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     }
 
     #[test]

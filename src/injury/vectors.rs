@@ -10,8 +10,10 @@ use polars::prelude::*;
 use std::path::Path;
 
 use super::risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
+use super::age::AgeTolerance;
+use super::kth::KthTolerance;
 use super::{Combine, CtiTable, HarmWeights, HicMetric, InjuryError, InjurySettings};
-use crate::domain::Size;
+use crate::domain::{AgeBand, Size};
 use crate::table::Columns;
 
 /// The loaded tables of one injury setting.
@@ -20,7 +22,11 @@ pub struct HarmModel {
     pub hic_curves: CurveSet,
     pub cti_curves: CurveSet,
     pub weights: HarmWeights,
+    pub kth_curves: CurveSet,
     pub cti: CtiTable,
+    pub kth: KthTolerance,
+    /// The chest's tolerance by age band; `None` leaves the chest curves unscaled.
+    pub age: Option<AgeTolerance>,
     pub hic_metric: HicMetric,
     pub combine: Combine,
 }
@@ -31,8 +37,11 @@ pub struct CaseHarm {
     pub cti: f64,
     pub head: [f64; AIS_LEVELS],
     pub chest: [f64; AIS_LEVELS],
+    /// Knee–thigh–hip, from the femur load.
+    pub kth: [f64; AIS_LEVELS],
     pub head_score: f64,
     pub chest_score: f64,
+    pub kth_score: f64,
     /// The region whose vector scores the higher harm.
     pub governing: &'static str,
     /// The harm vector s_i: the case's MAIS distribution.
@@ -75,6 +84,15 @@ impl HarmModel {
         Ok(HarmModel {
             hic_curves: curves.get(&settings.hic_curves, Metric::Hic)?.clone(),
             cti_curves: curves.get(&settings.cti_curves, Metric::Cti)?.clone(),
+            kth_curves: curves.get(&settings.kth_curves, Metric::Femur)?.clone(),
+            kth: KthTolerance::load_or_embedded(settings.kth_tolerance.as_deref())?,
+            age: if settings.chest_age {
+                Some(AgeTolerance::load_or_embedded(
+                    settings.age_tolerance.as_deref(),
+                )?)
+            } else {
+                None
+            },
             weights: HarmWeights::load_or_embedded(settings.harm_weights.as_deref())?,
             cti: CtiTable::load_or_embedded(settings.cti_intercepts.as_deref())?,
             hic_metric: settings.hic_metric,
@@ -82,36 +100,56 @@ impl HarmModel {
         })
     }
 
+    /// One occupant's region vectors and MAIS distribution from its responses (`femur_kn`: the
+    /// peak femur load of one leg); `age` scales the chest metric when the model has an age
+    /// table (`None`: the curves' own reference age).
+    #[allow(clippy::too_many_arguments)]
     pub fn case(
         &self,
         size: Size,
+        age: Option<AgeBand>,
         hic15: f64,
         hic36: f64,
         chest_g: f64,
         chest_d_mm: f64,
+        femur_kn: f64,
     ) -> Result<CaseHarm, InjuryError> {
         let hic = match self.hic_metric {
             HicMetric::Hic15 => hic15,
             HicMetric::Hic36 => hic36,
         };
         let cti = self.cti.cti(size, chest_g, chest_d_mm);
+        let chest_factor = match (&self.age, age) {
+            (Some(t), Some(a)) => t.chest_factor(a),
+            _ => 1.0,
+        };
         let head = self.hic_curves.ais_vector(hic)?;
-        let chest = self.cti_curves.ais_vector(cti)?;
+        let chest = self.cti_curves.ais_vector(cti * chest_factor)?;
+        let kth = self.kth_curves.ais_vector(self.kth.metric(size, femur_kn))?;
         let head_score = self.weights.score(&head);
         let chest_score = self.weights.score(&chest);
-        let head_governs = head_score >= chest_score;
+        let kth_score = self.weights.score(&kth);
+        // the higher-scoring region (ties: head, then chest)
+        let (governing, top) = if head_score >= chest_score && head_score >= kth_score {
+            ("head", head)
+        } else if chest_score >= kth_score {
+            ("chest", chest)
+        } else {
+            ("kth", kth)
+        };
         let s = match self.combine {
-            Combine::IndependentMax => combine_max(&[head, chest]),
-            Combine::Governing if head_governs => head,
-            Combine::Governing => chest,
+            Combine::IndependentMax => combine_max(&[head, chest, kth]),
+            Combine::Governing => top,
         };
         Ok(CaseHarm {
             cti,
             head,
             chest,
+            kth,
             head_score,
             chest_score,
-            governing: if head_governs { "head" } else { "chest" },
+            kth_score,
+            governing,
             s,
         })
     }
@@ -131,20 +169,36 @@ pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame
     let path = Path::new("occupant_response.parquet");
     let cols = Columns::new(response, path);
     let sizes: Vec<Size> = cols.label("size")?;
+    // Tables from before the age band carry none: the curves' own age.
+    let ages: Vec<Option<AgeBand>> = if response.column("age").is_ok() {
+        cols.label::<AgeBand>("age")?.into_iter().map(Some).collect()
+    } else {
+        vec![None; response.height()]
+    };
     let hic15 = cols.f64_required("hic15")?;
     let hic36 = cols.f64_required("hic36")?;
     let chest_g = cols.f64_required("chest_g")?;
     let chest_d = cols.f64_required("chest_d_mm")?;
+    // Tables from before the femur response carry no knee–thigh–hip load.
+    let femur = if response.column("femur_kn").is_ok() {
+        cols.f64_required("femur_kn")?
+    } else {
+        vec![0.0; response.height()]
+    };
 
     let n = response.height();
     let mut cti = Vec::with_capacity(n);
     let mut head = vec![Vec::<f64>::new(); AIS_LEVELS];
     let mut chest = vec![Vec::<f64>::new(); AIS_LEVELS];
+    let mut kth = vec![Vec::<f64>::new(); AIS_LEVELS];
     let mut s = vec![Vec::<f64>::new(); AIS_LEVELS];
-    let (mut head_score, mut chest_score, mut governing) = (vec![], vec![], vec![]);
+    let (mut head_score, mut chest_score, mut kth_score, mut governing) =
+        (vec![], vec![], vec![], vec![]);
     for r in 0..n {
         let h = model
-            .case(sizes[r], hic15[r], hic36[r], chest_g[r], chest_d[r])
+            .case(
+                sizes[r], ages[r], hic15[r], hic36[r], chest_g[r], chest_d[r], femur[r],
+            )
             .map_err(|e| InjuryError::Row {
                 row: r + 1,
                 message: e.to_string(),
@@ -153,10 +207,12 @@ pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame
         for k in 0..AIS_LEVELS {
             head[k].push(h.head[k]);
             chest[k].push(h.chest[k]);
+            kth[k].push(h.kth[k]);
             s[k].push(h.s()[k]);
         }
         head_score.push(h.head_score);
         chest_score.push(h.chest_score);
+        kth_score.push(h.kth_score);
         governing.push(h.governing);
     }
 
@@ -168,14 +224,21 @@ pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame
     add(Column::new("hic36".into(), hic36))?;
     add(Column::new("chest_g".into(), chest_g))?;
     add(Column::new("chest_d_mm".into(), chest_d))?;
+    add(Column::new("femur_kn".into(), femur))?;
     add(Column::new("cti".into(), cti))?;
-    for (prefix, vals) in [("head_p", head), ("chest_p", chest), ("s", s)] {
+    for (prefix, vals) in [
+        ("head_p", head),
+        ("chest_p", chest),
+        ("kth_p", kth),
+        ("s", s),
+    ] {
         for (k, v) in vals.into_iter().enumerate() {
             add(Column::new(format!("{prefix}{k}").into(), v))?;
         }
     }
     add(Column::new("head_score".into(), head_score))?;
     add(Column::new("chest_score".into(), chest_score))?;
+    add(Column::new("kth_score".into(), kth_score))?;
     add(Column::new("governing".into(), governing))?;
     Ok(out)
 }
@@ -222,7 +285,7 @@ mod tests {
             .collect();
         assert_eq!(gov, vec![Some("head"), Some("chest")]);
         let model = HarmModel::load(&governing).unwrap();
-        let h = model.case(Size::F05, 105.0, 150.0, 70.0, 70.0).unwrap();
+        let h = model.case(Size::F05, None, 105.0, 150.0, 70.0, 70.0, 0.0).unwrap();
         // CTI of the 5th female: 70/73 + 70/83
         assert!((h.cti - (70.0 / 73.0 + 70.0 / 83.0)).abs() < 1e-12);
         let cti = out.column("cti").unwrap().f64().unwrap().get(1).unwrap();
@@ -269,7 +332,7 @@ mod tests {
         let h = model
             .case(Size::M50, 1500.0 * 0.7, 1500.0, 30.0, 20.0)
             .unwrap();
-        let want = combine_max(&[h.head, h.chest]);
+        let want = combine_max(&[h.head, h.chest, h.kth]);
         for (k, w) in want.iter().enumerate() {
             let s = out
                 .column(&format!("s{k}"))

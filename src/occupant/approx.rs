@@ -35,14 +35,21 @@ pub enum Target {
     LnHic36,
     ChestG,
     ChestDmm,
+    /// ln of the peak femur load of one leg (kN), floored at [`FEMUR_FLOOR_KN`].
+    LnFemurKn,
 }
 
+/// A femur load below this carries no risk; the floor keeps ln finite where the knees never
+/// reach the bolster.
+pub const FEMUR_FLOOR_KN: f64 = 0.05;
+
 impl Target {
-    pub const ALL: [Target; 4] = [
+    pub const ALL: [Target; 5] = [
         Target::LnHic15,
         Target::LnHic36,
         Target::ChestG,
         Target::ChestDmm,
+        Target::LnFemurKn,
     ];
     pub fn as_str(self) -> &'static str {
         match self {
@@ -50,6 +57,7 @@ impl Target {
             Target::LnHic36 => "ln_hic36",
             Target::ChestG => "chest_g",
             Target::ChestDmm => "chest_d_mm",
+            Target::LnFemurKn => "ln_femur_kn",
         }
     }
     fn parse(s: &str) -> Option<Self> {
@@ -66,17 +74,21 @@ pub struct Observation {
     pub hic36: f64,
     pub chest_g: f64,
     pub chest_d_mm: f64,
+    /// Peak femur load of one leg, kN; `None` where the training source has none (then no
+    /// femur function is fitted for the configuration).
+    pub femur_kn: Option<f64>,
 }
 
 impl Observation {
-    fn y(&self, t: Target) -> f64 {
-        match t {
+    fn y(&self, t: Target) -> Option<f64> {
+        Some(match t {
             // HIC below 1 carries no risk; the floor keeps ln finite for trivial pulses
             Target::LnHic15 => self.hic15.max(1.0).ln(),
             Target::LnHic36 => self.hic36.max(1.0).ln(),
             Target::ChestG => self.chest_g,
             Target::ChestDmm => self.chest_d_mm,
-        }
+            Target::LnFemurKn => self.femur_kn?.max(FEMUR_FLOOR_KN).ln(),
+        })
     }
 }
 
@@ -172,7 +184,11 @@ pub fn fit_all(obs: &[Observation]) -> Result<Vec<Fit>, OccupantError> {
     for (cfg, rows) in by_cfg {
         let xs: Vec<[f64; 5]> = rows.iter().map(|o| o.x).collect();
         for target in Target::ALL {
-            let ys: Vec<f64> = rows.iter().map(|o| o.y(target)).collect();
+            let ys: Option<Vec<f64>> = rows.iter().map(|o| o.y(target)).collect();
+            // a training source without femur loads fits no femur function
+            let Some(ys) = ys else {
+                continue;
+            };
             let (coef, rank, r2, rmse, loo_rmse) =
                 fit_one(&xs, &ys).map_err(|m| OccupantError::Fit {
                     config: cfg.label(),
@@ -326,6 +342,8 @@ pub struct Prediction {
     pub hic36: f64,
     pub chest_g: f64,
     pub chest_d_mm: f64,
+    /// 0 where no femur function was fitted (a training source without femur loads).
+    pub femur_kn: f64,
 }
 
 /// Fitted coefficients by configuration and target.
@@ -362,7 +380,7 @@ impl ApproxFunctions {
                 .ok_or_else(|| OccupantError::Table {
                     path: path.display().to_string(),
                     message: format!(
-                        "row {}: column `target` must be one of ln_hic15, ln_hic36, chest_g, chest_d_mm",
+                        "row {}: column `target` must be one of ln_hic15, ln_hic36, chest_g, chest_d_mm, ln_femur_kn",
                         r + 1
                     ),
                 })?;
@@ -395,11 +413,22 @@ impl ApproxFunctions {
                 })?;
             Ok::<f64, OccupantError>(c[0] + (0..5).map(|j| c[j + 1] * x[j]).sum::<f64>())
         };
+        let femur = if self.coef.contains_key(&(*cfg, Target::LnFemurKn)) {
+            let f = eval(Target::LnFemurKn)?.exp();
+            if f > FEMUR_FLOOR_KN {
+                f
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        };
         Ok(Prediction {
             hic15: eval(Target::LnHic15)?.exp(),
             hic36: eval(Target::LnHic36)?.exp(),
             chest_g: eval(Target::ChestG)?.max(0.0),
             chest_d_mm: eval(Target::ChestDmm)?.max(0.0),
+            femur_kn: femur,
         })
     }
 }

@@ -123,6 +123,31 @@ pub fn checks_against(
             unbelted_nobag: run(Unbelted, NoBag)?,
         });
     }
+    // The every-speed ordering checks stand for the field, whose crashes start after the
+    // parameter table's pre-crash braking: with one, the ladder is run again from there (the
+    // point checks are barrier tests and keep the runs from rest).
+    let field_runs = match &p.precrash {
+        None => None,
+        Some(braking) => {
+            let models: Vec<Model> = [(Belted, Bag), (Belted, NoBag), (Unbelted, Bag), (Unbelted, NoBag)]
+                .iter()
+                .map(|&(belt, bag)| {
+                    let c = cfg(Size::M50, belt, bag);
+                    Model::new(p, d.get(c.size), &c).after_precrash(braking)
+                })
+                .collect();
+            let mut out = Vec::with_capacity(ladder.len());
+            for pulse in &ladder {
+                out.push(Restraints {
+                    belted_bag: models[0].run(pulse)?,
+                    belted_nobag: models[1].run(pulse)?,
+                    unbelted_bag: models[2].run(pulse)?,
+                    unbelted_nobag: models[3].run(pulse)?,
+                });
+            }
+            Some(out)
+        }
+    };
     let (at48, at56) = (&runs[runs.len() - 2], &runs[runs.len() - 1]);
     let (bb, bn, ub, un) = (
         &at56.belted_bag,
@@ -330,10 +355,12 @@ pub fn checks_against(
         let h = risk
             .case(
                 Size::M50,
+                None,
                 r.hic15.value,
                 r.hic36.value,
                 r.chest_g,
                 r.chest_d_mm,
+                r.femur_kn,
             )
             .map_err(|e| OccupantError::Calibration(e.to_string()))?;
         let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
@@ -344,7 +371,7 @@ pub fn checks_against(
     // do not keep the order at low speeds (README, models-occupant-injury: the unbelted
     // passenger without air bag strikes nothing at 24 km/h, the belted chest reads high there).
     let (mut belt_bag, mut belt_nobag, mut bag_unbelted) = (0.0f64, 0.0f64, 0.0f64);
-    for r in &runs {
+    for r in field_runs.as_ref().unwrap_or(&runs) {
         let (pr, prn) = (p3(&r.belted_bag)?, p3(&r.belted_nobag)?);
         let (pu, pun) = (p3(&r.unbelted_bag)?, p3(&r.unbelted_nobag)?);
         belt_bag = belt_bag.max(pr / pu.max(1e-12));
@@ -355,7 +382,11 @@ pub fn checks_against(
         let (q, r) = (&w[0].belted_bag, &w[1].belted_bag);
         r.hic36.value > q.hic36.value && r.chest_g > q.chest_g && r.chest_d_mm > q.chest_d_mm
     });
-    let speeds = "car barrier 24-56 km/h, m50 driver";
+    let speeds = if p.precrash.is_some() {
+        "car barrier 24-56 km/h after pre-crash braking, m50 driver"
+    } else {
+        "car barrier 24-56 km/h, m50 driver"
+    };
     out.extend([
         row(
             "belt lowers P(AIS 3+) at every speed (largest ratio)",
@@ -453,6 +484,9 @@ pub const KNOBS: &[KnobAccess] = &[
     knob!(chest.bag_share),
     knob!(chest.structure_share),
     knob!(spine.stiffness),
+    knob!(spine.flexion_stiffness),
+    knob!(spine.flexion_travel_m),
+    knob!(spine.seat_friction),
     knob!(seat.driver.bag_head_stiffness),
     knob!(seat.driver.bag_torso_plateau_n),
     knob!(seat.driver.head_plateau_n),

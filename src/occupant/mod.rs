@@ -21,7 +21,7 @@ pub use approx::{ApproxFunctions, Prediction};
 pub use design::DesignSettings;
 pub use params::SurrogateParams;
 pub use stage::{predict_cases, run, OccupantTables};
-pub use surrogate::{CompartmentPulse, Model, OccupantConfig, Response};
+pub use surrogate::{CompartmentPulse, Model, OccupantConfig, Precrash, Response};
 
 /// `[occupant]` settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

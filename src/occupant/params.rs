@@ -73,8 +73,15 @@ pub struct Belt {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Spine {
+    /// Resistance to forward pitch of the torso over the pelvis (hip flexion), N/m of chest travel.
+    pub flexion_stiffness: f64,
+    /// Forward torso travel over the pelvis before the stiff stop (0: the old linear spine).
+    pub flexion_travel_m: f64,
+    /// Beyond the flexion travel, and backwards.
     pub stiffness: f64,
     pub damping: f64,
+    /// Coulomb friction coefficient of the seat cushion on the pelvis.
+    pub seat_friction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,6 +91,8 @@ pub struct Airbag {
     pub lead_s: f64,
     pub min_fire_s: f64,
     pub inflate_s: f64,
+    /// No deployment in a crash whose compartment velocity change is below this, km/h.
+    pub threshold_kph: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +145,12 @@ pub struct SurrogateParams {
     pub knee: Knee,
     pub seat: Seats,
     pub size_gap_scale: PerSize,
+    /// Pre-crash braking of the field's crashes: the training runs (and the calibration's
+    /// every-speed ordering checks, which stand for the field) start where it leaves the
+    /// occupant; the NCAP and FMVSS 208 point checks, barrier tests, have none. Absent: every
+    /// run starts at rest in the seat.
+    #[serde(default)]
+    pub precrash: Option<super::surrogate::Precrash>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/occupant_surrogate.toml");
@@ -189,12 +204,21 @@ impl SurrogateParams {
             p.belt.stiffness,
             p.belt.lap_stiffness,
             p.spine.stiffness,
+            p.spine.flexion_stiffness,
             p.neck.stiffness,
             p.neck.stop_stiffness,
             p.knee.stiffness,
         ];
         if positive.iter().any(|x| x.is_nan() || *x <= 0.0) {
             return bad("stiffnesses must be positive");
+        }
+        if let Some(b) = &p.precrash {
+            if !((0.0..=1.5).contains(&b.decel_g) && (0.0..=3.0).contains(&b.duration_s)) {
+                return bad("precrash: decel_g must lie in [0, 1.5] and duration_s in [0, 3]");
+            }
+        }
+        if !(p.spine.flexion_travel_m >= 0.0 && (0.0..=1.5).contains(&p.spine.seat_friction)) {
+            return bad("spine.flexion_travel_m must be >= 0 and spine.seat_friction in [0, 1.5]");
         }
         if !(p.belt.damping >= 0.0 && p.belt.damping_depth_m >= 0.0) {
             return bad("belt.damping and belt.damping_depth_m must be >= 0");

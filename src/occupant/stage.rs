@@ -42,14 +42,23 @@ pub fn grid_configs(grid: &GridLevels) -> Vec<OccupantConfig> {
         .collect()
 }
 
-/// Run the surrogate of every configuration on every designed pulse of its vehicle class.
+/// Run the surrogate of every configuration on every designed pulse of its vehicle class, each
+/// run starting where `precrash` braking leaves the occupant (computed once per configuration).
 pub fn surrogate_observations(
     params: &SurrogateParams,
     dummies: &DummyTable,
     configs: &[OccupantConfig],
     pulses: &[TrainingPulse],
+    precrash: Option<&super::Precrash>,
     progress: &ProgressBar,
 ) -> Result<Vec<Observation>, OccupantError> {
+    let models: HashMap<OccupantConfig, Model> = configs
+        .par_iter()
+        .map(|c| {
+            let m = Model::new(params, dummies.get(c.size), c);
+            (*c, precrash.map_or(m.clone(), |b| m.after_precrash(b)))
+        })
+        .collect();
     let jobs: Vec<(&OccupantConfig, &TrainingPulse)> = configs
         .iter()
         .flat_map(|c| {
@@ -64,7 +73,7 @@ pub fn surrogate_observations(
     progress.set_message("surrogate runs");
     jobs.par_iter()
         .map(|(cfg, tp)| {
-            let r = Model::new(params, dummies.get(cfg.size), cfg).run(&tp.pulse)?;
+            let r = models[*cfg].run(&tp.pulse)?;
             progress.inc(1);
             Ok(Observation {
                 cfg: **cfg,
@@ -73,6 +82,7 @@ pub fn surrogate_observations(
                 hic36: r.hic36.value,
                 chest_g: r.chest_g,
                 chest_d_mm: r.chest_d_mm,
+                femur_kn: Some(r.femur_kn),
             })
         })
         .collect()
@@ -152,10 +162,12 @@ pub fn predict_cases(
         "size" => s(&|c| c.size.as_str()),
         "belt" => s(&|c| c.belt.as_str()),
         "airbag" => s(&|c| c.airbag.as_str()),
+        "age" => s(&|c| c.age.as_str()),
         "hic15" => preds.iter().map(|p| p.hic15).collect::<Vec<_>>(),
         "hic36" => preds.iter().map(|p| p.hic36).collect::<Vec<_>>(),
         "chest_g" => preds.iter().map(|p| p.chest_g).collect::<Vec<_>>(),
         "chest_d_mm" => preds.iter().map(|p| p.chest_d_mm).collect::<Vec<_>>(),
+        "femur_kn" => preds.iter().map(|p| p.femur_kn).collect::<Vec<_>>(),
     )?)
 }
 
@@ -225,8 +237,14 @@ pub fn run(
         None => {
             let pulses =
                 design::design_pulses(&settings.design, vs, &grid.vehicles, base_dir, progress)?;
-            let obs =
-                surrogate_observations(&params, &dummies, &grid_configs(grid), &pulses, progress)?;
+            let obs = surrogate_observations(
+                &params,
+                &dummies,
+                &grid_configs(grid),
+                &pulses,
+                params.precrash.as_ref(),
+                progress,
+            )?;
             let checks = calibrate::checks(&params, &dummies, &calibration_pulses(vs, base_dir)?)?;
             (obs, Some(checks))
         }

@@ -102,6 +102,18 @@ impl CompartmentPulse {
         self.t_s[self.t_s.len() - 1]
     }
 
+    /// The compartment's velocity change over the whole pulse, km/h (rebound included).
+    pub fn delta_v_kph(&self) -> f64 {
+        let mut v = 0.0f64;
+        let mut v_max = 0.0f64;
+        for k in 1..self.t_s.len() {
+            let dt = self.t_s[k] - self.t_s[k - 1];
+            v += 0.5 * (self.decel_g[k - 1] + self.decel_g[k]) * G * dt;
+            v_max = v_max.max(v);
+        }
+        3.6 * v_max
+    }
+
     /// Fire time by the free-travel rule: when an unrestrained occupant would have moved
     /// `free_travel` relative to the compartment, minus `lead`, not before `min_fire`.
     pub fn fire_time(&self, free_travel: f64, lead: f64, min_fire: f64) -> Option<f64> {
@@ -119,6 +131,73 @@ impl CompartmentPulse {
         None
     }
 }
+
+/// The spine between upper torso and lower body: hip flexion and the lumbar spine. Forward
+/// travel of the torso over the pelvis meets little resistance (`flexion_stiffness`) until the
+/// torso has pitched `flexion_travel_m` forward, then the stiff `stiffness` (the folded torso,
+/// the thighs); backward travel meets `stiffness` at once (the seat back).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpineLink {
+    pub flexion_stiffness: f64,
+    pub flexion_travel_m: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+impl SpineLink {
+    /// Tension (N) pulling the torso back and the pelvis forward at relative travel `x` and rate `v`.
+    pub fn force(&self, x: f64, v: f64) -> f64 {
+        let elastic = if x <= 0.0 {
+            self.stiffness * x
+        } else if x <= self.flexion_travel_m {
+            self.flexion_stiffness * x
+        } else {
+            self.flexion_stiffness * self.flexion_travel_m
+                + self.stiffness * (x - self.flexion_travel_m)
+        };
+        elastic + self.damping * v
+    }
+}
+
+/// The surrogate's state: forward travel and velocity of each mass relative to the compartment,
+/// and each contact's memory.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct State {
+    /// Upper torso.
+    pub ub: f64,
+    pub vb: f64,
+    pub uh: f64,
+    pub vh: f64,
+    /// Lower body.
+    pub ul: f64,
+    pub vl: f64,
+    pub contacts: [ContactState; 7],
+}
+
+/// The forces of one instant.
+struct Forces {
+    decel_b: f64,
+    decel_l: f64,
+    decel_h: f64,
+    chest_load: f64,
+    knee: f64,
+}
+
+/// Pre-crash braking before the impact: a constant compartment deceleration for a while, the
+/// air bag not fired, from which the crash starts with the occupant where braking left it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Precrash {
+    pub decel_g: f64,
+    pub duration_s: f64,
+}
+
+/// Integration step of the pre-crash phase: its loads are a fraction of a g, so a coarser step
+/// than the crash's is accurate (a test halves it).
+pub const PRECRASH_STEP_S: f64 = 1.0e-4;
+
+/// Speed over which seat friction builds up to its full value (regularised Coulomb friction).
+const FRICTION_SPEED_MPS: f64 = 0.01;
 
 /// The assembled model of one occupant in one seat: every element optional, so analytic tests
 /// can switch parts off.
@@ -141,10 +220,12 @@ pub struct Model {
     pub belt: Option<Contact>,
     /// Lap belt on the lower body.
     pub lap: Option<Contact>,
-    /// Knee bolster on the lower body.
+    /// Knee bolster on the lower body (both knees).
     pub knee: Option<Contact>,
-    /// Spine (stiffness, damping) between upper torso and lower body; `None` decouples them.
-    pub spine: Option<(f64, f64)>,
+    /// Spine between upper torso and lower body; `None` decouples them.
+    pub spine: Option<SpineLink>,
+    /// Coulomb friction coefficient of the seat on the lower body (0 = none).
+    pub seat_friction: f64,
     pub body_contact: Option<Contact>,
     pub head_contact: Option<Contact>,
     pub bag_body: Option<Contact>,
@@ -153,10 +234,14 @@ pub struct Model {
     /// the head then has no link to the body.
     pub neck: Option<(f64, f64, f64, f64)>,
     pub fire_rule: Option<(f64, f64, f64, f64)>,
+    /// The bag fires only in a crash whose compartment velocity change reaches this, km/h.
+    pub fire_threshold_kph: f64,
     pub step_s: f64,
     pub output_step_s: f64,
     pub after_pulse_s: f64,
     pub max_duration_s: f64,
+    /// Where the crash starts (at rest in the seat unless a pre-crash phase moved it).
+    pub initial: State,
 }
 
 /// What one surrogate run gives.
@@ -168,6 +253,8 @@ pub struct Response {
     pub chest_d_mm: f64,
     /// Peak anterior chest load (N): the deflection before the cap is this over the stiffness.
     pub chest_load_n: f64,
+    /// Peak axial femur load of one leg: half the knee-bolster force, kN.
+    pub femur_kn: f64,
     pub peak_body_g: f64,
     pub fire_time_s: Option<f64>,
     pub max_body_travel_m: f64,
@@ -190,7 +277,8 @@ impl Model {
         // travel into them adds the chest deflection and the two act as springs in series.
         let series = |k: f64, share: f64| 1.0 / (1.0 / k + share / k_chest);
         // A deployed bag stands between the occupant and the wheel or panel: they are struck
-        // through it only once it has bottomed out.
+        // through it only once it has bottomed out (its residual thickness is added to their
+        // gaps).
         let behind_bag = if bag { geom.bag_residual_m } else { 0.0 };
         Model {
             head_kg: dummy.head_kg,
@@ -211,7 +299,13 @@ impl Model {
                 Contact::new(p.belt.lap_slack_m, p.belt.lap_stiffness)
                     .with_damping(p.belt.damping, p.belt.damping_depth_m)
             }),
-            spine: Some((p.spine.stiffness, p.spine.damping)),
+            spine: Some(SpineLink {
+                flexion_stiffness: p.spine.flexion_stiffness,
+                flexion_travel_m: p.spine.flexion_travel_m * s,
+                stiffness: p.spine.stiffness,
+                damping: p.spine.damping,
+            }),
+            seat_friction: p.spine.seat_friction,
             knee: Some(
                 Contact::new(p.knee.gap_m * s, p.knee.stiffness)
                     .with_plateau(p.knee.plateau_n)
@@ -255,35 +349,102 @@ impl Model {
                 p.airbag.min_fire_s,
                 p.airbag.inflate_s,
             )),
+            fire_threshold_kph: p.airbag.threshold_kph,
             step_s: p.integration.step_s,
             output_step_s: p.integration.output_step_s,
             after_pulse_s: p.integration.after_pulse_s,
             max_duration_s: p.integration.max_duration_s,
+            initial: State::default(),
         }
+    }
+
+    /// The same model starting the crash where `braking` leaves the occupant.
+    pub fn after_precrash(mut self, braking: &Precrash) -> Self {
+        self.initial = self.precrash_state(braking, PRECRASH_STEP_S);
+        self
+    }
+
+    /// Where a constant compartment deceleration for `braking.duration_s` leaves the occupant,
+    /// starting at rest in the seat, the air bag not fired, step `dt`.
+    pub fn precrash_state(&self, braking: &Precrash, dt: f64) -> State {
+        let mut st = State::default();
+        let d = braking.decel_g * G;
+        let n = (braking.duration_s / dt).round() as usize;
+        for _ in 0..n {
+            let f = self.forces(&mut st, 0.0);
+            Self::advance(&mut st, d, &f, dt);
+        }
+        st
+    }
+
+    /// Every force on the three masses at state `st` with the bag `bag_e` deployed.
+    fn forces(&self, st: &mut State, bag_e: f64) -> Forces {
+        let f = |c: &Option<Contact>, s: &mut ContactState, x: f64, v: f64, e: f64| {
+            c.as_ref().map_or(0.0, |c| c.force(s, x, v, e))
+        };
+        let (ub, vb, uh, vh, ul, vl) = (st.ub, st.vb, st.uh, st.vh, st.ul, st.vl);
+        let [s_belt, s_lap, s_knee, s_body, s_head, s_bag_b, s_bag_h] = &mut st.contacts;
+        let f_belt = f(&self.belt, s_belt, ub, vb, 1.0);
+        let f_lap = f(&self.lap, s_lap, ul, vl, 1.0);
+        let f_knee = f(&self.knee, s_knee, ul, vl, 1.0);
+        // spine tension pulls the upper torso back and the lower body forward
+        let f_spine = self.spine.map_or(0.0, |s| s.force(ub - ul, vb - vl));
+        // the seat holds the pelvis back while it slides forward over the cushion
+        let f_seat = self.seat_friction
+            * self.lower_kg
+            * G
+            * (vl / FRICTION_SPEED_MPS).tanh();
+        let f_body = f(&self.body_contact, s_body, ub, vb, 1.0);
+        let f_bag_b = f(&self.bag_body, s_bag_b, ub, vb, bag_e);
+        let f_head = f(&self.head_contact, s_head, uh, vh, 1.0);
+        let f_bag_h = f(&self.bag_head, s_bag_h, uh, vh, bag_e);
+        let f_neck = self.neck.map_or(0.0, |(k, travel, k_stop, c)| {
+            let r = uh - ub;
+            k * r + k_stop * (r - travel).max(0.0) + c * (vh - vb)
+        });
+        // A bottomed-out bag passes the wheel's or panel's load on: the two act in series,
+        // so the occupant feels the larger, not their sum.
+        Forces {
+            decel_b: (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) / self.body_kg,
+            decel_l: (f_lap + f_knee + f_seat - f_spine) / self.lower_kg,
+            decel_h: (f_neck + f_head.max(f_bag_h)) / self.head_kg,
+            chest_load: self.belt_share * f_belt
+                + (self.structure_share * f_body).max(self.bag_share * f_bag_b),
+            knee: f_knee,
+        }
+    }
+
+    /// One semi-implicit Euler step under compartment deceleration `d` (m/s²).
+    fn advance(st: &mut State, d: f64, f: &Forces, dt: f64) {
+        st.vb += (d - f.decel_b) * dt;
+        st.ub += st.vb * dt;
+        st.vh += (d - f.decel_h) * dt;
+        st.uh += st.vh * dt;
+        st.vl += (d - f.decel_l) * dt;
+        st.ul += st.vl * dt;
     }
 
     /// Run the model through a compartment pulse.
     pub fn run(&self, pulse: &CompartmentPulse) -> Result<Response, OccupantError> {
         pulse.check()?;
-        let fire = self.fire_rule.and_then(|(travel, lead, min, inflate)| {
-            pulse.fire_time(travel, lead, min).map(|t| (t, inflate))
-        });
+        // a crash below the deployment threshold does not fire the bag
+        let fire = self
+            .fire_rule
+            .filter(|_| pulse.delta_v_kph() >= self.fire_threshold_kph)
+            .and_then(|(travel, lead, min, inflate)| {
+                pulse.fire_time(travel, lead, min).map(|t| (t, inflate))
+            });
         let t_end = (pulse.end() + self.after_pulse_s).min(self.max_duration_s);
         let n_steps = (t_end / self.step_s).ceil() as usize;
         let every = ((self.output_step_s / self.step_s).round() as usize).max(1);
 
-        let mut st = [ContactState::default(); 7];
-        let (mut ub, mut vb, mut uh, mut vh) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let (mut ul, mut vl) = (0.0f64, 0.0f64);
+        let mut st = self.initial;
         let mut k_pulse = 0usize;
         let mut out_t = Vec::with_capacity(n_steps / every + 2);
         let mut head_g = Vec::with_capacity(n_steps / every + 2);
         let mut body_g = Vec::with_capacity(n_steps / every + 2);
-        let (mut chest_load_max, mut max_ub, mut max_uh) = (0.0f64, 0.0f64, 0.0f64);
-
-        let f = |c: &Option<Contact>, s: &mut ContactState, x: f64, v: f64, e: f64| {
-            c.as_ref().map_or(0.0, |c| c.force(s, x, v, e))
-        };
+        let (mut chest_load_max, mut knee_max) = (0.0f64, 0.0f64);
+        let (mut max_ub, mut max_uh) = (0.0f64, 0.0f64);
         for step in 0..=n_steps {
             let t = step as f64 * self.step_s;
             let d = interp(pulse, &mut k_pulse, t) * G;
@@ -296,44 +457,17 @@ impl Model {
                     0.0
                 }
             });
-            let [s_belt, s_lap, s_knee, s_body, s_head, s_bag_b, s_bag_h] = &mut st;
-            let f_belt = f(&self.belt, s_belt, ub, vb, 1.0);
-            let f_lap = f(&self.lap, s_lap, ul, vl, 1.0);
-            let f_knee = f(&self.knee, s_knee, ul, vl, 1.0);
-            // spine tension pulls the upper torso back and the lower body forward
-            let f_spine = self
-                .spine
-                .map_or(0.0, |(k, c)| k * (ub - ul) + c * (vb - vl));
-            let f_body = f(&self.body_contact, s_body, ub, vb, 1.0);
-            let f_bag_b = f(&self.bag_body, s_bag_b, ub, vb, bag_e);
-            let f_head = f(&self.head_contact, s_head, uh, vh, 1.0);
-            let f_bag_h = f(&self.bag_head, s_bag_h, uh, vh, bag_e);
-            let f_neck = self.neck.map_or(0.0, |(k, travel, k_stop, c)| {
-                let r = uh - ub;
-                k * r + k_stop * (r - travel).max(0.0) + c * (vh - vb)
-            });
-            // A bottomed-out bag passes the wheel's or panel's load on: the two act in series,
-            // so the occupant feels the larger, not their sum.
-            let decel_b = (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) / self.body_kg;
-            let decel_l = (f_lap + f_knee - f_spine) / self.lower_kg;
-            let decel_h = (f_neck + f_head.max(f_bag_h)) / self.head_kg;
-            chest_load_max = chest_load_max.max(
-                self.belt_share * f_belt
-                    + (self.structure_share * f_body).max(self.bag_share * f_bag_b),
-            );
-            max_ub = max_ub.max(ub);
-            max_uh = max_uh.max(uh);
+            let f = self.forces(&mut st, bag_e);
+            chest_load_max = chest_load_max.max(f.chest_load);
+            knee_max = knee_max.max(f.knee);
+            max_ub = max_ub.max(st.ub);
+            max_uh = max_uh.max(st.uh);
             if step % every == 0 {
                 out_t.push(t);
-                head_g.push(decel_h.abs() / G);
-                body_g.push(decel_b.abs() / G);
+                head_g.push(f.decel_h.abs() / G);
+                body_g.push(f.decel_b.abs() / G);
             }
-            vb += (d - decel_b) * self.step_s;
-            ub += vb * self.step_s;
-            vh += (d - decel_h) * self.step_s;
-            uh += vh * self.step_s;
-            vl += (d - decel_l) * self.step_s;
-            ul += vl * self.step_s;
+            Self::advance(&mut st, d, &f, self.step_s);
         }
 
         let head = Signal::resultant(&out_t, &head_g).map_err(OccupantError::Signal)?;
@@ -346,6 +480,7 @@ impl Model {
             // the sternum cannot travel further than the chest is deep
             chest_d_mm: 1000.0 * (chest_load_max / self.chest_stiffness).min(self.chest_depth_m),
             chest_load_n: chest_load_max,
+            femur_kn: 0.5 * knee_max / 1000.0,
             peak_body_g: body.peak(),
             fire_time_s: fire.map(|f| f.0),
             max_body_travel_m: max_ub,
@@ -389,6 +524,7 @@ mod tests {
             belt: None,
             lap: None,
             spine: None,
+            seat_friction: 0.0,
             knee: None,
             body_contact: None,
             head_contact: None,
@@ -396,10 +532,12 @@ mod tests {
             bag_head: None,
             neck: None,
             fire_rule: None,
+            fire_threshold_kph: 0.0,
             step_s: 1e-6,
             output_step_s: 1e-5,
             after_pulse_s: 0.0,
             max_duration_s: 1.0,
+            initial: State::default(),
         }
     }
 

@@ -5,7 +5,9 @@
 //! Columns (header row, any order, extra columns ignored): `vehicle` (car|ltv), `size`
 //! (f05|m50|m95), `seat` (driver|right_front), `belt` (belted|unbelted), `airbag`
 //! (available|unavailable), `delta_v_kph`, `peak_g`, `t_peak_ms`, `peak_disp_m`,
-//! `t_peak_disp_ms`, `hic15`, `hic36`, `chest_g` (3 ms clip, g), `chest_d_mm`.
+//! `t_peak_disp_ms`, `hic15`, `hic36`, `chest_g` (3 ms clip, g), `chest_d_mm`, and optionally
+//! `femur_kn` (peak axial femur load of one leg, kN); without it no femur function is fitted and
+//! the knee–thigh–hip region carries only its curves' zero-load risk.
 
 use polars::prelude::*;
 use std::path::Path;
@@ -38,6 +40,11 @@ pub fn read_training_csv(path: &Path) -> Result<Vec<Observation>, OccupantError>
     let hic36 = finite(&c, "hic36", path)?;
     let chest_g = finite(&c, "chest_g", path)?;
     let chest_d = finite(&c, "chest_d_mm", path)?;
+    let femur = if df.column("femur_kn").is_ok() {
+        Some(finite(&c, "femur_kn", path)?)
+    } else {
+        None
+    };
     Ok((0..df.height())
         .map(|r| Observation {
             cfg: OccupantConfig {
@@ -52,6 +59,7 @@ pub fn read_training_csv(path: &Path) -> Result<Vec<Observation>, OccupantError>
             hic36: hic36[r],
             chest_g: chest_g[r],
             chest_d_mm: chest_d[r],
+            femur_kn: femur.as_ref().map(|f| f[r]),
         })
         .collect())
 }

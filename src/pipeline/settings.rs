@@ -415,6 +415,6 @@ mod tests {
         let p = Pipeline::from_toml("name = \"x\"\nyears = [2005, 2006]\n", Path::new("p.toml"))
             .unwrap();
         assert_eq!(p.years.as_slice(), &[2005, 2006]);
-        assert_eq!(p.grid.cases().len(), 1440);
+        assert_eq!(p.grid.cases().len(), 4320);
     }
 }

@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, HashMap};
 
 use super::input::Occ;
 use super::settings::{Factor, Var};
-use crate::domain::{Case, Label};
+use crate::domain::{AgeBand, Case, Label};
 
 /// One row of `cpt.parquet`.
 #[derive(Debug, Clone, PartialEq)]
@@ -145,6 +145,7 @@ fn level_of_occ(f: Factor, o: &Occ) -> Option<String> {
         Factor::Seat => Some(o.seat.as_str().into()),
         Factor::Belt => o.belt.map(|b| b.as_str().into()),
         Factor::Airbag => o.airbag.map(|b| b.as_str().into()),
+        Factor::Age => o.age.map(|a| AgeBand::of_years(a).as_str().into()),
         Factor::Speed | Factor::Size => None,
     }
 }

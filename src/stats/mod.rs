@@ -172,6 +172,7 @@ fn estimate(
         Factor::Seat,
         Factor::Belt,
         Factor::Airbag,
+        Factor::Age,
     ] {
         discrete.push(cpt::discrete(f, cond.of(f), &occ.rows, &cases, min)?);
     }

@@ -78,10 +78,12 @@ pub enum Factor {
     Size,
     Belt,
     Airbag,
+    /// Occupant age band: the chest's tolerance falls with age (the injury stage).
+    Age,
 }
 
 impl Factor {
-    pub const ALL: [Factor; 7] = [
+    pub const ALL: [Factor; 8] = [
         Factor::Mode,
         Factor::VehiclePartner,
         Factor::Speed,
@@ -89,6 +91,7 @@ impl Factor {
         Factor::Size,
         Factor::Belt,
         Factor::Airbag,
+        Factor::Age,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -100,6 +103,7 @@ impl Factor {
             Factor::Size => "size",
             Factor::Belt => "belt",
             Factor::Airbag => "airbag",
+            Factor::Age => "age",
         }
     }
 
@@ -117,12 +121,13 @@ impl Factor {
             Factor::Size => c.size.as_str().into(),
             Factor::Belt => c.belt.as_str().into(),
             Factor::Airbag => c.airbag.as_str().into(),
+            Factor::Age => c.age.as_str().into(),
         }
     }
 }
 
 /// The conditioning set of each factor. A factor may be conditioned only on variables drawn
-/// before it in the chain mode → (vehicle, partner) → speed → seat → size → belt → air bag, so
+/// before it in the chain mode → (vehicle, partner) → speed → seat → size → belt → air bag → age, so
 /// that the product of eq. (3) is a distribution over the grid (Σ p = 1). When a cell has too
 /// few rows, the last variable of the list is dropped first.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +141,8 @@ pub struct Conditioning {
     pub size: Vec<Var>,
     pub belt: Vec<Var>,
     pub airbag: Vec<Var>,
+    /// Unbelted occupants are younger (field, 2005–2009): age is conditioned on seat and belt.
+    pub age: Vec<Var>,
 }
 
 impl Default for Conditioning {
@@ -148,6 +155,7 @@ impl Default for Conditioning {
             size: vec![Var::Seat],
             belt: vec![Var::Seat],
             airbag: vec![Var::Seat, Var::Vehicle],
+            age: vec![Var::Seat, Var::Belt],
         }
     }
 }
@@ -162,6 +170,7 @@ impl Conditioning {
             Factor::Size => &self.size,
             Factor::Belt => &self.belt,
             Factor::Airbag => &self.airbag,
+            Factor::Age => &self.age,
         }
     }
 

@@ -113,6 +113,7 @@ pub fn to_frame(w: &[CaseWeight], speed: &Fitted, annual: f64) -> PolarsResult<D
         "size" => w.iter().map(|w| w.case.size.as_str()).collect::<Vec<_>>(),
         "belt" => w.iter().map(|w| w.case.belt.as_str()).collect::<Vec<_>>(),
         "airbag" => w.iter().map(|w| w.case.airbag.as_str()).collect::<Vec<_>>(),
+        "age" => w.iter().map(|w| w.case.age.as_str()).collect::<Vec<_>>(),
         "p" => w.iter().map(|w| w.p).collect::<Vec<_>>(),
         "annual_occupants" => w.iter().map(|w| w.p * annual).collect::<Vec<_>>(),
     )

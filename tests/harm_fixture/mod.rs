@@ -76,6 +76,7 @@ pub fn fixture(seed: u64) -> Fixture {
     let p_bag: Vec<Vec<f64>> = (0..2)
         .map(|_| (0..2).map(|_| rng.random_range(0.5..0.95)).collect())
         .collect();
+    let p_age = dist(&mut rng, 3);
     let idx = |l: &str, all: &[&str]| all.iter().position(|x| *x == l).unwrap();
     let mut p = Vec::new();
     let mut s = Vec::new();
@@ -100,6 +101,7 @@ pub fn fixture(seed: u64) -> Fixture {
         } else {
             1.0 - p_bag[seat][v]
         };
+        let age = idx(c.age.as_str(), &["13-34", "35-59", "60+"]);
         p.push(
             p_mode[m]
                 * pv
@@ -107,7 +109,8 @@ pub fn fixture(seed: u64) -> Fixture {
                 * p_seat[v][seat]
                 * p_size[seat][size]
                 * belt
-                * bag,
+                * bag
+                * p_age[age],
         );
         // A harm vector that worsens with speed and for unbelted occupants.
         let sev = (c.crash.speed_index as f64 + 1.0) / 8.0
@@ -160,6 +163,7 @@ fn key_columns(cases: &[Case]) -> Vec<Column> {
         Column::new("size".into(), s(&|c| c.size.as_str())),
         Column::new("belt".into(), s(&|c| c.belt.as_str())),
         Column::new("airbag".into(), s(&|c| c.airbag.as_str())),
+        Column::new("age".into(), s(&|c| c.age.as_str())),
     ]
 }
 
