@@ -141,6 +141,91 @@ pub fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> 
     set.commit().map(|_| ())
 }
 
+/// Σ `values` in the order given, with Neumaier's compensated summation: the result depends only
+/// on the values and their order, never on how a column is chunked or how many threads a query
+/// ran on, and the rounding error does not grow with the number of terms.
+pub fn stable_sum(values: impl IntoIterator<Item = f64>) -> f64 {
+    let (mut sum, mut comp) = (0.0f64, 0.0f64);
+    for v in values {
+        let t = sum + v;
+        comp += if sum.abs() >= v.abs() {
+            (sum - t) + v
+        } else {
+            (v - t) + sum
+        };
+        sum = t;
+    }
+    sum + comp
+}
+
+/// Sums of some float columns per group of key columns, each a [`stable_sum`] over the group's
+/// rows in row order: a deterministic replacement for a Polars `group_by(..).agg(sum)` or
+/// `sum().over(..)`, whose float results may depend on the thread count.
+#[derive(Debug, Clone)]
+pub struct GroupSums {
+    /// Group of each row (index into `keys` / `sums`).
+    pub row_group: Vec<usize>,
+    /// The key values of each group (as text; null keys as `None`), groups in sorted key order.
+    pub keys: Vec<Vec<Option<String>>>,
+    /// Per group, one sum per value column (nulls add nothing).
+    pub sums: Vec<Vec<f64>>,
+    /// Rows of each group.
+    pub rows: Vec<usize>,
+}
+
+impl GroupSums {
+    /// Group `df` by `keys` (any types, compared as text) and sum `values` (cast to f64).
+    pub fn new(df: &DataFrame, keys: &[&str], values: &[&str]) -> PolarsResult<Self> {
+        let key_cols: Vec<Vec<Option<String>>> = keys
+            .iter()
+            .map(|k| {
+                let c = df.column(k)?.cast(&DataType::String)?;
+                Ok(c.str()?.iter().map(|v| v.map(str::to_string)).collect())
+            })
+            .collect::<PolarsResult<_>>()?;
+        let value_cols: Vec<Vec<Option<f64>>> = values
+            .iter()
+            .map(|v| {
+                let c = df.column(v)?.cast(&DataType::Float64)?;
+                Ok(c.f64()?.iter().collect())
+            })
+            .collect::<PolarsResult<_>>()?;
+        let n = df.height();
+        let mut index: std::collections::BTreeMap<Vec<Option<String>>, Vec<usize>> =
+            std::collections::BTreeMap::new();
+        for i in 0..n {
+            let key: Vec<Option<String>> = key_cols.iter().map(|c| c[i].clone()).collect();
+            index.entry(key).or_default().push(i);
+        }
+        let mut row_group = vec![0usize; n];
+        let (mut out_keys, mut sums, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+        for (g, (key, members)) in index.into_iter().enumerate() {
+            for &i in &members {
+                row_group[i] = g;
+            }
+            sums.push(
+                value_cols
+                    .iter()
+                    .map(|c| stable_sum(members.iter().filter_map(|&i| c[i])))
+                    .collect(),
+            );
+            rows.push(members.len());
+            out_keys.push(key);
+        }
+        Ok(GroupSums {
+            row_group,
+            keys: out_keys,
+            sums,
+            rows,
+        })
+    }
+
+    /// Per row, its group's sum of value column `v` (the `sum().over(keys)` column).
+    pub fn per_row(&self, v: usize) -> Vec<f64> {
+        self.row_group.iter().map(|&g| self.sums[g][v]).collect()
+    }
+}
+
 /// Read a whole Parquet file.
 pub fn read_parquet(path: impl AsRef<Path>) -> Result<DataFrame, TableError> {
     let path = path.as_ref();
@@ -282,5 +367,29 @@ mod tests {
         );
         let labels: Vec<crate::domain::VehicleClass> = cols.label("s").unwrap();
         assert_eq!(labels.len(), 2);
+    }
+
+    #[test]
+    fn stable_sums_do_not_depend_on_chunking_and_compensate() {
+        // 1 + 1e-16 · 1e4 loses every small term in a naive sum
+        let v: Vec<f64> = std::iter::once(1.0)
+            .chain(std::iter::repeat_n(1e-16, 10_000))
+            .collect();
+        assert!((stable_sum(v.iter().copied()) - (1.0 + 1e-12)).abs() < 1e-15);
+        assert_eq!(v.iter().sum::<f64>(), 1.0);
+        let a = df!("k" => ["b", "a", "b", "a"], "x" => [1.0f64, 2.0, 3.0, 4.0]).unwrap();
+        let mut b = a.slice(0, 2);
+        b.vstack_mut(&a.slice(2, 2)).unwrap();
+        assert!(b.first_col_n_chunks() > 1);
+        for df in [&a, &b] {
+            let g = GroupSums::new(df, &["k"], &["x"]).unwrap();
+            assert_eq!(
+                g.keys,
+                vec![vec![Some("a".to_string())], vec![Some("b".into())]]
+            );
+            assert_eq!(g.sums, vec![vec![6.0], vec![4.0]]);
+            assert_eq!(g.per_row(0), vec![4.0, 6.0, 4.0, 6.0]);
+            assert_eq!(g.rows, vec![2, 2]);
+        }
     }
 }

@@ -121,7 +121,8 @@ fn validation_compares_every_field_row() {
     for i in 0..v.height() {
         let (m, f) = (model[i].unwrap(), fs[i].unwrap());
         assert!((d[i].unwrap() - (m - f)).abs() < 1e-15);
-        let expect = lo[i].unwrap() <= m && m <= hi[i].unwrap();
+        let tol = harm::validation::INTERVAL_TOLERANCE;
+        let expect = lo[i].unwrap() - tol <= m && m <= hi[i].unwrap() + tol;
         assert_eq!(inside.get(i), Some(expect), "row {i}");
         n_in += expect as usize;
     }
@@ -140,10 +141,15 @@ fn validation_compares_every_field_row() {
             let i = 7 * g + k;
             let above: f64 = (7 * g + k..7 * g + 7).map(|j| model[j].unwrap()).sum();
             assert!((mge[i].unwrap() - above).abs() < 1e-12, "row {i}");
-            let expect = lo_ge[i].unwrap() <= above && above <= hi_ge[i].unwrap();
+            let tol = harm::validation::INTERVAL_TOLERANCE;
+            let expect = lo_ge[i].unwrap() - tol <= above && above <= hi_ge[i].unwrap() + tol;
             assert_eq!(inside_ge.get(i), Some(expect), "row {i}");
         }
         assert!((mge[7 * g].unwrap() - 1.0).abs() < 1e-12);
+        // MAIS ≥ 0 is certain on both sides (the field interval ends at 1 exactly): it passes
+        // whatever the rounding of the model's sum.
+        assert_eq!(hi_ge[7 * g], Some(1.0));
+        assert_eq!(inside_ge.get(7 * g), Some(true), "group {g}");
     }
     // A field group the model lacks keeps its row, with null model columns.
     let extra = df!("mode" => ["rollover"], "vehicle" => ["all"], "partner" => ["all"],

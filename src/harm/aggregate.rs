@@ -53,70 +53,81 @@ pub const HARM_COLUMNS: [&str; 7] = [
 /// The harm table of joined cases (case keys, `annual_occupants`, s0..s6), long format: one row
 /// per group and AIS level with `expected_occupants`, `share` (of the group's occupants; null for
 /// a group with none) and `group_occupants`.
+///
+/// The sums run in Rust over the cases in `case_id` order with compensated summation
+/// ([`crate::table::stable_sum`]), so identical inputs give identical bits whatever the thread
+/// count (a Polars group-by sum may add in a different order from run to run).
 pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
-    let base = cases.clone().lazy().with_columns(
-        s_columns()
-            .iter()
-            .map(|c| (col("annual_occupants") * col(c.as_str())).alias(format!("c{}", &c[1..])))
-            .collect::<Vec<_>>(),
-    );
-    let mut wide = Vec::new();
-    for (gi, g) in GROUPINGS.iter().enumerate() {
-        let mut lf = base.clone();
-        if g.headon_only {
-            lf = lf.filter(col("mode").eq(lit(crate::domain::Mode::HeadOn.to_string())));
+    let cases = cases.sort(["case_id"], Default::default())?;
+    let n = cases.height();
+    let annual: Vec<f64> = f64_values(&cases, "annual_occupants")?;
+    let s_cols = s_columns();
+    let mut value_names: Vec<String> = Vec::with_capacity(s_cols.len() + 1);
+    let mut frame = cases.select(GROUP_COLUMNS)?;
+    for (k, c) in s_cols.iter().enumerate() {
+        let s = f64_values(&cases, c)?;
+        let contribution: Vec<f64> = (0..n).map(|i| annual[i] * s[i]).collect();
+        let name = format!("c{k}");
+        frame.with_column(Column::new(name.as_str().into(), contribution))?;
+        value_names.push(name);
+    }
+    frame.with_column(Column::new("group_occupants".into(), annual))?;
+    value_names.push("group_occupants".into());
+    let values: Vec<&str> = value_names.iter().map(String::as_str).collect();
+    let headon = crate::domain::Mode::HeadOn.to_string();
+    let headon_rows = frame
+        .column("mode")?
+        .str()?
+        .iter()
+        .map(|m| m == Some(headon.as_str()))
+        .collect::<BooleanChunked>();
+    let headon_frame = frame.filter(&headon_rows)?;
+
+    let (mut mode, mut vehicle, mut partner) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut mais, mut expected, mut share, mut group_occ) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for g in GROUPINGS.iter() {
+        let source = if g.headon_only { &headon_frame } else { &frame };
+        // groups in sorted label order, as the table's documented order
+        let sums = crate::table::GroupSums::new(source, g.keys, &values)?;
+        for (key, total) in sums.keys.iter().zip(&sums.sums) {
+            let label = |c: &str| -> String {
+                match g.keys.iter().position(|k| *k == c) {
+                    Some(i) => key[i].clone().unwrap_or_default(),
+                    None => ALL.to_string(),
+                }
+            };
+            let group = total[total.len() - 1];
+            for k in AIS_LEVELS {
+                let c = total[k as usize];
+                mode.push(label("mode"));
+                vehicle.push(label("vehicle"));
+                partner.push(label("partner"));
+                mais.push(k);
+                expected.push(c);
+                share.push((group > 0.0).then(|| c / group));
+                group_occ.push(group);
+            }
         }
-        let mut aggs: Vec<Expr> = AIS_LEVELS
-            .map(|k| col(format!("c{k}").as_str()).sum())
-            .collect();
-        aggs.push(col("annual_occupants").sum().alias("group_occupants"));
-        let lf = if g.keys.is_empty() {
-            lf.select(aggs)
-        } else {
-            lf.group_by(g.keys.iter().map(|k| col(*k)).collect::<Vec<_>>())
-                .agg(aggs)
-        };
-        let mut fill: Vec<Expr> = GROUP_COLUMNS
-            .iter()
-            .filter(|c| !g.keys.contains(c))
-            .map(|c| lit(ALL).alias(*c))
-            .collect();
-        fill.push(lit(gi as u32).alias("grouping"));
-        let mut order: Vec<Expr> = ["grouping", "mode", "vehicle", "partner"]
-            .iter()
-            .map(|c| col(*c))
-            .collect();
-        order.extend(AIS_LEVELS.map(|k| col(format!("c{k}").as_str())));
-        order.push(col("group_occupants"));
-        wide.push(lf.with_columns(fill).select(order));
     }
-    let wide = concat(wide, UnionArgs::default())?;
-    let mut long = Vec::new();
-    for k in AIS_LEVELS {
-        let c = format!("c{k}");
-        long.push(
-            wide.clone().select([
-                col("grouping"),
-                col("mode"),
-                col("vehicle"),
-                col("partner"),
-                lit(k).alias("mais"),
-                col(c.as_str()).alias("expected_occupants"),
-                when(col("group_occupants").gt(lit(0.0)))
-                    .then(col(c.as_str()) / col("group_occupants"))
-                    .otherwise(lit(NULL).cast(DataType::Float64))
-                    .alias("share"),
-                col("group_occupants"),
-            ]),
-        );
-    }
-    // Stable order: groupings as listed above, groups by their labels, then AIS level.
-    let out = concat(long, UnionArgs::default())?
-        .sort(
-            ["grouping", "mode", "vehicle", "partner", "mais"],
-            Default::default(),
-        )
-        .select(HARM_COLUMNS.iter().map(|c| col(*c)).collect::<Vec<_>>())
-        .collect()?;
-    Ok(out)
+    Ok(DataFrame::new_infer_height(vec![
+        Column::new(HARM_COLUMNS[0].into(), mode),
+        Column::new(HARM_COLUMNS[1].into(), vehicle),
+        Column::new(HARM_COLUMNS[2].into(), partner),
+        Column::new(HARM_COLUMNS[3].into(), mais),
+        Column::new(HARM_COLUMNS[4].into(), expected),
+        Column::new(HARM_COLUMNS[5].into(), share),
+        Column::new(HARM_COLUMNS[6].into(), group_occ),
+    ])?)
+}
+
+/// A float column's values (nulls are not expected: the inputs were checked).
+fn f64_values(df: &DataFrame, name: &str) -> Result<Vec<f64>, HarmError> {
+    Ok(df
+        .column(name)?
+        .cast(&DataType::Float64)?
+        .f64()?
+        .iter()
+        .map(|v| v.unwrap_or(0.0))
+        .collect())
 }

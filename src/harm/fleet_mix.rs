@@ -17,13 +17,12 @@ use crate::domain::{Label, Mode, VehicleClass};
 pub fn baseline_ltv_share(cw: &DataFrame) -> Result<f64, HarmError> {
     let v = cw.column("vehicle")?.str()?;
     let p = cw.column("p")?.f64()?;
-    let s: f64 = v
+    let s = v
         .iter()
         .zip(p.iter())
         .filter(|(v, _)| *v == Some(VehicleClass::Ltv.as_str()))
-        .map(|(_, p)| p.unwrap_or(0.0))
-        .sum();
-    Ok(s)
+        .map(|(_, p)| p.unwrap_or(0.0));
+    Ok(crate::table::stable_sum(s))
 }
 
 fn class_share(class: Expr, s: f64) -> Expr {
@@ -45,24 +44,22 @@ pub fn reweight_fleet_mix(cw: &DataFrame, s: f64, s0: f64) -> Result<DataFrame, 
             "LTV share {s} is not in [0, 1]"
         )));
     }
-    let total: f64 = cw.column("annual_occupants")?.f64()?.sum().unwrap_or(0.0);
+    let total = crate::table::stable_sum(cw.column("annual_occupants")?.f64()?.iter().flatten());
     let subject = class_share(col("vehicle"), s) / class_share(col("vehicle"), s0);
     let partner = class_share(col("partner"), s) / class_share(col("partner"), s0);
     let factor = when(col("mode").eq(lit(Mode::HeadOn.to_string())))
         .then(subject.clone() * partner)
         .otherwise(subject);
-    let df = cw
+    let mut df = cw
         .clone()
         .lazy()
         .with_columns([factor.alias("__f")])
-        .with_columns([
-            col("p").sum().over([col("mode")])?.alias("__mode_mass"),
-            (col("p") * col("__f"))
-                .sum()
-                .over([col("mode")])?
-                .alias("__mode_weighted"),
-        ])
+        .with_columns([(col("p") * col("__f")).alias("__pf")])
         .collect()?;
+    // Mode sums in row order (deterministic; see GroupSums).
+    let sums = crate::table::GroupSums::new(&df, &["mode"], &["p", "__pf"])?;
+    df.with_column(Column::new("__mode_mass".into(), sums.per_row(0)))?;
+    df.with_column(Column::new("__mode_weighted".into(), sums.per_row(1)))?;
     let modes = df.column("mode")?.str()?;
     let mass = df.column("__mode_mass")?.f64()?;
     let weighted = df.column("__mode_weighted")?.f64()?;

@@ -52,6 +52,20 @@ pub const VALIDATION_COLUMNS: [&str; 22] = [
     "at_least_in_interval",
 ];
 
+/// Absolute tolerance of the interval checks (`in_interval`, `at_least_in_interval`): a model
+/// share within this distance of an interval end counts as inside. Model shares are sums of at
+/// most a few thousand products (rounding ~1e-15), and the field's interval ends are clipped to
+/// [0, 1] exactly, so without it the always-true MAIS ≥ 0 row (model Σ = 1 up to rounding,
+/// interval [1, 1]) could fail; 1e-9 is far below any difference the report shows (0.1 %).
+pub const INTERVAL_TOLERANCE: f64 = 1e-9;
+
+/// `lo − tol ≤ x ≤ hi + tol` (null when any of them is null).
+fn inside(x: &str, lo: &str, hi: &str) -> Expr {
+    col(x)
+        .gt_eq(col(lo) - lit(INTERVAL_TOLERANCE))
+        .and(col(x).lt_eq(col(hi) + lit(INTERVAL_TOLERANCE)))
+}
+
 /// The model's share of MAIS ≥ each row's level within the row's group (null where the model
 /// lacks a level of the group).
 fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
@@ -64,10 +78,11 @@ fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
     Ok((0..df.height())
         .map(|i| {
             let level = mais[i]?;
-            (0..df.height())
+            let terms = (0..df.height())
                 .filter(|&j| group(j) == group(i) && mais[j].is_some_and(|k| k >= level))
                 .map(|j| share[j])
-                .sum::<Option<f64>>()
+                .collect::<Option<Vec<f64>>>()?;
+            Some(crate::table::stable_sum(terms))
         })
         .collect())
 }
@@ -132,10 +147,7 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
                 .then(col("difference") / col("field_se"))
                 .otherwise(lit(NULL).cast(DataType::Float64))
                 .alias("z"),
-            (col("model_share")
-                .gt_eq(col("ci_lo"))
-                .and(col("model_share").lt_eq(col("ci_hi"))))
-            .alias("in_interval"),
+            inside("model_share", "ci_lo", "ci_hi").alias("in_interval"),
         ])
         .collect()?;
     let model_at_least = at_least(&out)?;
@@ -143,10 +155,8 @@ pub fn validation_table(harm: &DataFrame, field_mais: &DataFrame) -> Result<Data
         .lazy()
         .with_column(lit(Series::new("model_at_least".into(), model_at_least)))
         .with_column(
-            (col("model_at_least")
-                .gt_eq(col("at_least_ci_lo"))
-                .and(col("model_at_least").lt_eq(col("at_least_ci_hi"))))
-            .alias("at_least_in_interval"),
+            inside("model_at_least", "at_least_ci_lo", "at_least_ci_hi")
+                .alias("at_least_in_interval"),
         )
         .select(
             VALIDATION_COLUMNS

@@ -23,39 +23,33 @@ pub fn set_level_rate(
             "rate {rate} for `{column}` = {level} is not in [0, 1]"
         )));
     }
-    let others: Vec<Expr> = CASE_KEYS
-        .iter()
-        .filter(|k| **k != column)
-        .map(|k| col(*k))
-        .collect();
-    let total: f64 = cw.column("annual_occupants")?.f64()?.sum().unwrap_or(0.0);
+    let others: Vec<&str> = CASE_KEYS.iter().copied().filter(|k| *k != column).collect();
+    let total = crate::table::stable_sum(cw.column("annual_occupants")?.f64()?.iter().flatten());
     let target = col(column).eq(lit(level));
-    let df = cw
+    // Cell sums over every other case variable, in row order (deterministic; see GroupSums).
+    let marked = cw
         .clone()
         .lazy()
         .with_columns([
-            col("p").sum().over(others.clone())?.alias("__mass"),
             when(target.clone())
                 .then(lit(0.0))
                 .otherwise(col("p"))
-                .sum()
-                .over(others.clone())?
-                .alias("__other_mass"),
-            target
-                .clone()
-                .cast(DataType::UInt32)
-                .sum()
-                .over(others.clone())?
-                .alias("__n_target"),
-            target
-                .clone()
-                .not()
-                .cast(DataType::UInt32)
-                .sum()
-                .over(others)?
-                .alias("__n_other"),
+                .alias("__p_other"),
+            target.clone().cast(DataType::Float64).alias("__is_target"),
+            target.not().cast(DataType::Float64).alias("__is_other"),
         ])
         .collect()?;
+    let sums = crate::table::GroupSums::new(
+        &marked,
+        &others,
+        &["p", "__p_other", "__is_target", "__is_other"],
+    )?;
+    let count = |v: usize| -> Vec<u32> { sums.per_row(v).iter().map(|c| *c as u32).collect() };
+    let mut df = marked;
+    df.with_column(Column::new("__mass".into(), sums.per_row(0)))?;
+    df.with_column(Column::new("__other_mass".into(), sums.per_row(1)))?;
+    df.with_column(Column::new("__n_target".into(), count(2)))?;
+    df.with_column(Column::new("__n_other".into(), count(3)))?;
     // A rate needs the level present in every cell (and, below 1, another level to take the rest).
     let ids = df.column("case_id")?.i64()?;
     let n_t = df.column("__n_target")?.u32()?;
