@@ -226,28 +226,46 @@ fn unusable_rows_are_quarantined_with_line_column_and_reason() {
         .iter()
         .map(|v| v.unwrap())
         .collect();
-    let got: BTreeSet<(String, i64, String, String)> = (0..q.height())
+    type Entry = (String, i64, String, String, String);
+    let got: BTreeSet<Entry> = (0..q.height())
         .map(|i| {
             (
                 strs(q, "table")[i].clone(),
                 lines[i],
+                strs(q, "action")[i].clone(),
                 strs(q, "column")[i].clone(),
                 strs(q, "reason")[i].clone(),
             )
         })
         .collect();
-    let want: BTreeSet<(String, i64, String, String)> = [
-        ("oa", 3, "RATWGT", "negative_weight"),
-        ("oa", 4, "RATWGT", "missing_weight"),
-        ("oa", 5, "AGE", "unparseable"),
-        ("oa", 6, "OCCNO", "duplicate_key"),
-        ("oa", n_lines as i64 + 1, "OCCNO", "duplicate_key"),
-        ("oa", 8, "MANUSE", "undefined_code"),
-        ("oa", 9, "HEIGHT", "out_of_range"),
-        ("ve", 2, "VEHNO", "vehicle_missing_from_gv"),
+    // Key, weight and link faults quarantine the row; a bad value of another field only makes
+    // that field unknown (the row stays).
+    let want: BTreeSet<Entry> = [
+        ("oa", 3, "quarantined", "RATWGT", "negative_weight"),
+        ("oa", 4, "quarantined", "RATWGT", "missing_weight"),
+        ("oa", 5, "set_unknown", "AGE", "unparseable"),
+        ("oa", 6, "quarantined", "OCCNO", "duplicate_key"),
+        (
+            "oa",
+            n_lines as i64 + 1,
+            "quarantined",
+            "OCCNO",
+            "duplicate_key",
+        ),
+        ("oa", 8, "set_unknown", "MANUSE", "undefined_code"),
+        ("oa", 9, "set_unknown", "HEIGHT", "out_of_range"),
+        ("ve", 2, "quarantined", "VEHNO", "vehicle_missing_from_gv"),
     ]
     .into_iter()
-    .map(|(a, b, c, d)| (a.to_string(), b, c.to_string(), d.to_string()))
+    .map(|(a, b, c, d, e)| {
+        (
+            a.to_string(),
+            b,
+            c.to_string(),
+            d.to_string(),
+            e.to_string(),
+        )
+    })
     .collect();
     assert_eq!(got, want);
     assert!(strs(q, "file")
@@ -284,8 +302,39 @@ fn unusable_rows_are_quarantined_with_line_column_and_reason() {
         read(&t.ledger, "oa", "read"),
         read(&before.ledger, "oa", "read") + 1
     );
-    assert_eq!(read(&t.ledger, "oa", "quarantined"), 7);
+    assert_eq!(read(&t.ledger, "oa", "quarantined"), 4);
     assert_eq!(read(&t.ledger, "ve", "quarantined"), 1);
+    // Per field: how many values were set unknown, and why.
+    let unknown = |column: &str, reason: &str| -> i64 {
+        t.ledger
+            .clone()
+            .lazy()
+            .filter(
+                col("table")
+                    .eq(lit("oa"))
+                    .and(col("outcome").eq(lit("set_unknown")))
+                    .and(col("column").eq(lit(column)))
+                    .and(col("rule").eq(lit(reason))),
+            )
+            .collect()
+            .unwrap()
+            .column("rows")
+            .unwrap()
+            .i64()
+            .unwrap()
+            .get(0)
+            .unwrap()
+    };
+    assert_eq!(unknown("AGE", "unparseable"), 1);
+    assert_eq!(unknown("MANUSE", "undefined_code"), 1);
+    assert_eq!(unknown("HEIGHT", "out_of_range"), 1);
+    assert_eq!(unknown("HEIGHT", "unparseable"), 0);
+    assert_eq!(read(&t.ledger, "oa", "set_unknown"), 3);
+    // The rows with a value set unknown are still there (kept, or excluded by a rule).
+    assert_eq!(
+        read(&t.ledger, "oa", "kept") + read(&t.ledger, "oa", "excluded"),
+        read(&t.ledger, "oa", "read") - 4
+    );
 }
 
 #[test]
@@ -318,7 +367,24 @@ fn parquet_input_gives_the_same_occupants_as_csv() {
     let b = ingest(&pq, &[2005, 2006]).unwrap();
     assert!(a.occupants.height() > 20);
     assert!(a.occupants.equals_missing(&b.occupants));
-    let rows = |t: &cds::IngestTables| t.ledger.column("rows").unwrap().i64().unwrap().to_vec();
+    // (Line rows exist for the text files only.)
+    let rows = |t: &cds::IngestTables| {
+        t.ledger
+            .clone()
+            .lazy()
+            .filter(
+                col("outcome")
+                    .neq(lit("lines"))
+                    .and(col("outcome").neq(lit("line"))),
+            )
+            .collect()
+            .unwrap()
+            .column("rows")
+            .unwrap()
+            .i64()
+            .unwrap()
+            .to_vec()
+    };
     assert_eq!(rows(&a), rows(&b));
 }
 

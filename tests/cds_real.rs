@@ -271,13 +271,14 @@ fn ledger_balances_every_year_against_the_files() {
     let year = col_i64(l, "year");
     let outcome = l.column("outcome").unwrap().str().unwrap().clone();
     let rows = col_i64(l, "rows");
+    // null for the line rows
     let weighted: Vec<f64> = l
         .column("weighted")
         .unwrap()
         .f64()
         .unwrap()
         .iter()
-        .map(|v| v.unwrap())
+        .map(|v| v.unwrap_or(f64::NAN))
         .collect();
     for y in YEARS {
         for tk in ["gv", "ve", "oa"] {
@@ -286,7 +287,10 @@ fn ledger_balances_every_year_against_the_files() {
                     .filter(|&i| table.get(i) == Some(tk) && year[i] == i64::from(y))
                     .filter(|&i| match want {
                         Some(o) => outcome.get(i) == Some(o),
-                        None => outcome.get(i) != Some("read"),
+                        None => matches!(
+                            outcome.get(i),
+                            Some("kept") | Some("excluded") | Some("quarantined")
+                        ),
                     })
                     .fold((0, 0.0), |a, i| (a.0 + rows[i], a.1 + weighted[i]))
             };
@@ -294,6 +298,14 @@ fn ledger_balances_every_year_against_the_files() {
             let (acc, wacc) = pick(None);
             let file: PathBuf = dir.join(format!("{tk}{y}.csv"));
             assert_eq!(read, records(&file), "{tk}{y}: read vs file records");
+            // Every physical line of the file is in the ledger.
+            let (lines, _) = pick(Some("lines"));
+            let bytes = std::fs::read(&file).unwrap();
+            let physical = bytes.iter().filter(|b| **b == b'\n').count() as i64
+                + i64::from(bytes.last().is_some_and(|b| *b != b'\n'));
+            assert_eq!(lines, physical, "{tk}{y}: lines vs the file's lines");
+            let (accounted, _) = pick(Some("line"));
+            assert_eq!(accounted, physical, "{tk}{y}: every line has a kind");
             assert_eq!(read, acc, "{tk}{y}: read vs kept+excluded+quarantined");
             assert!(
                 (wread - wacc).abs() < 1e-6 * wread.max(1.0),

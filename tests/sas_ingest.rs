@@ -171,20 +171,43 @@ fn assert_same_tables(csv: &IngestTables, other: &IngestTables, sas_years: &[u16
                 y.get(i).is_some(),
                 "{what}: {name} row {i}"
             );
-            assert!(matches!(x.get(i), None | Some("indistinct")), "{name}");
+            assert!(
+                matches!(x.get(i), None | Some("indistinct") | Some("rejected")),
+                "{name}"
+            );
+            // A value the ingest set unknown is `rejected` from any format.
+            assert_eq!(
+                x.get(i) == Some("rejected"),
+                y.get(i) == Some("rejected"),
+                "{what}: {name} row {i}"
+            );
             let sas = year.get(i).is_some_and(|v| sas_years.contains(&(v as u16)));
-            if let Some(v) = y.get(i) {
+            if let Some(v) = y.get(i).filter(|v| *v != "rejected") {
                 assert_eq!(v == "indistinct", !sas, "{what}: {name} row {i}: {v}");
             }
         }
     }
 
-    let key = ["table", "year", "outcome", "rule"];
-    let la = sorted(without(&csv.ledger, &["file".into()]), &key);
-    let lb = sorted(without(&other.ledger, &["file".into()]), &key);
+    // Line rows exist for text files only.
+    let key = ["table", "year", "outcome", "rule", "column"];
+    let rows_only = |l: &DataFrame| {
+        l.clone()
+            .lazy()
+            .filter(
+                col("outcome")
+                    .neq(lit("lines"))
+                    .and(col("outcome").neq(lit("line"))),
+            )
+            .collect()
+            .unwrap()
+    };
+    let la = sorted(without(&rows_only(&csv.ledger), &["file".into()]), &key);
+    let lb = sorted(without(&rows_only(&other.ledger), &["file".into()]), &key);
     assert!(la.equals_missing(&lb), "{what}: ledger differs\n{la}\n{lb}");
 
-    let qkey = ["table", "year", "psu", "caseno", "vehno", "occno", "reason"];
+    let qkey = [
+        "table", "year", "psu", "caseno", "vehno", "occno", "action", "column", "reason",
+    ];
     let qa = sorted(csv.quarantine.clone(), &qkey);
     let qb = sorted(other.quarantine.clone(), &qkey);
     let drop: Vec<String> = ["file", "line", "value"].map(String::from).into();
@@ -263,6 +286,7 @@ fn mixed_sas_csv_parquet_xpt_years_in_one_run() {
         occupants: years_of(&csv.occupants, &years),
         ledger: years_of(&csv.ledger, &years),
         quarantine: years_of(&csv.quarantine, &years),
+        empty_years: vec![],
     };
     assert_same_tables(&csv, &mixed, &[2005, 2008], "mixed 2005-2008");
 }

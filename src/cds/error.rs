@@ -33,6 +33,20 @@ pub enum CdsError {
         column: String,
         offset: usize,
     },
+    #[error("{path}: the file is empty ({bytes} bytes, no header row)")]
+    EmptyFile { path: PathBuf, bytes: usize },
+    #[error("{path}: the {table} table of accident year {year} has a header but no data rows; if the year is meant to have no data, list it in `input.allow_empty_years`")]
+    EmptyTable {
+        path: PathBuf,
+        table: &'static str,
+        year: u16,
+    },
+    #[error("{path}: accident year {year} has no in-scope occupant ({summary}); if that is expected, list the year in `input.allow_empty_years`")]
+    EmptyYear {
+        path: PathBuf,
+        year: u16,
+        summary: String,
+    },
     #[error("{path}, line 1: required column `{column}` is missing")]
     MissingColumn { path: PathBuf, column: String },
     #[error(

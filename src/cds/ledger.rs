@@ -1,21 +1,37 @@
-//! `ledger.parquet`: where every input row went. Long format, one row per (table, year, file,
-//! outcome, rule): outcome `read` (every row of the file), `kept`, `excluded` (one row per
-//! subset rule, zeros included) and `quarantined` (one row per quarantine reason, zeros
-//! included), each with a row count and a weighted count (Σ RATWGT of the rows; rows without a
-//! weight add 0). For every table and year, read = kept + Σ excluded + Σ quarantined.
+//! `ledger.parquet`: where every input row, value and line went. Long format, one row per
+//! (table, year, file, outcome, rule, column), for every file read (an empty one too):
+//! - `read` (every row of the file), `kept`, `excluded` (one row per subset rule) and
+//!   `quarantined` (one row per quarantine reason), zeros included, with a row count and a
+//!   weighted count (Σ RATWGT of the rows; rows without a weight add 0). For every table and
+//!   year, read = kept + Σ excluded + Σ quarantined.
+//! - `set_unknown`: per value-fault reason and column, the rows whose value of that column the
+//!   ingest set unknown (the rows themselves are counted above as kept, excluded or quarantined).
+//! - text files only: `lines` (the file's physical lines) = Σ `line` over `header`, `record`
+//!   (a record's first line; = `read`), `continuation` (further lines of records with quoted
+//!   line breaks) and `blank` (blank lines at the end); weighted is null.
+//!
+//! Sums run in row order with compensated summation, so the table's bytes do not depend on the
+//! thread count.
 
 use polars::prelude::*;
 use std::collections::BTreeMap;
 
-use super::quarantine::REASONS;
-use super::read::TableKind;
+use super::quarantine::{value_fault_kinds, REASONS};
+use super::read::{LineCounts, TableKind};
 use super::stage::{OA_RULES, VEHICLE_RULES};
+use super::typing::{fault_column, value_columns};
 use super::CdsError;
+use crate::table::stable_sum;
 
 pub const READ: &str = "read";
 pub const KEPT: &str = "kept";
 pub const EXCLUDED: &str = "excluded";
 pub const QUARANTINED: &str = "quarantined";
+pub const SET_UNKNOWN: &str = "set_unknown";
+pub const LINES: &str = "lines";
+pub const LINE: &str = "line";
+/// The kinds of `line` rows, in order.
+pub const LINE_KINDS: [&str; 4] = ["header", "record", "continuation", "blank"];
 
 /// Rules that can exclude a row of `table`.
 pub fn rules(table: TableKind) -> Vec<&'static str> {
@@ -26,92 +42,179 @@ pub fn rules(table: TableKind) -> Vec<&'static str> {
     r
 }
 
-#[derive(Default, Clone, Copy)]
-struct Count {
-    rows: i64,
-    weighted: f64,
+/// One file the ingest read.
+#[derive(Debug, Clone)]
+pub struct FileRead {
+    pub table: TableKind,
+    pub year: u16,
+    /// As in the frames' `file` column.
+    pub file: String,
+    pub lines: Option<LineCounts>,
 }
 
-/// Build the ledger from row-status frames (columns `year`, `file`, `status`, `rule`, `RATWGT`).
-pub fn table(statuses: &[(TableKind, &DataFrame)]) -> Result<DataFrame, CdsError> {
-    let mut cols: [Vec<Option<String>>; 4] = Default::default();
-    let (mut years, mut rows, mut weighted) = (Vec::new(), Vec::new(), Vec::new());
-    for (t, df) in statuses {
-        let agg = (*df)
-            .clone()
-            .lazy()
-            .group_by([col("year"), col("file"), col("status"), col("rule")])
-            .agg([
-                len().cast(DataType::Int64).alias("rows"),
-                col("RATWGT").sum().alias("weighted"),
-            ])
-            .collect()?;
-        let mut by: BTreeMap<(i32, String), BTreeMap<(String, String), Count>> = BTreeMap::new();
-        let year = agg.column("year")?.i32()?.clone();
-        let file = agg.column("file")?.str()?.clone();
-        let status = agg.column("status")?.str()?.clone();
-        let rule = agg.column("rule")?.str()?.clone();
-        let n = agg.column("rows")?.i64()?.clone();
-        let w = agg.column("weighted")?.f64()?.clone();
-        for i in 0..agg.height() {
-            let key = (
-                year.get(i).unwrap_or_default(),
-                file.get(i).unwrap_or_default().to_string(),
-            );
-            let c = by.entry(key).or_default();
-            let e = c
-                .entry((
-                    status.get(i).unwrap_or_default().to_string(),
-                    rule.get(i).unwrap_or_default().to_string(),
-                ))
-                .or_default();
-            e.rows += n.get(i).unwrap_or(0);
-            e.weighted += w.get(i).unwrap_or(0.0);
+/// Row count and the weights of those rows, in row order.
+#[derive(Default)]
+struct Bucket {
+    rows: i64,
+    weights: Vec<f64>,
+}
+
+impl Bucket {
+    fn add(&mut self, w: Option<f64>) {
+        self.rows += 1;
+        if let Some(w) = w.filter(|w| w.is_finite()) {
+            self.weights.push(w);
         }
-        for ((y, f), counts) in by {
-            let total = counts.values().fold(Count::default(), |a, c| Count {
-                rows: a.rows + c.rows,
-                weighted: a.weighted + c.weighted,
-            });
-            let get = |s: &str, r: &str| {
-                counts
-                    .get(&(s.to_string(), r.to_string()))
-                    .copied()
-                    .unwrap_or_default()
-            };
-            let mut lines: Vec<(&str, Option<&str>, Count)> =
-                vec![(READ, None, total), (KEPT, None, get(KEPT, ""))];
-            for r in rules(*t) {
-                lines.push((EXCLUDED, Some(r), get(EXCLUDED, r)));
-            }
-            for (r, _) in REASONS {
-                lines.push((QUARANTINED, Some(r), get(QUARANTINED, r)));
-            }
-            let known: usize = lines.iter().skip(1).map(|l| l.2.rows as usize).sum();
-            if known as i64 != total.rows {
-                return Err(CdsError::Internal(format!(
-                    "{} {y}: a row status outside the known rules and reasons",
-                    t.name()
-                )));
-            }
-            for (outcome, rule, c) in lines {
-                cols[0].push(Some(t.name().to_string()));
-                cols[1].push(Some(f.clone()));
-                cols[2].push(Some(outcome.to_string()));
-                cols[3].push(rule.map(str::to_string));
-                years.push(y);
-                rows.push(c.rows);
-                weighted.push(c.weighted);
+    }
+    fn weighted(&self) -> f64 {
+        stable_sum(self.weights.iter().copied())
+    }
+}
+
+type Key = (String, String, String);
+
+fn strs(df: &DataFrame, c: &str) -> Result<Vec<Option<String>>, CdsError> {
+    Ok(df
+        .column(c)?
+        .cast(&DataType::String)?
+        .str()?
+        .iter()
+        .map(|v| v.map(str::to_string))
+        .collect())
+}
+
+/// The buckets of one table's row-status frame (columns `year`, `file`, `status`, `rule`,
+/// `RATWGT` and the value-fault columns), by (year, file).
+fn buckets(
+    t: TableKind,
+    df: &DataFrame,
+) -> Result<BTreeMap<(i32, String), BTreeMap<Key, Bucket>>, CdsError> {
+    let year: Vec<Option<i32>> = df.column("year")?.i32()?.iter().collect();
+    let file = strs(df, "file")?;
+    let status = strs(df, "status")?;
+    let rule = strs(df, "rule")?;
+    let w: Vec<Option<f64>> = df
+        .column("RATWGT")?
+        .cast(&DataType::Float64)?
+        .f64()?
+        .iter()
+        .collect();
+    let faults: Vec<(&str, Vec<Option<String>>)> = value_columns(t)
+        .into_iter()
+        .map(|(c, _)| Ok((c, strs(df, &fault_column(c))?)))
+        .collect::<Result<_, CdsError>>()?;
+    let mut by: BTreeMap<(i32, String), BTreeMap<Key, Bucket>> = BTreeMap::new();
+    for i in 0..df.height() {
+        let e = by
+            .entry((
+                year[i].unwrap_or_default(),
+                file[i].clone().unwrap_or_default(),
+            ))
+            .or_default();
+        let s = status[i].clone().unwrap_or_default();
+        let r = rule[i].clone().unwrap_or_default();
+        e.entry((s, r, String::new())).or_default().add(w[i]);
+        for (c, reasons) in &faults {
+            if let Some(reason) = &reasons[i] {
+                e.entry((SET_UNKNOWN.into(), reason.clone(), c.to_string()))
+                    .or_default()
+                    .add(w[i]);
             }
         }
     }
-    let [table, file, outcome, rule] = cols;
+    Ok(by)
+}
+
+/// Build the ledger of the files read from their row-status frames.
+pub fn table(
+    files: &[FileRead],
+    statuses: &[(TableKind, &DataFrame)],
+) -> Result<DataFrame, CdsError> {
+    let mut per_table = BTreeMap::new();
+    for (t, df) in statuses {
+        per_table.insert(*t, buckets(*t, df)?);
+    }
+    let (mut table, mut years, mut file, mut outcome, mut rule, mut column) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut rows, mut weighted) = (vec![], vec![]);
+    let mut order: Vec<&FileRead> = files.iter().collect();
+    order.sort_by_key(|f| (f.table, f.year, f.file.clone()));
+    let empty = BTreeMap::new();
+    for f in order {
+        let counts = per_table
+            .get(&f.table)
+            .and_then(|b| b.get(&(i32::from(f.year), f.file.clone())))
+            .unwrap_or(&empty);
+        let get = |o: &str, r: &str, c: &str| {
+            counts
+                .get(&(o.to_string(), r.to_string(), c.to_string()))
+                .map(|b| (b.rows, b.weighted()))
+                .unwrap_or((0, 0.0))
+        };
+        let status_rows: i64 = counts
+            .iter()
+            .filter(|(k, _)| k.0 != SET_UNKNOWN)
+            .map(|(_, b)| b.rows)
+            .sum();
+        let status_weight = stable_sum(
+            counts
+                .iter()
+                .filter(|(k, _)| k.0 != SET_UNKNOWN)
+                .flat_map(|(_, b)| b.weights.iter().copied()),
+        );
+        let mut lines: Vec<(&str, Option<&str>, Option<&str>, i64, Option<f64>)> =
+            vec![(READ, None, None, status_rows, Some(status_weight)), {
+                let (n, w) = get(KEPT, "", "");
+                (KEPT, None, None, n, Some(w))
+            }];
+        for r in rules(f.table) {
+            let (n, w) = get(EXCLUDED, r, "");
+            lines.push((EXCLUDED, Some(r), None, n, Some(w)));
+        }
+        for (r, _) in REASONS {
+            let (n, w) = get(QUARANTINED, r, "");
+            lines.push((QUARANTINED, Some(r), None, n, Some(w)));
+        }
+        let known: i64 = lines.iter().skip(1).map(|l| l.3).sum();
+        if known != status_rows {
+            return Err(CdsError::Internal(format!(
+                "{} {}: a row status outside the known rules and reasons",
+                f.table.name(),
+                f.year
+            )));
+        }
+        for (r, c) in value_fault_kinds(f.table) {
+            let (n, w) = get(SET_UNKNOWN, r, c);
+            lines.push((SET_UNKNOWN, Some(r), Some(c), n, Some(w)));
+        }
+        if let Some(l) = f.lines {
+            lines.push((LINES, None, None, l.physical as i64, None));
+            for (kind, n) in
+                LINE_KINDS
+                    .into_iter()
+                    .zip([l.header, l.records, l.continuation, l.blank])
+            {
+                lines.push((LINE, Some(kind), None, n as i64, None));
+            }
+        }
+        for (o, r, c, n, w) in lines {
+            table.push(f.table.name());
+            years.push(i32::from(f.year));
+            file.push(f.file.clone());
+            outcome.push(o);
+            rule.push(r);
+            column.push(c);
+            rows.push(n);
+            weighted.push(w);
+        }
+    }
     let df = DataFrame::new_infer_height(vec![
         Column::new("table".into(), table),
         Column::new("year".into(), years),
         Column::new("file".into(), file),
         Column::new("outcome".into(), outcome),
         Column::new("rule".into(), rule),
+        Column::new("column".into(), column),
         Column::new("rows".into(), rows),
         Column::new("weighted".into(), weighted),
     ])?;
@@ -119,31 +222,52 @@ pub fn table(statuses: &[(TableKind, &DataFrame)]) -> Result<DataFrame, CdsError
     Ok(df)
 }
 
-/// Every (table, year): read = kept + excluded + quarantined, in rows and weighted.
+/// Every (table, year): read = kept + excluded + quarantined, in rows and weighted; every file
+/// with line rows: lines = Σ line, and its `record` lines = its rows read.
 pub fn check_balance(ledger: &DataFrame) -> Result<(), CdsError> {
     let t = ledger.column("table")?.str()?.clone();
     let y = ledger.column("year")?.i32()?.clone();
+    let f = ledger.column("file")?.str()?.clone();
     let o = ledger.column("outcome")?.str()?.clone();
+    let r = ledger.column("rule")?.str()?.clone();
     let n = ledger.column("rows")?.i64()?.clone();
     let w = ledger.column("weighted")?.f64()?.clone();
-    let mut sums: BTreeMap<(String, i32), (i64, i64, f64, f64)> = BTreeMap::new();
+    let mut sums: BTreeMap<(String, i32), (i64, i64, Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    // per file: (lines, Σ line, record lines, read)
+    let mut files: BTreeMap<String, (Option<i64>, i64, Option<i64>, i64)> = BTreeMap::new();
     for i in 0..ledger.height() {
+        let (rows, wt) = (n.get(i).unwrap_or(0), w.get(i).unwrap_or(0.0));
+        let fe = files
+            .entry(f.get(i).unwrap_or_default().to_string())
+            .or_default();
         let e = sums
             .entry((
                 t.get(i).unwrap_or_default().to_string(),
                 y.get(i).unwrap_or(0),
             ))
             .or_default();
-        let (rows, wt) = (n.get(i).unwrap_or(0), w.get(i).unwrap_or(0.0));
-        if o.get(i) == Some(READ) {
-            e.0 += rows;
-            e.2 += wt;
-        } else {
-            e.1 += rows;
-            e.3 += wt;
+        match o.get(i) {
+            Some(READ) => {
+                e.0 += rows;
+                e.2.push(wt);
+                fe.3 += rows;
+            }
+            Some(KEPT) | Some(EXCLUDED) | Some(QUARANTINED) => {
+                e.1 += rows;
+                e.3.push(wt);
+            }
+            Some(LINES) => fe.0 = Some(rows),
+            Some(LINE) => {
+                fe.1 += rows;
+                if r.get(i) == Some("record") {
+                    fe.2 = Some(rows);
+                }
+            }
+            _ => {}
         }
     }
     for ((table, year), (read, acc, wr, wa)) in sums {
+        let (wr, wa) = (stable_sum(wr), stable_sum(wa));
         if read != acc || (wr - wa).abs() > 1e-6 * wr.abs().max(1.0) {
             return Err(CdsError::Unbalanced {
                 table,
@@ -151,6 +275,15 @@ pub fn check_balance(ledger: &DataFrame) -> Result<(), CdsError> {
                 read,
                 accounted: acc,
             });
+        }
+    }
+    for (file, (lines, sum, records, read)) in files {
+        if let Some(lines) = lines {
+            if lines != sum || records != Some(read) {
+                return Err(CdsError::Internal(format!(
+                    "{file}: {lines} lines, {sum} accounted; {records:?} record lines for {read} rows read"
+                )));
+            }
         }
     }
     Ok(())

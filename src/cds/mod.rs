@@ -38,6 +38,16 @@ pub struct IngestTables {
     pub occupants: DataFrame,
     pub ledger: DataFrame,
     pub quarantine: DataFrame,
+    /// Years of the run without any in-scope occupant (only those allowed to be empty).
+    pub empty_years: Vec<u16>,
+}
+
+/// How strict the ingest is about missing data.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct IngestOptions {
+    /// Accident years that may have no data: a table with a header but no rows, or no in-scope
+    /// occupant. Any other such year is an error naming its file.
+    pub allow_empty_years: Vec<u16>,
 }
 
 /// The raw files a run over `years` reads (hashed by the pipeline to decide reruns).
@@ -73,28 +83,58 @@ pub(crate) fn load(f: &read::SourceFile) -> Result<DataFrame, CdsError> {
     typing::type_frame(&f.path, f.table, raw)
 }
 
-/// Read, harmonise and subset the raw tables.
+/// Read, harmonise and subset the raw tables (no year may be empty).
 pub fn ingest(
     raw_dir: &Path,
     years: &[u16],
     subset: &SubsetSettings,
     progress: &ProgressBar,
 ) -> Result<IngestTables, CdsError> {
+    ingest_with(raw_dir, years, subset, &IngestOptions::default(), progress)
+}
+
+/// [`ingest`] with options.
+pub fn ingest_with(
+    raw_dir: &Path,
+    years: &[u16],
+    subset: &SubsetSettings,
+    options: &IngestOptions,
+    progress: &ProgressBar,
+) -> Result<IngestTables, CdsError> {
     subset.validate()?;
     let files = read::find_files(raw_dir, years)?;
     progress.set_length(files.len() as u64 + 2);
     progress.set_message("reading");
+    let allowed = |y: u16| options.allow_empty_years.contains(&y);
     // Files are read in parallel (plain Rust); typing then runs once per table and source
     // layout, each one Polars query (per-file queries mostly queue on Polars' thread pool).
-    let raws: Vec<DataFrame> = files
+    let tables: Vec<(DataFrame, Option<read::LineCounts>)> = files
         .par_iter()
         .map(|f| {
             let names: Vec<&str> = typing::columns(f.table).iter().map(|(n, _)| *n).collect();
-            let raw = f.read(&names)?;
+            let raw = f.read_table(&names)?;
+            if raw.frame.height() == 0 && !allowed(f.year) {
+                return Err(CdsError::EmptyTable {
+                    path: f.path.clone(),
+                    table: f.table.name(),
+                    year: f.year,
+                });
+            }
             progress.inc(1);
-            with_source(f, raw)
+            Ok((with_source(f, raw.frame)?, raw.lines))
         })
         .collect::<Result<_, CdsError>>()?;
+    let read_files: Vec<ledger::FileRead> = files
+        .iter()
+        .zip(&tables)
+        .map(|(f, (_, lines))| ledger::FileRead {
+            table: f.table,
+            year: f.year,
+            file: f.path.display().to_string(),
+            lines: *lines,
+        })
+        .collect();
+    let raws: Vec<DataFrame> = tables.into_iter().map(|(df, _)| df).collect();
     let mut groups: BTreeMap<(TableKind, String), Vec<usize>> = BTreeMap::new();
     for (i, (f, raw)) in files.iter().zip(&raws).enumerate() {
         let layout = format!("{:?}", raw.schema().iter_values().collect::<Vec<_>>());
@@ -139,12 +179,87 @@ pub fn ingest(
         (TableKind::Ve, &st.ve),
         (TableKind::Oa, &st.oa),
     ];
-    let ledger = ledger::table(&statuses)?;
+    let ledger = ledger::table(&read_files, &statuses)?;
     let quarantine = quarantine::table(&statuses)?;
+    let empty_years = empty_years(&files, &st, years, &allowed)?;
     progress.inc(1);
     Ok(IngestTables {
         occupants: st.occupants,
         ledger,
         quarantine,
+        empty_years,
     })
+}
+
+/// The years without an in-scope occupant; an error for the first that is not allowed, naming
+/// its OA file and where its rows went.
+fn empty_years(
+    files: &[read::SourceFile],
+    st: &stage::Statuses,
+    years: &[u16],
+    allowed: &dyn Fn(u16) -> bool,
+) -> Result<Vec<u16>, CdsError> {
+    let with_data: std::collections::BTreeSet<i32> = st
+        .occupants
+        .column("year")?
+        .i32()?
+        .iter()
+        .flatten()
+        .collect();
+    let mut out = Vec::new();
+    for &y in years {
+        if with_data.contains(&i32::from(y)) {
+            continue;
+        }
+        if allowed(y) {
+            out.push(y);
+            continue;
+        }
+        let path = files
+            .iter()
+            .find(|f| f.year == y && f.table == TableKind::Oa)
+            .map(|f| f.path.clone())
+            .unwrap_or_default();
+        // Where the year's OA rows went: counts by status and the most frequent rules.
+        let oa = st
+            .oa
+            .clone()
+            .lazy()
+            .filter(col("year").eq(lit(i32::from(y))))
+            .select([col("status"), col("rule")])
+            .collect()?;
+        let status = oa.column("status")?.str()?;
+        let rule = oa.column("rule")?.str()?;
+        let mut by: BTreeMap<String, usize> = BTreeMap::new();
+        for (s, r) in status.iter().zip(rule.iter()) {
+            let key = match r {
+                Some(r) => format!("{} {r}", s.unwrap_or_default()),
+                None => s.unwrap_or_default().to_string(),
+            };
+            *by.entry(key).or_default() += 1;
+        }
+        let mut top: Vec<(String, usize)> = by.into_iter().collect();
+        top.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        let detail: Vec<String> = top
+            .iter()
+            .take(3)
+            .map(|(k, n)| format!("{n} {k}"))
+            .collect();
+        let summary = if oa.height() == 0 {
+            "the OA table has no rows".to_string()
+        } else {
+            format!(
+                "{} OA rows read, none kept: {}{}",
+                oa.height(),
+                detail.join(", "),
+                if top.len() > 3 { ", …" } else { "" }
+            )
+        };
+        return Err(CdsError::EmptyYear {
+            path,
+            year: y,
+            summary,
+        });
+    }
+    Ok(out)
 }

@@ -1,22 +1,31 @@
-//! Rows that cannot be used: the reasons, the row checks that find them, and the
-//! `quarantine.parquet` table. A quarantined row is never dropped silently: the ledger counts it
-//! and the quarantine names its file, line, column and reason.
+//! Rows that cannot be used and values that cannot be: the reasons, the checks that find them,
+//! and the `quarantine.parquet` table. Nothing is dropped silently: the ledger counts every
+//! quarantined row and every value set unknown, and the quarantine names each one's file, line,
+//! column and reason.
+//!
+//! Only a fault of a row's key, weight or link to its vehicle quarantines the row ([`REASONS`]).
+//! A bad value of any other field — one that does not convert, a code the codebook does not
+//! define, a number outside the variable's range ([`VALUE_REASONS`]) — makes that field unknown
+//! and keeps the row: one implausible delta-V must not remove a vehicle and its occupants.
 //!
 //! Each row is quarantined once, for the first reason that applies in the order of [`REASONS`]
-//! (a value that does not parse hides the checks that would need it).
+//! (a key that does not parse hides the checks that would need it).
 
 use polars::prelude::*;
 
 use super::codebook as cb;
 use super::read::{TableKind, LINE};
-use super::typing::{keys, Q_COLUMN, Q_REASON, Q_VALUE};
+use super::typing::{
+    fault_column, fault_value_column, keys, value_columns, Kind, Q_COLUMN, Q_REASON, Q_VALUE,
+    UNPARSEABLE,
+};
 use super::CdsError;
 
-/// Quarantine reasons, in precedence order, with their meaning (documented in README).
+/// Quarantine reasons (the row is out), in precedence order, with their meaning (README).
 pub const REASONS: &[(&str, &str)] = &[
     (
         "unparseable",
-        "a value does not convert to the column's type",
+        "a key (PSU, CASENO, VEHNO, OCCNO) or RATWGT value does not convert to a number",
     ),
     ("missing_key", "PSU, CASENO, VEHNO or OCCNO is missing"),
     (
@@ -26,14 +35,6 @@ pub const REASONS: &[(&str, &str)] = &[
     ("missing_weight", "RATWGT is missing (GV, OA)"),
     ("negative_weight", "RATWGT is negative (GV, OA)"),
     (
-        "undefined_code",
-        "a code the NASS codebook does not define (GV.DVEST; OA.MANUSE, BAGAVAIL, MAIS, SEX)",
-    ),
-    (
-        "out_of_range",
-        "outside the variable's range (GV.DVTOTAL 0-160 km/h; OA.AGE 0-97; OA.HEIGHT 30-220 cm)",
-    ),
-    (
         "vehicle_missing_from_gv",
         "VE/OA row whose vehicle has no GV row",
     ),
@@ -42,6 +43,27 @@ pub const REASONS: &[(&str, &str)] = &[
         "VE/OA row whose GV vehicle row is quarantined",
     ),
 ];
+
+/// Reasons a value is set unknown (the row stays), in precedence order.
+pub const VALUE_REASONS: &[(&str, &str)] = &[
+    (
+        UNPARSEABLE,
+        "the value does not convert to the column's type (text in a number column, a fraction in a code column)",
+    ),
+    (
+        "undefined_code",
+        "a code the NASS codebook does not define (GV.DVEST; OA.MANUSE, BAGAVAIL, MAIS, SEX)",
+    ),
+    (
+        "out_of_range",
+        "outside the variable's range (GV.DVTOTAL 0-160 km/h; OA.AGE 0-97; OA.HEIGHT 30-220 cm)",
+    ),
+];
+
+/// Action of a `quarantine.parquet` row: the row is out.
+pub const QUARANTINED: &str = "quarantined";
+/// Action of a `quarantine.parquet` row: only this value is unknown; the row is kept.
+pub const SET_UNKNOWN: &str = "set_unknown";
 
 /// One row check: rows where `when` holds are quarantined for `reason`.
 pub struct Check {
@@ -90,51 +112,130 @@ pub fn row_checks(table: TableKind) -> Result<Vec<Check>, CdsError> {
             value: text(col("RATWGT")),
         });
     }
-    let undefined = |name: &'static str, codes: &[i32]| Check {
+    Ok(out)
+}
+
+/// A value check: values of `column` where `when` holds are set unknown for `reason`.
+pub struct ValueCheck {
+    pub column: &'static str,
+    pub reason: &'static str,
+    pub when: Expr,
+}
+
+/// The code and range checks of a table's value columns (conversion is checked in typing).
+pub fn value_checks(table: TableKind) -> Vec<ValueCheck> {
+    let undefined = |name: &'static str, codes: &[i32]| ValueCheck {
+        column: name,
+        reason: "undefined_code",
         when: col(name)
             .is_not_null()
             .and(super::subset::in_codes(col(name), codes).not()),
-        reason: "undefined_code",
-        column: name,
-        value: text(col(name)),
     };
-    let range = |name: &'static str, lo: f64, hi: f64| Check {
+    let range = |name: &'static str, lo: f64, hi: f64| ValueCheck {
+        column: name,
+        reason: "out_of_range",
         when: col(name)
             .cast(DataType::Float64)
             .lt(lit(lo))
             .or(col(name).cast(DataType::Float64).gt(lit(hi))),
-        reason: "out_of_range",
-        column: name,
-        value: text(col(name)),
     };
     match table {
-        TableKind::Gv => {
-            out.push(undefined("DVEST", cb::DVEST_CODES));
-            out.push(range(
+        TableKind::Gv => vec![
+            undefined("DVEST", cb::DVEST_CODES),
+            range(
                 "DVTOTAL",
                 *cb::DVTOTAL_RANGE_KPH.start(),
                 *cb::DVTOTAL_RANGE_KPH.end(),
-            ));
-        }
-        TableKind::Ve => {}
-        TableKind::Oa => {
-            out.push(undefined("MANUSE", cb::MANUSE_CODES));
-            out.push(undefined("BAGAVAIL", cb::BAGAVAIL_CODES));
-            out.push(undefined("MAIS", cb::MAIS_CODES));
-            out.push(undefined("SEX", cb::SEX_CODES));
-            out.push(range(
+            ),
+        ],
+        TableKind::Ve => vec![],
+        TableKind::Oa => vec![
+            undefined("MANUSE", cb::MANUSE_CODES),
+            undefined("BAGAVAIL", cb::BAGAVAIL_CODES),
+            undefined("MAIS", cb::MAIS_CODES),
+            undefined("SEX", cb::SEX_CODES),
+            range(
                 "AGE",
                 f64::from(*cb::AGE_RANGE.start()),
                 f64::from(*cb::AGE_RANGE.end()),
-            ));
-            out.push(range(
+            ),
+            range(
                 "HEIGHT",
                 f64::from(*cb::HEIGHT_RANGE_CM.start()),
                 f64::from(*cb::HEIGHT_RANGE_CM.end()),
-            ));
-        }
+            ),
+        ],
     }
-    Ok(out)
+}
+
+/// The (reason, column) pairs of value faults a table can have, in ledger order.
+pub fn value_fault_kinds(table: TableKind) -> Vec<(&'static str, &'static str)> {
+    let mut out: Vec<(&str, &str)> = value_columns(table)
+        .into_iter()
+        .filter(|(_, k)| *k != Kind::Text)
+        .map(|(n, _)| (UNPARSEABLE, n))
+        .collect();
+    for (reason, _) in &VALUE_REASONS[1..] {
+        out.extend(
+            value_checks(table)
+                .into_iter()
+                .filter(|c| c.reason == *reason)
+                .map(|c| (c.reason, c.column)),
+        );
+    }
+    out
+}
+
+/// Set values failing [`value_checks`] unknown, recording the reason and the value as read in
+/// the column's fault columns (a value already faulted, i.e. unparseable, keeps that reason).
+pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
+    let checks = value_checks(table);
+    let mut exprs = Vec::new();
+    for (name, kind) in value_columns(table) {
+        let mine: Vec<&ValueCheck> = checks.iter().filter(|c| c.column == name).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let (vf, vv) = (fault_column(name), fault_value_column(name));
+        let already = col(vf.as_str()).is_not_null();
+        let mut reason = col(vf.as_str());
+        let mut any = lit(false);
+        for c in mine.iter().rev() {
+            let cond = c.when.clone().fill_null(lit(false));
+            reason = when(already.clone().not().and(cond.clone()))
+                .then(lit(c.reason))
+                .otherwise(reason);
+            any = any.or(cond);
+        }
+        let fresh = already.clone().not().and(any);
+        exprs.push(reason.alias(vf.as_str()));
+        exprs.push(
+            when(fresh.clone())
+                .then(text(col(name)))
+                .otherwise(col(vv.as_str()))
+                .alias(vv.as_str()),
+        );
+        exprs.push(
+            when(fresh)
+                .then(lit(NULL))
+                .otherwise(col(name))
+                .cast(kind.dtype())
+                .alias(name),
+        );
+    }
+    if exprs.is_empty() {
+        lf
+    } else {
+        lf.with_columns(exprs)
+    }
+}
+
+/// The fault columns of a table's value columns, for carrying them through the stage.
+pub fn fault_columns(table: TableKind) -> Vec<String> {
+    value_columns(table)
+        .into_iter()
+        .flat_map(|(n, _)| [fault_column(n), fault_value_column(n)])
+        .collect()
 }
 
 /// Checks of a VE/OA row against the GV vehicle table, after a left join that added
@@ -183,35 +284,60 @@ pub fn apply(lf: LazyFrame, checks: Vec<Check>) -> LazyFrame {
     ])
 }
 
-/// `quarantine.parquet` from the row-status frames of the three tables.
+/// `quarantine.parquet` from the row-status frames of the three tables: one row per quarantined
+/// row (action `quarantined`) and one per value set unknown (action `set_unknown`), in file and
+/// line order.
 pub fn table(statuses: &[(TableKind, &DataFrame)]) -> Result<DataFrame, CdsError> {
     let mut parts = Vec::new();
     for (t, df) in statuses {
-        let occno = if *t == TableKind::Oa {
-            col("OCCNO")
-        } else {
-            lit(NULL).cast(DataType::Int32)
+        let occno = || {
+            if *t == TableKind::Oa {
+                col("OCCNO")
+            } else {
+                lit(NULL).cast(DataType::Int32)
+            }
         };
-        parts.push(
-            (*df)
-                .clone()
-                .lazy()
-                .filter(col(Q_REASON).is_not_null())
-                .select([
-                    lit(t.name()).alias("table"),
-                    col("year"),
-                    col("file"),
-                    col(LINE).alias("line"),
-                    col(Q_COLUMN).alias("column"),
-                    col(Q_REASON).alias("reason"),
-                    col(Q_VALUE).alias("value"),
-                    col("PSU").alias("psu"),
-                    col("CASENO").alias("caseno"),
-                    col("VEHNO").alias("vehno"),
-                    occno.alias("occno"),
-                    col("RATWGT").alias("ratwgt"),
-                ]),
-        );
+        let row = |action: &str, column: Expr, reason: Expr, value: Expr| {
+            vec![
+                lit(t.name()).alias("table"),
+                col("year"),
+                col("file"),
+                col(LINE).alias("line"),
+                lit(action.to_string()).alias("action"),
+                column.cast(DataType::String).alias("column"),
+                reason.cast(DataType::String).alias("reason"),
+                value.cast(DataType::String).alias("value"),
+                col("PSU").alias("psu"),
+                col("CASENO").alias("caseno"),
+                col("VEHNO").alias("vehno"),
+                occno().alias("occno"),
+                col("RATWGT").alias("ratwgt"),
+            ]
+        };
+        let mut mine = vec![(*df)
+            .clone()
+            .lazy()
+            .filter(col(Q_REASON).is_not_null())
+            .select(row(QUARANTINED, col(Q_COLUMN), col(Q_REASON), col(Q_VALUE)))];
+        for (name, _) in value_columns(*t) {
+            let vf = fault_column(name);
+            mine.push(
+                (*df)
+                    .clone()
+                    .lazy()
+                    .filter(col(vf.as_str()).is_not_null())
+                    .select(row(
+                        SET_UNKNOWN,
+                        lit(name),
+                        col(vf.as_str()),
+                        col(fault_value_column(name).as_str()),
+                    )),
+            );
+        }
+        parts.push(concat(mine, UnionArgs::default())?.sort(
+            ["year", "file", "line", "action", "column"],
+            SortMultipleOptions::default().with_maintain_order(true),
+        ));
     }
     Ok(concat(parts, UnionArgs::default())?.collect()?)
 }

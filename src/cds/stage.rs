@@ -8,7 +8,7 @@ use super::quarantine::{self, apply};
 use super::read::{TableKind, LINE};
 use super::sas::missing_column;
 use super::subset::{self, SubsetSettings};
-use super::typing::{Q_COLUMN, Q_REASON, Q_VALUE};
+use super::typing::{fault_column, Q_COLUMN, Q_REASON, Q_VALUE};
 use super::CdsError;
 use crate::domain::Mode;
 
@@ -34,6 +34,11 @@ pub const OA_RULES: &[(&str, &str)] = &[
     ),
     ("age", "OA.AGE below `min_age` (unknown age stays)"),
 ];
+
+/// The GV value faults of a vehicle, carried to its occupants (the OA frame has its own
+/// `DVTOTAL`-free fault columns, so the names differ).
+const VEH_FAULT_DVTOTAL: &str = "__veh_vf_DVTOTAL";
+const VEH_FAULT_DVEST: &str = "__veh_vf_DVEST";
 
 const CASE: [&str; 3] = ["year", "PSU", "CASENO"];
 const VEHICLE: [&str; 4] = ["year", "PSU", "CASENO", "VEHNO"];
@@ -68,12 +73,17 @@ fn status_columns(rule: Expr) -> [Expr; 2] {
     ]
 }
 
-fn status_select(extra: &[&str]) -> Vec<Expr> {
+fn status_select(table: TableKind, extra: &[&str]) -> Vec<Expr> {
     let mut v = cols(&["year", "file", LINE, "PSU", "CASENO", "VEHNO"]);
     v.extend(cols(extra));
     v.extend(cols(&[
         "RATWGT", "status", "rule", Q_REASON, Q_COLUMN, Q_VALUE,
     ]));
+    v.extend(
+        quarantine::fault_columns(table)
+            .iter()
+            .map(|c| col(c.as_str())),
+    );
     v
 }
 
@@ -85,7 +95,11 @@ pub fn run(
 ) -> Result<Statuses, CdsError> {
     let missing = super::sas::MissingTable::load(s.sas_missing_file.as_deref())
         .map_err(|e| CdsError::Settings(e.to_string()))?;
-    let gv = apply(gv.lazy(), quarantine::row_checks(TableKind::Gv)?).collect()?;
+    let gv = apply(
+        quarantine::mark_values(gv.lazy(), TableKind::Gv),
+        quarantine::row_checks(TableKind::Gv)?,
+    )
+    .collect()?;
     let usable = || col(Q_REASON).is_null();
     let keys_present = |names: &[&str]| {
         names
@@ -101,7 +115,11 @@ pub fn run(
         .group_by(cols(&VEHICLE))
         .agg([usable().any(true).alias("gv_usable")]);
     let link = |lf: LazyFrame, table: TableKind| -> Result<DataFrame, CdsError> {
-        let lf = apply(lf, quarantine::row_checks(table)?).join(
+        let lf = apply(
+            quarantine::mark_values(lf, table),
+            quarantine::row_checks(table)?,
+        )
+        .join(
             gv_keys.clone(),
             cols(&VEHICLE),
             cols(&VEHICLE),
@@ -143,6 +161,8 @@ pub fn run(
             col("DVEST"),
             col(missing_column("DVTOTAL")),
             col(missing_column("DVEST")),
+            col(fault_column("DVTOTAL").as_str()),
+            col(fault_column("DVEST").as_str()),
             subset::class_expr(col("BODYTYPE"), s).alias("class"),
         ])
         .join(
@@ -248,6 +268,8 @@ pub fn run(
             col("DVEST"),
             col(missing_column("DVTOTAL")),
             col(missing_column("DVEST")),
+            col(fault_column("DVTOTAL").as_str()).alias(VEH_FAULT_DVTOTAL),
+            col(fault_column("DVEST").as_str()).alias(VEH_FAULT_DVEST),
         ])
         .collect()?;
 
@@ -261,11 +283,11 @@ pub fn run(
     };
     let gv_status = with_vehicle(&gv)
         .with_columns(status_columns(col("veh_rule")))
-        .select(status_select(&[]))
+        .select(status_select(TableKind::Gv, &[]))
         .collect()?;
     let ve_status = with_vehicle(&ve)
         .with_columns(status_columns(col("veh_rule")))
-        .select(status_select(&[]))
+        .select(status_select(TableKind::Ve, &[]))
         .collect()?;
     let oa_rule = when(col("veh_rule").is_not_null())
         .then(col("veh_rule"))
@@ -280,7 +302,7 @@ pub fn run(
     let oa_status = oa_all
         .clone()
         .lazy()
-        .select(status_select(&["OCCNO"]))
+        .select(status_select(TableKind::Oa, &["OCCNO"]))
         .collect()?;
 
     let occupants = oa_all
@@ -308,7 +330,14 @@ pub fn run(
                 subset::mais_expr(col("MAIS")).alias("mais"),
             ]
             .into_iter()
-            .chain(super::sas::missing::occupant_missing_exprs(&missing))
+            .chain(super::sas::missing::occupant_missing_exprs(
+                &missing,
+                &|var: &str| match var {
+                    "DVTOTAL" => VEH_FAULT_DVTOTAL.to_string(),
+                    "DVEST" => VEH_FAULT_DVEST.to_string(),
+                    v => fault_column(v),
+                },
+            ))
             .collect::<Vec<_>>(),
         )
         .sort(

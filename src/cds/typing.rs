@@ -2,10 +2,12 @@
 //! reader, any stored type) to one typed frame: integer codes as `i32`, measurements as `f64`,
 //! letter codes as text.
 //!
-//! A value that does not convert (text in a number column, a fraction in a code column) makes
-//! its row unusable: the row keeps its place with the first such column recorded in
-//! [`Q_REASON`] / [`Q_COLUMN`] / [`Q_VALUE`], so the quarantine can name it. A column in which
-//! *no* value converts is not a bad row but the wrong type of column: an error for the file.
+//! A key or weight value that does not convert (text in a number column, a fraction in a code
+//! column) makes its row unusable: the row keeps its place with the first such column recorded
+//! in [`Q_REASON`] / [`Q_COLUMN`] / [`Q_VALUE`], so the quarantine can name it. Any other value
+//! that does not convert becomes unknown for that field only, with the reason and the value as
+//! read in the row's [`fault_column`] / [`fault_value_column`] (the row is kept). A column in
+//! which *no* value converts is not a bad row but the wrong type of column: an error for the file.
 
 use polars::prelude::*;
 use std::path::Path;
@@ -13,6 +15,9 @@ use std::path::Path;
 use super::read::{TableKind, LINE};
 use super::sas::missing_column;
 use super::CdsError;
+
+/// The reason of a value that does not convert to its column's type.
+pub const UNPARSEABLE: &str = "unparseable";
 
 /// Quarantine columns carried through the pipeline (null while a row is usable).
 pub const Q_REASON: &str = "__q_reason";
@@ -38,7 +43,7 @@ impl Kind {
             Kind::Text => "text",
         }
     }
-    fn dtype(self) -> DataType {
+    pub(crate) fn dtype(self) -> DataType {
         match self {
             Kind::Int => DataType::Int32,
             Kind::Float => DataType::Float64,
@@ -92,6 +97,34 @@ pub fn keys(table: TableKind) -> &'static [&'static str] {
         TableKind::Gv | TableKind::Ve => &["PSU", "CASENO", "VEHNO"],
         TableKind::Oa => &["PSU", "CASENO", "VEHNO", "OCCNO"],
     }
+}
+
+/// Columns whose unusable value makes the whole row unusable: the keys and the weight. Every
+/// other column of [`columns`] is a value column: a bad value there is only unknown.
+pub fn row_columns(table: TableKind) -> Vec<&'static str> {
+    let mut v = keys(table).to_vec();
+    v.push("RATWGT");
+    v
+}
+
+/// The value columns of `table` (see [`row_columns`]), with their kind.
+pub fn value_columns(table: TableKind) -> Vec<(&'static str, Kind)> {
+    let rows = row_columns(table);
+    columns(table)
+        .iter()
+        .copied()
+        .filter(|(n, _)| !rows.contains(n))
+        .collect()
+}
+
+/// Why a value column's value was set unknown (null while the value is usable or missing).
+pub fn fault_column(name: &str) -> String {
+    format!("__vf_{name}")
+}
+
+/// The value as read, where [`fault_column`] is set.
+pub fn fault_value_column(name: &str) -> String {
+    format!("__vv_{name}")
 }
 
 /// The raw value as text (for the quarantine), whatever its stored type. Readers deliver text
@@ -227,11 +260,29 @@ pub fn type_frames(
     }
     let null_s = || lit(NULL).cast(DataType::String);
     let (mut reason, mut column, mut value) = (null_s(), null_s(), null_s());
-    for &(name, _) in spec.iter().rev() {
+    let row_cols = row_columns(table);
+    let mut faults: Vec<Expr> = Vec::new();
+    for &(name, _) in spec {
+        if row_cols.contains(&name) {
+            continue;
+        }
         let cond = col(format!("__fail_{name}"));
-        reason = when(cond.clone())
-            .then(lit("unparseable"))
-            .otherwise(reason);
+        faults.push(
+            when(cond.clone())
+                .then(lit(UNPARSEABLE))
+                .otherwise(null_s())
+                .alias(fault_column(name)),
+        );
+        faults.push(
+            when(cond)
+                .then(col(format!("__raw_{name}")))
+                .otherwise(null_s())
+                .alias(fault_value_column(name)),
+        );
+    }
+    for &(name, _) in spec.iter().rev().filter(|(n, _)| row_cols.contains(n)) {
+        let cond = col(format!("__fail_{name}"));
+        reason = when(cond.clone()).then(lit(UNPARSEABLE)).otherwise(reason);
         column = when(cond.clone()).then(lit(name)).otherwise(column);
         value = when(cond)
             .then(col(format!("__raw_{name}")))
@@ -240,6 +291,10 @@ pub fn type_frames(
     let mut names: Vec<String> = passthrough.clone();
     names.extend(own.iter().map(|n| n.to_string()));
     names.extend([Q_REASON, Q_COLUMN, Q_VALUE].map(String::from));
+    for &(name, _) in spec.iter().filter(|(n, _)| !row_cols.contains(n)) {
+        names.push(fault_column(name));
+        names.push(fault_value_column(name));
+    }
     names.extend(
         spec.iter()
             .filter(|(_, k)| *k != Kind::Text)
@@ -249,11 +304,16 @@ pub fn type_frames(
         .lazy()
         .select(step1)
         .with_columns(step2)
-        .with_columns([
-            reason.alias(Q_REASON),
-            column.alias(Q_COLUMN),
-            value.alias(Q_VALUE),
-        ])
+        .with_columns(
+            [
+                reason.alias(Q_REASON),
+                column.alias(Q_COLUMN),
+                value.alias(Q_VALUE),
+            ]
+            .into_iter()
+            .chain(faults)
+            .collect::<Vec<_>>(),
+        )
         .collect()
         .map_err(|e| CdsError::polars(&first, e))?;
 
@@ -340,12 +400,37 @@ mod tests {
         let t = type_frame(Path::new("ve.sas7bdat"), TableKind::Ve, df).unwrap();
         let dof: Vec<Option<i32>> = t.column("DOF1").unwrap().i32().unwrap().iter().collect();
         assert_eq!(dof, vec![Some(72), None, None]);
+        // DOF1 is a value column: the row stays, the value is unknown, the fault is recorded.
         let r: Vec<Option<&str>> = t.column(Q_REASON).unwrap().str().unwrap().iter().collect();
-        assert_eq!(r, vec![None, Some("unparseable"), None]);
-        let v: Vec<Option<&str>> = t.column(Q_VALUE).unwrap().str().unwrap().iter().collect();
-        assert_eq!(v[1], Some("12.5"));
+        assert_eq!(r, vec![None, None, None]);
+        let f = t
+            .column(&fault_column("DOF1"))
+            .unwrap()
+            .str()
+            .unwrap()
+            .clone();
+        assert_eq!(
+            f.iter().collect::<Vec<_>>(),
+            vec![None, Some("unparseable"), None]
+        );
+        let v = t
+            .column(&fault_value_column("DOF1"))
+            .unwrap()
+            .str()
+            .unwrap()
+            .clone();
+        assert_eq!(v.get(1), Some("12.5"));
         let g: Vec<Option<&str>> = t.column("GAD1").unwrap().str().unwrap().iter().collect();
         assert_eq!(g[0], Some("F"));
+        // A key that does not convert quarantines the row.
+        let mut df = ve_frame(Column::new("DOF1".into(), [Some(1.0f64), None, None]));
+        df.with_column(Column::new("VEHNO".into(), [1.0f64, 1.5, 2.0]))
+            .unwrap();
+        let t = type_frame(Path::new("ve.sas7bdat"), TableKind::Ve, df).unwrap();
+        let r: Vec<Option<&str>> = t.column(Q_REASON).unwrap().str().unwrap().iter().collect();
+        assert_eq!(r, vec![None, Some("unparseable"), None]);
+        let c: Vec<Option<&str>> = t.column(Q_COLUMN).unwrap().str().unwrap().iter().collect();
+        assert_eq!(c[1], Some("VEHNO"));
     }
 
     #[test]

@@ -6,11 +6,15 @@
 //! have about a hundred). It records each record's first line, so errors and the quarantine
 //! name the line a person sees in an editor even when a quoted field holds a line break.
 //! Values stay text here; typing happens downstream for every format.
+//!
+//! Every physical line is accounted for ([`LineCounts`]): the header, each record's first line,
+//! the further lines of records whose quoted fields hold line breaks, and blank lines at the end.
+//! A last line without a newline is a record like any other.
 
 use polars::prelude::*;
 use std::path::Path;
 
-use super::{match_columns, RawReader, LINE};
+use super::{match_columns, LineCounts, RawReader, RawTable, LINE};
 use crate::cds::codebook::MISSING_TOKENS;
 use crate::cds::CdsError;
 
@@ -23,6 +27,10 @@ impl RawReader for CsvReader {
     }
 
     fn read(&self, path: &Path, columns: &[&str]) -> Result<DataFrame, CdsError> {
+        Ok(self.read_table(path, columns)?.frame)
+    }
+
+    fn read_table(&self, path: &Path, columns: &[&str]) -> Result<RawTable, CdsError> {
         let bytes = std::fs::read(path).map_err(|e| CdsError::io(path, e))?;
         let layout = scan(path, &bytes, |header| match_columns(path, header, columns))?;
         let text = match std::str::from_utf8(&bytes) {
@@ -49,7 +57,11 @@ impl RawReader for CsvReader {
             out.push(Column::new((*name).into(), values));
         }
         out.push(Column::new(LINE.into(), layout.record_lines));
-        DataFrame::new_infer_height(out).map_err(|e| CdsError::polars(path, e))
+        let frame = DataFrame::new_infer_height(out).map_err(|e| CdsError::polars(path, e))?;
+        Ok(RawTable {
+            frame,
+            lines: Some(layout.lines),
+        })
     }
 }
 
@@ -74,6 +86,8 @@ struct Layout {
     record_lines: Vec<i64>,
     /// Byte spans of the wanted fields, per wanted column, one per record.
     fields: Vec<Vec<(usize, usize)>>,
+    /// Where every physical line went.
+    lines: LineCounts,
 }
 
 /// Check quoting and field counts; return the header, the line of every record and the spans
@@ -144,12 +158,13 @@ fn scan(
             line: 1,
         });
     }
-    if header.is_empty() && field.is_empty() {
-        return Err(CdsError::MissingColumn {
+    if header.is_empty() && field.iter().all(|c| c.is_ascii_whitespace()) {
+        return Err(CdsError::EmptyFile {
             path: path.to_path_buf(),
-            column: "(the file is empty: no header row)".into(),
+            bytes: n,
         });
     }
+    let header_lines = line;
     header.push(String::from_utf8_lossy(&field).into_owned());
     let wanted = pick(&header)?;
     let mut slot: Vec<Option<usize>> = vec![None; header.len()];
@@ -161,6 +176,9 @@ fn scan(
 
     // Records.
     let mut record_lines = Vec::new();
+    let mut continuation: u64 = 0;
+    // End of the last record (its newline included): what follows can only be blank lines.
+    let mut records_end = i;
     line += 1;
     let mut record_line = line;
     let mut f = 0usize;
@@ -182,6 +200,7 @@ fn scan(
                 }
             } else if b == b'\n' {
                 line += 1;
+                continuation += 1;
             }
             i += 1;
             continue;
@@ -205,7 +224,7 @@ fn scan(
                 };
                 if empty && end == start {
                     // A blank line is allowed only as trailing padding at the end of the file.
-                    if bytes[i..].iter().all(|c| c.is_ascii_whitespace()) {
+                    if bytes[start..].iter().all(|c| c.is_ascii_whitespace()) {
                         break;
                     }
                     return Err(ragged(record_line, 0, &header));
@@ -222,6 +241,7 @@ fn scan(
                 record_line = line;
                 f = 0;
                 start = i + 1;
+                records_end = start;
                 empty = true;
             }
             b'\r' => {}
@@ -235,8 +255,16 @@ fn scan(
             line: record_line as u64,
         });
     }
-    if start < n && !bytes[start..].iter().all(|c| c.is_ascii_whitespace()) {
-        close(f, start, n, &mut spans);
+    // A last record without a newline, even one cut right after a comma (its last field empty),
+    // is read like the others.
+    let tail = &bytes[records_end.min(n)..];
+    if f > 0 || !tail.iter().all(|c| c.is_ascii_whitespace()) {
+        let end = if n > start && bytes[n - 1] == b'\r' {
+            n - 1
+        } else {
+            n
+        };
+        close(f, start, end.max(start), &mut spans);
         if f + 1 != header.len() {
             return Err(ragged(record_line, f + 1, &header));
         }
@@ -244,12 +272,37 @@ fn scan(
         for (k, s) in spans.iter().enumerate() {
             fields[k].push(*s);
         }
+        records_end = n;
+    }
+    let physical = physical_lines(bytes);
+    let blank = physical_lines(&bytes[records_end.min(n)..]);
+    let lines = LineCounts {
+        physical,
+        header: header_lines as u64,
+        records: record_lines.len() as u64,
+        continuation,
+        blank,
+    };
+    if !lines.balances() {
+        return Err(CdsError::Internal(format!(
+            "{}: {physical} lines, but header {} + records {} + continuation {continuation} + blank {blank}",
+            path.display(),
+            lines.header,
+            lines.records
+        )));
     }
     Ok(Layout {
         header,
         record_lines,
         fields,
+        lines,
     })
+}
+
+/// Physical lines of `bytes`: its newlines, plus one for a last line without a newline.
+fn physical_lines(bytes: &[u8]) -> u64 {
+    let newlines = bytes.iter().filter(|&&b| b == b'\n').count() as u64;
+    newlines + u64::from(bytes.last().is_some_and(|&b| b != b'\n'))
 }
 
 /// Line (1-based) and field index (0-based) of byte `offset`.
@@ -257,9 +310,11 @@ fn locate(bytes: &[u8], offset: usize) -> (u64, usize) {
     let mut line = 1u64;
     let mut field = 0usize;
     let mut in_quotes = false;
-    for (i, &b) in bytes.iter().enumerate().take(offset) {
-        match b {
-            b'"' if in_quotes && bytes.get(i + 1) == Some(&b'"') => {}
+    let mut i = 0;
+    while i < offset.min(bytes.len()) {
+        match bytes[i] {
+            // `""` inside a quoted field is one quote: skip both
+            b'"' if in_quotes && bytes.get(i + 1) == Some(&b'"') => i += 1,
             b'"' => in_quotes = !in_quotes,
             b'\n' => {
                 line += 1;
@@ -270,6 +325,7 @@ fn locate(bytes: &[u8], offset: usize) -> (u64, usize) {
             b',' if !in_quotes => field += 1,
             _ => {}
         }
+        i += 1;
     }
     (line, field)
 }

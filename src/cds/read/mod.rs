@@ -45,6 +45,35 @@ impl TableKind {
     }
 }
 
+/// Where the physical lines of a text file went (header = 1 + its quoted line breaks).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LineCounts {
+    /// Lines of the file: its newlines, plus one for a last line without a newline.
+    pub physical: u64,
+    /// Lines of the header row.
+    pub header: u64,
+    /// Records, each counted on its first line (= rows read).
+    pub records: u64,
+    /// Further lines of records whose quoted fields hold line breaks.
+    pub continuation: u64,
+    /// Blank lines after the last record.
+    pub blank: u64,
+}
+
+impl LineCounts {
+    /// Every line is one of the kinds.
+    pub fn balances(&self) -> bool {
+        self.physical == self.header + self.records + self.continuation + self.blank
+    }
+}
+
+/// A raw frame and, for text formats, where each line of the file went.
+#[derive(Debug, Clone)]
+pub struct RawTable {
+    pub frame: DataFrame,
+    pub lines: Option<LineCounts>,
+}
+
 /// A reader of one file format.
 pub trait RawReader: Send + Sync {
     /// Lower-case file extensions (without the dot) this reader handles.
@@ -53,6 +82,13 @@ pub trait RawReader: Send + Sync {
     /// and [`LINE`]. Text values come trimmed, with missing values (`NA`, empty) as null. A missing column, a malformed file or a value that cannot be represented is
     /// an error naming the file, line and column.
     fn read(&self, path: &Path, columns: &[&str]) -> Result<DataFrame, CdsError>;
+    /// [`Self::read`] with the file's line accounting (text formats; `None` for record formats).
+    fn read_table(&self, path: &Path, columns: &[&str]) -> Result<RawTable, CdsError> {
+        Ok(RawTable {
+            frame: self.read(path, columns)?,
+            lines: None,
+        })
+    }
 }
 
 /// The formats the ingest reads, in order of preference.
@@ -74,6 +110,10 @@ impl SourceFile {
 
     pub fn read(&self, columns: &[&str]) -> Result<DataFrame, CdsError> {
         self.reader().read(&self.path, columns)
+    }
+
+    pub fn read_table(&self, columns: &[&str]) -> Result<RawTable, CdsError> {
+        self.reader().read_table(&self.path, columns)
     }
 }
 

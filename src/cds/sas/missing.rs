@@ -80,10 +80,15 @@ pub enum MissingCategory {
     Unlabelled,
     /// CSV / Parquet `NA`: the export cannot tell the SAS codes apart.
     Indistinct,
+    /// A value was present but unusable (does not convert, undefined code, out of range): the
+    /// ingest set it unknown (`quarantine.parquet`, action `set_unknown`). Not a SAS code's
+    /// meaning, so the mapping table cannot name it.
+    #[serde(skip_deserializing)]
+    Rejected,
 }
 
 impl MissingCategory {
-    pub const ALL: [MissingCategory; 7] = [
+    pub const ALL: [MissingCategory; 8] = [
         MissingCategory::Unknown,
         MissingCategory::NotCollected,
         MissingCategory::NotApplicable,
@@ -91,6 +96,7 @@ impl MissingCategory {
         MissingCategory::Invalid,
         MissingCategory::Unlabelled,
         MissingCategory::Indistinct,
+        MissingCategory::Rejected,
     ];
 
     /// The string written to the tables.
@@ -103,6 +109,7 @@ impl MissingCategory {
             MissingCategory::Invalid => "invalid",
             MissingCategory::Unlabelled => "unlabelled",
             MissingCategory::Indistinct => "indistinct",
+            MissingCategory::Rejected => "rejected",
         }
     }
 }
@@ -289,12 +296,21 @@ pub const OCCUPANT_MISSING: [(&str, &str); 8] = [
     ("dv_est_band", "DVEST"),
 ];
 
-/// The `<column>_missing` expressions of `occupants` (on the typed OA ⨝ GV frame).
-pub fn occupant_missing_exprs(table: &MissingTable) -> Vec<Expr> {
+/// The `<column>_missing` expressions of `occupants` (on the typed OA ⨝ GV frame). `fault`
+/// names the column that says why the ingest set a variable's value unknown (see
+/// `cds::quarantine`): such a value is `rejected`, whatever its SAS code.
+pub fn occupant_missing_exprs(table: &MissingTable, fault: &dyn Fn(&str) -> String) -> Vec<Expr> {
     OCCUPANT_MISSING
         .iter()
         .map(|(out, var)| {
-            category_expr(var, col(*var), col(missing_column(var)), table)
+            when(col(fault(var).as_str()).is_not_null())
+                .then(lit(MissingCategory::Rejected.as_str()))
+                .otherwise(category_expr(
+                    var,
+                    col(*var),
+                    col(missing_column(var)),
+                    table,
+                ))
                 .alias(format!("{out}_missing"))
         })
         .collect()
