@@ -17,14 +17,7 @@ fn main() -> anyhow::Result<()> {
             .ok_or_else(|| anyhow::anyhow!("usage: model_stages <pipeline.toml> <out dir>"))?,
     );
     let p = Pipeline::load(&pipeline_file)?;
-    let mut run = Run::open_in(
-        &p,
-        out,
-        RunOptions {
-            force: false,
-            progress: false,
-        },
-    )?;
+    let mut run = Run::open_in(&p, out, RunOptions::default())?;
     let mut reports = vec![pipeline::run_vehicle(&mut run, &p)?];
     reports.push(pipeline::run_occupant(&mut run, &p)?);
     reports.push(pipeline::run_injury(&mut run, &p)?);

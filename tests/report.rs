@@ -174,7 +174,8 @@ fn report_numbers_match_the_tables() {
     let p = setup(d.path());
     let mut run = Run::open(&p, RunOptions::default()).unwrap();
     pipeline::run_harm(&mut run, &p).unwrap();
-    let out = p.output_dir();
+    // Until the run finishes its outputs are in its staging folder.
+    let out = run.out_dir().to_path_buf();
     // The occupant stage's tables, when present, get their own section.
     let mut checks = df!("check" => ["hic36", "chest_g"], "condition" => ["a", "b"],
         "surrogate" => [680.0, 48.0], "target_low" => [660.0, 49.5],

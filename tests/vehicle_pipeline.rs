@@ -12,6 +12,10 @@ fn vehicle_stage_writes_tables_and_figures_and_caches() {
     let mut run = Run::open(&p, RunOptions::default()).unwrap();
     let r = run_vehicle(&mut run, &p).unwrap();
     assert_eq!(r.status, "ran");
+    let again = run_vehicle(&mut run, &p).unwrap();
+    assert_eq!(again.status, "cached");
+    // The outputs land in the output folder when the run finishes.
+    run.finish().unwrap();
     assert_eq!(r.inputs.len(), 2, "both model files are hashed inputs");
     let f = read_parquet(out.path().join("pulse_features.parquet")).unwrap();
     assert_eq!(f.height(), 42);
@@ -26,6 +30,7 @@ fn vehicle_stage_writes_tables_and_figures_and_caches() {
         );
         assert!(text.starts_with("<svg"));
     }
-    let again = run_vehicle(&mut run, &p).unwrap();
-    assert_eq!(again.status, "cached");
+    // A second run reuses the stage.
+    let mut run = Run::open(&p, RunOptions::default()).unwrap();
+    assert_eq!(run_vehicle(&mut run, &p).unwrap().status, "cached");
 }

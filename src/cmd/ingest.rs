@@ -20,6 +20,7 @@ pub fn run(args: IngestArgs) -> anyhow::Result<()> {
     let opts = RunOptions {
         force: args.force,
         progress: std::io::stderr().is_terminal(),
+        no_wait: args.pipeline.no_wait,
     };
     let mut run = Run::open(&p, opts)?;
     pipeline::run_ingest(&mut run, &p)?;

@@ -20,6 +20,9 @@ pub struct PipelineArgs {
     /// Output folder (default derived/<pipeline name>/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Fail at once if another run is writing the output folder (default: wait for it).
+    #[arg(long)]
+    pub no_wait: bool,
 }
 
 impl PipelineArgs {

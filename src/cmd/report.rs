@@ -1,10 +1,8 @@
 //! `fsm report <pipeline.toml> [--out DIR]`: rebuild the validation report from a run's existing
 //! outputs, without running any stage.
 
-use anyhow::Context;
-
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline;
+use crate::pipeline::{self, Run, RunOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
@@ -15,15 +13,35 @@ pub struct ReportArgs {
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let p = args.pipeline.load()?;
     let dir = p.output_dir();
-    let report = crate::report::build(&dir, &pipeline::report_title(&p))
-        .with_context(|| format!("building the report from {}", dir.display()))?;
-    let written = report.write(&dir)?;
-    for w in written
-        .iter()
-        .filter(|w| w.extension().is_some_and(|e| e == "html" || e == "md"))
-    {
-        eprintln!("wrote {}", w.display());
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "output folder {} does not exist: run the pipeline first (`fsm run {}`)",
+            dir.display(),
+            p.source.display()
+        );
     }
-    eprintln!("{} figures beside report.md", report.svgs.len());
+    // Like a run: under the folder's lock, the report lands with an updated manifest.
+    let opts = RunOptions {
+        force: true,
+        progress: false,
+        no_wait: args.pipeline.no_wait,
+    };
+    let run = Run::open(&p, opts)?;
+    let reports = pipeline::finish_with_report(run, &p)?;
+    for r in reports.iter().filter(|r| r.stage == "report") {
+        for o in r
+            .outputs
+            .iter()
+            .filter(|o| o.path.ends_with(".html") || o.path.ends_with(".md"))
+        {
+            eprintln!("wrote {}", dir.join(&o.path).display());
+        }
+        let figures = r
+            .outputs
+            .iter()
+            .filter(|o| o.path.ends_with(".svg"))
+            .count();
+        eprintln!("{figures} figures beside report.md");
+    }
     Ok(())
 }

@@ -19,6 +19,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let opts = RunOptions {
         force: args.force,
         progress: std::io::stderr().is_terminal(),
+        no_wait: args.pipeline.no_wait,
     };
     let reports = pipeline::run_all(&p, opts)?;
     super::print_summary(&p, &reports);

@@ -2,6 +2,8 @@
 //! skips a stage whose inputs and settings hash the same as last time, writes outputs atomically,
 //! shows a progress bar, and records the run in `manifest.json`.
 
+pub mod commit;
+pub mod lock;
 pub mod runner;
 pub mod scenarios;
 pub mod settings;
@@ -52,10 +54,36 @@ pub fn prepare_raw(p: &Pipeline) -> Result<(), PipelineError> {
             "note: {} does not exist; writing the synthetic sample there (`fsm synth`)",
             raw.display()
         );
-        cds::synthesize_sample(&raw, p.years.as_slice(), &cds::SynthSettings::default())?;
+        synthesize_whole(&raw, p)?;
+    }
+    if raw.exists() && !raw.is_dir() {
+        return Err(PipelineError::RawNotAFolder(raw));
     }
     if !raw.is_dir() {
         return Err(PipelineError::MissingRaw(raw));
+    }
+    Ok(())
+}
+
+/// Write the sample into a temporary sibling and rename it into place, so that two runs
+/// starting at once never read a half-written sample (the second one's rename loses, and its
+/// identical copy is removed).
+fn synthesize_whole(raw: &Path, p: &Pipeline) -> Result<(), PipelineError> {
+    let name = raw
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sample".into());
+    let tmp = raw.with_file_name(format!(".{name}.{}.partial", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    cds::synthesize_sample(&tmp, p.years.as_slice(), &cds::SynthSettings::default())?;
+    if let Err(source) = std::fs::rename(&tmp, raw) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        if !raw.is_dir() {
+            return Err(PipelineError::Io {
+                path: raw.to_path_buf(),
+                source,
+            });
+        }
     }
     Ok(())
 }
@@ -70,8 +98,12 @@ pub fn run_ingest(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
         *f = p.resolve(f);
         inputs.push(f.clone());
     }
-    run.stage("ingest", &inputs, &(&subset, p.years.to_string()), |bar| {
-        let t = cds::ingest(&raw, years, &subset, bar)?;
+    let options = cds::IngestOptions {
+        allow_empty_years: p.input.allow_empty_years.clone(),
+    };
+    let fingerprint = (&subset, p.years.to_string(), &options.allow_empty_years);
+    run.stage("ingest", &inputs, &fingerprint, |bar| {
+        let t = cds::ingest_with(&raw, years, &subset, &options, bar)?;
         Ok(vec![
             (files::OCCUPANTS.into(), Output::Table(t.occupants)),
             (files::LEDGER.into(), Output::Table(t.ledger)),
@@ -183,8 +215,38 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         .flatten()
         .cloned(),
     );
-    let n_years = p.years.as_slice().len();
-    run.stage(
+    // Annual figures average over the years that have in-scope occupants: all of them, unless
+    // `input.allow_empty_years` let some be empty (then the run says so).
+    let with_data = years_with_data(&occupants)?;
+    let n_years = with_data.len();
+    if n_years == 0 {
+        return Err(PipelineError::Stage {
+            stage: "stats".into(),
+            message: format!(
+                "{}: no accident year of {} has an in-scope occupant: nothing to estimate",
+                occupants.display(),
+                p.years
+            ),
+        });
+    }
+    let note = (n_years < p.years.len()).then(|| {
+        let empty: Vec<String> = p
+            .years
+            .as_slice()
+            .iter()
+            .filter(|y| !with_data.contains(y))
+            .map(u16::to_string)
+            .collect();
+        format!(
+            "annual figures are averaged over the {n_years} accident years with in-scope occupants \
+             ({}); {} had none (allowed by `input.allow_empty_years`)",
+            Years::new(with_data.clone())
+                .map(|y| y.to_string())
+                .unwrap_or_else(|_| "none".into()),
+            empty.join(", ")
+        )
+    });
+    let report = run.stage(
         "stats",
         &inputs,
         &(&settings, &p.grid, p.years.to_string()),
@@ -212,7 +274,26 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             );
             Ok(out)
         },
-    )
+    )?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+        return Ok(run.annotate("stats", vec![n]));
+    }
+    Ok(report)
+}
+
+/// The accident years present in an `occupants` table.
+fn years_with_data(occupants: &Path) -> Result<Vec<u16>, PipelineError> {
+    let df = read_parquet(occupants)?;
+    let years = crate::table::Columns::new(&df, occupants).i64("year")?;
+    let mut out: Vec<u16> = years
+        .into_iter()
+        .flatten()
+        .filter_map(|y| u16::try_from(y).ok())
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
 }
 
 /// The files the report reads that exist in `dir` (its own figures excluded), for caching.
@@ -249,11 +330,13 @@ fn report_inputs(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The report stage: `report.html`, `report.md` and the report's SVGs from the run's outputs.
+/// The report stage: `report.html`, `report.md` and the report's SVGs from the run's outputs
+/// and its manifest (written first: [`Run::write_manifest_before`]; see [`finish_with_report`]).
 pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let title = report_title(p);
     let dir = run.out_dir().to_path_buf();
-    run.stage("report", &report_inputs(&dir), &title, |_bar| {
+    let settings = (&title, run.manifest_view("report"));
+    run.stage("report", &report_inputs(&dir), &settings, |_bar| {
         let r = crate::report::build(&dir, &title).map_err(|e| PipelineError::Stage {
             stage: "report".into(),
             message: e.to_string(),
@@ -263,6 +346,14 @@ pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
             .map(|(n, b)| (n, Output::File(b)))
             .collect())
     })
+}
+
+/// The last steps of a run: the manifest of its stages, the report (which shows it), and the
+/// final manifest with the report; then the run's folder becomes the output folder.
+pub fn finish_with_report(mut run: Run, p: &Pipeline) -> Result<Vec<StageReport>, PipelineError> {
+    run.write_manifest_before("report")?;
+    run_report(&mut run, p)?;
+    run.finish()
 }
 
 /// The report's heading for a pipeline.
@@ -418,9 +509,11 @@ pub fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, Pipel
         physics_same_fits: &physics_stages_same_fits,
     };
     let scenario_reports = scenarios::run_scenarios(&mut run, p, opts, &upstream)?;
-    run_report(&mut run, p)?;
+    // Every stage ran: outputs of stages no longer in the pipeline go (the report's own are
+    // replaced by the report stage).
+    run.prune(&["report"])?;
     // The run's own stages, then the scenario stages that ran in scenario folders.
-    let mut reports = run.finish()?;
+    let mut reports = finish_with_report(run, p)?;
     for r in scenario_reports {
         if !reports.iter().any(|a| a.stage == r.stage) {
             reports.push(r);

@@ -1,4 +1,12 @@
 //! Stage execution: content-hash caching, atomic outputs, progress bars and the run manifest.
+//!
+//! A run opened with [`Run::open`] holds its output folder's [run lock](super::lock) and writes
+//! into a staging folder that replaces the output folder when the run finishes
+//! ([`super::commit`]): the folder always holds one whole run. [`Run::open_in`] writes straight
+//! into a folder (a scenario's folder inside a run, or a caller that manages its own).
+//!
+//! The manifest (`manifest.json`) describes the folder as it is: each stage's outputs with their
+//! hashes, and for a reused stage the time and duration of the run that produced them.
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use polars::prelude::DataFrame;
@@ -6,8 +14,10 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
+use super::commit::Transaction;
+use super::lock::{now_iso, unix_now, Wait};
 use super::settings::{Pipeline, SettingsError};
 use crate::table::{OutputSet, TableError};
 
@@ -30,6 +40,18 @@ pub enum PipelineError {
     Injury(#[from] crate::injury::InjuryError),
     #[error("raw data folder {0} does not exist: pass --raw DIR, or run `fsm synth` to write the sample")]
     MissingRaw(PathBuf),
+    #[error("raw data path {0} is a file, not a folder: pass the folder that holds the gvYYYY, veYYYY and oaYYYY tables")]
+    RawNotAFolder(PathBuf),
+    #[error("output folder {dir}: {file} is a file, not a folder")]
+    OutputPath { dir: PathBuf, file: PathBuf },
+    #[error("output folder {dir} was not written by fsm (no manifest.json) and holds the folder {sub}: refusing to replace it; choose another --out")]
+    ForeignOutput { dir: PathBuf, sub: PathBuf },
+    #[error("output folder {dir} is being written by another fsm run, {holder} (lock {lock}); wait for it, or leave out --no-wait to wait")]
+    Locked {
+        dir: PathBuf,
+        lock: PathBuf,
+        holder: String,
+    },
     #[error("stage `{stage}`: {message}")]
     Stage { stage: String, message: String },
     #[error("{path}: {source}")]
@@ -52,18 +74,31 @@ pub struct RunOptions {
     pub force: bool,
     /// Draw progress bars (on a terminal).
     pub progress: bool,
+    /// Fail at once, instead of waiting, when another run holds the output folder's lock.
+    pub no_wait: bool,
 }
 
 /// One stage's entry in the manifest.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StageReport {
     pub stage: String,
-    /// "ran" or "cached".
+    /// "ran", "cached" (reused: inputs and settings unchanged) or "kept" (not part of this
+    /// command; outputs from an earlier run).
     pub status: String,
+    /// Seconds the stage took in the run that produced its outputs.
     pub seconds: f64,
+    /// When that run started (ISO 8601 UTC).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub produced_at: Option<String>,
     pub fingerprint: String,
     pub inputs: Vec<FileEntry>,
     pub outputs: Vec<FileEntry>,
+    /// What the stage wants a reader of its outputs to know (e.g. years without data).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+    /// A kept stage whose inputs have changed since it ran (its outputs may be out of date).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stale: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -82,31 +117,71 @@ struct State {
     stages: BTreeMap<String, StageReport>,
 }
 
-const STATE_FILE: &str = ".fsm-state.json";
+pub(crate) const STATE_FILE: &str = ".fsm-state.json";
 pub const MANIFEST_FILE: &str = "manifest.json";
 
 /// A run in progress over one output folder.
 pub struct Run {
+    /// Where the stages write: the staging folder of `tx`, or the folder itself.
     out: PathBuf,
+    /// The top folder of the run (the staging folder, or `out`): input paths inside it are
+    /// recorded relative to it, so the staging folder's name never reaches the manifest.
+    root: PathBuf,
+    tx: Option<Transaction>,
     opts: RunOptions,
     state: State,
     reports: Vec<StageReport>,
     bars: MultiProgress,
     pipeline_json: serde_json::Value,
+    pipeline_files: Vec<FileEntry>,
     source: PathBuf,
     started: u64,
+    started_iso: String,
 }
 
 impl Run {
+    /// Open a run over the pipeline's output folder: take its lock (waiting for, or with
+    /// `no_wait` failing on, another run), recover from an interrupted one and stage.
     pub fn open(p: &Pipeline, opts: RunOptions) -> Result<Self, PipelineError> {
-        Self::open_in(p, p.output_dir(), opts)
+        let wait = if opts.no_wait {
+            Wait::NoWait
+        } else {
+            Wait::Wait
+        };
+        let tx = Transaction::begin(&p.output_dir(), wait)?;
+        let out = tx.staging().to_path_buf();
+        Self::with(p, out.clone(), out, Some(tx), opts)
     }
 
+    /// A run writing straight into `out` (no lock, no staging): a scenario's folder inside a
+    /// run, or a folder the caller manages.
     pub fn open_in(p: &Pipeline, out: PathBuf, opts: RunOptions) -> Result<Self, PipelineError> {
+        let out = super::commit::output_path(&out)?;
         std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
             path: out.clone(),
             source,
         })?;
+        Self::with(p, out.clone(), out, None, opts)
+    }
+
+    /// A run of pipeline `p` in the folder `rel` inside this run's folder (a scenario's own
+    /// stages): it writes straight there and lands with this run.
+    pub fn sub_run(&self, p: &Pipeline, rel: &str, opts: RunOptions) -> Result<Run, PipelineError> {
+        let out = self.out.join(rel);
+        std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
+            path: out.clone(),
+            source,
+        })?;
+        Self::with(p, out, self.root.clone(), None, opts)
+    }
+
+    fn with(
+        p: &Pipeline,
+        out: PathBuf,
+        root: PathBuf,
+        tx: Option<Transaction>,
+        opts: RunOptions,
+    ) -> Result<Self, PipelineError> {
         let state = std::fs::read(out.join(STATE_FILE))
             .ok()
             .and_then(|b| serde_json::from_slice(&b).ok())
@@ -116,18 +191,28 @@ impl Run {
         } else {
             ProgressDrawTarget::hidden()
         });
+        let pipeline_files = p
+            .files()
+            .iter()
+            .filter_map(|f| file_entry(f, None).ok())
+            .collect();
         Ok(Run {
             out,
+            root,
+            tx,
             opts,
             state,
             reports: Vec::new(),
             bars,
             pipeline_json: serde_json::to_value(p).unwrap_or(serde_json::Value::Null),
+            pipeline_files,
             source: p.source.clone(),
             started: unix_now(),
+            started_iso: now_iso(),
         })
     }
 
+    /// Where this run's stages write (the staging folder until the run finishes).
     pub fn out_dir(&self) -> &Path {
         &self.out
     }
@@ -138,7 +223,8 @@ impl Run {
     }
 
     /// Run (or reuse) one stage. `inputs` are the files it reads, `settings` everything else it
-    /// depends on; `body` computes its outputs, named relative to the output folder.
+    /// depends on; `body` computes its outputs, named relative to the output folder. Outputs the
+    /// stage wrote last time and no longer writes are removed.
     pub fn stage<S, F>(
         &mut self,
         name: &str,
@@ -153,8 +239,12 @@ impl Run {
         let t0 = Instant::now();
         let inputs: Vec<FileEntry> = inputs
             .iter()
-            .map(|p| file_entry(p, None))
-            .collect::<Result<_, _>>()?;
+            .map(|p| {
+                let mut e = file_entry(p, None)?;
+                e.path = self.relative(p);
+                Ok(e)
+            })
+            .collect::<Result<_, PipelineError>>()?;
         let mut h = Sha256::new();
         h.update(name.as_bytes());
         h.update(env!("CARGO_PKG_VERSION").as_bytes());
@@ -175,12 +265,14 @@ impl Run {
         );
         bar.set_prefix(name.to_string());
 
+        let previous = self.state.stages.get(name).cloned();
         if !self.opts.force {
-            if let Some(prev) = self.state.stages.get(name) {
+            if let Some(prev) = &previous {
                 if prev.fingerprint == fingerprint && self.outputs_intact(prev) {
+                    // Reused: the producing run's time and duration stay.
                     let mut r = prev.clone();
                     r.status = "cached".into();
-                    r.seconds = t0.elapsed().as_secs_f64();
+                    r.inputs = inputs;
                     bar.finish_with_message("unchanged, reused");
                     self.reports.push(r.clone());
                     return Ok(r);
@@ -213,19 +305,85 @@ impl Run {
                 Ok(e)
             })
             .collect::<Result<Vec<_>, PipelineError>>()?;
+        if let Some(prev) = &previous {
+            self.remove_outputs(prev, &outputs)?;
+        }
         let report = StageReport {
             stage: name.to_string(),
             status: "ran".into(),
             seconds: t0.elapsed().as_secs_f64(),
+            produced_at: Some(self.started_iso.clone()),
             fingerprint,
             inputs,
             outputs,
+            notes: Vec::new(),
+            stale: false,
         };
         bar.finish_with_message(format!("done in {:.2} s", report.seconds));
         self.state.stages.insert(name.to_string(), report.clone());
         self.save_state()?;
         self.reports.push(report.clone());
         Ok(report)
+    }
+
+    /// Set the notes of a stage this run ran or reused (kept with its cached outputs).
+    pub fn annotate(&mut self, stage: &str, notes: Vec<String>) -> StageReport {
+        if let Some(s) = self.state.stages.get_mut(stage) {
+            s.notes = notes.clone();
+        }
+        let _ = self.save_state();
+        let mut last = None;
+        for r in self.reports.iter_mut().filter(|r| r.stage == stage) {
+            r.notes = notes.clone();
+            last = Some(r.clone());
+        }
+        last.unwrap_or_else(|| StageReport {
+            stage: stage.to_string(),
+            status: "ran".into(),
+            seconds: 0.0,
+            produced_at: None,
+            fingerprint: String::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            notes,
+            stale: false,
+        })
+    }
+
+    /// Remove the outputs of recorded stages this run did not run or reuse (a scenario taken
+    /// off the list, say), so the folder holds this run only. A command that runs every stage
+    /// calls it; one that runs a few keeps the others (status `kept` in the manifest). Stages
+    /// named in `except` are left alone (one still to run, say).
+    pub fn prune(&mut self, except: &[&str]) -> Result<(), PipelineError> {
+        let ran: Vec<String> = self.reports.iter().map(|r| r.stage.clone()).collect();
+        let gone: Vec<StageReport> = self
+            .state
+            .stages
+            .values()
+            .filter(|s| !ran.contains(&s.stage) && !except.contains(&s.stage.as_str()))
+            .cloned()
+            .collect();
+        for s in gone {
+            self.remove_outputs(&s, &[])?;
+            self.state.stages.remove(&s.stage);
+        }
+        self.save_state()
+    }
+
+    /// Remove the outputs of `prev` that are not in `keep`.
+    fn remove_outputs(&self, prev: &StageReport, keep: &[FileEntry]) -> Result<(), PipelineError> {
+        for o in &prev.outputs {
+            if keep.iter().any(|k| k.path == o.path) {
+                continue;
+            }
+            let p = self.out.join(&o.path);
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(source) => return Err(PipelineError::Io { path: p, source }),
+            }
+        }
+        Ok(())
     }
 
     fn outputs_intact(&self, prev: &StageReport) -> bool {
@@ -236,33 +394,116 @@ impl Run {
         })
     }
 
+    /// A path for the manifest: relative to the run's top folder when inside it (the staging
+    /// folder's name is never recorded).
+    fn relative(&self, p: &Path) -> String {
+        p.strip_prefix(&self.root)
+            .map(|r| r.display().to_string())
+            .unwrap_or_else(|_| p.display().to_string())
+    }
+
     fn save_state(&self) -> Result<(), PipelineError> {
         let json = serde_json::to_vec_pretty(&self.state).unwrap_or_default();
         crate::table::write_text(self.out.join(STATE_FILE), &String::from_utf8_lossy(&json))?;
         Ok(())
     }
 
-    /// Write `manifest.json` and return the stage reports of this run.
-    pub fn finish(self) -> Result<Vec<StageReport>, PipelineError> {
+    /// The stages that describe the folder now: this run's, then the recorded stages it did not
+    /// run (`kept`, flagged `stale` when an input changed since).
+    fn folder_stages(&self, pending: Option<&str>) -> Vec<StageReport> {
+        let mut out = self.reports.clone();
+        for s in self.state.stages.values() {
+            if out.iter().any(|r| r.stage == s.stage) || Some(s.stage.as_str()) == pending {
+                continue;
+            }
+            let mut k = s.clone();
+            k.status = "kept".into();
+            k.stale = s.inputs.iter().any(|i| {
+                let p = if Path::new(&i.path).is_absolute() {
+                    PathBuf::from(&i.path)
+                } else {
+                    self.root.join(&i.path)
+                };
+                file_entry(&p, None).map_or(true, |now| now.sha256 != i.sha256)
+            });
+            out.push(k);
+        }
+        out
+    }
+
+    /// The parts of the manifest that the report shows, for the report stage's fingerprint:
+    /// nothing that changes between a run and a cached rerun (no status, no clock of this run),
+    /// so an unchanged rerun reuses the report and the report never shows an older run.
+    /// `pending` is the stage about to run (the report itself), left out.
+    pub fn manifest_view(&self, pending: &str) -> serde_json::Value {
+        let stages: Vec<serde_json::Value> = self
+            .folder_stages(Some(pending))
+            .iter()
+            .map(|s| {
+                serde_json::json!({
+                    "stage": s.stage, "seconds": s.seconds, "produced_at": s.produced_at,
+                    "fingerprint": s.fingerprint, "outputs": s.outputs, "notes": s.notes,
+                    "stale": s.stale,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "tool": tool_json(),
+            "pipeline_files": self.pipeline_files,
+            "stages": stages,
+        })
+    }
+
+    /// Write `manifest.json` of the stages so far, leaving out `pending`, a stage about to run
+    /// that shows the manifest (the report).
+    pub fn write_manifest_before(&self, pending: &str) -> Result<(), PipelineError> {
+        self.write_manifest_of(Some(pending))
+    }
+
+    /// Write `manifest.json` of the folder's stages.
+    pub fn write_manifest(&self) -> Result<(), PipelineError> {
+        self.write_manifest_of(None)
+    }
+
+    fn write_manifest_of(&self, pending: Option<&str>) -> Result<(), PipelineError> {
         let manifest = serde_json::json!({
-            "tool": { "name": env!("CARGO_PKG_NAME"), "version": env!("CARGO_PKG_VERSION"), "build_id": env!("FSM_BUILD_ID") },
+            "tool": tool_json(),
             "pipeline_file": self.source.display().to_string(),
+            "pipeline_sha256": self.pipeline_files.first().map(|f| f.sha256.clone()),
+            "pipeline_files": self.pipeline_files,
+            "started": self.started_iso,
+            "finished": now_iso(),
             "started_unix_s": self.started,
             "finished_unix_s": unix_now(),
             "settings": self.pipeline_json,
-            "stages": self.reports,
+            "stages": self.folder_stages(pending),
         });
         let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
         crate::table::write_text(self.out.join(MANIFEST_FILE), &text)?;
-        Ok(self.reports)
+        Ok(())
+    }
+
+    /// Write `manifest.json`, make the run's folder the output folder (a run opened with
+    /// [`Run::open`]) and return the stage reports of this run.
+    pub fn finish(self) -> Result<Vec<StageReport>, PipelineError> {
+        self.write_manifest()?;
+        let Run { tx, reports, .. } = self;
+        if let Some(tx) = tx {
+            tx.commit()?;
+        }
+        Ok(reports)
     }
 }
 
-fn unix_now() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0)
+fn tool_json() -> serde_json::Value {
+    let commit = option_env!("FSM_GIT_COMMIT").filter(|c| !c.is_empty());
+    serde_json::json!({
+        "name": env!("CARGO_PKG_NAME"),
+        "version": env!("CARGO_PKG_VERSION"),
+        "build_id": env!("FSM_BUILD_ID"),
+        "git_commit": commit,
+        "git_dirty": commit.map(|_| option_env!("FSM_GIT_DIRTY") == Some("1")),
+    })
 }
 
 fn hex(bytes: &[u8]) -> String {

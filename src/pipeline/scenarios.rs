@@ -103,14 +103,16 @@ pub fn run_scenarios(
 ) -> Result<Vec<StageReport>, PipelineError> {
     let mut reports = Vec::new();
     let base_inputs = harm_inputs_in(run.out_dir());
-    for s in load_scenarios(p)? {
+    let scenarios = load_scenarios(p)?;
+    let names: Vec<String> = scenarios.iter().map(|s| s.name.clone()).collect();
+    for s in scenarios {
         let rel = format!("{SCENARIOS_DIR}/{}", s.name);
         let dir: PathBuf = run.out_dir().join(&rel);
         let stats = changes_statistics(p, &s);
         let physics = changes_physics(p, &s);
         let mut inputs = base_inputs.clone();
         if stats || physics {
-            let mut sub = Run::open_in(&s, dir.clone(), opts)?;
+            let mut sub = run.sub_run(&s, &rel, opts)?;
             let mut sub_reports = Vec::new();
             if stats {
                 // Statistics read the simulated delta-Vs: give them the baseline's unless re-simulated.
@@ -208,7 +210,26 @@ pub fn run_scenarios(
         })?;
         reports.push(r);
     }
+    remove_other_scenarios(run.out_dir(), &names)?;
     Ok(reports)
+}
+
+/// Remove the folders of scenarios no longer listed, so the run's folder holds this run only.
+fn remove_other_scenarios(out: &std::path::Path, names: &[String]) -> Result<(), PipelineError> {
+    let dir = out.join(SCENARIOS_DIR);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() && !names.contains(&name) {
+            std::fs::remove_dir_all(e.path()).map_err(|source| PipelineError::Io {
+                path: e.path(),
+                source,
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// The baseline harm table sits beside the baseline's harm vectors.

@@ -40,6 +40,10 @@ pub struct InputSettings {
     pub raw: PathBuf,
     /// Write the synthetic sample into `raw` when the folder does not exist (the embedded default).
     pub synthesize_if_missing: bool,
+    /// Accident years that may have no data (tables with a header only, or no in-scope
+    /// occupant). Any other empty year is an error; annual figures are then averaged over the
+    /// years that have data, and the run says so.
+    pub allow_empty_years: Vec<u16>,
 }
 
 impl Default for InputSettings {
@@ -47,6 +51,7 @@ impl Default for InputSettings {
         InputSettings {
             raw: PathBuf::from("../raw/sample"),
             synthesize_if_missing: false,
+            allow_empty_years: Vec::new(),
         }
     }
 }
@@ -176,6 +181,14 @@ impl Pipeline {
             path: path.to_path_buf(),
             message: with_suggestion(e.to_string()),
         })
+    }
+
+    /// The pipeline file and its `base` chain, nearest first (for the manifest's hashes).
+    pub fn files(&self) -> Vec<PathBuf> {
+        match own_tables(&self.source) {
+            Ok(chain) if !chain.is_empty() => chain.into_iter().map(|(f, _)| f).collect(),
+            _ => vec![self.source.clone()],
+        }
     }
 
     /// Resolve a path written in the pipeline file.

@@ -89,17 +89,31 @@ fn is_pdf_figure(f: &str) -> bool {
 pub fn ledger(doc: &mut Document, src: &Sources) {
     doc.h(2, "Row ledger");
     doc.p(
-        "Every input row of every table and year: kept, excluded by a named rule, or quarantined.",
+        "Every input row of every table and year: kept, excluded by a named rule, or quarantined; \
+         every value set unknown, by field and reason; every line of the text files.",
     );
     match src.table(files::LEDGER) {
-        Ok(df) => doc.table(render(&df, "ledger.parquet", 500)),
+        Ok(df) => doc.table(render(&df, "ledger.parquet", 800)),
         Err(e) => doc.note(format!("No row ledger: {e}")),
     }
     match src.table(files::QUARANTINE) {
-        Ok(df) => doc.p(format!(
-            "{} rows are quarantined (quarantine.parquet).",
-            df.height()
-        )),
+        Ok(df) => {
+            let action = df.column("action").ok().and_then(|c| c.str().ok().cloned());
+            let count = |a: &str| {
+                action
+                    .as_ref()
+                    .map_or(df.height(), |c| c.iter().filter(|v| *v == Some(a)).count())
+            };
+            doc.p(format!(
+                "{} rows are quarantined and {} values set unknown (quarantine.parquet).",
+                count(crate::cds::quarantine::QUARANTINED),
+                if action.is_some() {
+                    count(crate::cds::quarantine::SET_UNKNOWN)
+                } else {
+                    0
+                }
+            ))
+        }
         Err(e) => doc.note(format!("No quarantine table: {e}")),
     }
 }
@@ -125,43 +139,69 @@ pub fn stage_figures(doc: &mut Document, src: &Sources) {
     }
 }
 
+/// The run as its manifest describes it (the report is rendered from the manifest of the run's
+/// other stages, written just before). Only what a cached rerun keeps is shown — each stage's
+/// producing run and duration, not this run's clock or statuses — so a reused report is never
+/// behind the manifest.
 pub fn manifest(doc: &mut Document, src: &Sources) {
     doc.h(2, "Run");
     let Ok(text) = src.text(crate::pipeline::runner::MANIFEST_FILE) else {
-        doc.note("No manifest.json yet (it is written when a run completes).");
+        doc.note("No manifest.json (the report was built outside a run).");
         return;
     };
     let Ok(m) = serde_json::from_str::<serde_json::Value>(&text) else {
         doc.note("manifest.json could not be parsed.");
         return;
     };
-    let tool = format!(
-        "{} {}",
-        m["tool"]["name"].as_str().unwrap_or("?"),
-        m["tool"]["version"].as_str().unwrap_or("?")
-    );
+    let s = |v: &serde_json::Value| v.as_str().unwrap_or("?").to_string();
+    let tool = &m["tool"];
+    let commit = match tool["git_commit"].as_str() {
+        Some(c) if tool["git_dirty"].as_bool() == Some(true) => {
+            format!(", git commit {c} with uncommitted changes")
+        }
+        Some(c) => format!(", git commit {c}"),
+        None => String::new(),
+    };
     doc.p(format!(
-        "Last completed run: pipeline {}, {tool}. Stages (from manifest.json):",
-        m["pipeline_file"].as_str().unwrap_or("?")
+        "{} {} (build {}{commit}); pipeline {} (SHA-256 {}).",
+        s(&tool["name"]),
+        s(&tool["version"]),
+        s(&tool["build_id"]),
+        s(&m["pipeline_file"]),
+        s(&m["pipeline_sha256"]),
     ));
-    let mut t = super::document::Table::new("Stages", &["stage", "status", "seconds", "outputs"]);
-    for s in m["stages"].as_array().into_iter().flatten() {
-        let outs: Vec<String> = s["outputs"]
+    let mut t = super::document::Table::new(
+        "Stages (manifest.json): the run that produced each stage's outputs",
+        &["stage", "produced", "seconds", "outputs"],
+    );
+    let mut notes = Vec::new();
+    for st in m["stages"].as_array().into_iter().flatten() {
+        let outs: Vec<String> = st["outputs"]
             .as_array()
             .into_iter()
             .flatten()
             .map(|o| match o["rows"].as_u64() {
-                Some(r) => format!("{} ({r} rows)", o["path"].as_str().unwrap_or("?")),
-                None => o["path"].as_str().unwrap_or("?").to_string(),
+                Some(r) => format!("{} ({r} rows)", s(&o["path"])),
+                None => s(&o["path"]),
             })
             .collect();
+        let mut produced = st["produced_at"].as_str().unwrap_or("?").to_string();
+        if st["stale"].as_bool() == Some(true) {
+            produced.push_str(" (inputs changed since)");
+        }
         t.row(vec![
-            s["stage"].as_str().unwrap_or("?").into(),
-            s["status"].as_str().unwrap_or("?").into(),
-            format!("{:.2}", s["seconds"].as_f64().unwrap_or(f64::NAN)),
+            s(&st["stage"]),
+            produced,
+            format!("{:.2}", st["seconds"].as_f64().unwrap_or(f64::NAN)),
             outs.join(", "),
         ]);
+        for n in st["notes"].as_array().into_iter().flatten() {
+            notes.push(format!("{}: {}", s(&st["stage"]), s(n)));
+        }
     }
     t.numeric = vec![false, false, true, false];
     doc.table(t);
+    for n in notes {
+        doc.note(n);
+    }
 }
