@@ -7,7 +7,7 @@ fn main() -> std::process::ExitCode {
     match fsm::cmd::dispatch(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", fsm::cmd::render_error(&err));
             std::process::ExitCode::FAILURE
         }
     }

@@ -16,13 +16,13 @@ pub struct IngestArgs {
 
 pub fn run(args: IngestArgs) -> anyhow::Result<()> {
     let p = args.pipeline.load()?;
-    pipeline::prepare_raw(&p)?;
     let opts = RunOptions {
         force: args.force,
         progress: std::io::stderr().is_terminal(),
         no_wait: args.pipeline.no_wait,
     };
     let mut run = Run::open(&p, opts)?;
+    pipeline::prepare_raw(&p)?;
     pipeline::run_ingest(&mut run, &p)?;
     let reports = run.finish()?;
     super::print_summary(&p, &reports);

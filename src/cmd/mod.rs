@@ -26,6 +26,24 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// An error and its causes on one line, `error: context: cause: …`, each cause once: library
+/// errors often show their source in their own message too (`{path}: {source}`), so a cause
+/// already part of the text before it is not repeated.
+pub fn render_error(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let msg = cause.to_string();
+        if msg.is_empty() || text.contains(&msg) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&msg);
+    }
+    text
+}
+
 /// One line per stage: what ran, how long, what it wrote.
 pub(crate) fn print_summary(
     p: &crate::pipeline::Pipeline,
@@ -49,4 +67,25 @@ pub(crate) fn print_summary(
         );
     }
     eprintln!("outputs in {}", p.output_dir().display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file (os error 2)");
+        let e = crate::pipeline::SettingsError::Read {
+            path: "p.toml".into(),
+            source: io,
+        };
+        let text = render_error(&anyhow::Error::new(e).context("loading the pipeline"));
+        assert_eq!(
+            text,
+            "loading the pipeline: cannot read pipeline file p.toml: No such file (os error 2)"
+        );
+        let plain = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(render_error(&plain), "outer: inner");
+    }
 }

@@ -7,6 +7,7 @@ use polars::prelude::*;
 use std::path::PathBuf;
 
 use crate::vehicle::features::FEATURE_CFC;
+use crate::vehicle::simulate::check_speed_kph;
 use crate::vehicle::{
     cfc_filter, pulse_features_with_speed, simulate_barrier, simulate_headon, CrashRun, SimOptions,
     VehicleModel,
@@ -19,11 +20,11 @@ pub struct SimulateArgs {
     /// A second vehicle for a head-on crash (otherwise: rigid barrier).
     #[arg(long, value_name = "TOML")]
     pub partner: Option<PathBuf>,
-    /// Impact speed of the subject, km/h.
-    #[arg(long)]
+    /// Impact speed of the subject, km/h (0–200: the model's range).
+    #[arg(long, allow_negative_numbers = true)]
     pub speed: f64,
-    /// Impact speed of the partner, km/h (default: the subject's).
-    #[arg(long, value_name = "KPH")]
+    /// Impact speed of the partner, km/h, 0–200 (default: the subject's).
+    #[arg(long, value_name = "KPH", allow_negative_numbers = true)]
     pub partner_speed: Option<f64>,
     /// Factor on every spring force of the subject model.
     #[arg(long, default_value_t = 1.0)]
@@ -43,6 +44,11 @@ pub struct SimulateArgs {
 }
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    // Speeds in the unit the user gave them, before any model is read.
+    check_speed_kph("--speed", args.speed).map_err(anyhow::Error::msg)?;
+    if let Some(v) = args.partner_speed {
+        check_speed_kph("--partner-speed", v).map_err(anyhow::Error::msg)?;
+    }
     let subject = VehicleModel::load(&args.vehicle)?.scaled(args.stiffness)?;
     let opts = SimOptions {
         step_s: args.step,

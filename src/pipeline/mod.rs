@@ -238,8 +238,9 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             .map(u16::to_string)
             .collect();
         format!(
-            "annual figures are averaged over the {n_years} accident years with in-scope occupants \
-             ({}); {} had none (allowed by `input.allow_empty_years`)",
+            "annual figures are averaged over {n_years} of the run's {} accident years, those \
+             with in-scope occupants ({}); {} had none (allowed by `input.allow_empty_years`)",
+            p.years.len(),
             Years::new(with_data.clone())
                 .map(|y| y.to_string())
                 .unwrap_or_else(|_| "none".into()),
@@ -495,8 +496,9 @@ fn physics_stages_same_fits(
 
 /// Every stage that exists, in order: ingest, vehicle, stats, harm, the scenarios, the report.
 pub fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, PipelineError> {
-    prepare_raw(p)?;
+    // The output folder first: a bad --out fails before anything is written.
     let mut run = Run::open(p, opts)?;
+    prepare_raw(p)?;
     run_ingest(&mut run, p)?;
     run_vehicle(&mut run, p)?;
     run_stats(&mut run, p)?;

@@ -24,6 +24,9 @@ pub enum SettingsError {
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
+    /// Settings that parse but cannot mean what they say (a section's own validation).
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
     #[error("{path}: base file {base}: {message}")]
     Base {
         path: PathBuf,
@@ -134,7 +137,26 @@ impl Pipeline {
                 })?;
         p.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         p.source = path.to_path_buf();
+        p.validate()?;
         Ok(p)
+    }
+
+    /// Check every section's settings, so a bad value is an error naming this file before any
+    /// stage runs (not a stage failing late without saying which setting).
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let bad = |message: String| SettingsError::Invalid {
+            path: self.source.clone(),
+            message,
+        };
+        self.subset.validate().map_err(|e| bad(e.to_string()))?;
+        self.stats
+            .validate()
+            .map_err(|m| bad(format!("[stats] settings: {m}")))?;
+        self.vehicle
+            .validate(self.grid.n_speeds)
+            .map_err(|e| bad(e.to_string()))?;
+        self.harm.validate().map_err(|e| bad(e.to_string()))?;
+        Ok(())
     }
 
     /// Read a scenario file as a change to the pipeline being run: the keys its own `base`
@@ -172,6 +194,7 @@ impl Pipeline {
         p.base = alone.base;
         p.base_dir = alone.base_dir;
         p.source = alone.source;
+        p.validate()?;
         Ok(p)
     }
 

@@ -101,22 +101,96 @@ impl Serialize for Years {
 
 impl<'de> Deserialize<'de> for Years {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        #[derive(Deserialize)]
-        #[serde(untagged)]
-        enum Raw {
-            Text(String),
-            List(Vec<u16>),
+        d.deserialize_any(YearsVisitor)
+    }
+}
+
+const EXPECTED: &str =
+    "a year selection: text such as \"2005-2011\" or \"2004,2006-2008\", a year, or a list of years";
+
+/// `years` as text, one integer year or a list of integer years; anything else (a fraction, a
+/// table) is an error that says what a year selection is.
+struct YearsVisitor;
+
+fn one_year<E: serde::de::Error>(v: i64) -> Result<u16, E> {
+    u16::try_from(v)
+        .ok()
+        .filter(|y| (1970..=2100).contains(y))
+        .ok_or_else(|| E::custom(format!("{v} is not an accident year (1970-2100)")))
+}
+
+impl<'de> serde::de::Visitor<'de> for YearsVisitor {
+    type Value = Years;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str(EXPECTED)
+    }
+
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Years, E> {
+        v.parse().map_err(E::custom)
+    }
+
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Years, E> {
+        Years::new(vec![one_year(v)?]).map_err(E::custom)
+    }
+
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Years, E> {
+        self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
+    }
+
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Years, E> {
+        Err(E::custom(format!(
+            "`{v}` is not a year (years are whole numbers); expected {EXPECTED}"
+        )))
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Years, A::Error> {
+        use serde::de::Error;
+        let mut out = Vec::new();
+        while let Some(v) = seq.next_element::<toml::Value>()? {
+            match v {
+                toml::Value::Integer(y) => out.push(one_year(y)?),
+                other => {
+                    return Err(A::Error::custom(format!(
+                        "`{other}` in the list of years is not a year (years are whole numbers)"
+                    )))
+                }
+            }
         }
-        match Raw::deserialize(d)? {
-            Raw::Text(t) => t.parse().map_err(serde::de::Error::custom),
-            Raw::List(l) => Years::new(l).map_err(serde::de::Error::custom),
-        }
+        Years::new(out).map_err(|_| A::Error::custom("the list of years is empty"))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn toml_values_that_are_not_year_selections_say_so() {
+        #[derive(Debug, serde::Deserialize)]
+        struct P {
+            #[allow(dead_code)]
+            years: Years,
+        }
+        let err = |t: &str| toml::from_str::<P>(t).unwrap_err().to_string();
+        let e = err("years = 2005.5");
+        assert!(
+            e.contains("`2005.5` is not a year") && !e.contains("untagged"),
+            "{e}"
+        );
+        assert!(err("years = [2005, 2006.5]").contains("`2006.5`"));
+        assert!(err("years = []").contains("empty"));
+        assert!(err("years = 1850").contains("1850 is not an accident year"));
+        assert!(
+            err("years = true").contains("a year selection"),
+            "{}",
+            err("years = true")
+        );
+        let ok: P = toml::from_str("years = 2007").unwrap();
+        assert_eq!(ok.years.as_slice(), &[2007]);
+        let ok: P = toml::from_str("years = [2008, 2005]").unwrap();
+        assert_eq!(ok.years.as_slice(), &[2005, 2008]);
+    }
 
     #[test]
     fn parses_ranges_and_lists() {

@@ -83,8 +83,13 @@ impl VehicleSettings {
                     list.len()
                 ));
             }
-            if let Some(s) = list.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-                return bad(format!("`{key}` has speed {s}: speeds must be positive"));
+            if let Some(s) = list.iter().find(|s| {
+                !(s.is_finite() && **s > 0.0 && super::simulate::SPEED_RANGE_KPH.contains(*s))
+            }) {
+                return bad(format!(
+                    "`{key}` has speed {s} km/h: speeds must be positive and at most {} km/h",
+                    super::simulate::SPEED_RANGE_KPH.end()
+                ));
             }
         }
         for (key, v) in [
@@ -98,6 +103,13 @@ impl VehicleSettings {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("`{key}` = {v} must be positive"));
             }
+        }
+        for (key, v) in [
+            ("figure_barrier_kph", self.figure_barrier_kph),
+            ("figure_headon_kph", self.figure_headon_kph),
+        ] {
+            super::simulate::check_speed_kph(&format!("`{key}` ="), v)
+                .map_err(VehicleError::Settings)?;
         }
         self.sim_options()
             .validate()

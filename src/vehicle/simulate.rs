@@ -342,12 +342,42 @@ enum Setup {
     HeadOn,
 }
 
+/// Impact speeds the model is meant for, km/h, each vehicle's own: its crush curves are
+/// calibrated on barrier tests up to 64 km/h and extrapolated beyond, and at 200 km/h a car's
+/// crush already exceeds its length, so faster "crashes" would be numbers without meaning
+/// (the integrator itself stays energy-consistent far beyond).
+pub const SPEED_RANGE_KPH: std::ops::RangeInclusive<f64> = 0.0..=200.0;
+
+/// A vehicle's impact speed in km/h is in [`SPEED_RANGE_KPH`] (`what` names it in the error).
+pub fn check_speed_kph(what: &str, kph: f64) -> Result<(), String> {
+    if kph.is_finite() && SPEED_RANGE_KPH.contains(&kph) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} {kph} km/h is outside the model's range {}–{} km/h",
+            SPEED_RANGE_KPH.start(),
+            SPEED_RANGE_KPH.end()
+        ))
+    }
+}
+
+fn check_speeds(models: &[&VehicleModel], kph: &[f64]) -> Result<(), VehicleError> {
+    for (m, v) in models.iter().zip(kph) {
+        check_speed_kph("impact speed", *v).map_err(|message| VehicleError::Simulation {
+            model: m.name().to_string(),
+            message,
+        })?;
+    }
+    Ok(())
+}
+
 /// One vehicle into a rigid barrier at `speed_kph`.
 pub fn simulate_barrier(
     model: &VehicleModel,
     speed_kph: f64,
     opts: &SimOptions,
 ) -> Result<CrashRun, VehicleError> {
+    check_speeds(&[model], &[speed_kph])?;
     run(
         vec![Body::new(model, speed_kph / 3.6)],
         Setup::Barrier,
@@ -363,6 +393,7 @@ pub fn simulate_headon(
     speed_b_kph: f64,
     opts: &SimOptions,
 ) -> Result<CrashRun, VehicleError> {
+    check_speeds(&[a, b], &[speed_a_kph, speed_b_kph])?;
     run(
         vec![
             Body::new(a, speed_a_kph / 3.6),

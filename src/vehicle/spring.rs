@@ -112,7 +112,9 @@ pub struct SpringSpec {
     #[serde(default)]
     pub gap_m: f64,
     /// Static loading curve: [crush m, force kN] points from [0, 0], crush increasing; extended
-    /// beyond the last point with the last segment's slope.
+    /// beyond the last point with the last segment's slope. The force may fall between points —
+    /// meant: a crush zone's force drops after it buckles — but the last segment must not fall,
+    /// or the extension would take the force to zero and let the structure crush without limit.
     pub curve: Vec<[f64; 2]>,
     /// Unloading (and reloading) slope, kN/m.
     pub unload_kn_per_m: f64,
@@ -190,6 +192,22 @@ impl Spring {
             .windows(2)
             .map(|w| (w[1][1] - w[0][1]) / (w[1][0] - w[0][0]))
             .collect();
+        // A falling segment inside the curve is buckling and fine (unloading at k_u ≥ every
+        // slope keeps the loading curve above the unloading line, so crush still dissipates);
+        // a falling last segment is extrapolated to zero force.
+        let last = slopes[slopes.len() - 1];
+        if last < 0.0 {
+            return Err(format!(
+                "curve's last segment falls ({last:.1} kN/m, from [{}, {}] to [{}, {}]): the curve is \
+                 extended beyond its last point with that slope, so the force would fall to zero and \
+                 the structure crush without limit; end it with a flat or rising segment (a falling \
+                 segment before the end, a buckling load path, is allowed)",
+                c[c.len() - 2][0],
+                c[c.len() - 2][1],
+                c[c.len() - 1][0],
+                c[c.len() - 1][1]
+            ));
+        }
         let steepest = slopes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if !(spec.unload_kn_per_m.is_finite() && spec.unload_kn_per_m >= steepest) {
             return Err(format!(
@@ -399,5 +417,37 @@ mod tests {
         }
         .validate()
         .is_err());
+    }
+
+    #[test]
+    fn a_buckling_dip_is_allowed_a_falling_tail_is_not() {
+        // Peak, drop after buckling, then a stiffening tail: a real crush-zone shape.
+        let s = Spring::compile(
+            &spec(
+                vec![[0.0, 0.0], [0.1, 200.0], [0.2, 120.0], [0.4, 180.0]],
+                3000.0,
+                0.0,
+            ),
+            &Magnifier::None,
+            1.0,
+        )
+        .unwrap();
+        assert!((s.load(0.15) - 160_000.0).abs() < 1e-6);
+        // Unloading from inside the dip never goes above the loading curve that led there.
+        let st = SpringState {
+            e_max: 0.15,
+            f_max: s.load(0.15),
+        };
+        for k in 0..=15 {
+            let e = 0.01 * k as f64;
+            assert!(s.static_force(&st, e) <= s.load(e) + 1e-9, "e = {e}");
+        }
+        let e = Spring::compile(
+            &spec(vec![[0.0, 0.0], [0.1, 200.0], [0.3, 150.0]], 3000.0, 0.0),
+            &Magnifier::None,
+            1.0,
+        )
+        .unwrap_err();
+        assert!(e.contains("last segment falls"), "{e}");
     }
 }
