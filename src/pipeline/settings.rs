@@ -282,7 +282,11 @@ fn load_table(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table, Sett
     if chain.contains(&canon(&base_path)) {
         return Err(base_err("the chain of `base` files is a cycle".into()));
     }
-    let mut merged = load_table(&base_path, chain)?;
+    // A base that cannot be read is the deriving file's error (it names the base).
+    let mut merged = load_table(&base_path, chain).map_err(|e| match e {
+        SettingsError::Read { source, .. } => base_err(format!("cannot read it: {source}")),
+        other => other,
+    })?;
     merge_into(&mut merged, table);
     merged.insert("base".into(), toml::Value::String(base_rel.to_string()));
     Ok(merged)
