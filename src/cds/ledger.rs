@@ -71,7 +71,21 @@ impl Bucket {
     }
 }
 
+/// (outcome, rule, column) of a ledger row.
 type Key = (String, String, String);
+/// A table's buckets by (year, file).
+type Buckets = BTreeMap<(i32, String), BTreeMap<Key, Bucket>>;
+/// One ledger row before it is written: outcome, rule, column, rows, weighted.
+type Line<'a> = (&'a str, Option<&'a str>, Option<&'a str>, i64, Option<f64>);
+
+/// Per (table, year): rows read, rows accounted, and the weights of each.
+#[derive(Default)]
+struct Balance {
+    read: i64,
+    accounted: i64,
+    w_read: Vec<f64>,
+    w_accounted: Vec<f64>,
+}
 
 fn strs(df: &DataFrame, c: &str) -> Result<Vec<Option<String>>, CdsError> {
     Ok(df
@@ -85,10 +99,7 @@ fn strs(df: &DataFrame, c: &str) -> Result<Vec<Option<String>>, CdsError> {
 
 /// The buckets of one table's row-status frame (columns `year`, `file`, `status`, `rule`,
 /// `RATWGT` and the value-fault columns), by (year, file).
-fn buckets(
-    t: TableKind,
-    df: &DataFrame,
-) -> Result<BTreeMap<(i32, String), BTreeMap<Key, Bucket>>, CdsError> {
+fn buckets(t: TableKind, df: &DataFrame) -> Result<Buckets, CdsError> {
     let year: Vec<Option<i32>> = df.column("year")?.i32()?.iter().collect();
     let file = strs(df, "file")?;
     let status = strs(df, "status")?;
@@ -103,7 +114,7 @@ fn buckets(
         .into_iter()
         .map(|(c, _)| Ok((c, strs(df, &fault_column(c))?)))
         .collect::<Result<_, CdsError>>()?;
-    let mut by: BTreeMap<(i32, String), BTreeMap<Key, Bucket>> = BTreeMap::new();
+    let mut by: Buckets = BTreeMap::new();
     for i in 0..df.height() {
         let e = by
             .entry((
@@ -162,11 +173,10 @@ pub fn table(
                 .filter(|(k, _)| k.0 != SET_UNKNOWN)
                 .flat_map(|(_, b)| b.weights.iter().copied()),
         );
-        let mut lines: Vec<(&str, Option<&str>, Option<&str>, i64, Option<f64>)> =
-            vec![(READ, None, None, status_rows, Some(status_weight)), {
-                let (n, w) = get(KEPT, "", "");
-                (KEPT, None, None, n, Some(w))
-            }];
+        let mut lines: Vec<Line> = vec![(READ, None, None, status_rows, Some(status_weight)), {
+            let (n, w) = get(KEPT, "", "");
+            (KEPT, None, None, n, Some(w))
+        }];
         for r in rules(f.table) {
             let (n, w) = get(EXCLUDED, r, "");
             lines.push((EXCLUDED, Some(r), None, n, Some(w)));
@@ -232,7 +242,7 @@ pub fn check_balance(ledger: &DataFrame) -> Result<(), CdsError> {
     let r = ledger.column("rule")?.str()?.clone();
     let n = ledger.column("rows")?.i64()?.clone();
     let w = ledger.column("weighted")?.f64()?.clone();
-    let mut sums: BTreeMap<(String, i32), (i64, i64, Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    let mut sums: BTreeMap<(String, i32), Balance> = BTreeMap::new();
     // per file: (lines, Σ line, record lines, read)
     let mut files: BTreeMap<String, (Option<i64>, i64, Option<i64>, i64)> = BTreeMap::new();
     for i in 0..ledger.height() {
@@ -248,13 +258,13 @@ pub fn check_balance(ledger: &DataFrame) -> Result<(), CdsError> {
             .or_default();
         match o.get(i) {
             Some(READ) => {
-                e.0 += rows;
-                e.2.push(wt);
+                e.read += rows;
+                e.w_read.push(wt);
                 fe.3 += rows;
             }
             Some(KEPT) | Some(EXCLUDED) | Some(QUARANTINED) => {
-                e.1 += rows;
-                e.3.push(wt);
+                e.accounted += rows;
+                e.w_accounted.push(wt);
             }
             Some(LINES) => fe.0 = Some(rows),
             Some(LINE) => {
@@ -266,14 +276,14 @@ pub fn check_balance(ledger: &DataFrame) -> Result<(), CdsError> {
             _ => {}
         }
     }
-    for ((table, year), (read, acc, wr, wa)) in sums {
-        let (wr, wa) = (stable_sum(wr), stable_sum(wa));
-        if read != acc || (wr - wa).abs() > 1e-6 * wr.abs().max(1.0) {
+    for ((table, year), b) in sums {
+        let (wr, wa) = (stable_sum(b.w_read), stable_sum(b.w_accounted));
+        if b.read != b.accounted || (wr - wa).abs() > 1e-6 * wr.abs().max(1.0) {
             return Err(CdsError::Unbalanced {
                 table,
                 year,
-                read,
-                accounted: acc,
+                read: b.read,
+                accounted: b.accounted,
             });
         }
     }

@@ -284,10 +284,8 @@ fn link_tree(from: &Path, to: &Path) -> Result<(), PipelineError> {
             std::os::unix::fs::symlink(&target, &dest).map_err(io(&dest))?;
             #[cfg(not(unix))]
             std::fs::copy(&src, &dest).map_err(io(&dest))?;
-        } else if name != READY {
-            if std::fs::hard_link(&src, &dest).is_err() {
-                std::fs::copy(&src, &dest).map_err(io(&dest))?;
-            }
+        } else if name != READY && std::fs::hard_link(&src, &dest).is_err() {
+            std::fs::copy(&src, &dest).map_err(io(&dest))?;
         }
     }
     Ok(())

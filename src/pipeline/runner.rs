@@ -395,11 +395,12 @@ impl Run {
     }
 
     /// A path for the manifest: relative to the run's top folder when inside it (the staging
-    /// folder's name is never recorded).
+    /// folder's name is never recorded), absolute otherwise.
     fn relative(&self, p: &Path) -> String {
-        p.strip_prefix(&self.root)
+        let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        abs.strip_prefix(&self.root)
             .map(|r| r.display().to_string())
-            .unwrap_or_else(|_| p.display().to_string())
+            .unwrap_or_else(|_| abs.display().to_string())
     }
 
     fn save_state(&self) -> Result<(), PipelineError> {
