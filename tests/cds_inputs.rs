@@ -453,3 +453,197 @@ fn occupants_schema_is_the_agreed_one() {
     ok("belt", Belt::ALL.iter().map(|l| l.as_str()).collect());
     ok("airbag", Airbag::ALL.iter().map(|l| l.as_str()).collect());
 }
+
+/// The corpus's small valid tables of 2005 (tests/bad_inputs/base/raw), copied to `dir`.
+fn base_tables(dir: &Path) {
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_inputs/base/raw");
+    for f in ["gv2005.csv", "ve2005.csv", "oa2005.csv"] {
+        std::fs::copy(base.join(f), dir.join(f)).unwrap();
+    }
+}
+
+#[test]
+fn an_implausible_delta_v_is_unknown_and_keeps_the_vehicle_and_its_occupants() {
+    let d = tempfile::tempdir().unwrap();
+    base_tables(d.path());
+    let before = ingest(d.path(), &[2005]).unwrap();
+    // Vehicle (2, 1, 1) has two in-scope occupants; a line break inside a quoted field of the
+    // first record moves the faulty record to physical line 4.
+    let gv = d.path().join("gv2005.csv");
+    let text = std::fs::read_to_string(&gv)
+        .unwrap()
+        .replacen("\"1\",2,1,1,4,32,", "\"1\",2,1,1,4,166,", 1)
+        .replacen("\"  1S\"", "\" \n1S\"", 1);
+    std::fs::write(&gv, text).unwrap();
+    let t = ingest(d.path(), &[2005]).unwrap();
+    assert_eq!(t.occupants.height(), before.occupants.height());
+    let occ = t
+        .occupants
+        .clone()
+        .lazy()
+        .filter(col("psu").eq(lit(2)).and(col("caseno").eq(lit(1))))
+        .collect()
+        .unwrap();
+    assert_eq!(occ.height(), 2);
+    assert_eq!(occ.column("delta_v_kph").unwrap().null_count(), 2);
+    assert!(strs(&occ, "delta_v_kph_missing")
+        .iter()
+        .all(|v| v == "rejected"));
+    // Named in the quarantine (kept row), counted in the ledger for its field and reason.
+    let q = &t.quarantine;
+    assert_eq!(q.height(), 1, "{q}");
+    assert_eq!(strs(q, "action"), ["set_unknown"]);
+    assert_eq!(strs(q, "column"), ["DVTOTAL"]);
+    assert_eq!(strs(q, "reason"), ["out_of_range"]);
+    assert_eq!(strs(q, "value"), ["166"]);
+    assert_eq!(q.column("line").unwrap().i64().unwrap().get(0), Some(2));
+    let l = t
+        .ledger
+        .clone()
+        .lazy()
+        .filter(
+            col("outcome")
+                .eq(lit("set_unknown"))
+                .and(col("column").eq(lit("DVTOTAL")))
+                .and(col("rule").eq(lit("out_of_range"))),
+        )
+        .collect()
+        .unwrap();
+    assert_eq!(l.column("rows").unwrap().i64().unwrap().get(0), Some(1));
+    assert_eq!(
+        l.column("weighted").unwrap().f64().unwrap().get(0),
+        Some(120.5)
+    );
+    // The line break is a continuation line of the first record.
+    let lines = |rule: &str| -> i64 {
+        t.ledger
+            .clone()
+            .lazy()
+            .filter(
+                col("table")
+                    .eq(lit("gv"))
+                    .and(col("outcome").eq(lit("line")))
+                    .and(col("rule").eq(lit(rule))),
+            )
+            .collect()
+            .unwrap()
+            .column("rows")
+            .unwrap()
+            .i64()
+            .unwrap()
+            .get(0)
+            .unwrap()
+    };
+    assert_eq!(
+        (lines("header"), lines("record"), lines("continuation")),
+        (1, 5, 1)
+    );
+    // A bad value in the next record is reported on its physical line, 4.
+    let gv_text = std::fs::read_to_string(&gv).unwrap().replacen(
+        "\"2\",2,2,1,4,41,0,",
+        "\"2\",2,2,1,4,41,X,",
+        1,
+    );
+    std::fs::write(&gv, gv_text).unwrap();
+    let t = ingest(d.path(), &[2005]).unwrap();
+    let q = &t.quarantine;
+    let lines: Vec<i64> = q
+        .column("line")
+        .unwrap()
+        .i64()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert_eq!(lines, [2, 4], "{q}");
+    assert_eq!(strs(q, "column"), ["DVTOTAL", "DVEST"]);
+}
+
+#[test]
+fn an_allowed_empty_year_is_left_out_of_the_annual_figures_and_said_so() {
+    use fsm::pipeline::{self, Pipeline, Run, RunOptions};
+    let d = tempfile::tempdir().unwrap();
+    let raw = d.path().join("raw");
+    std::fs::create_dir_all(&raw).unwrap();
+    base_tables(&raw);
+    for t in ["gv", "ve", "oa"] {
+        let text = std::fs::read_to_string(raw.join(format!("{t}2005.csv"))).unwrap();
+        let header = text.lines().next().unwrap();
+        std::fs::write(raw.join(format!("{t}2006.csv")), format!("{header}\n")).unwrap();
+    }
+    let write = |allow: &str| {
+        let p = d.path().join("p.toml");
+        std::fs::write(
+            &p,
+            format!("name = \"e\"\nyears = \"2005-2006\"\noutput = \"out\"\n[input]\nraw = \"raw\"\n{allow}"),
+        )
+        .unwrap();
+        Pipeline::load(&p).unwrap()
+    };
+    // Not allowed: an error naming the empty file.
+    let p = write("");
+    let mut run = Run::open(&p, RunOptions::default()).unwrap();
+    let e = pipeline::run_ingest(&mut run, &p).unwrap_err().to_string();
+    assert!(
+        e.contains("gv2006.csv") && e.contains("no data rows"),
+        "{e}"
+    );
+    drop(run);
+    // Allowed: annual figures over the one year with data, with a note.
+    let p = write("allow_empty_years = [2006]\n");
+    let mut run = Run::open(&p, RunOptions::default()).unwrap();
+    let ing = pipeline::run_ingest(&mut run, &p).unwrap();
+    assert!(ing.notes.is_empty());
+    let st = pipeline::run_stats(&mut run, &p).unwrap();
+    assert_eq!(st.notes.len(), 1);
+    assert!(
+        st.notes[0].contains("1 of the run's 2 accident years") && st.notes[0].contains("2006"),
+        "{:?}",
+        st.notes
+    );
+    let out = run.out_dir().to_path_buf();
+    let occ = fsm::table::read_parquet(out.join("occupants.parquet")).unwrap();
+    let total: f64 = occ.column("ratwgt").unwrap().f64().unwrap().sum().unwrap();
+    let cw = fsm::table::read_parquet(out.join("case_weights.parquet")).unwrap();
+    let annual: f64 = cw
+        .column("annual_occupants")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .sum()
+        .unwrap();
+    assert!(
+        (annual - total).abs() < 1e-9 * total,
+        "annual {annual} vs Σ ratwgt {total}: divided by the year with data only"
+    );
+    // Every file of the empty year has its ledger rows, zeros.
+    let ledger = fsm::table::read_parquet(out.join("ledger.parquet")).unwrap();
+    let read_2006 = ledger
+        .lazy()
+        .filter(
+            col("year")
+                .eq(lit(2006))
+                .and(col("outcome").eq(lit("read"))),
+        )
+        .collect()
+        .unwrap();
+    assert_eq!(read_2006.height(), 3);
+    assert!(read_2006
+        .column("rows")
+        .unwrap()
+        .i64()
+        .unwrap()
+        .iter()
+        .all(|r| r == Some(0)));
+    run.finish().unwrap();
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(p.output_dir().join("manifest.json")).unwrap())
+            .unwrap();
+    let stats = m["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "stats")
+        .unwrap();
+    assert!(stats["notes"][0].as_str().unwrap().contains("2006"));
+}

@@ -192,11 +192,18 @@ pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
     let checks = value_checks(table);
     let mut exprs = Vec::new();
     for (name, kind) in value_columns(table) {
+        let (vf, vv) = (fault_column(name), fault_value_column(name));
         let mine: Vec<&ValueCheck> = checks.iter().filter(|c| c.column == name).collect();
         if mine.is_empty() {
+            // The value as read only where it did not convert.
+            exprs.push(
+                when(col(vf.as_str()).is_not_null())
+                    .then(col(vv.as_str()))
+                    .otherwise(lit(NULL).cast(DataType::String))
+                    .alias(vv.as_str()),
+            );
             continue;
         }
-        let (vf, vv) = (fault_column(name), fault_value_column(name));
         let already = col(vf.as_str()).is_not_null();
         let mut reason = col(vf.as_str());
         let mut any = lit(false);
@@ -210,9 +217,9 @@ pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
         let fresh = already.clone().not().and(any);
         exprs.push(reason.alias(vf.as_str()));
         exprs.push(
-            when(fresh.clone())
-                .then(text(col(name)))
-                .otherwise(col(vv.as_str()))
+            when(already.clone().or(fresh.clone()))
+                .then(col(vv.as_str()))
+                .otherwise(lit(NULL).cast(DataType::String))
                 .alias(vv.as_str()),
         );
         exprs.push(
@@ -223,11 +230,7 @@ pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
                 .alias(name),
         );
     }
-    if exprs.is_empty() {
-        lf
-    } else {
-        lf.with_columns(exprs)
-    }
+    lf.with_columns(exprs)
 }
 
 /// The fault columns of a table's value columns, for carrying them through the stage.

@@ -6,7 +6,9 @@
 //! column) makes its row unusable: the row keeps its place with the first such column recorded
 //! in [`Q_REASON`] / [`Q_COLUMN`] / [`Q_VALUE`], so the quarantine can name it. Any other value
 //! that does not convert becomes unknown for that field only, with the reason and the value as
-//! read in the row's [`fault_column`] / [`fault_value_column`] (the row is kept). A column in
+//! read in the row's [`fault_column`] / [`fault_value_column`] (the row is kept; the value as
+//! read stays in every row until `quarantine::mark_values` keeps it only where a value was
+//! set unknown). A column in
 //! which *no* value converts is not a bad row but the wrong type of column: an error for the file.
 
 use polars::prelude::*;
@@ -266,19 +268,15 @@ pub fn type_frames(
         if row_cols.contains(&name) {
             continue;
         }
-        let cond = col(format!("__fail_{name}"));
         faults.push(
-            when(cond.clone())
+            when(col(format!("__fail_{name}")))
                 .then(lit(UNPARSEABLE))
                 .otherwise(null_s())
                 .alias(fault_column(name)),
         );
-        faults.push(
-            when(cond)
-                .then(col(format!("__raw_{name}")))
-                .otherwise(null_s())
-                .alias(fault_value_column(name)),
-        );
+        // The value as read, for every row: the range and code checks downstream keep it
+        // where they set the value unknown (`quarantine::mark_values` clears the rest).
+        faults.push(col(format!("__raw_{name}")).alias(fault_value_column(name)));
     }
     for &(name, _) in spec.iter().rev().filter(|(n, _)| row_cols.contains(n)) {
         let cond = col(format!("__fail_{name}"));
