@@ -134,6 +134,16 @@ proptest! {
                     .iter().map(|v| v.unwrap()).collect();
                 prop_assert!(first.windows(2).all(|w| w[0] < w[1]), "{first:?}");
                 prop_assert!(first.iter().all(|&x| x >= 2 && x as u64 <= l.physical));
+                // Lines counted as blank really are: no record is dropped as padding.
+                let lines: Vec<&[u8]> = bytes.split(|c| *c == b'\n').collect();
+                let trailing = lines
+                    .iter()
+                    .rev()
+                    .skip(usize::from(bytes.last() == Some(&b'\n')))
+                    .take(l.blank as usize);
+                for line in trailing {
+                    prop_assert!(line.iter().all(|c| c.is_ascii_whitespace()), "{line:?}");
+                }
             }
             Err(e) => prop_assert!(e.to_string().contains("oa2005.csv"), "{e}"),
         }

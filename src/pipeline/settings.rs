@@ -156,6 +156,19 @@ impl Pipeline {
             .validate(self.grid.n_speeds)
             .map_err(|e| bad(e.to_string()))?;
         self.harm.validate().map_err(|e| bad(e.to_string()))?;
+        let design = &self.occupant.design;
+        for (key, list) in [
+            ("barrier_speeds_kph", &design.barrier_speeds_kph),
+            ("headon_speeds_kph", &design.headon_speeds_kph),
+        ] {
+            for &v in list.iter() {
+                crate::vehicle::simulate::check_speed_kph(
+                    &format!("[occupant.design] `{key}` has speed"),
+                    v,
+                )
+                .map_err(bad)?;
+            }
+        }
         Ok(())
     }
 

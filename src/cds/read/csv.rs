@@ -385,6 +385,47 @@ mod tests {
     }
 
     #[test]
+    fn every_line_is_accounted_for_and_a_last_line_without_newline_is_read() {
+        // Cut right after a comma: the record is read, its last field empty.
+        let l = layout(b"A,B\n1,2\n3,").unwrap();
+        assert_eq!(l.record_lines, vec![2, 3]);
+        assert_eq!(l.fields[1].last().map(|&(a, b)| b - a), Some(0));
+        assert_eq!(
+            l.lines,
+            LineCounts {
+                physical: 3,
+                header: 1,
+                records: 2,
+                continuation: 0,
+                blank: 0
+            }
+        );
+        // Quoted line breaks in the header and a record, CRLF endings, blank lines at the end.
+        let l = layout(b"\"A\nx\",B\r\n1,\"a\r\nb\"\r\n2,3\r\n\r\n  \n").unwrap();
+        assert_eq!(l.record_lines, vec![3, 5]);
+        assert_eq!(
+            (l.lines.physical, l.lines.header, l.lines.records),
+            (7, 2, 2)
+        );
+        assert_eq!((l.lines.continuation, l.lines.blank), (1, 2));
+        assert!(l.lines.balances());
+        // Whitespace without a newline at the end is a blank line, not a record.
+        let l = layout(b"A,B\n1,2\n   ").unwrap();
+        assert_eq!((l.lines.records, l.lines.blank), (1, 1));
+        assert!(matches!(
+            layout(b""),
+            Err(CdsError::EmptyFile { bytes: 0, .. })
+        ));
+    }
+
+    #[test]
+    fn locate_skips_escaped_quotes() {
+        // `"a""b"` is one field: the comma after it starts field 2
+        let b = b"A,B,C\n\"a\"\"b\",x,\xff";
+        assert_eq!(locate(b, b.len() - 1), (2, 2));
+    }
+
+    #[test]
     fn locate_counts_fields_outside_quotes() {
         let b = b"A,B,C\n1,\"a,b\",X";
         assert_eq!(locate(b, b.len() - 1), (2, 2));
