@@ -137,6 +137,42 @@ fn the_manifest_describes_the_folder_and_the_report_shows_it() {
     assert_eq!(harm.1, m1["started"].as_str().unwrap());
     common::check_consistent(&out).unwrap();
 
+    // A scenario that no longer re-simulates: what it re-ran in its folder goes with it.
+    assert!(out.join("scenarios/stiff/pulses.parquet").is_file());
+    std::fs::write(
+        dir.join("stiff.toml"),
+        "base = \"small.toml\"\nname = \"stiff\"\n[harm.weights]\nairbag_rate = 1.0\n",
+    )
+    .unwrap();
+    fsm(&["run", "small.toml"], dir);
+    let left: Vec<String> = common::files_under(&out.join("scenarios/stiff"));
+    assert!(
+        !left
+            .iter()
+            .any(|f| f.contains("pulse") || f.ends_with("manifest.json")),
+        "{left:?}"
+    );
+    common::check_consistent(&out).unwrap();
+    // A scenario taken off the list goes too.
+    std::fs::write(
+        dir.join("small.toml"),
+        std::fs::read_to_string(dir.join("small.toml"))
+            .unwrap()
+            .replace(
+                "scenarios = [\"belts.toml\", \"stiff.toml\"]",
+                "scenarios = [\"belts.toml\"]",
+            ),
+    )
+    .unwrap();
+    fsm(&["run", "small.toml"], dir);
+    assert!(!out.join("scenarios/stiff").exists());
+    assert!(manifest(&out)["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|s| s["stage"] != "scenario stiff"));
+    common::check_consistent(&out).unwrap();
+
     // `fsm report` rebuilds the report under the lock; the other stages are kept.
     fsm(&["report", "small.toml"], dir);
     let m4 = manifest(&out);

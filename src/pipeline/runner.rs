@@ -175,6 +175,36 @@ impl Run {
         Self::with(p, out, self.root.clone(), None, opts)
     }
 
+    /// Remove what a [`Run::sub_run`] in `rel` left from an earlier run (its outputs, the copies
+    /// it read there, its manifest and state), when this run has no stages there any more.
+    pub fn remove_sub_run(&self, rel: &str) -> Result<(), PipelineError> {
+        let dir = self.out.join(rel);
+        let Some(state) = std::fs::read(dir.join(STATE_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<State>(&b).ok())
+        else {
+            return Ok(());
+        };
+        let mut doomed: Vec<PathBuf> = vec![dir.join(STATE_FILE), dir.join(MANIFEST_FILE)];
+        for s in state.stages.values() {
+            doomed.extend(s.outputs.iter().map(|o| dir.join(&o.path)));
+            doomed.extend(
+                s.inputs
+                    .iter()
+                    .filter(|i| Path::new(&i.path).starts_with(rel))
+                    .map(|i| self.root.join(&i.path)),
+            );
+        }
+        for p in doomed {
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(source) => return Err(PipelineError::Io { path: p, source }),
+            }
+        }
+        Ok(())
+    }
+
     fn with(
         p: &Pipeline,
         out: PathBuf,

@@ -111,6 +111,10 @@ pub fn run_scenarios(
         let stats = changes_statistics(p, &s);
         let physics = changes_physics(p, &s);
         let mut inputs = base_inputs.clone();
+        if !(stats || physics) {
+            // Nothing re-runs for it now: what an earlier version of it re-ran there goes.
+            run.remove_sub_run(&rel)?;
+        }
         if stats || physics {
             let mut sub = run.sub_run(&s, &rel, opts)?;
             let mut sub_reports = Vec::new();
