@@ -341,7 +341,7 @@ impl Run {
         let report = StageReport {
             stage: name.to_string(),
             status: "ran".into(),
-            seconds: t0.elapsed().as_secs_f64(),
+            seconds: microseconds(t0.elapsed().as_secs_f64()),
             produced_at: Some(self.started_iso.clone()),
             fingerprint,
             inputs,
@@ -526,6 +526,13 @@ impl Run {
     }
 }
 
+/// A duration rounded to microseconds: a short decimal, which JSON reads back to the same
+/// `f64` (serde_json's parser can be an ulp off on long ones), so a cached stage's recorded
+/// time is the same number in every manifest and in the report's fingerprint.
+fn microseconds(s: f64) -> f64 {
+    (s * 1e6).round() / 1e6
+}
+
 fn tool_json() -> serde_json::Value {
     let commit = option_env!("FSM_GIT_COMMIT").filter(|c| !c.is_empty());
     serde_json::json!({
@@ -553,4 +560,20 @@ pub fn file_entry(path: &Path, rows: Option<usize>) -> Result<FileEntry, Pipelin
         bytes: bytes.len() as u64,
         rows,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recorded_durations_survive_json() {
+        let mut x = 0.000_123_456_789_f64;
+        for _ in 0..2000 {
+            let s = microseconds(x);
+            let back: f64 = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+            assert_eq!(back.to_bits(), s.to_bits(), "{x}");
+            x = x * 1.013 + 0.000_7;
+        }
+    }
 }
