@@ -310,7 +310,10 @@ mod tests {
         assert_eq!(g.crash_configs().len(), 6);
         let cases = g.cases();
         assert_eq!(cases.len(), 1008);
-        assert_eq!(GridLevels::default().cases().len(), 6 * 10 * 2 * 3 * 2 * 2 * 3);
+        assert_eq!(
+            GridLevels::default().cases().len(),
+            6 * 10 * 2 * 3 * 2 * 2 * 3
+        );
         assert_eq!(AgeBand::of_years(34), AgeBand::Young);
         assert_eq!(AgeBand::of_years(35), AgeBand::Middle);
         assert_eq!(AgeBand::of_years(97), AgeBand::Older);

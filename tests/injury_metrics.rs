@@ -183,10 +183,15 @@ proptest! {
     fn every_probability_vector_is_non_negative_and_sums_to_one(
         hic_value in prop_oneof![0.0f64..5000.0, 0.0f64..1e7, Just(0.0)],
         cti_value in prop_oneof![0.0f64..4.0, 0.0f64..1e4, Just(0.0)],
+        femur_value in prop_oneof![0.0f64..30.0, 0.0f64..1e4, Just(0.0)],
     ) {
         let f = RiskCurveFile::embedded();
         for set in &f.set {
-            let x = match set.metric { Metric::Hic => hic_value, Metric::Cti => cti_value };
+            let x = match set.metric {
+                Metric::Hic => hic_value,
+                Metric::Cti => cti_value,
+                Metric::Femur => femur_value,
+            };
             let v = set.ais_vector(x).unwrap();
             prop_assert!(v.iter().all(|p| *p >= 0.0), "{} at {x}: {v:?}", set.name);
             let sum: f64 = v.iter().sum();

@@ -25,7 +25,7 @@ fn occupant_and_injury_stages_cover_every_case() {
         ..Default::default()
     };
     let t = run(&settings, &vs, &grid, &sweep.pulse_features, &base, &bar).unwrap();
-    assert_eq!(t.approx_fits.height(), 48 * 4);
+    assert_eq!(t.approx_fits.height(), 48 * 5);
     assert_eq!(t.occupant_response.height(), grid.cases().len());
     assert!(t.plausibility.height() > 10);
 

@@ -134,10 +134,13 @@ fn planted(n_clusters: usize, seed: u64) -> DataFrame {
             // every age band occurs
             Column::new(
                 "age".into(),
-                (0..n).map(|i| Some(13 + (i * 17 % 70) as i32)).collect::<Vec<_>>(),
+                (0..n)
+                    .map(|i| Some(13 + (i * 17 % 70) as i32))
+                    .collect::<Vec<_>>(),
             ),
             Column::new("mais".into(), mais),
             Column::new("fatal".into(), vec![Some(false); n]),
+            Column::new("crush_extent".into(), vec![Some(2i32); n]),
         ],
     )
     .unwrap()
@@ -369,6 +372,12 @@ fn every_discrete_factor_reproduces_a_direct_weighted_recomputation() {
         .map(|a| a.map(|a| fsm::domain::AgeBand::of_years(a as u8).as_str()))
         .collect();
     ab.with_column(Column::new("age".into(), bands)).unwrap();
+    // age is conditioned on belt: rows of unknown belt are in no cell of it
+    let ab = ab
+        .lazy()
+        .filter(col("belt").is_not_null())
+        .collect()
+        .unwrap();
     let mut checked = 0;
     for (factor, by, target, frame) in [
         ("mode", vec![], "mode", &df),

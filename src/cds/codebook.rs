@@ -60,6 +60,10 @@ pub const MAIS_INJURED_UNKNOWN: i32 = 7;
 pub const DEATH_NOT_FATAL: i32 = 0;
 pub const DEATH_FATAL: RangeInclusive<i32> = 1..=95;
 
+/// VE.EXTENT1 (format EXTENT): the CDC extent zone of the highest-severity impact, 1–9 (the
+/// crush's depth in zones); `.` no CDC, `.U` unknown.
+pub const EXTENT_ZONES: RangeInclusive<i32> = 1..=9;
+
 /// OA.SEX: 1 male, 2 female (not pregnant), 3–6 female pregnant (trimester 1, 2, 3, unknown).
 pub const SEX_CODES: &[i32] = &[1, 2, 3, 4, 5, 6];
 pub const SEX_MALE: i32 = 1;

@@ -243,6 +243,19 @@ pub fn fatal_expr(death: Expr) -> Expr {
         .otherwise(lit(NULL).cast(DataType::Boolean))
 }
 
+/// `occupants.crush_extent`: VE.EXTENT1, the CDC extent zone 1–9 of the highest-severity impact
+/// (how deep the crush reaches), null otherwise (no CDC, unknown).
+pub fn extent_expr(extent: Expr) -> Expr {
+    when(
+        extent
+            .clone()
+            .gt_eq(lit(*cb::EXTENT_ZONES.start()))
+            .and(extent.clone().lt_eq(lit(*cb::EXTENT_ZONES.end()))),
+    )
+    .then(extent)
+    .otherwise(lit(NULL).cast(DataType::Int32))
+}
+
 /// `occupants.dv_est_band`: DVEST 1–5, null otherwise.
 pub fn dv_band_expr(dvest: Expr) -> Expr {
     when(dvest.clone().gt_eq(lit(1)).and(dvest.clone().lt_eq(lit(5))))
@@ -273,6 +286,14 @@ mod tests {
 
     #[test]
     fn death_codes_decode_to_fatal() {
+        let zones = eval(
+            &[Some(0), Some(1), Some(9), Some(10), None],
+            extent_expr(col("x")),
+        );
+        assert_eq!(
+            zones,
+            [None, Some("1".into()), Some("9".into()), None, None]
+        );
         let codes = [
             Some(0),
             Some(1),

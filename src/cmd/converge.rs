@@ -1,10 +1,10 @@
 //! `fsm converge <pipeline.toml> [--raw DIR] [--years …] [--out DIR] [--speeds 7,10,14,20]`: the
 //! speed-grid convergence table of a run already in its output folder (`fsm run` first):
-//! harm totals with the run's own speed grid and with evenly spaced grids of each size, written
-//! to `convergence.parquet` there (the report shows it; rerun `fsm report` after).
+//! harm totals with the run's own speed grid and with evenly spaced grids of each size, as the
+//! run's `convergence` stage (`convergence.parquet`), with the report rebuilt to show it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{convergence, files};
+use crate::pipeline::{self, convergence, files, Output, Run, RunOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct ConvergeArgs {
@@ -30,10 +30,25 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
             );
         }
     }
-    let bar = indicatif::ProgressBar::hidden();
-    let mut table = convergence::convergence(&p, &out, &args.speeds, &bar)?;
-    let path = out.join(files::CONVERGENCE);
-    crate::table::write_parquet(&path, &mut table)?;
+    let opts = RunOptions {
+        progress: false,
+        no_wait: args.pipeline.no_wait,
+        ..RunOptions::default()
+    };
+    let mut run = Run::open(&p, opts)?;
+    let dir = run.out_dir().to_path_buf();
+    let inputs = vec![dir.join(files::OCCUPANTS), dir.join(files::APPROX_FITS)];
+    let settings = (
+        &args.speeds,
+        (&p.grid, &p.vehicle, &p.stats, &p.validation),
+        (&p.injury, &p.harm.field_calibration),
+    );
+    run.stage("convergence", &inputs, &settings, |bar| {
+        let table = convergence::convergence(&p, &dir, &args.speeds, bar)?;
+        Ok(vec![(files::CONVERGENCE.into(), Output::Table(table))])
+    })?;
+    pipeline::finish_with_report(run, &p)?;
+    let table = crate::table::read_parquet(out.join(files::CONVERGENCE))?;
     let grid = table.column("grid")?.str()?.clone();
     let n = table.column("n_speeds")?.i32()?.clone();
     let mais = table.column("mais")?.i32()?.clone();
@@ -53,6 +68,6 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
             100.0 * ge.get(i).unwrap_or_default()
         );
     }
-    println!("wrote {}", path.display());
+    println!("wrote {}", out.join(files::CONVERGENCE).display());
     Ok(())
 }

@@ -21,10 +21,7 @@ use crate::table::Columns;
 pub const CASE_BANDS: &str = "case_bands.parquet";
 pub const FIELD_DOSE: &str = "field_dose.parquet";
 
-/// How far outside the field interval a model share may lie and still count as inside: the
-/// interval ends and the shares are computed in floating point (a share equal to an end must
-/// not flip with rounding).
-pub const INTERVAL_TOLERANCE: f64 = 1e-9;
+use super::validation::INTERVAL_TOLERANCE;
 
 /// One sample's case weights and band fractions, by case id.
 #[derive(Debug, Clone)]

@@ -39,7 +39,11 @@ impl super::DataTable for KthTolerance {
                 ));
             }
         }
-        if let Some(r) = t.size.iter().find(|r| !(r.f50_kn.is_finite() && r.f50_kn > 0.0)) {
+        if let Some(r) = t
+            .size
+            .iter()
+            .find(|r| !(r.f50_kn.is_finite() && r.f50_kn > 0.0))
+        {
             return Err(InjuryError::invalid(
                 path,
                 format!("size `{}`: f50_kn must be positive", r.size),

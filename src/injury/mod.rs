@@ -132,10 +132,10 @@ impl InjurySettings {
             &self.kth_tolerance,
             &self.age_tolerance,
         ]
-            .into_iter()
-            .flatten()
-            .cloned()
-            .collect()
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect()
     }
 }
 

@@ -9,9 +9,9 @@ use crate::injury::DataTable;
 use polars::prelude::*;
 use std::path::Path;
 
-use super::risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 use super::age::AgeTolerance;
 use super::kth::KthTolerance;
+use super::risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 use super::{Combine, CtiTable, HarmWeights, HicMetric, InjuryError, InjurySettings};
 use crate::domain::{AgeBand, Size};
 use crate::table::Columns;
@@ -125,7 +125,9 @@ impl HarmModel {
         };
         let head = self.hic_curves.ais_vector(hic)?;
         let chest = self.cti_curves.ais_vector(cti * chest_factor)?;
-        let kth = self.kth_curves.ais_vector(self.kth.metric(size, femur_kn))?;
+        let kth = self
+            .kth_curves
+            .ais_vector(self.kth.metric(size, femur_kn))?;
         let head_score = self.weights.score(&head);
         let chest_score = self.weights.score(&chest);
         let kth_score = self.weights.score(&kth);
@@ -171,7 +173,10 @@ pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame
     let sizes: Vec<Size> = cols.label("size")?;
     // Tables from before the age band carry none: the curves' own age.
     let ages: Vec<Option<AgeBand>> = if response.column("age").is_ok() {
-        cols.label::<AgeBand>("age")?.into_iter().map(Some).collect()
+        cols.label::<AgeBand>("age")?
+            .into_iter()
+            .map(Some)
+            .collect()
     } else {
         vec![None; response.height()]
     };
@@ -258,6 +263,7 @@ mod tests {
             "size" => ["m50", "f05"],
             "belt" => ["belted", "unbelted"],
             "airbag" => ["available", "unavailable"],
+            "age" => ["13-34", "60+"],
             "hic15" => [hic36[0] * 0.7, hic36[1] * 0.7],
             "hic36" => hic36,
             "chest_g" => chest_g,
@@ -285,7 +291,17 @@ mod tests {
             .collect();
         assert_eq!(gov, vec![Some("head"), Some("chest")]);
         let model = HarmModel::load(&governing).unwrap();
-        let h = model.case(Size::F05, None, 105.0, 150.0, 70.0, 70.0, 0.0).unwrap();
+        let h = model
+            .case(
+                Size::F05,
+                Some(AgeBand::Older),
+                105.0,
+                150.0,
+                70.0,
+                70.0,
+                0.0,
+            )
+            .unwrap();
         // CTI of the 5th female: 70/73 + 70/83
         assert!((h.cti - (70.0 / 73.0 + 70.0 / 83.0)).abs() < 1e-12);
         let cti = out.column("cti").unwrap().f64().unwrap().get(1).unwrap();
@@ -330,7 +346,15 @@ mod tests {
         let out = run(&InjurySettings::default(), &df).unwrap();
         let model = HarmModel::load(&InjurySettings::default()).unwrap();
         let h = model
-            .case(Size::M50, 1500.0 * 0.7, 1500.0, 30.0, 20.0)
+            .case(
+                Size::M50,
+                Some(AgeBand::Young),
+                1500.0 * 0.7,
+                1500.0,
+                30.0,
+                20.0,
+                0.0,
+            )
             .unwrap();
         let want = combine_max(&[h.head, h.chest, h.kth]);
         for (k, w) in want.iter().enumerate() {

@@ -129,13 +129,18 @@ pub fn checks_against(
     let field_runs = match &p.precrash {
         None => None,
         Some(braking) => {
-            let models: Vec<Model> = [(Belted, Bag), (Belted, NoBag), (Unbelted, Bag), (Unbelted, NoBag)]
-                .iter()
-                .map(|&(belt, bag)| {
-                    let c = cfg(Size::M50, belt, bag);
-                    Model::new(p, d.get(c.size), &c).after_precrash(braking)
-                })
-                .collect();
+            let models: Vec<Model> = [
+                (Belted, Bag),
+                (Belted, NoBag),
+                (Unbelted, Bag),
+                (Unbelted, NoBag),
+            ]
+            .iter()
+            .map(|&(belt, bag)| {
+                let c = cfg(Size::M50, belt, bag);
+                Model::new(p, d.get(c.size), &c).after_precrash(braking)
+            })
+            .collect();
             let mut out = Vec::with_capacity(ladder.len());
             for pulse in &ladder {
                 out.push(Restraints {

@@ -390,10 +390,7 @@ impl Model {
         // spine tension pulls the upper torso back and the lower body forward
         let f_spine = self.spine.map_or(0.0, |s| s.force(ub - ul, vb - vl));
         // the seat holds the pelvis back while it slides forward over the cushion
-        let f_seat = self.seat_friction
-            * self.lower_kg
-            * G
-            * (vl / FRICTION_SPEED_MPS).tanh();
+        let f_seat = self.seat_friction * self.lower_kg * G * (vl / FRICTION_SPEED_MPS).tanh();
         let f_body = f(&self.body_contact, s_body, ub, vb, 1.0);
         let f_bag_b = f(&self.bag_body, s_bag_b, ub, vb, bag_e);
         let f_head = f(&self.head_contact, s_head, uh, vh, 1.0);

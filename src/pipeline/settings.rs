@@ -24,6 +24,9 @@ pub enum SettingsError {
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
+    /// Settings that parse but cannot mean what they say (a section's own validation).
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
     #[error("{path}: base file {base}: {message}")]
     Base {
         path: PathBuf,
@@ -40,6 +43,10 @@ pub struct InputSettings {
     pub raw: PathBuf,
     /// Write the synthetic sample into `raw` when the folder does not exist (the embedded default).
     pub synthesize_if_missing: bool,
+    /// Accident years that may have no data (tables with a header only, or no in-scope
+    /// occupant). Any other empty year is an error; annual figures are then averaged over the
+    /// years that have data, and the run says so.
+    pub allow_empty_years: Vec<u16>,
 }
 
 impl Default for InputSettings {
@@ -47,6 +54,7 @@ impl Default for InputSettings {
         InputSettings {
             raw: PathBuf::from("../raw/sample"),
             synthesize_if_missing: false,
+            allow_empty_years: Vec::new(),
         }
     }
 }
@@ -132,7 +140,39 @@ impl Pipeline {
                 })?;
         p.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         p.source = path.to_path_buf();
+        p.validate()?;
         Ok(p)
+    }
+
+    /// Check every section's settings, so a bad value is an error naming this file before any
+    /// stage runs (not a stage failing late without saying which setting).
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let bad = |message: String| SettingsError::Invalid {
+            path: self.source.clone(),
+            message,
+        };
+        self.subset.validate().map_err(|e| bad(e.to_string()))?;
+        self.stats
+            .validate()
+            .map_err(|m| bad(format!("[stats] settings: {m}")))?;
+        self.vehicle
+            .validate(self.grid.n_speeds)
+            .map_err(|e| bad(e.to_string()))?;
+        self.harm.validate().map_err(|e| bad(e.to_string()))?;
+        let design = &self.occupant.design;
+        for (key, list) in [
+            ("barrier_speeds_kph", &design.barrier_speeds_kph),
+            ("headon_speeds_kph", &design.headon_speeds_kph),
+        ] {
+            for &v in list.iter() {
+                crate::vehicle::simulate::check_speed_kph(
+                    &format!("[occupant.design] `{key}` has speed"),
+                    v,
+                )
+                .map_err(bad)?;
+            }
+        }
+        Ok(())
     }
 
     /// Read a scenario file as a change to the pipeline being run: the keys its own `base`
@@ -170,6 +210,7 @@ impl Pipeline {
         p.base = alone.base;
         p.base_dir = alone.base_dir;
         p.source = alone.source;
+        p.validate()?;
         Ok(p)
     }
 
@@ -179,6 +220,14 @@ impl Pipeline {
             path: path.to_path_buf(),
             message: with_suggestion(e.to_string()),
         })
+    }
+
+    /// The pipeline file and its `base` chain, nearest first (for the manifest's hashes).
+    pub fn files(&self) -> Vec<PathBuf> {
+        match own_tables(&self.source) {
+            Ok(chain) if !chain.is_empty() => chain.into_iter().map(|(f, _)| f).collect(),
+            _ => vec![self.source.clone()],
+        }
     }
 
     /// Resolve a path written in the pipeline file.
@@ -249,7 +298,11 @@ fn load_table(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table, Sett
     if chain.contains(&canon(&base_path)) {
         return Err(base_err("the chain of `base` files is a cycle".into()));
     }
-    let mut merged = load_table(&base_path, chain)?;
+    // A base that cannot be read is the deriving file's error (it names the base).
+    let mut merged = load_table(&base_path, chain).map_err(|e| match e {
+        SettingsError::Read { source, .. } => base_err(format!("cannot read it: {source}")),
+        other => other,
+    })?;
     merge_into(&mut merged, table);
     merged.insert("base".into(), toml::Value::String(base_rel.to_string()));
     Ok(merged)

@@ -115,7 +115,7 @@ pub fn speed_factor(
         let r = resolve(occ, vars, &values, usable, s.min_fit_rows);
         let group = given_string(&vars[..r.kept], &values[..r.kept]);
         let g = cache.get_or_fit(group.clone(), |grp| {
-            fit_delta_v(grp, &r.rows, bands, &s.delta_v_families)
+            fit_delta_v(grp, &r.rows, bands, &s.delta_v_families, s.delta_v_missing)
         })?;
         let dist = &g.best().fit.dist;
         let bins = bins_around(&config.iter().map(|d| d.delta_v_kph).collect::<Vec<_>>()).map_err(

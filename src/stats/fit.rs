@@ -87,17 +87,70 @@ pub fn delta_v_value(o: &Occ, bands: &DvBands) -> Option<Value> {
     }
 }
 
-pub fn delta_v_sample(rows: &[&Occ], bands: &DvBands) -> Sample {
-    Sample::new(
-        rows.iter()
-            .filter_map(|o| {
-                delta_v_value(o, bands).map(|value| Obs {
-                    value,
-                    weight: o.weight,
-                })
+/// How the rows without a delta-V stand in the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DeltaVMissing {
+    /// Missing at random: the rows with a delta-V stand for every row of the group.
+    Mar,
+    /// Missing at random given the crush's CDC extent zone (VE.EXTENT1): the rows with a
+    /// delta-V of each extent zone (no zone is a class of its own) are weighted up to every row
+    /// of that zone, so zones whose delta-V is mostly missing count as much as they occur.
+    #[default]
+    MarGivenExtent,
+}
+
+/// The delta-V sample of a group's rows; with [`DeltaVMissing::MarGivenExtent`] each row's
+/// weight is RATWGT × (weight of its extent zone) / (weight of that zone's rows with a value).
+/// A zone without any value gives its weight to all zones alike (the whole sample is scaled up
+/// to the group's weight).
+pub fn delta_v_sample(rows: &[&Occ], bands: &DvBands, missing: DeltaVMissing) -> Sample {
+    let obs: Vec<(Obs, Option<u8>)> = rows
+        .iter()
+        .filter_map(|o| {
+            delta_v_value(o, bands).map(|value| {
+                (
+                    Obs {
+                        value,
+                        weight: o.weight,
+                    },
+                    o.crush_extent,
+                )
             })
-            .collect(),
-    )
+        })
+        .collect();
+    if missing == DeltaVMissing::Mar {
+        return Sample::new(obs.into_iter().map(|(o, _)| o).collect());
+    }
+    let mut all: std::collections::BTreeMap<Option<u8>, f64> = Default::default();
+    let mut known: std::collections::BTreeMap<Option<u8>, f64> = Default::default();
+    for o in rows {
+        *all.entry(o.crush_extent).or_default() += o.weight;
+    }
+    for (ob, e) in &obs {
+        *known.entry(*e).or_default() += ob.weight;
+    }
+    let factor = |e: &Option<u8>| -> f64 {
+        match known.get(e) {
+            Some(k) if *k > 0.0 => all.get(e).copied().unwrap_or(0.0) / k,
+            _ => 1.0,
+        }
+    };
+    let mut out: Vec<Obs> = obs
+        .iter()
+        .map(|(ob, e)| Obs {
+            value: ob.value,
+            weight: ob.weight * factor(e),
+        })
+        .collect();
+    // zones without a value: their weight spread over everything
+    let total: f64 = all.values().sum();
+    let got: f64 = out.iter().map(|o| o.weight).sum();
+    if got > 0.0 {
+        let scale = total / got;
+        out.iter_mut().for_each(|o| o.weight *= scale);
+    }
+    Sample::new(out)
 }
 
 /// One family's fit with its statistics.
@@ -175,11 +228,17 @@ pub fn fit_delta_v(
     rows: &[&Occ],
     bands: &DvBands,
     families: &[Family],
+    missing: DeltaVMissing,
 ) -> Result<GroupFit, String> {
-    let sample = delta_v_sample(rows, bands);
+    let sample = delta_v_sample(rows, bands, missing);
     let total: f64 = rows.iter().map(|o| o.weight).sum();
+    let with_value: f64 = rows
+        .iter()
+        .filter(|o| delta_v_value(o, bands).is_some())
+        .map(|o| o.weight)
+        .sum();
     let unknown_share = if total > 0.0 {
-        1.0 - sample.total_weight / total
+        1.0 - with_value / total
     } else {
         0.0
     };

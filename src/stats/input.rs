@@ -41,6 +41,8 @@ pub struct Occ {
     pub fatal: Option<bool>,
     /// Accident year.
     pub year: u16,
+    /// VE.EXTENT1, the CDC extent zone 1–9 of the vehicle's crush; `None` unknown.
+    pub crush_extent: Option<u8>,
 }
 
 /// Rows plus the cluster list.
@@ -113,6 +115,7 @@ impl Occupants {
         let mais = cols.i64("mais")?;
         let age = cols.i64("age")?;
         let fatal = cols.bool("fatal")?;
+        let extent = cols.i64("crush_extent")?;
 
         let mut cluster_of: HashMap<(i64, i64), usize> = HashMap::new();
         let mut clusters = Vec::new();
@@ -193,6 +196,7 @@ impl Occupants {
                 age,
                 fatal: fatal[i],
                 year: year_u16,
+                crush_extent: extent[i].and_then(|e| u8::try_from(e).ok()),
             });
         }
         Ok(Occupants { rows, clusters })
@@ -243,6 +247,7 @@ pub(crate) mod testdata {
         pub sex: Option<&'static str>,
         pub mais: Option<i32>,
         pub fatal: Option<bool>,
+        pub extent: Option<i32>,
     }
 
     pub fn frame(rows: &[Row]) -> DataFrame {
@@ -267,6 +272,7 @@ pub(crate) mod testdata {
             "age" => vec![Some(30i32); rows.len()],
             "mais" => rows.iter().map(|r| r.mais).collect::<Vec<_>>(),
             "fatal" => rows.iter().map(|r| r.fatal).collect::<Vec<_>>(),
+            "crush_extent" => rows.iter().map(|r| r.extent).collect::<Vec<_>>(),
         )
         .expect("test frame")
     }
@@ -288,6 +294,7 @@ pub(crate) mod testdata {
             sex: Some("male"),
             mais: Some(0),
             fatal: Some(false),
+            extent: Some(2),
         }
     }
 }

@@ -262,6 +262,8 @@ pub struct StatsSettings {
     pub delta_v_source: DeltaVSource,
     /// Which simulated velocity change is a case's severity on the field's delta-V scale.
     pub severity: Severity,
+    /// How the rows without a delta-V enter the delta-V fits.
+    pub delta_v_missing: super::fit::DeltaVMissing,
     /// A named correction of the field delta-V (e.g. WinSMASH against event-data-recorder
     /// delta-V) from the correction table; `none` by default.
     pub delta_v_correction: String,
@@ -295,6 +297,7 @@ impl Default for StatsSettings {
             stature_range_cm: [120.0, 220.0],
             delta_v_source: DeltaVSource::Auto,
             severity: Severity::CrashPhase,
+            delta_v_missing: super::fit::DeltaVMissing::MarGivenExtent,
             delta_v_correction: "none".into(),
             corrections_file: None,
             standin_file: None,

@@ -120,7 +120,7 @@ impl OccPicks {
 const GV_HEADER: &str =
     "\"\",\"BODYTYPE\",\"CASEID\",\"CASENO\",\"DVEST\",\"DVTOTAL\",\"PSU\",\"RATWGT\",\"VEHNO\"";
 const VE_HEADER: &str =
-    "\"\",\"CASEID\",\"CASENO\",\"DOF1\",\"GAD1\",\"OBJCONT1\",\"PSU\",\"RATWGT\",\"VEHNO\"";
+    "\"\",\"CASEID\",\"CASENO\",\"DOF1\",\"EXTENT1\",\"GAD1\",\"OBJCONT1\",\"PSU\",\"RATWGT\",\"VEHNO\"";
 const OA_HEADER: &str = "\"\",\"AGE\",\"BAGAVAIL\",\"CASEID\",\"CASENO\",\"DEATH\",\"HEIGHT\",\"MAIS\",\"MANUSE\",\"OCCNO\",\"PSU\",\"RATWGT\",\"SEATPOS\",\"SEX\",\"VEHNO\"";
 
 fn quoted(token: &str) -> String {
@@ -139,6 +139,11 @@ fn generate_year(t: &SynthTargets, year: u16, s: &SynthSettings) -> [String; 3] 
     let p_psu = Pick::new(&t.psu);
     let p_body = Pick::new(&t.bodytype);
     let p_dof_f = Pick::new(&t.dof1_frontal);
+    let p_extent: BTreeMap<String, Pick> = t
+        .extent_by_dv_band
+        .iter()
+        .map(|(k, v)| (k.clone(), Pick::new(v)))
+        .collect();
     let p_gad_o = Pick::new(&t.gad1_other);
     let p_dof_o = Pick::new(&t.dof1_other);
     let p_fixed = Pick::new(&t.objcont1_fixed);
@@ -278,10 +283,15 @@ fn generate_year(t: &SynthTargets, year: u16, s: &SynthSettings) -> [String; 3] 
                         }
                     }
                 };
+                let extent = p_extent
+                    .get(dv_band(dvtotal))
+                    .or_else(|| p_extent.get("unknown"))
+                    .map_or("NA", |p| p.draw(&mut rng))
+                    .to_string();
                 nv += 1;
                 let _ = writeln!(
                     ve,
-                    "\"{nv}\",{},{caseno},{dof},{},{obj},{psu},{w:.3},{v}",
+                    "\"{nv}\",{},{caseno},{dof},{extent},{},{obj},{psu},{w:.3},{v}",
                     quoted(&caseid),
                     quoted(&gad),
                 );

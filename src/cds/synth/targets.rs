@@ -64,6 +64,8 @@ pub struct SynthTargets {
     pub dvtotal_ln_mean: f64,
     pub dvtotal_ln_sd: f64,
     pub dvest_without_dvtotal: Shares,
+    /// VE.EXTENT1 (CDC extent zone) by delta-V band of the vehicle (as `mais_by_dv_band`).
+    pub extent_by_dv_band: BTreeMap<String, Shares>,
     pub ratwgt_ln_mean: f64,
     pub ratwgt_ln_sd: f64,
     pub occupants_per_vehicle: Shares,
@@ -236,6 +238,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         .map(|v| v.map(str::to_string))
         .collect();
     let (dof, obj) = (ints(&ve, "DOF1")?, ints(&ve, "OBJCONT1")?);
+    let extent = ints(&ve, "EXTENT1")?;
     let mut exterior: HashMap<Veh, (bool, Option<i32>)> = HashMap::new();
     let (mut dof_f, mut gad_o, mut dof_o) = (Counter::new(), Counter::new(), Counter::new());
     for i in 0..vy.len() {
@@ -269,6 +272,15 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             None => dvest.add(token(gde[i])),
         }
         band_of.insert(k, dv_band(gdv[i]));
+    }
+    let mut extent_by_band: BTreeMap<String, Counter> = BTreeMap::new();
+    for (i, e) in extent.iter().enumerate().take(vy.len()) {
+        let k = key(&vy, &vp, &vc, &vn, i);
+        let band = band_of.get(&k).copied().unwrap_or("unknown");
+        extent_by_band
+            .entry(band.to_string())
+            .or_insert_with(Counter::new)
+            .add(token(*e));
     }
     let n_gv = gy.len().max(1) as f64;
     let mut seen_case = std::collections::HashSet::new();
@@ -487,6 +499,10 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         dvtotal_ln_mean: dm,
         dvtotal_ln_sd: ds,
         dvest_without_dvtotal: dvest.shares(),
+        extent_by_dv_band: extent_by_band
+            .iter()
+            .map(|(k, c)| (k.clone(), c.shares()))
+            .collect(),
         ratwgt_ln_mean: wm,
         ratwgt_ln_sd: ws,
         occupants_per_vehicle: occ_per.shares(),
