@@ -37,4 +37,8 @@ pub enum Command {
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Harm totals of a finished run on finer and coarser speed grids.
     Converge(cmd::converge::ConvergeArgs),
+    /// Leave-one-year-out: refit the field calibration without each year, judge it on that year.
+    Loyo(cmd::loyo::LoyoArgs),
+    /// Compare the chest risk-curve sets out of sample (fit years against check years).
+    Curves(cmd::curves::CurvesArgs),
 }

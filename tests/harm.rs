@@ -21,8 +21,17 @@ fn group_filter<'a>(m: &'a str, v: &'a str, w: &'a str) -> impl Fn(&Case) -> boo
     }
 }
 
+/// The shipped calibration without its unsimulated-regions term: these tests check the stage's
+/// sums against loops over the harm vectors as given; the term has its own test below.
+fn physics_only() -> FieldCalibration {
+    FieldCalibration {
+        other_regions: None,
+        ..FieldCalibration::embedded()
+    }
+}
+
 fn run_default(f: &harm_fixture::Fixture) -> harm::HarmTables {
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     harm::run(&HarmSettings::default(), &f.tables(7).inputs(&cal)).unwrap()
 }
 
@@ -191,7 +200,7 @@ fn bad_inputs_are_errors_naming_table_and_place() {
     let f = fixture(5);
     let (cw, hv) = (f.case_weights(), f.harm_vectors());
     let s = HarmSettings::default();
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     let base = f.tables(1);
     let err = |cw: &DataFrame, hv: &DataFrame| {
         let inputs = harm::HarmInputs {
@@ -333,7 +342,7 @@ fn rate_settings_flow_through_the_stage() {
     let f = fixture(7);
     let mut s = HarmSettings::default();
     s.weights.airbag_rate = Some(1.0);
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     let t = harm::run(&s, &f.tables(1).inputs(&cal)).unwrap();
     let bag = t.case_weights.column("airbag").unwrap().str().unwrap();
     let p = t.case_weights.column("p").unwrap().f64().unwrap();
@@ -561,7 +570,7 @@ fn change_table_columns_partition_the_total() {
 #[test]
 fn expected_deaths_are_the_mais_distribution_times_the_calibration_table() {
     let f = fixture(11);
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     let t = harm::run(&HarmSettings::default(), &f.tables(3).inputs(&cal)).unwrap();
     let deaths = t.harm.column("expected_deaths").unwrap().f64().unwrap();
     let map = harm_map(&t.harm);
@@ -598,7 +607,7 @@ fn expected_deaths_are_the_mais_distribution_times_the_calibration_table() {
 #[test]
 fn dose_response_integrates_each_band_over_the_cases_severity_intervals() {
     let f = fixture(12);
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     let t = harm::run(&HarmSettings::default(), &f.tables(4).inputs(&cal)).unwrap();
     let d = &t.dose_response;
     assert_eq!(d.height(), f.field_dose().height());
@@ -664,7 +673,7 @@ fn dose_response_integrates_each_band_over_the_cases_severity_intervals() {
 #[test]
 fn a_rate_scenarios_shift_table_explains_its_change_table() {
     let f = fixture(13);
-    let cal = FieldCalibration::embedded();
+    let cal = physics_only();
     let tables = f.tables(5);
     let base = harm::run(&HarmSettings::default(), &tables.inputs(&cal)).unwrap();
     let mut s = HarmSettings::default();
@@ -700,4 +709,115 @@ fn a_rate_scenarios_shift_table_explains_its_change_table() {
     }
     // Belts lower the fixture's severe levels: the moved occupants are less often MAIS 6.
     assert!(after.get(6).unwrap() < before.get(6).unwrap());
+}
+
+/// The unsimulated regions' term is one more independent region: each case's MAIS vector is
+/// its harm vector combined with P(AIS ≥ k) of the term at the case's band-weighted q (harm
+/// totals), and in a band × belt cell the part of a case in band b carries band b's q (dose
+/// response); both recomputed here by loops.
+#[test]
+fn the_unsimulated_regions_term_joins_as_an_independent_region() {
+    use fsm::field_fit::regions::combine;
+    let f = fixture(3);
+    let cal = FieldCalibration::embedded();
+    let term = cal
+        .other_regions
+        .clone()
+        .expect("the shipped table has the term");
+    let t = harm::run(&HarmSettings::default(), &f.tables(5).inputs(&cal)).unwrap();
+    // totals of all occupants, by level
+    let map = harm_map(&t.harm);
+    let mut want = [0.0; 7];
+    let mut total = 0.0;
+    for ((c, p), sv) in f.cases.iter().zip(&f.p).zip(&f.s) {
+        let fr = f.band_fractions(c);
+        let q: f64 = fr
+            .iter()
+            .enumerate()
+            .map(|(b, fb)| fb * term.q(b, c.belt.as_str()))
+            .sum();
+        let v = combine(&std::array::from_fn(|k| sv[k]), &term.at_least(q));
+        for k in 0..7 {
+            want[k] += p * v[k];
+        }
+        total += p;
+    }
+    for k in 0..7 {
+        let (_, share, _) = map[&(
+            "all".to_string(),
+            "all".to_string(),
+            "all".to_string(),
+            k as i32,
+        )];
+        let share = share.unwrap();
+        assert!(
+            rel_close(share, want[k] / total, 1e-9),
+            "MAIS {k}: {share} vs {}",
+            want[k] / total
+        );
+    }
+    // the term adds serious injury and takes none away
+    let plain = harm::run(
+        &HarmSettings::default(),
+        &f.tables(5).inputs(&physics_only()),
+    )
+    .unwrap();
+    let plain_map = harm_map(&plain.harm);
+    let ge3 = |m: &std::collections::HashMap<_, (f64, Option<f64>, f64)>| -> f64 {
+        (3..7)
+            .map(|k| {
+                m[&("all".to_string(), "all".to_string(), "all".to_string(), k)]
+                    .1
+                    .unwrap()
+            })
+            .sum()
+    };
+    assert!(ge3(&map) > ge3(&plain_map));
+    // a dose-response cell: band b's q on the part of each case in band b
+    let d = &t.dose_response;
+    let s = |c: &str| d.column(c).unwrap().str().unwrap().clone();
+    let (band, belt, outcome, bag, veh) = (
+        s("band"),
+        s("belt"),
+        s("outcome"),
+        s("airbag"),
+        s("vehicle"),
+    );
+    let model = d.column("model_share").unwrap().f64().unwrap();
+    let mut checked = 0;
+    for i in 0..d.height() {
+        let (b, bl, o) = (
+            band.get(i).unwrap(),
+            belt.get(i).unwrap(),
+            outcome.get(i).unwrap(),
+        );
+        if o != "mais3plus" || bag.get(i) != Some("all") || veh.get(i) != Some("all") {
+            continue;
+        }
+        let (mut num, mut den) = (0.0, 0.0);
+        for ((c, p), sv) in f.cases.iter().zip(&f.p).zip(&f.s) {
+            if bl != "all" && c.belt.as_str() != bl {
+                continue;
+            }
+            for (k, fb) in f.band_fractions(c).iter().enumerate() {
+                if b != "all" && BANDS[k] != b {
+                    continue;
+                }
+                let v = combine(
+                    &std::array::from_fn(|m| sv[m]),
+                    &term.at_least(term.q(k, c.belt.as_str())),
+                );
+                num += p * fb * v[3..].iter().sum::<f64>();
+                den += p * fb;
+            }
+        }
+        let got = model.get(i).unwrap();
+        assert!(
+            rel_close(got, num / den, 1e-9),
+            "{b}/{bl}: {got} vs {}",
+            num / den
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 15);
 }

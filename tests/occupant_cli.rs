@@ -162,11 +162,17 @@ fn a_calibration_table_of_ones_own_sets_the_bands() {
     let cal = dir.path().join("cal.toml");
     let shipped = include_str!("../pipelines/tables/occupant_calibration.toml");
     let check = |file: &Path| check_with("--calibration", file);
-    // the shipped table as a file: every check passes
+    // the shipped table as a file: every check passes but the declared misses
     std::fs::write(&cal, shipped).unwrap();
     let out = check(&cal);
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).starts_with("0 of "));
+    let declared = shipped.matches("\nknown_miss = ").count();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with(&format!("{declared} of "))
+            && err.contains(&format!("({declared} of them known misses")),
+        "{err}"
+    );
     // the driver's bagged HIC36 band moved to 100-200: that check (alone) now fails
     let moved = shipped.replacen(
         "[targets.driver_bag_hic36]\nlow = 660.0\nhigh = 690.0",
@@ -178,8 +184,16 @@ fn a_calibration_table_of_ones_own_sets_the_bands() {
     let out = check(&cal);
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
+    // a miss not declared in the table ends its row with a bare "no"
     let failing: Vec<&str> = stdout.lines().filter(|l| l.ends_with("**no** |")).collect();
     assert_eq!(failing.len(), 1, "{stdout}");
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.contains("**no** (known miss:"))
+            .count(),
+        declared
+    );
     assert!(failing[0].contains("hic36") && failing[0].contains("100–200"));
     // an unknown knob
     std::fs::write(

@@ -1,14 +1,16 @@
 //! `fsm calibrate <pipeline.toml> [--raw DIR] [--fit-years YEARS] [--out FILE]`: fit the
-//! field-fitted quantities (today P(death | MAIS, delta-V band)) on the fit years only and write
-//! the table every run applies unchanged (`[harm] field_calibration`, by default
-//! `pipelines/tables/field_calibration.toml` beside the pipeline file).
+//! field-fitted quantities (P(death | MAIS, delta-V band) and the unsimulated regions' term) on
+//! the fit years only and write the table every run applies unchanged (`[harm]
+//! field_calibration`, by default `pipelines/tables/field_calibration.toml` beside the pipeline
+//! file).
 
 use anyhow::Context;
 use indicatif::ProgressBar;
 use std::path::PathBuf;
 
-use crate::field_fit;
-use crate::pipeline::{Pipeline, Years};
+use std::io::IsTerminal;
+
+use crate::pipeline::{calibration, Pipeline, Years};
 
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
@@ -43,13 +45,25 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     crate::pipeline::prepare_raw(&p)?;
     let raw = p.raw_dir();
     let files = crate::cds::input_files(&raw, fit_years.as_slice())?;
-    let bar = ProgressBar::hidden();
-    let t = crate::cds::ingest(&raw, fit_years.as_slice(), &p.subset, &bar)?;
-    let dvest = match &p.stats.dvest_bands_file {
-        Some(f) => crate::stats::fit::DvBands::load(&p.resolve(f)).map_err(anyhow::Error::msg)?,
-        None => crate::stats::fit::DvBands::embedded(),
+    let t = crate::cds::ingest(
+        &raw,
+        fit_years.as_slice(),
+        &p.subset,
+        &ProgressBar::hidden(),
+    )?;
+    // The physics does not depend on the accident years: vehicle sweep, occupant functions and
+    // injury as a run computes them.
+    let bar = if std::io::stderr().is_terminal() {
+        let b = ProgressBar::new_spinner();
+        b.set_message("physics: vehicle sweep, occupant functions, injury");
+        b.enable_steady_tick(std::time::Duration::from_millis(120));
+        b
+    } else {
+        ProgressBar::hidden()
     };
-    let cal = field_fit::fit(&t.occupants, &fit_years, &files, &p.validation, &dvest)?;
+    let physics = calibration::Physics::compute(&p, &bar)?;
+    bar.finish_and_clear();
+    let cal = calibration::fit(&p, &t.occupants, &physics, &fit_years, &files)?;
     let out = match (&args.out, &p.harm.field_calibration) {
         (Some(o), _) => cwd.join(o),
         (None, Some(f)) => p.resolve(f),
@@ -99,6 +113,27 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         "(deaths/rows; * = pooled over bands, fewer than {} rows)",
         cal.death.min_rows
     );
+    if let Some(r) = &cal.other_regions {
+        println!(
+            "\nUnsimulated regions: P(serious injury) by delta-V band and belt (field / physics MAIS 3+, rows):"
+        );
+        for c in &r.cell {
+            println!(
+                "{:>8} {:>9}  q {:.4}  (field {:.4} / physics {:.4}, {} rows){}",
+                c.band,
+                c.belt,
+                c.q,
+                c.field_share,
+                c.physics_share,
+                c.field_rows,
+                if c.pooled { " pooled over belts" } else { "" }
+            );
+        }
+        println!(
+            "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries: {:.3}, {:.3}, {:.3}",
+            r.given_serious[0], r.given_serious[1], r.given_serious[2]
+        );
+    }
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -95,7 +95,11 @@ pub fn checks_markdown(checks: &[Check]) -> String {
             c.surrogate,
             target,
             c.source,
-            if c.pass { "yes" } else { "**no**" }
+            match (c.pass, &c.known_miss) {
+                (true, _) => "yes".to_string(),
+                (false, None) => "**no**".to_string(),
+                (false, Some(why)) => format!("**no** (known miss: {why})"),
+            }
         ));
     }
     s
@@ -127,7 +131,14 @@ fn check_table(
     let checks = calibrate::checks_against(&params, &DummyTable::embedded(), &pulses, cal)?;
     print!("{}", checks_markdown(&checks));
     let failed = checks.iter().filter(|c| !c.pass).count();
-    eprintln!("{failed} of {} checks outside their target", checks.len());
+    let known = checks
+        .iter()
+        .filter(|c| !c.pass && c.known_miss.is_some())
+        .count();
+    eprintln!(
+        "{failed} of {} checks outside their target ({known} of them known misses the calibration table declares)",
+        checks.len()
+    );
     Ok(())
 }
 

@@ -3,9 +3,11 @@
 
 pub mod calibrate;
 pub mod converge;
+pub mod curves;
 pub mod extract;
 pub mod fit_occupant;
 pub mod ingest;
+pub mod loyo;
 pub mod metrics;
 pub mod pipeline_args;
 pub mod report;
@@ -27,6 +29,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Report(a) => report::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Converge(a) => converge::run(a),
+        Command::Loyo(a) => loyo::run(a),
+        Command::Curves(a) => curves::run(a),
     }
 }
 

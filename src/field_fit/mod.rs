@@ -5,9 +5,11 @@
 //! other accident years re-estimates its case weights and field tables but never refits these,
 //! which is what lets new years test the model.
 //!
-//! Today the table holds P(death | MAIS, delta-V band) ([`death`]).
+//! The table holds P(death | MAIS, delta-V band) ([`death`]) and the injuries of the body
+//! regions the model does not simulate ([`regions`]).
 
 pub mod death;
+pub mod regions;
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -15,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use crate::years::Years;
 pub use death::{DeathCell, DeathTable};
+pub use regions::OtherRegions;
 
 /// The embedded table (the default of `[harm] field_calibration`).
 pub const EMBEDDED: &str = include_str!("../../pipelines/tables/field_calibration.toml");
@@ -52,6 +55,9 @@ pub struct FieldCalibration {
     /// The raw tables read, by file name, with their SHA-256.
     pub input: Vec<InputFile>,
     pub death: DeathTable,
+    /// The unsimulated regions' term; absent, MAIS comes from the simulated regions alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub other_regions: Option<OtherRegions>,
 }
 
 impl FieldCalibration {
@@ -79,10 +85,20 @@ impl FieldCalibration {
             path: path.into(),
             message: e.to_string(),
         })?;
-        t.death.check().map_err(|message| FieldFitError::Table {
+        let bad = |message| FieldFitError::Table {
             path: path.into(),
             message,
-        })?;
+        };
+        t.death.check().map_err(bad)?;
+        if let Some(r) = &t.other_regions {
+            r.check().map_err(bad)?;
+            if r.delta_v_bands_kph != t.death.delta_v_bands_kph {
+                return Err(bad(format!(
+                    "other_regions bands {:?} differ from the death table's {:?}",
+                    r.delta_v_bands_kph, t.death.delta_v_bands_kph
+                )));
+            }
+        }
         Ok(t)
     }
 
@@ -102,7 +118,15 @@ impl FieldCalibration {
              # of the crash (OA.DEATH 1-95; 96 ruled disease and 99 unknown left out) among those of\n\
              # that MAIS in that GV.DVTOTAL band; a cell with fewer than `min_rows` rows takes its\n\
              # MAIS level's share over every band (`pooled = true`). `se` is the design-based SE\n\
-             # ((year, PSU) clusters), `rows` and `deaths` the unweighted counts.\n\n{body}"
+             # ((year, PSU) clusters), `rows` and `deaths` the unweighted counts.\n\
+             #\n\
+             # [other_regions]: injuries of the body regions the model does not simulate — q, the\n\
+             # probability of a serious (AIS 3+) injury to one of them by delta-V band and belt, and\n\
+             # `given_serious`, P(AIS >= 4, 5, 6 | AIS 3+) of those injuries; combined with the\n\
+             # simulated regions as one more independent region. Fitted from a run of the physics\n\
+             # alone on the fit years: q makes each cell's MAIS 3+ share the field's (0 where the\n\
+             # physics already reaches it; cells under `min_rows` field rows take their band's value\n\
+             # with belts pooled); `field_share` and `physics_share` are that cell's before the term.\n\n{body}"
         ))
     }
 
@@ -116,6 +140,83 @@ impl FieldCalibration {
             "out_of_sample"
         } else {
             "mixed"
+        }
+    }
+}
+
+/// Columns of `field_terms.parquet`, in order.
+pub const FIELD_TERMS_COLUMNS: [&str; 9] = [
+    "quantity",
+    "band",
+    "belt",
+    "mais",
+    "value",
+    "se",
+    "field_rows",
+    "pooled",
+    "fit_years",
+];
+
+impl FieldCalibration {
+    /// Every parameter of the table as rows (`field_terms.parquet`): P(death | MAIS, band)
+    /// (`death`), and, when `with_regions` and the table has them, the unsimulated regions'
+    /// P(serious injury | band, belt) (`other_regions_q`) and P(AIS ≥ k | serious)
+    /// (`other_regions_given_serious`, k in `mais`).
+    pub fn parameters(
+        &self,
+        with_regions: bool,
+    ) -> polars::prelude::PolarsResult<polars::prelude::DataFrame> {
+        let mut quantity: Vec<&str> = Vec::new();
+        let mut band: Vec<Option<String>> = Vec::new();
+        let mut belt: Vec<Option<String>> = Vec::new();
+        let mut mais: Vec<Option<i32>> = Vec::new();
+        let mut value: Vec<f64> = Vec::new();
+        let mut se: Vec<Option<f64>> = Vec::new();
+        let mut rows: Vec<Option<i64>> = Vec::new();
+        let mut pooled: Vec<Option<bool>> = Vec::new();
+        for c in &self.death.cell {
+            quantity.push("death");
+            band.push(Some(c.band.clone()));
+            belt.push(None);
+            mais.push(Some(i32::from(c.mais)));
+            value.push(c.p);
+            se.push(c.se);
+            rows.push(Some(c.rows as i64));
+            pooled.push(Some(c.pooled));
+        }
+        if let (true, Some(r)) = (with_regions, &self.other_regions) {
+            for c in &r.cell {
+                quantity.push("other_regions_q");
+                band.push(Some(c.band.clone()));
+                belt.push(Some(c.belt.clone()));
+                mais.push(Some(3));
+                value.push(c.q);
+                se.push(None);
+                rows.push(Some(c.field_rows as i64));
+                pooled.push(Some(c.pooled));
+            }
+            for (i, v) in r.given_serious.iter().enumerate() {
+                quantity.push("other_regions_given_serious");
+                band.push(None);
+                belt.push(None);
+                mais.push(Some(4 + i as i32));
+                value.push(*v);
+                se.push(None);
+                rows.push(None);
+                pooled.push(None);
+            }
+        }
+        let n = quantity.len();
+        polars::prelude::df! {
+            "quantity" => quantity,
+            "band" => band,
+            "belt" => belt,
+            "mais" => mais,
+            "value" => value,
+            "se" => se,
+            "field_rows" => rows,
+            "pooled" => pooled,
+            "fit_years" => vec![self.fit_years.to_string(); n],
         }
     }
 }
@@ -166,6 +267,7 @@ pub fn fit(
         fit_years: fit_years.clone(),
         input,
         death: death::fit(&occ, dvest, validation, death::DEFAULT_MIN_ROWS),
+        other_regions: None,
     })
 }
 

@@ -15,7 +15,8 @@ use std::path::Path;
 
 use super::inputs::s_columns;
 use super::{HarmError, ALL};
-use crate::field_fit::{DeathTable, FieldCalibration};
+use crate::field_fit::{regions, DeathTable, FieldCalibration};
+use crate::stats::dose::DoseBands;
 use crate::table::Columns;
 
 pub const CASE_BANDS: &str = "case_bands.parquet";
@@ -138,6 +139,63 @@ impl SampleCases {
             })
             .collect()
     }
+    /// Harm vectors with the unsimulated regions' term combined in: per case the band-weighted
+    /// serious-injury probability q of its belt state (band fractions of this sample), combined
+    /// with the simulated regions' `s0..s6` as one more independent region. The simulated regions'
+    /// vector stays beside it as `simulated_p0..6` and the term's own as `other_p0..6`, so the
+    /// region-coverage table can tell them apart.
+    pub fn with_other_regions(
+        &self,
+        hv: &DataFrame,
+        term: &regions::OtherRegions,
+    ) -> Result<DataFrame, HarmError> {
+        let tb = term.bands();
+        let labels: Vec<String> = (0..tb.len()).map(|b| tb.label(b)).collect();
+        if labels != self.bands {
+            return Err(HarmError::input(
+                CASE_BANDS,
+                format!(
+                "bands {:?}, but the field calibration's other-regions term was fitted on {:?} \
+                 (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)",
+                self.bands, labels
+            ),
+            ));
+        }
+        let path = Path::new("harm_vectors.parquet");
+        let c = Columns::new(hv, path);
+        let ids = c.i64("case_id")?;
+        let belt = c.str("belt")?;
+        let s_cols = s_columns();
+        let s: Vec<Vec<f64>> = s_cols
+            .iter()
+            .map(|n| c.f64_required(n))
+            .collect::<Result<_, _>>()?;
+        let mut combined: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(hv.height())).collect();
+        let mut other: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(hv.height())).collect();
+        for r in 0..hv.height() {
+            let id = ids[r].unwrap_or_default();
+            let (_, f) = self.cases.get(&id).ok_or_else(|| {
+                HarmError::input(CASE_BANDS, format!("no band fractions for case {id}"))
+            })?;
+            let b = belt[r].as_deref().unwrap_or_default();
+            let q: f64 = f.iter().enumerate().map(|(i, fb)| fb * term.q(i, b)).sum();
+            let at_least = term.at_least(q);
+            let sv: [f64; 7] = std::array::from_fn(|k| s[k][r]);
+            let v = regions::combine(&sv, &at_least);
+            let own = regions::combine(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], &at_least);
+            for k in 0..7 {
+                combined[k].push(v[k]);
+                other[k].push(own[k]);
+            }
+        }
+        let mut out = hv.clone();
+        for k in 0..7 {
+            out.with_column(Column::new(format!("simulated_p{k}").into(), s[k].clone()))?;
+            out.with_column(Column::new(format!("other_p{k}").into(), other[k].clone()))?;
+            out.with_column(Column::new(s_cols[k].clone().into(), combined[k].clone()))?;
+        }
+        Ok(out)
+    }
 }
 
 /// Add `d0`..`d6` (P(death | MAIS k) of each case) to joined cases.
@@ -180,6 +238,7 @@ fn model_cells(
     cases: &DataFrame,
     sc: &SampleCases,
     table: &DeathTable,
+    term: Option<&regions::OtherRegions>,
 ) -> Result<HashMap<CellKey, Sums>, HarmError> {
     let path = Path::new("joined cases");
     let c = Columns::new(cases, path);
@@ -192,24 +251,42 @@ fn model_cells(
         .iter()
         .map(|n| c.f64_required(n))
         .collect::<Result<_, _>>()?;
+    // With the unsimulated regions' term, the part of a case in band b carries band b's term
+    // (the case's own vector carries the band-weighted mean, the same over all its bands).
+    let simulated: Option<Vec<Vec<f64>>> = match term {
+        Some(_) if cases.column("simulated_p0").is_ok() => Some(
+            (0..7)
+                .map(|k| c.f64_required(&format!("simulated_p{k}")))
+                .collect::<Result<_, _>>()?,
+        ),
+        _ => None,
+    };
     let mut out: HashMap<CellKey, Sums> = HashMap::new();
     for r in 0..cases.height() {
         let i = id[r].unwrap_or_default();
         let (_, f) = sc.cases.get(&i).ok_or_else(|| {
             HarmError::input(CASE_BANDS, format!("sample {}: no case {i}", sc.sample))
         })?;
-        let sk: Vec<f64> = s.iter().map(|col| col[r]).collect();
-        let mut ge = [0.0; 7];
-        let mut acc = 0.0;
-        for k in (0..7).rev() {
-            acc += sk[k];
-            ge[k] = acc;
-        }
+        let own: [f64; 7] = std::array::from_fn(|k| s[k][r]);
         let labels = |v: &Option<String>| [v.clone().unwrap_or_default(), ALL.to_string()];
         for (b, fb) in f.iter().enumerate() {
             let pb = p[r] * fb;
             if pb == 0.0 {
                 continue;
+            }
+            let sk: [f64; 7] = match (&simulated, term) {
+                (Some(sim), Some(t)) => {
+                    let v: [f64; 7] = std::array::from_fn(|k| sim[k][r]);
+                    let q = t.q(b, belt[r].as_deref().unwrap_or_default());
+                    regions::combine(&v, &t.at_least(q))
+                }
+                _ => own,
+            };
+            let mut ge = [0.0; 7];
+            let mut acc = 0.0;
+            for k in (0..7).rev() {
+                acc += sk[k];
+                ge[k] = acc;
             }
             let death: f64 = (0..7).map(|k| sk[k] * table.p(k as u8, b)).sum();
             for band in [sc.bands[b].clone(), ALL.to_string()] {
@@ -288,7 +365,12 @@ pub fn dose_response(
         cells.insert(
             m.cases.sample.clone(),
             (
-                model_cells(m.joined, m.cases, &calibration.death)?,
+                model_cells(
+                    m.joined,
+                    m.cases,
+                    &calibration.death,
+                    calibration.other_regions.as_ref(),
+                )?,
                 m.cases.environment_occupants,
             ),
         );
@@ -387,4 +469,105 @@ pub fn dose_response(
         )
         .collect()?;
     Ok(out)
+}
+
+/// The other-regions fit's inputs from a physics-only `dose_response` table (sample `sample`, every air bag
+/// and vehicle): by band and belt, each band pooled over belts, and the field's all-occupant
+/// MAIS 4+, 5+, 6+ shares.
+#[allow(clippy::type_complexity)]
+pub fn region_fit_cells(
+    dose: &DataFrame,
+    sample: &str,
+    bands: &DoseBands,
+) -> Result<
+    (
+        Vec<[regions::CellShares; 2]>,
+        Vec<regions::CellShares>,
+        [f64; 3],
+    ),
+    String,
+> {
+    let path = std::path::Path::new("dose_response.parquet");
+    let c = crate::table::Columns::new(dose, path);
+    let e = |e: crate::table::TableError| e.to_string();
+    let s_sample = c.str("sample").map_err(e)?;
+    let s_band = c.str("band").map_err(e)?;
+    let s_belt = c.str("belt").map_err(e)?;
+    let s_bag = c.str("airbag").map_err(e)?;
+    let s_veh = c.str("vehicle").map_err(e)?;
+    let s_out = c.str("outcome").map_err(e)?;
+    let model = c.f64_required("model_share").map_err(e)?;
+    let weight = c.f64_required("model_cases_weight").map_err(e)?;
+    let field = c.f64("field_share").map_err(e)?;
+    let rows = c.i64("field_rows").map_err(e)?;
+    let all = ALL;
+    let find = |band: &str, belt: &str| -> Result<regions::CellShares, String> {
+        let mut out = regions::CellShares {
+            weight: 0.0,
+            model: [0.0; 6],
+            field_3plus: 0.0,
+            field_rows: 0,
+        };
+        let mut seen = [false; 6];
+        for r in 0..dose.height() {
+            let is = |v: &Option<String>, w: &str| v.as_deref() == Some(w);
+            if !(is(&s_sample[r], sample)
+                && is(&s_band[r], band)
+                && is(&s_belt[r], belt)
+                && is(&s_bag[r], all)
+                && is(&s_veh[r], all))
+            {
+                continue;
+            }
+            let Some(k) = s_out[r]
+                .as_deref()
+                .and_then(|o| o.strip_prefix("mais"))
+                .and_then(|o| o.strip_suffix("plus"))
+                .and_then(|k| k.parse::<usize>().ok())
+                .filter(|k| (1..=6).contains(k))
+            else {
+                continue;
+            };
+            out.model[k - 1] = model[r];
+            out.weight = weight[r];
+            if k == 3 {
+                out.field_3plus = field[r].unwrap_or(0.0);
+                out.field_rows = rows[r].unwrap_or(0).max(0) as usize;
+            }
+            seen[k - 1] = true;
+        }
+        if !seen.iter().all(|&s| s) {
+            return Err(format!(
+                "dose_response.parquet: sample {sample}, band {band}, {belt}: MAIS 1+..6+ rows missing"
+            ));
+        }
+        Ok(out)
+    };
+    let mut cells = Vec::new();
+    let mut pooled = Vec::new();
+    for b in 0..bands.len() {
+        let label = bands.label(b);
+        cells.push([
+            find(&label, regions::BELTS[0])?,
+            find(&label, regions::BELTS[1])?,
+        ]);
+        pooled.push(find(&label, all)?);
+    }
+    // the field's all-occupant shares: the `all` band × `all` belt rows
+    let mut field_all = [0.0; 3];
+    for (i, k) in (4..=6).enumerate() {
+        let outcome = format!("mais{k}plus");
+        field_all[i] = (0..dose.height())
+            .find(|&r| {
+                s_sample[r].as_deref() == Some(sample)
+                    && s_band[r].as_deref() == Some(all)
+                    && s_belt[r].as_deref() == Some(all)
+                    && s_bag[r].as_deref() == Some(all)
+                    && s_veh[r].as_deref() == Some(all)
+                    && s_out[r].as_deref() == Some(outcome.as_str())
+            })
+            .and_then(|r| field[r])
+            .ok_or_else(|| format!("dose_response.parquet: no field share of {outcome}"))?;
+    }
+    Ok((cells, pooled, field_all))
 }

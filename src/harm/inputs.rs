@@ -164,6 +164,13 @@ pub fn check_harm_vectors(df: &DataFrame) -> Result<DataFrame, HarmError> {
     for c in s_columns() {
         select.push(col(c.as_str()).cast(DataType::Float64));
     }
+    // With the unsimulated regions' term combined in, the simulated regions' own vector rides
+    // along: the dose-response cells apply each band's term to it (harm::dose).
+    if df.column("simulated_p0").is_ok() {
+        for k in super::AIS_LEVELS {
+            select.push(col(format!("simulated_p{k}").as_str()).cast(DataType::Float64));
+        }
+    }
     Ok(df.clone().lazy().select(select).collect()?)
 }
 

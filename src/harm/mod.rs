@@ -81,6 +81,8 @@ pub struct HarmTables {
     pub fleet_mix: Option<DataFrame>,
     /// The case weights after the `[harm.weights]` adjustments (equal to the input without any).
     pub case_weights: DataFrame,
+    /// `field_terms.parquet`: every field-fitted parameter the run applied, with its fit years.
+    pub field_terms: DataFrame,
 }
 
 /// What the harm stage reads.
@@ -136,7 +138,18 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         }
     }
     let death = all.death_given_level(&inputs.calibration.death);
-    let hv = dose::with_death_columns(&inputs::check_harm_vectors(inputs.harm_vectors)?, &death)?;
+    // The unsimulated regions' term joins the simulated regions' vectors first, so that every
+    // table below (and the region coverage, which reads the per-region columns) sees MAIS with it.
+    inputs::check_harm_vectors(inputs.harm_vectors)?;
+    let with_term = match (
+        settings.simulated_regions_only,
+        &inputs.calibration.other_regions,
+    ) {
+        (false, Some(term)) => Some(all.with_other_regions(inputs.harm_vectors, term)?),
+        _ => None,
+    };
+    let raw_hv = with_term.as_ref().unwrap_or(inputs.harm_vectors);
+    let hv = dose::with_death_columns(&inputs::check_harm_vectors(raw_hv)?, &death)?;
     let checked = cw;
     let (rated, cw) = adjusted(settings, &checked)?;
     let joined = inputs::join_cases(&cw, &hv)?;
@@ -169,13 +182,15 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         .map(|(cases, joined)| dose::SampleModel { cases, joined })
         .collect();
     let dose_response = dose::dose_response(inputs.field_dose, &models, inputs.calibration)?;
-    let region_coverage = regions::region_coverage(&cw, inputs.harm_vectors, inputs.field_mais)?;
+    let region_coverage = regions::region_coverage(&cw, raw_hv, inputs.field_mais)?;
     // The sweep starts from the baseline fleet (rates applied, fleet share not).
     let fleet_mix = if settings.fleet_mix.ltv_shares.is_empty() {
         None
     } else {
         Some(fleet_mix_sweep(&rated, &hv, &settings.fleet_mix)?)
     };
+    let applied = !settings.simulated_regions_only;
+    let field_terms = inputs.calibration.parameters(applied)?;
     Ok(HarmTables {
         harm,
         validation,
@@ -183,5 +198,6 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         region_coverage,
         fleet_mix,
         case_weights: cw,
+        field_terms,
     })
 }

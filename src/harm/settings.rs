@@ -20,6 +20,9 @@ pub struct HarmSettings {
     /// Table of field-fitted quantities (`fsm calibrate`); default: the embedded
     /// `pipelines/tables/field_calibration.toml`.
     pub field_calibration: Option<PathBuf>,
+    /// MAIS from the simulated body regions alone: the field calibration's other-regions term
+    /// (`[other_regions]`) is not combined in (the fit of that term runs this way).
+    pub simulated_regions_only: bool,
 }
 
 /// `[harm.weights]`: replace one factor of the case weights by a rate.
@@ -84,8 +87,15 @@ impl HarmSettings {
     }
 
     /// The settings the harm stage's outputs depend on (the scenario list does not change them).
-    pub fn stage_fingerprint(&self) -> (&WeightSettings, &FleetMixSettings, &Option<PathBuf>) {
-        (&self.weights, &self.fleet_mix, &self.field_calibration)
+    pub fn stage_fingerprint(
+        &self,
+    ) -> (&WeightSettings, &FleetMixSettings, &Option<PathBuf>, bool) {
+        (
+            &self.weights,
+            &self.fleet_mix,
+            &self.field_calibration,
+            self.simulated_regions_only,
+        )
     }
 }
 

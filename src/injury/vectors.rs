@@ -78,6 +78,17 @@ pub fn combine_max(vectors: &[[f64; AIS_LEVELS]]) -> [f64; AIS_LEVELS] {
 }
 
 impl HarmModel {
+    /// The names of the chest (CTI) curve sets of the settings' risk-curve table.
+    pub fn cti_set_names(settings: &InjurySettings) -> Result<Vec<String>, InjuryError> {
+        let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;
+        Ok(curves
+            .set
+            .iter()
+            .filter(|s| s.metric == Metric::Cti)
+            .map(|s| s.name.clone())
+            .collect())
+    }
+
     /// Load the tables named by (resolved) settings.
     pub fn load(settings: &InjurySettings) -> Result<Self, InjuryError> {
         let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;

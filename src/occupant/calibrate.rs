@@ -48,6 +48,9 @@ pub struct Check {
     pub target_high: f64,
     pub source: String,
     pub pass: bool,
+    /// A miss the calibration table declares it cannot close, with the reason (`known_miss` of
+    /// the target's band): reported as such, never counted as met.
+    pub known_miss: Option<String>,
     /// What calibration grades: the surrogate value, except for a chest deflection capped at
     /// the chest's depth, where it is the uncapped load over the stiffness, so the search
     /// still sees which way is down.
@@ -183,12 +186,16 @@ pub fn checks_against(
         target_high: hi,
         source: source.into(),
         pass: v >= lo && v <= hi,
+        known_miss: None,
         graded: v,
     };
     // a point check: its band and source from the calibration table
     let point = |check: &str, condition: &str, v: f64, id: &str| {
         let b = table.target(id)?;
-        Ok::<_, OccupantError>(row(check, condition, v, b.low, b.high, &b.source))
+        Ok::<_, OccupantError>(Check {
+            known_miss: b.known_miss.clone(),
+            ..row(check, condition, v, b.low, b.high, &b.source)
+        })
     };
     let c56 = "car barrier 56 km/h, m50 driver";
     let p56 = "car barrier 56 km/h, m50 right front";
@@ -558,6 +565,9 @@ pub struct Band {
     pub low: f64,
     pub high: f64,
     pub source: String,
+    /// Set when the surrogate is known not to meet the band, with the reason.
+    #[serde(default)]
+    pub known_miss: Option<String>,
 }
 
 /// A knob's range and its basis.
@@ -838,6 +848,7 @@ mod tests {
             target_high: hi,
             source: "s".into(),
             pass: v >= lo && v <= hi,
+            known_miss: None,
             graded: v,
         }
     }

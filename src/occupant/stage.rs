@@ -210,6 +210,7 @@ pub fn checks_table(checks: &[Check]) -> Result<DataFrame, OccupantError> {
         "target_high" => checks.iter().map(|c| c.target_high).collect::<Vec<_>>(),
         "source" => checks.iter().map(|c| c.source.clone()).collect::<Vec<_>>(),
         "pass" => checks.iter().map(|c| c.pass).collect::<Vec<_>>(),
+        "known_miss" => checks.iter().map(|c| c.known_miss.clone()).collect::<Vec<_>>(),
     )?)
 }
 

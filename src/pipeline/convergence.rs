@@ -69,17 +69,7 @@ fn totals(
     let model =
         crate::injury::HarmModel::load(&q.injury.resolved(&q.base_dir)).map_err(stage_err)?;
     let hv = crate::injury::vectors::harm_vectors(&model, &response).map_err(stage_err)?;
-    let mut settings = q.stats.clone();
-    for f in [
-        &mut settings.standin_file,
-        &mut settings.dvest_bands_file,
-        &mut settings.dummies_file,
-        &mut settings.corrections_file,
-    ] {
-        if let Some(path) = f.as_mut() {
-            *path = q.resolve(path);
-        }
-    }
+    let settings = super::stats_settings(&q);
     // One sample (the run's years): the totals, not the fit/check split, are compared.
     let validation = crate::stats::ValidationSettings {
         fit_years: None,

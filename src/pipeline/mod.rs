@@ -2,6 +2,7 @@
 //! skips a stage whose inputs and settings hash the same as last time, writes outputs atomically,
 //! shows a progress bar, and records the run in `manifest.json`.
 
+pub mod calibration;
 pub mod commit;
 pub mod convergence;
 pub mod lock;
@@ -35,8 +36,15 @@ pub mod files {
     pub const VALIDATION: &str = "validation.parquet";
     pub const DOSE_RESPONSE: &str = "dose_response.parquet";
     pub const REGION_COVERAGE: &str = "region_coverage.parquet";
+    /// The field-fitted parameters a run applied (harm stage).
+    pub const FIELD_TERMS: &str = "field_terms.parquet";
     /// Harm totals on other speed grids (`fsm converge`).
     pub const CONVERGENCE: &str = "convergence.parquet";
+    /// Leave-one-year-out fits of the field calibration, each judged on its held-out year
+    /// (`fsm loyo`).
+    pub const LOYO: &str = "loyo.parquet";
+    /// The chest risk-curve sets judged in and out of sample (`fsm curves`).
+    pub const CURVE_SETS: &str = "curve_sets.parquet";
     pub const FLEET_MIX: &str = "fleet_mix.parquet";
     /// Weights after a scenario's `[harm.weights]` changes (harm stage).
     pub const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
@@ -220,6 +228,9 @@ pub fn field_calibration(
         }
     }
     t.death.check_bands(&p.validation.bands()).map_err(bad)?;
+    if let Some(r) = &t.other_regions {
+        r.check_bands(&p.validation.bands()).map_err(bad)?;
+    }
     Ok((t, path))
 }
 
@@ -251,6 +262,7 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
                 files::HARM_CASE_WEIGHTS.into(),
                 Output::Table(h.case_weights),
             ),
+            (files::FIELD_TERMS.into(), Output::Table(h.field_terms)),
         ];
         if let Some(fm) = h.fleet_mix {
             out.push((files::FLEET_MIX.into(), Output::Table(fm)));
@@ -264,17 +276,7 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
 pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let occupants = run.path(files::OCCUPANTS);
     let pulses = run.path(stats::files::PULSE_FEATURES);
-    let mut settings = p.stats.clone();
-    for f in [
-        &mut settings.standin_file,
-        &mut settings.dvest_bands_file,
-        &mut settings.dummies_file,
-        &mut settings.corrections_file,
-    ] {
-        if let Some(path) = f.as_mut() {
-            *path = p.resolve(path);
-        }
-    }
+    let settings = stats_settings(p);
     let mut inputs = vec![occupants.clone()];
     let use_pulses = pulses.is_file() && settings.delta_v_source != stats::DeltaVSource::Momentum;
     if use_pulses {
@@ -376,6 +378,22 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         return Ok(run.annotate("stats", vec![n]));
     }
     Ok(report)
+}
+
+/// The pipeline's `[stats]` settings with their table files resolved against the pipeline.
+pub fn stats_settings(p: &Pipeline) -> stats::StatsSettings {
+    let mut settings = p.stats.clone();
+    for f in [
+        &mut settings.standin_file,
+        &mut settings.dvest_bands_file,
+        &mut settings.dummies_file,
+        &mut settings.corrections_file,
+    ] {
+        if let Some(path) = f.as_mut() {
+            *path = p.resolve(path);
+        }
+    }
+    settings
 }
 
 /// The accident years present in an `occupants` table.

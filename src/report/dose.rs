@@ -367,7 +367,8 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     findings
 }
 
-/// How much of the field's MAIS k+ the simulated regions explain.
+/// How much of the field's MAIS k+ the simulated regions explain, and how much the
+/// unsimulated regions' field-fitted term adds.
 pub fn regions_section(doc: &mut Document, src: &Sources) {
     doc.h(2, "What the simulated body regions account for");
     let df = match src.table(files::REGION_COVERAGE) {
@@ -377,28 +378,131 @@ pub fn regions_section(doc: &mut Document, src: &Sources) {
             return;
         }
     };
-    let read = || -> Res<Table> {
+    let read = || -> Res<(Table, bool)> {
         let (region, mais) = (strs(&df, "region")?, f64s(&df, "mais")?);
-        let (model, field, cov) = (
-            f64s(&df, "model_share")?,
-            f64s(&df, "field_share")?,
-            f64s(&df, "coverage")?,
-        );
+        let (model, field) = (f64s(&df, "model_share")?, f64s(&df, "field_share")?);
+        let mut names: Vec<String> = Vec::new();
+        for r in &region {
+            if !names.contains(r) {
+                names.push(r.clone());
+            }
+        }
+        let has_term = names.iter().any(|n| n == "other");
+        let label = |n: &str| match n {
+            "kth" => "knee–thigh–hip".to_string(),
+            "simulated" => "simulated regions (physics)".to_string(),
+            "other" => "unsimulated regions (field term)".to_string(),
+            "mais" => "MAIS (model)".to_string(),
+            n => n.to_string(),
+        };
+        let mut header: Vec<String> = vec!["level".into(), "field MAIS ≥ k".into()];
+        header.extend(names.iter().map(|n| label(n)));
+        if has_term {
+            header.push("physics / field".into());
+            header.push("term adds".into());
+        }
+        let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
         let mut t = Table::new(
-            "Share of all occupants with AIS ≥ k in each simulated region, and in their combination (MAIS), against the field's MAIS ≥ k",
-            &["region", "level", "model", "field MAIS ≥ k", "model / field"],
+            "Share of all occupants with AIS ≥ k in each region and in their combination, against the field's MAIS ≥ k",
+            &header_refs,
+        );
+        let at = |n: &str, k: i32| {
+            (0..df.height()).find(|&i| region[i] == n && mais[i] == Some(f64::from(k)))
+        };
+        for k in 1..=6 {
+            let f = at("mais", k).and_then(|i| field[i]);
+            let mut row = vec![format!("{k}+"), opt_pct(f)];
+            for n in &names {
+                row.push(opt_pct(at(n, k).and_then(|i| model[i])));
+            }
+            if has_term {
+                let phys = at("simulated", k).and_then(|i| model[i]);
+                let all = at("mais", k).and_then(|i| model[i]);
+                row.push(match (phys, f) {
+                    (Some(p), Some(f)) if f > 0.0 => format!("{:.0}%", 100.0 * p / f),
+                    _ => "—".into(),
+                });
+                row.push(match (phys, all) {
+                    (Some(p), Some(a)) => format!("+{:.2} pts", 100.0 * (a - p)),
+                    _ => "—".into(),
+                });
+            }
+            t.row(row);
+        }
+        Ok((t, has_term))
+    };
+    match read() {
+        Ok((t, has_term)) => {
+            doc.p(
+                "The field's MAIS is the maximum over all body regions; the model simulates head, \
+                 chest and knee–thigh–hip. Each region's column is the share of occupants the model \
+                 gives AIS ≥ k in that region alone; the simulated regions combine as a maximum of \
+                 independent levels.",
+            );
+            if has_term {
+                doc.p(
+                    "The unsimulated regions (abdomen, spine, pelvis, upper and lower extremities \
+                     below the knee, face) enter as one more independent region whose serious-injury \
+                     probability by delta-V band and belt was fitted on the fit years \
+                     (`fsm calibrate`, see the field-fitted parameters below). `physics / field` \
+                     is how much of the field's MAIS k+ the simulated regions explain alone; \
+                     `term adds` what the field-fitted term adds on top.",
+                );
+            }
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("region_coverage.parquet: {e}")),
+    }
+}
+
+/// Every parameter fitted to field injury data that the run applied, with its fit years.
+pub fn field_terms_section(doc: &mut Document, src: &Sources) {
+    let Ok(df) = src.table(files::FIELD_TERMS) else {
+        return;
+    };
+    doc.h(2, "Parameters fitted to field injury data");
+    let read = || -> Res<Table> {
+        let (quantity, band, belt) = (
+            strs(&df, "quantity")?,
+            strs(&df, "band")?,
+            strs(&df, "belt")?,
+        );
+        let (mais, value, rows, fit) = (
+            f64s(&df, "mais")?,
+            f64s(&df, "value")?,
+            f64s(&df, "field_rows")?,
+            strs(&df, "fit_years")?,
+        );
+        let pooled = bools(&df, "pooled")?;
+        let mut t = Table::new(
+            "Field-fitted parameters applied by this run (pipelines/tables/field_calibration.toml, written by `fsm calibrate`)",
+            &["parameter", "band", "belt", "MAIS", "value", "field rows", "fitted on"],
         );
         for i in 0..df.height() {
-            let k = mais[i].unwrap_or(0.0) as i32;
-            if k != 2 && k != 3 {
-                continue;
-            }
+            let what = match quantity[i].as_str() {
+                "death" => "P(death | MAIS, band)",
+                "other_regions_q" => "P(serious unsimulated-region injury | band, belt)",
+                "other_regions_given_serious" => "P(AIS ≥ k | serious), unsimulated regions",
+                q => q,
+            };
+            let v = value[i].unwrap_or(f64::NAN);
             t.row(vec![
-                region[i].clone(),
-                format!("{k}+"),
-                opt_pct(model[i]),
-                opt_pct(field[i]),
-                cov[i].map_or("—".into(), |c| format!("{:.0}%", 100.0 * c)),
+                what.into(),
+                band[i].clone(),
+                belt[i].clone(),
+                mais[i].map_or(String::new(), |m| format!("{m:.0}")),
+                format!("{:.4}", v),
+                rows[i].map_or(String::new(), |r| {
+                    format!(
+                        "{r:.0}{}",
+                        if pooled[i] == Some(true) {
+                            " (pooled)"
+                        } else {
+                            ""
+                        }
+                    )
+                }),
+                fit[i].clone(),
             ]);
         }
         Ok(t)
@@ -406,15 +510,14 @@ pub fn regions_section(doc: &mut Document, src: &Sources) {
     match read() {
         Ok(t) => {
             doc.p(
-                "The field's MAIS is the maximum over all body regions; the model simulates only \
-                 some. Each region's row is the share of occupants the model gives AIS ≥ k in that \
-                 region alone; `mais` combines the regions as a maximum of independent levels. \
-                 A ratio below 100% for `mais` is injury of regions the model does not simulate \
-                 (or too little in those it does); above, too much.",
+                "Everything here was estimated from NASS CDS injury outcomes of the fit years only, \
+                 never from the run's own years; the physics (vehicle, occupant, injury risk curves) \
+                 is calibrated to dummy tests and published curves instead. A run on other accident \
+                 years applies these values unchanged.",
             );
             doc.table(t);
         }
-        Err(e) => doc.note(format!("region_coverage.parquet: {e}")),
+        Err(e) => doc.note(format!("field_terms.parquet: {e}")),
     }
 }
 

@@ -10,6 +10,7 @@ pub mod fleet_mix;
 pub mod frame;
 pub mod harm_view;
 pub mod html;
+pub mod loyo;
 pub mod markdown;
 pub mod provenance;
 pub mod scenarios;
@@ -101,6 +102,9 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
     }
     findings.extend(dose::section(&mut doc, &src));
     dose::regions_section(&mut doc, &src);
+    findings.extend(loyo::section(&mut doc, &src));
+    findings.extend(loyo::curve_sets_section(&mut doc, &src));
+    dose::field_terms_section(&mut doc, &src);
     dose::convergence_section(&mut doc, &src);
     match src.table(files::HARM).and_then(|df| harm_view::read(&df)) {
         Ok(h) => findings.extend(aggressivity::section(&mut doc, &h)),

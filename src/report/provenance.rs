@@ -20,12 +20,23 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
             let failed = bools(&df, "pass")
                 .ok()
                 .map(|b| b.iter().filter(|p| **p == Some(false)).count());
+            let known = super::frame::strs(&df, "known_miss")
+                .map(|k| k.iter().filter(|k| !k.is_empty()).count())
+                .unwrap_or(0);
             doc.p(format!(
                 "The calibrated surrogate on the vehicle stage's car barrier pulses, against the \
                  published dummy responses{}.",
                 failed.map_or(String::new(), |n| format!(
-                    ": {n} of {} checks outside their target",
-                    df.height()
+                    ": {n} of {} checks outside their target{}",
+                    df.height(),
+                    if known > 0 {
+                        format!(
+                            ", {known} of them misses the calibration table declares it cannot \
+                             close (column `known_miss` says why)"
+                        )
+                    } else {
+                        String::new()
+                    }
                 ))
             ));
             doc.table(render(

@@ -1,0 +1,82 @@
+//! `fsm curves <pipeline.toml> [--raw DIR] [--years …] [--out DIR]`: compare the chest
+//! risk-curve sets out of sample for a run already in its output folder (`fsm run` first, on
+//! years spanning the pipeline's fit and check years). Each set (with and without the age
+//! tolerance) gets its own field calibration fitted on the fit years and is judged on the fit
+//! and the check years (`curve_sets.parquet`, the run's `curve_sets` stage); the report is
+//! rebuilt to show it.
+
+use super::pipeline_args::PipelineArgs;
+use crate::pipeline::{self, calibration, files, Output, Run, RunOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct CurvesArgs {
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
+    let p = args.pipeline.load()?;
+    let out = p.output_dir();
+    let needed = [
+        files::OCCUPANTS,
+        files::OCCUPANT_RESPONSE,
+        files::PULSE_FEATURES,
+    ];
+    for f in needed {
+        if !out.join(f).is_file() {
+            anyhow::bail!(
+                "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
+                out.display(),
+                args.pipeline.pipeline.display()
+            );
+        }
+    }
+    let opts = RunOptions {
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        no_wait: args.pipeline.no_wait,
+        ..RunOptions::default()
+    };
+    let mut run = Run::open(&p, opts)?;
+    let dir = run.out_dir().to_path_buf();
+    let inputs: Vec<_> = needed.iter().map(|f| dir.join(f)).collect();
+    let settings = (
+        p.years.to_string(),
+        (&p.grid, &p.vehicle, &p.stats, &p.validation),
+        (&p.injury, &p.subset),
+    );
+    run.stage("curve_sets", &inputs, &settings, |bar| {
+        let table = calibration::curve_sets(&p, &dir, bar)?;
+        Ok(vec![(files::CURVE_SETS.into(), Output::Table(table))])
+    })?;
+    pipeline::finish_with_report(run, &p)?;
+    let t = crate::table::read_parquet(out.join(files::CURVE_SETS))?;
+    let s = |c: &str| -> anyhow::Result<Vec<String>> {
+        crate::report::frame::strs(&t, c).map_err(anyhow::Error::msg)
+    };
+    let f = |c: &str| -> anyhow::Result<Vec<Option<f64>>> {
+        crate::report::frame::f64s(&t, c).map_err(anyhow::Error::msg)
+    };
+    let (set, age, sample) = (s("cti_curves")?, s("chest_age")?, s("sample")?);
+    let (li, l, ci, c, chi2) = (
+        f("levels_inside")?,
+        f("levels")?,
+        f("cells_inside")?,
+        f("cells")?,
+        f("chi2_levels")?,
+    );
+    for i in 0..t.height() {
+        println!(
+            "{:>22} age {:>5} {:>5}: MAIS levels inside {:.0}/{:.0}, MAIS 3+ cells {:.0}/{:.0}, chi2 {:.1}",
+            set[i],
+            age[i],
+            sample[i],
+            li[i].unwrap_or(0.0),
+            l[i].unwrap_or(0.0),
+            ci[i].unwrap_or(0.0),
+            c[i].unwrap_or(0.0),
+            chi2[i].unwrap_or(f64::NAN)
+        );
+    }
+    println!("wrote {}", out.join(files::CURVE_SETS).display());
+    Ok(())
+}

@@ -1,0 +1,70 @@
+//! `fsm loyo <pipeline.toml> [--raw DIR] [--years …] [--out DIR]`: leave-one-year-out for a run
+//! already in its output folder (`fsm run` first). Each accident year in turn is left out,
+//! everything field-fitted is refitted on the others, and the fit is applied unchanged to the
+//! year it never saw (`loyo.parquet`, the run's `loyo` stage), with the report rebuilt to show
+//! it.
+
+use super::pipeline_args::PipelineArgs;
+use crate::pipeline::{self, calibration, files, Output, Run, RunOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct LoyoArgs {
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
+    let p = args.pipeline.load()?;
+    let out = p.output_dir();
+    for f in [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES] {
+        if !out.join(f).is_file() {
+            anyhow::bail!(
+                "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
+                out.display(),
+                args.pipeline.pipeline.display()
+            );
+        }
+    }
+    let opts = RunOptions {
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        no_wait: args.pipeline.no_wait,
+        ..RunOptions::default()
+    };
+    let mut run = Run::open(&p, opts)?;
+    let dir = run.out_dir().to_path_buf();
+    let inputs: Vec<_> = [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES]
+        .iter()
+        .map(|f| dir.join(f))
+        .collect();
+    let settings = (
+        p.years.to_string(),
+        (&p.grid, &p.vehicle, &p.stats, &p.validation),
+        (&p.harm.field_calibration, &p.subset),
+    );
+    run.stage("loyo", &inputs, &settings, |bar| {
+        let table = calibration::loyo(&p, &dir, bar)?;
+        Ok(vec![(files::LOYO.into(), Output::Table(table))])
+    })?;
+    pipeline::finish_with_report(run, &p)?;
+    let table = crate::table::read_parquet(out.join(files::LOYO))?;
+    print_summary(&table)?;
+    println!("wrote {}", out.join(files::LOYO).display());
+    Ok(())
+}
+
+/// One line per held-out year: MAIS levels and band × belt MAIS 3+ cells (100+ rows) inside.
+fn print_summary(t: &polars::prelude::DataFrame) -> anyhow::Result<()> {
+    for s in crate::report::loyo::fold_summaries(t).map_err(anyhow::Error::msg)? {
+        println!(
+            "held out {}: MAIS levels inside {}/{}; MAIS 3+ band × belt cells (100+ rows) inside {}/{}; unbelted/belted MAIS 3+ {:.2}× (field {:.2}×)",
+            s.held_out,
+            s.levels_inside,
+            s.levels,
+            s.cells_inside,
+            s.cells,
+            s.model_ratio,
+            s.field_ratio
+        );
+    }
+    Ok(())
+}

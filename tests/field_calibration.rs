@@ -1,0 +1,392 @@
+//! The field calibration on real CDS: `fsm calibrate` fits on the fit years alone and records
+//! what it read; the unsimulated regions' term reproduces the cells it was fitted on, as an
+//! independent run of the harm stage shows; the shipped table is the one the shared data gives;
+//! and leave-one-year-out never lets a fold see the year it is judged on.
+
+mod common;
+
+use fsm::field_fit::FieldCalibration;
+use fsm::pipeline::calibration::{self, Physics};
+use fsm::pipeline::{files, Pipeline, Years};
+use indicatif::ProgressBar;
+use polars::prelude::*;
+use std::path::Path;
+
+fn pipeline(raw: &Path, years: &str) -> Pipeline {
+    let mut p = Pipeline::load(common::project_path("pipelines/baseline.toml")).unwrap();
+    p.apply_overrides(&fsm::pipeline::settings::Overrides {
+        raw: Some(raw.to_path_buf()),
+        years: Some(years.parse().unwrap()),
+    });
+    p
+}
+
+fn occupants(p: &Pipeline) -> DataFrame {
+    fsm::cds::ingest(
+        &p.raw_dir(),
+        p.years.as_slice(),
+        &p.subset,
+        &ProgressBar::hidden(),
+    )
+    .unwrap()
+    .occupants
+}
+
+/// MAIS 3+ rows of sample `all`, every air bag and vehicle, by band × belt:
+/// (band, belt) → (model, field, field rows).
+fn mais3_cells(dose: &DataFrame) -> Vec<(String, String, f64, f64, i64)> {
+    let d = dose
+        .clone()
+        .lazy()
+        .filter(
+            col("sample")
+                .eq(lit("all"))
+                .and(col("airbag").eq(lit("all")))
+                .and(col("vehicle").eq(lit("all")))
+                .and(col("band").neq(lit("all")))
+                .and(col("belt").neq(lit("all")))
+                .and(col("outcome").eq(lit("mais3plus"))),
+        )
+        .collect()
+        .unwrap();
+    let s = |c: &str| {
+        d.column(c)
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    let f = |c: &str| {
+        d.column(c)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap())
+            .collect::<Vec<_>>()
+    };
+    let rows: Vec<i64> = d
+        .column("field_rows")
+        .unwrap()
+        .i64()
+        .unwrap()
+        .iter()
+        .map(|v| v.unwrap())
+        .collect();
+    let (band, belt, model, field) = (s("band"), s("belt"), f("model_share"), f("field_share"));
+    (0..d.height())
+        .map(|i| {
+            (
+                band[i].clone(),
+                belt[i].clone(),
+                model[i],
+                field[i],
+                rows[i],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
+    let Some(raw) = common::real_data_dir() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal.toml");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
+        .arg("calibrate")
+        .arg(common::project_path("pipelines/baseline.toml"))
+        .arg("--raw")
+        .arg(&raw)
+        .args(["--fit-years", "2005-2006", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let cal = FieldCalibration::load_or_embedded(Some(&out)).unwrap();
+    assert_eq!(cal.fit_years.to_string(), "2005-2006");
+    // it read the fit years' tables and nothing else, and says so with their hashes
+    let mut names: Vec<&str> = cal.input.iter().map(|f| f.file.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(
+        names,
+        [
+            "gv2005.csv",
+            "gv2006.csv",
+            "oa2005.csv",
+            "oa2006.csv",
+            "ve2005.csv",
+            "ve2006.csv"
+        ]
+    );
+    for f in &cal.input {
+        assert_eq!(
+            f.sha256,
+            common::sha256_of(&raw.join(&f.file)),
+            "{}",
+            f.file
+        );
+    }
+    let term = cal.other_regions.clone().expect("the term is fitted");
+
+    // An independent run of the harm stage on the fit years with the table applied: each cell
+    // the term was fitted on (enough rows, q > 0) now has the field's MAIS 3+ share; a cell at
+    // q = 0 is one the physics already reaches.
+    let p = pipeline(&raw, "2005-2006");
+    let occ = occupants(&p);
+    let physics = Physics::compute(&p, &ProgressBar::hidden()).unwrap();
+    let years: Years = "2005-2006".parse().unwrap();
+    let with = calibration::harm_on(&p, &occ, &years, &physics, &cal, false).unwrap();
+    let without = calibration::harm_on(&p, &occ, &years, &physics, &cal, true).unwrap();
+    let (with, without) = (
+        mais3_cells(&with.dose_response),
+        mais3_cells(&without.dose_response),
+    );
+    assert_eq!(with.len(), 8);
+    let mut fitted = 0;
+    for ((band, belt, model, field, rows), (_, _, physics_only, _, _)) in with.iter().zip(&without)
+    {
+        let c = term
+            .cell
+            .iter()
+            .find(|c| &c.band == band && &c.belt == belt)
+            .unwrap();
+        assert!(
+            (c.physics_share - physics_only).abs() < 1e-12,
+            "{band} {belt}"
+        );
+        if c.pooled {
+            assert!(*rows < term.min_rows as i64);
+            continue;
+        }
+        if c.q > 0.0 {
+            assert!(
+                (model - field).abs() < 1e-9,
+                "{band} {belt}: {model} vs {field}"
+            );
+            fitted += 1;
+        } else {
+            assert!(physics_only >= field, "{band} {belt}");
+            assert!((model - physics_only).abs() < 1e-12);
+        }
+    }
+    assert!(fitted >= 4, "{fitted} cells fitted");
+    // the run records what it applied
+    let terms = with_terms(&cal, &p, &occ, &physics);
+    assert_eq!(terms, (28 + 8 + 3, "2005-2006".to_string()));
+}
+
+fn with_terms(
+    cal: &FieldCalibration,
+    p: &Pipeline,
+    occ: &DataFrame,
+    ph: &Physics,
+) -> (usize, String) {
+    let years = p.years.clone();
+    let h = calibration::harm_on(p, occ, &years, ph, cal, false).unwrap();
+    let fy = h
+        .field_terms
+        .column("fit_years")
+        .unwrap()
+        .str()
+        .unwrap()
+        .get(0)
+        .unwrap()
+        .to_string();
+    (h.field_terms.height(), fy)
+}
+
+/// The shipped table is what `fsm calibrate` gives on the shared data's fit years: its input
+/// hashes are those files' (a stale table fails here).
+#[test]
+fn the_shipped_table_was_fitted_on_the_shared_data() {
+    let Some(raw) = common::real_data_dir() else {
+        return;
+    };
+    let cal = FieldCalibration::embedded();
+    assert_eq!(cal.fit_years.to_string(), "2005-2009");
+    assert_eq!(cal.input.len(), 15);
+    for f in &cal.input {
+        assert_eq!(
+            f.sha256,
+            common::sha256_of(&raw.join(&f.file)),
+            "{}",
+            f.file
+        );
+    }
+    assert!(cal.other_regions.is_some());
+}
+
+/// Leave-one-year-out on 2005-2007: each fold's term is fitted without its held-out year —
+/// rewriting that year's injuries leaves its own fold's term exactly as it was and moves the
+/// other folds' — and every fold is judged on its year alone.
+#[test]
+fn leave_one_year_out_never_sees_the_year_it_judges() {
+    let Some(raw) = common::real_data_dir() else {
+        return;
+    };
+    let p = pipeline(&raw, "2005-2007");
+    let occ = occupants(&p);
+    let physics = Physics::compute(&p, &ProgressBar::hidden()).unwrap();
+    let write = |dir: &Path, occ: &DataFrame| {
+        fsm::table::write_parquet(dir.join(files::OCCUPANTS), &mut occ.clone()).unwrap();
+        fsm::table::write_parquet(
+            dir.join(files::HARM_VECTORS),
+            &mut physics.harm_vectors.clone(),
+        )
+        .unwrap();
+        fsm::table::write_parquet(
+            dir.join(files::PULSE_FEATURES),
+            &mut physics.pulse_features.clone(),
+        )
+        .unwrap();
+    };
+    let terms = |t: &DataFrame, held: i32| -> Vec<f64> {
+        t.clone()
+            .lazy()
+            .filter(
+                col("held_out")
+                    .eq(lit(held))
+                    .and(col("table").eq(lit("term"))),
+            )
+            .collect()
+            .unwrap()
+            .column("model_share")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap())
+            .collect()
+    };
+    let a = tempfile::tempdir().unwrap();
+    write(a.path(), &occ);
+    let base = calibration::loyo(&p, a.path(), &ProgressBar::hidden()).unwrap();
+    let held: Vec<i32> = base
+        .column("held_out")
+        .unwrap()
+        .i32()
+        .unwrap()
+        .unique()
+        .unwrap()
+        .sort(false)
+        .iter()
+        .map(|v| v.unwrap())
+        .collect();
+    assert_eq!(held, [2005, 2006, 2007]);
+    let fit_years = base.column("fit_years").unwrap().str().unwrap().clone();
+    let held_col = base.column("held_out").unwrap().i32().unwrap().clone();
+    for i in 0..base.height() {
+        let (h, fy) = (held_col.get(i).unwrap(), fit_years.get(i).unwrap());
+        assert!(!fy.contains(&h.to_string()), "fold {h} fitted on {fy}");
+    }
+
+    // every 2005 occupant made MAIS 6: the fold judged on 2005 cannot tell
+    let mut changed = occ.clone();
+    let year = changed
+        .column("year")
+        .unwrap()
+        .cast(&DataType::Int64)
+        .unwrap();
+    let is05: Vec<bool> = year
+        .i64()
+        .unwrap()
+        .iter()
+        .map(|y| y == Some(2005))
+        .collect();
+    let mais = changed
+        .column("mais")
+        .unwrap()
+        .cast(&DataType::Int64)
+        .unwrap();
+    let new: Vec<Option<i64>> = mais
+        .i64()
+        .unwrap()
+        .iter()
+        .zip(&is05)
+        .map(|(m, &y)| if y && m.is_some() { Some(6) } else { m })
+        .collect();
+    let dtype = changed.column("mais").unwrap().dtype().clone();
+    changed
+        .with_column(Series::new("mais".into(), new).cast(&dtype).unwrap().into())
+        .unwrap();
+    let b = tempfile::tempdir().unwrap();
+    write(b.path(), &changed);
+    let moved = calibration::loyo(&p, b.path(), &ProgressBar::hidden()).unwrap();
+    assert_eq!(terms(&base, 2005), terms(&moved, 2005));
+    assert_ne!(terms(&base, 2006), terms(&moved, 2006));
+    assert_ne!(terms(&base, 2007), terms(&moved, 2007));
+}
+
+/// The baseline on the real 2005-2011 data: the restraint scenarios lower serious injury in
+/// every column and level of their change tables (the field's belts and air bags do), the
+/// paper's head-on finding holds (car occupants worse off than LTV occupants in car-LTV
+/// crashes), and the run records the field-fitted parameters it applied.
+#[test]
+fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
+    let Some(raw) = common::real_data_dir() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
+        .arg("run")
+        .arg(common::project_path("pipelines/baseline.toml"))
+        .arg("--raw")
+        .arg(&raw)
+        .args(["--years", "2005-2011", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    for scenario in ["belt-use-90", "airbags-everywhere"] {
+        let c =
+            fsm::table::read_parquet(out.join("scenarios").join(scenario).join("change.parquet"))
+                .unwrap()
+                .lazy()
+                .filter(col("mais").gt_eq(lit(3)))
+                .collect()
+                .unwrap();
+        assert_eq!(c.height(), 4 * 7, "{scenario}");
+        let worst = c.column("change").unwrap().f64().unwrap().max().unwrap();
+        assert!(worst < 0.0, "{scenario}: a MAIS 3-6 cell rises by {worst}");
+    }
+    let h = fsm::table::read_parquet(out.join(files::HARM)).unwrap();
+    let serious = |vehicle: &str, partner: &str| -> f64 {
+        let g = h
+            .clone()
+            .lazy()
+            .filter(
+                col("mode")
+                    .eq(lit("headon"))
+                    .and(col("vehicle").eq(lit(vehicle)))
+                    .and(col("partner").eq(lit(partner)))
+                    .and(col("mais").gt_eq(lit(3))),
+            )
+            .collect()
+            .unwrap();
+        g.column("share").unwrap().f64().unwrap().sum().unwrap()
+    };
+    assert!(serious("car", "ltv") > serious("ltv", "car"));
+    let terms = fsm::table::read_parquet(out.join(files::FIELD_TERMS)).unwrap();
+    let q = terms
+        .column("quantity")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .filter(|v| *v == Some("other_regions_q"))
+        .count();
+    assert_eq!(q, 8);
+}
