@@ -184,6 +184,8 @@ proptest! {
         hic_value in prop_oneof![0.0f64..5000.0, 0.0f64..1e7, Just(0.0)],
         cti_value in prop_oneof![0.0f64..4.0, 0.0f64..1e4, Just(0.0)],
         femur_value in prop_oneof![0.0f64..30.0, 0.0f64..1e4, Just(0.0)],
+        deflection_mm in prop_oneof![0.0f64..120.0, 0.0f64..1e4, Just(0.0)],
+        age in prop_oneof![16.0f64..99.0, Just(0.0)],
     ) {
         let f = RiskCurveFile::embedded();
         for set in &f.set {
@@ -191,8 +193,10 @@ proptest! {
                 Metric::Hic => hic_value,
                 Metric::Cti => cti_value,
                 Metric::Femur => femur_value,
+                Metric::ChestDeflection => deflection_mm,
             };
-            let v = set.ais_vector(x).unwrap();
+            // Curves with an age term are checked across ages too; the others ignore it.
+            let v = set.ais_vector_at(x, Some(age)).unwrap();
             prop_assert!(v.iter().all(|p| *p >= 0.0), "{} at {x}: {v:?}", set.name);
             let sum: f64 = v.iter().sum();
             prop_assert!((sum - 1.0).abs() < 1e-12, "{} at {x}: sum {sum}", set.name);

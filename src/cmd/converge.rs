@@ -4,7 +4,7 @@
 //! run's `convergence` stage (`convergence.parquet`), with the report rebuilt to show it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, convergence, files, Output, Run, RunOptions};
+use crate::pipeline::{self, convergence, files, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct ConvergeArgs {
@@ -16,26 +16,13 @@ pub struct ConvergeArgs {
 }
 
 pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
-    let p = args.pipeline.load()?;
     if let Some(n) = args.speeds.iter().find(|n| !(2..=60).contains(*n)) {
         anyhow::bail!("--speeds: {n} is not a number of speeds from 2 to 60");
     }
+    let (p, mut run) = args
+        .pipeline
+        .open_after_run(&[files::OCCUPANTS, files::APPROX_FITS], false)?;
     let out = p.output_dir();
-    for f in [files::OCCUPANTS, files::APPROX_FITS] {
-        if !out.join(f).is_file() {
-            anyhow::bail!(
-                "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
-                out.display(),
-                args.pipeline.pipeline.display()
-            );
-        }
-    }
-    let opts = RunOptions {
-        progress: false,
-        no_wait: args.pipeline.no_wait,
-        ..RunOptions::default()
-    };
-    let mut run = Run::open(&p, opts)?;
     let dir = run.out_dir().to_path_buf();
     let inputs = vec![dir.join(files::OCCUPANTS), dir.join(files::APPROX_FITS)];
     let settings = (

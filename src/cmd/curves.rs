@@ -6,7 +6,7 @@
 //! rebuilt to show it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, calibration, files, Output, Run, RunOptions};
+use crate::pipeline::{self, calibration, files, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct CurvesArgs {
@@ -15,28 +15,14 @@ pub struct CurvesArgs {
 }
 
 pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
-    let p = args.pipeline.load()?;
-    let out = p.output_dir();
     let needed = [
         files::OCCUPANTS,
         files::OCCUPANT_RESPONSE,
         files::PULSE_FEATURES,
     ];
-    for f in needed {
-        if !out.join(f).is_file() {
-            anyhow::bail!(
-                "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
-                out.display(),
-                args.pipeline.pipeline.display()
-            );
-        }
-    }
-    let opts = RunOptions {
-        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
-        no_wait: args.pipeline.no_wait,
-        ..RunOptions::default()
-    };
-    let mut run = Run::open(&p, opts)?;
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (p, mut run) = args.pipeline.open_after_run(&needed, progress)?;
+    let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
     let inputs: Vec<_> = needed.iter().map(|f| dir.join(f)).collect();
     let settings = (

@@ -5,7 +5,7 @@
 //! it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, calibration, files, Output, Run, RunOptions};
+use crate::pipeline::{self, calibration, files, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct LoyoArgs {
@@ -14,23 +14,12 @@ pub struct LoyoArgs {
 }
 
 pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
-    let p = args.pipeline.load()?;
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (p, mut run) = args.pipeline.open_after_run(
+        &[files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES],
+        progress,
+    )?;
     let out = p.output_dir();
-    for f in [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES] {
-        if !out.join(f).is_file() {
-            anyhow::bail!(
-                "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
-                out.display(),
-                args.pipeline.pipeline.display()
-            );
-        }
-    }
-    let opts = RunOptions {
-        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
-        no_wait: args.pipeline.no_wait,
-        ..RunOptions::default()
-    };
-    let mut run = Run::open(&p, opts)?;
     let dir = run.out_dir().to_path_buf();
     let inputs: Vec<_> = [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES]
         .iter()

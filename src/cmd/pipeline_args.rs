@@ -5,7 +5,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 
 use crate::pipeline::settings::Overrides;
-use crate::pipeline::{Pipeline, Years};
+use crate::pipeline::{Pipeline, Run, RunOptions, Years};
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct PipelineArgs {
@@ -39,5 +39,33 @@ impl PipelineArgs {
             p.output = Some(cwd.join(o));
         }
         Ok(p)
+    }
+
+    /// For a command that adds a stage to a finished run (`converge`, `loyo`, `curves`): the
+    /// pipeline, with `needed` files required in its output folder (else an error saying to run
+    /// `fsm run` first), and the run opened on that folder.
+    pub fn open_after_run(
+        &self,
+        needed: &[&str],
+        progress: bool,
+    ) -> anyhow::Result<(Pipeline, Run)> {
+        let p = self.load()?;
+        let out = p.output_dir();
+        for f in needed {
+            if !out.join(f).is_file() {
+                anyhow::bail!(
+                    "{} has no {f}: run `fsm run {}` with the same --raw/--years/--out first",
+                    out.display(),
+                    self.pipeline.display()
+                );
+            }
+        }
+        let opts = RunOptions {
+            progress,
+            no_wait: self.no_wait,
+            ..RunOptions::default()
+        };
+        let run = Run::open(&p, opts)?;
+        Ok((p, run))
     }
 }

@@ -52,7 +52,14 @@ pub fn risk_figures(model: &HarmModel) -> Result<Vec<(String, String)>, InjuryEr
         ),
         (
             CTI_FIGURE.into(),
-            svg(curve_chart(&model.cti_curves, "CTI", 2.5)?)?,
+            svg(match model.cti_curves.metric {
+                super::risk::Metric::ChestDeflection => curve_chart(
+                    &model.cti_curves,
+                    "sternal deflection, 50th male, mm (at the set's reference age)",
+                    100.0,
+                )?,
+                _ => curve_chart(&model.cti_curves, "CTI", 2.5)?,
+            })?,
         ),
     ])
 }

@@ -20,6 +20,9 @@ pub enum Metric {
     /// Peak axial femur load of one leg, kN (knee–thigh–hip curves), scaled to the mid-size
     /// male's tolerance.
     Femur,
+    /// Sternal deflection, mm, scaled to the mid-size male's chest (the dummy's CTI deflection
+    /// intercept against the 50th male's).
+    ChestDeflection,
 }
 
 /// A curve's functional form and parameters.
@@ -34,6 +37,15 @@ pub enum Form {
     Weibull { lambda: f64, k: f64 },
     /// P(x) = P_base(x − dx): an explicit extrapolation from another curve of the set.
     Shifted { base: u8, dx: f64 },
+    /// P = 1 / (1 + exp(a − age_per_year·age − b·x^c)): a power-law logistic with an age
+    /// term, the occupant's age in years (the set's `reference_age` when it has none).
+    PowerLogistic {
+        a: f64,
+        b: f64,
+        c: f64,
+        #[serde(default)]
+        age_per_year: f64,
+    },
     /// P = 0: a level the region does not reach (e.g. AIS 4+ of the knee–thigh–hip complex).
     Zero,
 }
@@ -55,6 +67,9 @@ pub struct CurveSet {
     pub metric: Metric,
     pub description: String,
     pub source: String,
+    /// The age a curve with an age term is read at when the occupant's age is not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_age: Option<f64>,
     pub curve: Vec<Curve>,
 }
 
@@ -123,6 +138,18 @@ impl CurveSet {
                 Form::Lognormal { mu, sigma } => mu.is_finite() && sigma > 0.0,
                 Form::Weibull { lambda, k } => lambda > 0.0 && k > 0.0,
                 Form::Zero => true,
+                Form::PowerLogistic {
+                    a,
+                    b,
+                    c,
+                    age_per_year,
+                } => {
+                    a.is_finite()
+                        && b.is_finite()
+                        && c > 0.0
+                        && age_per_year.is_finite()
+                        && (age_per_year == 0.0 || self.reference_age.is_some_and(f64::is_finite))
+                }
                 Form::Shifted { base, dx } => {
                     dx.is_finite()
                         && self
@@ -133,7 +160,8 @@ impl CurveSet {
             };
             if !ok {
                 return Err(format!(
-                    "AIS {}+ curve has invalid parameters (a shifted curve needs a non-shifted base)",
+                    "AIS {}+ curve has invalid parameters (a shifted curve needs a non-shifted base, \
+                     a curve with an age term a set reference_age)",
                     c.n
                 ));
             }
@@ -148,16 +176,39 @@ impl CurveSet {
             .expect("validate guarantees n = 1..6")
     }
 
-    /// The published (unclamped) P(AIS ≥ n) at metric value `x` ≥ 0.
+    /// The published (unclamped) P(AIS ≥ n) at metric value `x` ≥ 0, at the set's reference
+    /// age.
     pub fn raw(&self, n: u8, x: f64) -> f64 {
+        self.raw_at(n, x, None)
+    }
+
+    /// [`raw`](Self::raw) for an occupant of `age` years (`None`: the set's reference age).
+    pub fn raw_at(&self, n: u8, x: f64, age: Option<f64>) -> f64 {
+        let age = age.or(self.reference_age).unwrap_or(0.0);
         match self.curve(n).form {
-            Form::Shifted { base, dx } => eval(&self.curve(base).form, (x - dx).max(0.0)),
-            ref f => eval(f, x),
+            Form::Shifted { base, dx } => eval(&self.curve(base).form, (x - dx).max(0.0), age),
+            ref f => eval(f, x, age),
         }
+    }
+
+    /// Whether any curve of the set reads the occupant's age.
+    pub fn has_age_term(&self) -> bool {
+        self.curve.iter().any(
+            |c| matches!(c.form, Form::PowerLogistic { age_per_year, .. } if age_per_year != 0.0),
+        )
     }
 
     /// Clamped exceedance curve: `[P(≥0) = 1, P(≥1), …, P(≥6), P(≥7) = 0]`, non-increasing.
     pub fn exceedance(&self, x: f64) -> Result<[f64; AIS_LEVELS + 1], InjuryError> {
+        self.exceedance_at(x, None)
+    }
+
+    /// [`exceedance`](Self::exceedance) for an occupant of `age` years.
+    pub fn exceedance_at(
+        &self,
+        x: f64,
+        age: Option<f64>,
+    ) -> Result<[f64; AIS_LEVELS + 1], InjuryError> {
         if !(x.is_finite() && x >= 0.0) {
             return Err(InjuryError::BadMetric {
                 set: self.name.clone(),
@@ -168,14 +219,23 @@ impl CurveSet {
         p[0] = 1.0;
         for n in 1..=6u8 {
             let i = n as usize;
-            p[i] = self.raw(n, x).clamp(0.0, 1.0).min(p[i - 1]);
+            p[i] = self.raw_at(n, x, age).clamp(0.0, 1.0).min(p[i - 1]);
         }
         Ok(p)
     }
 
     /// P(AIS = n), n = 0..6: non-negative and summing to one.
     pub fn ais_vector(&self, x: f64) -> Result<[f64; AIS_LEVELS], InjuryError> {
-        let p = self.exceedance(x)?;
+        self.ais_vector_at(x, None)
+    }
+
+    /// [`ais_vector`](Self::ais_vector) for an occupant of `age` years.
+    pub fn ais_vector_at(
+        &self,
+        x: f64,
+        age: Option<f64>,
+    ) -> Result<[f64; AIS_LEVELS], InjuryError> {
+        let p = self.exceedance_at(x, age)?;
         let mut v = [0.0; AIS_LEVELS];
         for n in 0..AIS_LEVELS {
             v[n] = p[n] - p[n + 1];
@@ -194,8 +254,14 @@ fn logistic(z: f64) -> f64 {
     }
 }
 
-fn eval(form: &Form, x: f64) -> f64 {
+fn eval(form: &Form, x: f64, age: f64) -> f64 {
     match *form {
+        Form::PowerLogistic {
+            a,
+            b,
+            c,
+            age_per_year,
+        } => logistic(a - age_per_year * age - b * x.powf(c)),
         Form::Logistic { a, b, c } => {
             if x == 0.0 && c > 0.0 {
                 return 0.0; // c/x → +∞
@@ -220,6 +286,45 @@ fn eval(form: &Form, x: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::injury::DataTable;
+
+    #[test]
+    fn the_age_dependent_deflection_curve_is_laituris_and_ncaps() {
+        let f = RiskCurveFile::embedded();
+        let l = f.get("laituri_2005_age", Metric::ChestDeflection).unwrap();
+        assert!(l.has_age_term());
+        let ncap = |d: f64| 1.0 / (1.0 + (10.5456 - 1.568 * d.powf(0.4612)).exp());
+        // at the reference age 35 it is NHTSA's 2008 NCAP curve
+        for d in [10.0, 25.0, 40.0, 63.0, 90.0] {
+            assert!((l.raw(3, d) - ncap(d)).abs() < 1e-4, "{d}: {}", l.raw(3, d));
+        }
+        // 63 mm, the Hybrid III 50th male's limit: about even odds at 35
+        assert!((l.raw(3, 63.0) - 0.5).abs() < 0.03);
+        // older chests are weaker: the logit moves by 0.05861 a year
+        let logit = |p: f64| (p / (1.0 - p)).ln();
+        let (p30, p70) = (l.raw_at(3, 40.0, Some(30.0)), l.raw_at(3, 40.0, Some(70.0)));
+        assert!(p70 > p30);
+        assert!((logit(p70) - logit(p30) - 40.0 * 0.05861).abs() < 1e-9);
+        // every level is the AIS 3+ curve at a deflection scaled by 1.437 per level
+        let s = 1.154_f64 / 0.803;
+        for n in 1..=6u8 {
+            let k = s.powi(3 - n as i32);
+            assert!(
+                (l.raw(n, 30.0) - l.raw(3, 30.0 * k)).abs() < 2e-4,
+                "AIS {n}+"
+            );
+        }
+        let v = l.ais_vector_at(50.0, Some(45.0)).unwrap();
+        assert!((v.iter().sum::<f64>() - 1.0).abs() < 1e-12 && v.iter().all(|&x| x >= 0.0));
+    }
+
+    #[test]
+    fn a_curve_with_an_age_term_needs_a_reference_age() {
+        let text = "[[set]]\nname=\"x\"\nmetric=\"chest_deflection\"\ndescription=\"\"\nsource=\"\"\ncurve=[\n{n=1, form=\"power_logistic\", a=1.0, b=1.0, c=0.5, age_per_year=0.1, tag=\"x\"},\n{n=2, form=\"zero\", tag=\"x\"},{n=3, form=\"zero\", tag=\"x\"},{n=4, form=\"zero\", tag=\"x\"},{n=5, form=\"zero\", tag=\"x\"},{n=6, form=\"zero\", tag=\"x\"}]\n";
+        let e = <RiskCurveFile as crate::injury::DataTable>::parse(text, "t.toml").unwrap_err();
+        assert!(e.to_string().contains("reference_age"), "{e}");
+        let ok = text.replace("source=\"\"\n", "source=\"\"\nreference_age=35.0\n");
+        assert!(<RiskCurveFile as crate::injury::DataTable>::parse(&ok, "t.toml").is_ok());
+    }
 
     #[test]
     fn prasad_mertz_matches_the_reference_values() {

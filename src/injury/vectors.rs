@@ -25,7 +25,8 @@ pub struct HarmModel {
     pub kth_curves: CurveSet,
     pub cti: CtiTable,
     pub kth: KthTolerance,
-    /// The chest's tolerance by age band; `None` leaves the chest curves unscaled.
+    /// The chest's tolerance by age band; `None` leaves the chest curves unscaled (a CTI set)
+    /// or read at their reference age (a set with an age term).
     pub age: Option<AgeTolerance>,
     pub hic_metric: HicMetric,
     pub combine: Combine,
@@ -55,6 +56,16 @@ impl CaseHarm {
     }
 }
 
+/// The chest set `name`: a CTI set or a deflection set.
+fn chest_set(curves: &RiskCurveFile, name: &str) -> Result<CurveSet, InjuryError> {
+    match curves.get(name, Metric::Cti) {
+        Err(InjuryError::WrongMetric { .. }) => {
+            Ok(curves.get(name, Metric::ChestDeflection)?.clone())
+        }
+        other => Ok(other?.clone()),
+    }
+}
+
 /// The distribution of the maximum of independent AIS levels: P(MAIS ≤ k) = Π_r P(AIS_r ≤ k),
 /// differenced back into a probability vector.
 pub fn combine_max(vectors: &[[f64; AIS_LEVELS]]) -> [f64; AIS_LEVELS] {
@@ -78,13 +89,13 @@ pub fn combine_max(vectors: &[[f64; AIS_LEVELS]]) -> [f64; AIS_LEVELS] {
 }
 
 impl HarmModel {
-    /// The names of the chest (CTI) curve sets of the settings' risk-curve table.
+    /// The names of the chest curve sets (CTI or deflection) of the settings' risk-curve table.
     pub fn cti_set_names(settings: &InjurySettings) -> Result<Vec<String>, InjuryError> {
         let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;
         Ok(curves
             .set
             .iter()
-            .filter(|s| s.metric == Metric::Cti)
+            .filter(|s| matches!(s.metric, Metric::Cti | Metric::ChestDeflection))
             .map(|s| s.name.clone())
             .collect())
     }
@@ -94,7 +105,7 @@ impl HarmModel {
         let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;
         Ok(HarmModel {
             hic_curves: curves.get(&settings.hic_curves, Metric::Hic)?.clone(),
-            cti_curves: curves.get(&settings.cti_curves, Metric::Cti)?.clone(),
+            cti_curves: chest_set(&curves, &settings.cti_curves)?,
             kth_curves: curves.get(&settings.kth_curves, Metric::Femur)?.clone(),
             kth: KthTolerance::load_or_embedded(settings.kth_tolerance.as_deref())?,
             age: if settings.chest_age {
@@ -130,12 +141,26 @@ impl HarmModel {
             HicMetric::Hic36 => hic36,
         };
         let cti = self.cti.cti(size, chest_g, chest_d_mm);
-        let chest_factor = match (&self.age, age) {
-            (Some(t), Some(a)) => t.chest_factor(a),
-            _ => 1.0,
-        };
         let head = self.hic_curves.ais_vector(hic)?;
-        let chest = self.cti_curves.ais_vector(cti * chest_factor)?;
+        let chest = match self.cti_curves.metric {
+            // deflection scaled to the mid-size male's chest; a set with an age term reads the
+            // band's age itself
+            Metric::ChestDeflection => {
+                let d = chest_d_mm * self.cti.get(Size::M50).d_int_mm / self.cti.get(size).d_int_mm;
+                let years = match (&self.age, age) {
+                    (Some(t), Some(a)) => Some(t.age(a)),
+                    _ => None,
+                };
+                self.cti_curves.ais_vector_at(d, years)?
+            }
+            _ => {
+                let chest_factor = match (&self.age, age) {
+                    (Some(t), Some(a)) => t.chest_factor(a),
+                    _ => 1.0,
+                };
+                self.cti_curves.ais_vector(cti * chest_factor)?
+            }
+        };
         let kth = self
             .kth_curves
             .ais_vector(self.kth.metric(size, femur_kn))?;
