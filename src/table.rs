@@ -66,11 +66,24 @@ impl OutputSet {
         path: impl AsRef<Path>,
         df: &mut DataFrame,
     ) -> Result<(), TableError> {
+        self.parquet_with_metadata(path, df, Vec::new())
+    }
+
+    /// Stage a DataFrame as Parquet at `path` with file-level key-value metadata (the data
+    /// dictionary's column descriptions, say).
+    pub fn parquet_with_metadata(
+        &mut self,
+        path: impl AsRef<Path>,
+        df: &mut DataFrame,
+        metadata: Vec<(String, String)>,
+    ) -> Result<(), TableError> {
         let path = path.as_ref();
         let tmp = self.temp_for(path)?;
         let file = File::create(&tmp).map_err(|e| TableError::io(&tmp, e))?;
+        let kv = (!metadata.is_empty()).then(|| KeyValueMetadata::from_static(metadata));
         ParquetWriter::new(&file)
             .with_statistics(StatisticsOptions::default())
+            .with_key_value_metadata(kv)
             .finish(df)
             .map_err(|e| TableError::polars(path, e))?;
         file.sync_all().map_err(|e| TableError::io(&tmp, e))?;
@@ -224,6 +237,29 @@ impl GroupSums {
     pub fn per_row(&self, v: usize) -> Vec<f64> {
         self.row_group.iter().map(|&g| self.sums[g][v]).collect()
     }
+}
+
+/// The file-level key-value metadata of a Parquet file (keys without a value are left out).
+pub fn parquet_metadata(path: impl AsRef<Path>) -> Result<Vec<(String, String)>, TableError> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(|e| TableError::io(path, e))?;
+    let mut reader = ParquetReader::new(file);
+    let meta = reader
+        .get_metadata()
+        .map_err(|e| TableError::polars(path, e))?;
+    Ok(meta
+        .key_value_metadata()
+        .iter()
+        .flatten()
+        .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
+        .collect())
+}
+
+/// A DataFrame as CSV text: header row, nulls as empty fields, floats at full precision.
+pub fn csv_bytes(df: &mut DataFrame) -> PolarsResult<Vec<u8>> {
+    let mut buf = Vec::new();
+    CsvWriter::new(&mut buf).include_header(true).finish(df)?;
+    Ok(buf)
 }
 
 /// Read a whole Parquet file.

@@ -157,9 +157,19 @@ fn harm_scenarios_and_report_run_end_to_end() {
         "helping the LTV",
         "Dose-response: injury by crash severity and restraint",
         "What the simulated body regions account for",
-        "Where `belts-90` moves occupants",
+        "Where <code>belts-90</code> moves occupants",
     ] {
         assert!(html.contains(needle), "report.html lacks {needle}");
+    }
+    // Inline code is rendered, never shown as literal backticks in headings or text.
+    for line in html
+        .lines()
+        .filter(|l| l.starts_with("<h") || l.starts_with("<p"))
+    {
+        assert!(
+            !line.contains('`'),
+            "literal backtick in report.html: {line}"
+        );
     }
     let md = std::fs::read_to_string(out.join(files::REPORT_MD)).unwrap();
     for f in ["fig05_all.svg", "fig10_car_ltv.svg", "fig11_fleet_mix.svg"] {

@@ -23,7 +23,7 @@ pub mod typing;
 
 pub use error::CdsError;
 pub use subset::SubsetSettings;
-pub use synth::{synthesize_sample, SynthSettings};
+pub use synth::{synthesize_sample, SynthSettings, SYNTHETIC_MARKER};
 
 use indicatif::ProgressBar;
 use polars::prelude::*;

@@ -1,9 +1,7 @@
 //! `fsm ingest <pipeline.toml>`: the ingest stage alone.
 
-use std::io::IsTerminal;
-
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, Run, RunOptions};
+use crate::pipeline::{self, Run};
 
 #[derive(Debug, clap::Args)]
 pub struct IngestArgs {
@@ -16,15 +14,17 @@ pub struct IngestArgs {
 
 pub fn run(args: IngestArgs) -> anyhow::Result<()> {
     let p = args.pipeline.load()?;
-    let opts = RunOptions {
-        force: args.force,
-        progress: std::io::stderr().is_terminal(),
-        no_wait: args.pipeline.no_wait,
-    };
+    let opts = args.pipeline.run_options(args.force);
     let mut run = Run::open(&p, opts)?;
-    pipeline::prepare_raw(&p)?;
-    pipeline::run_ingest(&mut run, &p)?;
-    let reports = run.finish()?;
-    super::print_summary(&p, &reports);
+    let done = pipeline::prepare_raw(&p)
+        .and_then(|()| pipeline::run_ingest(&mut run, &p))
+        .and_then(|_| run.finish());
+    if done.is_err() {
+        super::say_nothing_changed(&p, args.pipeline.quiet);
+    }
+    done?;
+    if !args.pipeline.quiet {
+        eprintln!("outputs in {}", p.output_dir().display());
+    }
     Ok(())
 }

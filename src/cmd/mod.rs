@@ -48,29 +48,149 @@ pub fn render_error(err: &anyhow::Error) -> String {
     text
 }
 
-/// One line per stage: what ran, how long, what it wrote.
-pub(crate) fn print_summary(
+/// How a command that ran a pipeline ends: the closing summary, the JSON, the gate.
+pub struct Finish {
+    pub quiet: bool,
+    pub json: bool,
+    pub check: bool,
+}
+
+/// A required validation criterion failed and the run was asked to gate on them (exit 3).
+#[derive(Debug, thiserror::Error)]
+#[error("{n} required validation criteria failed ({names}); see {summary}", n = .failed.len(), names = .failed.join(", "))]
+pub struct CheckFailed {
+    pub failed: Vec<String>,
+    pub summary: std::path::PathBuf,
+}
+
+/// Exit status of a run whose required criteria failed under `--check`.
+pub const EXIT_CHECK_FAILED: u8 = 3;
+
+/// The closing summary of a finished run (verdicts, outputs, time), `summary.json` on stdout with
+/// `json`, and the check: an error when a required criterion failed and `check` is set.
+pub(crate) fn finish(
     p: &crate::pipeline::Pipeline,
     reports: &[crate::pipeline::StageReport],
-) {
-    for r in reports {
-        let outs: Vec<String> = r
-            .outputs
-            .iter()
-            .map(|o| match o.rows {
-                Some(n) => format!("{} ({n} rows)", o.path),
-                None => o.path.clone(),
-            })
-            .collect();
+    t0: std::time::Instant,
+    f: &Finish,
+) -> anyhow::Result<()> {
+    let dir = p.output_dir();
+    let path = dir.join(crate::report::SUMMARY_JSON);
+    let summary = crate::report::summary::read(&path).map_err(anyhow::Error::msg)?;
+    if f.json {
+        let text = std::fs::read_to_string(&path)?;
+        print!("{text}");
+    }
+    if !f.quiet {
         eprintln!(
-            "{:>10}  {:<6} {:>7.2} s  {}",
-            r.stage,
-            r.status,
-            r.seconds,
-            outs.join(", ")
+            "{}",
+            closing_summary(&summary, reports, &dir, t0.elapsed().as_secs_f64())
         );
     }
-    eprintln!("outputs in {}", p.output_dir().display());
+    if f.check && summary.fails_check() {
+        return Err(CheckFailed {
+            failed: summary.required_failed.clone(),
+            summary: path,
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// After a failed run: the folder still holds the previous run (or nothing), never a part.
+pub(crate) fn say_nothing_changed(p: &crate::pipeline::Pipeline, quiet: bool) {
+    if quiet {
+        return;
+    }
+    let dir = p.output_dir();
+    if dir.join(crate::pipeline::runner::MANIFEST_FILE).is_file() {
+        eprintln!(
+            "nothing of this run was kept: {} holds the previous run, unchanged",
+            dir.display()
+        );
+    } else {
+        eprintln!(
+            "nothing of this run was kept: {} was not written",
+            dir.display()
+        );
+    }
+}
+
+/// `verdict: FAIL …`, one line per criterion, the report's files, the stages and the time.
+pub fn closing_summary(
+    s: &crate::report::summary::Summary,
+    reports: &[crate::pipeline::StageReport],
+    dir: &std::path::Path,
+    seconds: f64,
+) -> String {
+    use crate::report::verdict::Status;
+    let mut out = String::new();
+    let failed = s.required_failed.len();
+    out.push_str(&format!(
+        "\nverdict: {}{}\n",
+        s.verdict.to_uppercase(),
+        if failed > 0 {
+            format!(
+                " — {failed} required criteri{} did not pass",
+                if failed == 1 { "on" } else { "a" }
+            )
+        } else {
+            String::new()
+        }
+    ));
+    if s.synthetic {
+        out.push_str("  (synthetic sample, not NASS CDS data)\n");
+    }
+    for v in &s.criteria {
+        let mark = match v.status {
+            Status::Pass => "pass",
+            Status::Fail => "FAIL",
+            Status::Unavailable => "n/a ",
+        };
+        let detail = match v.status {
+            Status::Unavailable => v.note.clone().unwrap_or_default(),
+            _ => v.counts(),
+        };
+        out.push_str(&format!(
+            "  {mark}  {}{}: {detail}\n",
+            v.name,
+            if v.required { " (required)" } else { "" }
+        ));
+    }
+    if let (Some(n), Some(m3)) = (s.headline.annual_occupants, s.headline.mais3plus_occupants) {
+        out.push_str(&format!(
+            "harm: {} MAIS 3+ occupants a year of {}{}{}\n",
+            crate::report::frame::count(m3),
+            crate::report::frame::count(n),
+            s.headline
+                .expected_deaths
+                .map_or(String::new(), |d| format!(
+                    ", {} deaths",
+                    crate::report::frame::count(d)
+                )),
+            s.headline
+                .harm_fatal_equivalents
+                .map_or(String::new(), |h| format!(
+                    ", {} fatal equivalents",
+                    crate::report::frame::count(h)
+                ))
+        ));
+    }
+    let ran = reports.iter().filter(|r| r.status == "ran").count();
+    let cached = reports.iter().filter(|r| r.status == "cached").count();
+    out.push_str(&format!(
+        "outputs: {} (report.html, summary.json{})\n",
+        dir.display(),
+        if dir.join(crate::report::WHATIF_HTML).is_file() {
+            ", whatif.html"
+        } else {
+            ""
+        }
+    ));
+    out.push_str(&format!(
+        "time: {seconds:.1} s ({ran} stages ran, {cached} reused)"
+    ));
+    out
 }
 
 #[cfg(test)]

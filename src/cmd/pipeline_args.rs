@@ -23,9 +23,23 @@ pub struct PipelineArgs {
     /// Fail at once if another run is writing the output folder (default: wait for it).
     #[arg(long)]
     pub no_wait: bool,
+    /// Print nothing but errors (no stage lines, no closing summary).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
 }
 
 impl PipelineArgs {
+    /// Run options of these flags: progress bars on a terminal, stage lines unless quiet.
+    pub fn run_options(&self, force: bool) -> crate::pipeline::RunOptions {
+        use std::io::IsTerminal;
+        crate::pipeline::RunOptions {
+            force,
+            progress: !self.quiet && std::io::stderr().is_terminal(),
+            no_wait: self.no_wait,
+            stage_lines: !self.quiet,
+        }
+    }
+
     /// Load the pipeline file and apply the overrides. Paths given on the command line are
     /// relative to the working directory, not to the pipeline file.
     pub fn load(&self) -> anyhow::Result<Pipeline> {

@@ -2,7 +2,7 @@
 //! outputs, without running any stage.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, Run, RunOptions};
+use crate::pipeline::{self, Run};
 
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
@@ -21,13 +21,14 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         );
     }
     // Like a run: under the folder's lock, the report lands with an updated manifest.
-    let opts = RunOptions {
-        force: true,
-        progress: false,
-        no_wait: args.pipeline.no_wait,
-    };
+    let mut opts = args.pipeline.run_options(true);
+    opts.progress = false;
+    opts.stage_lines = false;
     let run = Run::open(&p, opts)?;
     let reports = pipeline::finish_with_report(run, &p)?;
+    if args.pipeline.quiet {
+        return Ok(());
+    }
     for r in reports.iter().filter(|r| r.stage == "report") {
         for o in r
             .outputs

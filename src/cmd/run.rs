@@ -1,9 +1,10 @@
-//! `fsm run <pipeline.toml>`: every stage, reusing those whose inputs did not change.
+//! `fsm run <pipeline.toml>`: every stage, reusing those whose inputs did not change; a line per
+//! stage as it ends, a closing summary with the verdicts; `--check` gates on them.
 
-use std::io::IsTerminal;
+use std::time::Instant;
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, RunOptions};
+use crate::pipeline;
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -12,16 +13,33 @@ pub struct RunArgs {
     /// Rerun every stage, even those whose inputs and settings are unchanged.
     #[arg(long)]
     pub force: bool,
+    /// Exit with status 3 when a required validation criterion fails (also `[verdict] check`).
+    #[arg(long)]
+    pub check: bool,
+    /// Print `summary.json` (verdicts and headline figures) on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
     let p = args.pipeline.load()?;
-    let opts = RunOptions {
-        force: args.force,
-        progress: std::io::stderr().is_terminal(),
-        no_wait: args.pipeline.no_wait,
+    let opts = args.pipeline.run_options(args.force);
+    let reports = match pipeline::run_all(&p, opts) {
+        Ok(r) => r,
+        Err(e) => {
+            super::say_nothing_changed(&p, args.pipeline.quiet);
+            return Err(e.into());
+        }
     };
-    let reports = pipeline::run_all(&p, opts)?;
-    super::print_summary(&p, &reports);
-    Ok(())
+    super::finish(
+        &p,
+        &reports,
+        t0,
+        &super::Finish {
+            quiet: args.pipeline.quiet,
+            json: args.json,
+            check: args.check || p.verdict.check,
+        },
+    )
 }

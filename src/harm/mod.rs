@@ -9,6 +9,7 @@ pub mod compare;
 pub mod dose;
 pub mod fleet_mix;
 pub mod inputs;
+pub mod outputs;
 pub mod regions;
 pub mod settings;
 pub mod validation;
@@ -81,6 +82,8 @@ pub struct HarmTables {
     pub fleet_mix: Option<DataFrame>,
     /// The case weights after the `[harm.weights]` adjustments (equal to the input without any).
     pub case_weights: DataFrame,
+    /// Every case as summed (`harm_cases.parquet`): adjusted weight, s0..s6, d0..d6.
+    pub cases: DataFrame,
 }
 
 /// What the harm stage reads.
@@ -183,5 +186,6 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         region_coverage,
         fleet_mix,
         case_weights: cw,
+        cases: outputs::cases_table(&joined)?,
     })
 }

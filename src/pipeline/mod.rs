@@ -5,6 +5,7 @@
 pub mod commit;
 pub mod convergence;
 pub mod lock;
+pub mod outputs;
 pub mod runner;
 pub mod scenarios;
 pub mod settings;
@@ -40,6 +41,8 @@ pub mod files {
     pub const FLEET_MIX: &str = "fleet_mix.parquet";
     /// Weights after a scenario's `[harm.weights]` changes (harm stage).
     pub const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
+    /// Every case as the harm stage sums it (weights, harm vector, P(death | MAIS)).
+    pub const HARM_CASES: &str = "harm_cases.parquet";
     /// Where a weights-only scenario moves occupants, by MAIS level.
     pub const SHIFT: &str = "shift.parquet";
     /// A scenario's change against its reference (Table 2 layout, long).
@@ -228,9 +231,12 @@ pub fn field_calibration(
 pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let inputs = harm_inputs_in(run.out_dir());
     let (calibration, cal_file) = field_calibration(p)?;
+    let (weights, weights_file) = outputs::harm_weights(p)?;
     let mut files_in = inputs.paths();
     files_in.extend(cal_file);
-    run.stage("harm", &files_in, &p.harm.stage_fingerprint(), |bar| {
+    files_in.extend(weights_file);
+    let settings = (p.harm.stage_fingerprint(), &p.name, &weights);
+    run.stage("harm", &files_in, &settings, |bar| {
         let t = inputs.read()?;
         let h = crate::harm::run(&p.harm, &t.inputs(&calibration)).map_err(|e| {
             PipelineError::Stage {
@@ -239,23 +245,7 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
             }
         })?;
         bar.inc(1);
-        let mut out = vec![
-            (files::HARM.into(), Output::Table(h.harm)),
-            (files::VALIDATION.into(), Output::Table(h.validation)),
-            (files::DOSE_RESPONSE.into(), Output::Table(h.dose_response)),
-            (
-                files::REGION_COVERAGE.into(),
-                Output::Table(h.region_coverage),
-            ),
-            (
-                files::HARM_CASE_WEIGHTS.into(),
-                Output::Table(h.case_weights),
-            ),
-        ];
-        if let Some(fm) = h.fleet_mix {
-            out.push((files::FLEET_MIX.into(), Output::Table(fm)));
-        }
-        Ok(out)
+        outputs::harm_outputs("harm", h, &p.name, &weights, "")
     })
 }
 
@@ -426,14 +416,18 @@ fn report_inputs(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The report stage: `report.html`, `report.md` and the report's SVGs from the run's outputs
-/// and its manifest (written first: [`Run::write_manifest_before`]; see [`finish_with_report`]).
+/// The report stage: `report.html`, `report.md`, `summary.json` and the report's SVGs from the
+/// run's outputs and its manifest (written first: [`Run::write_manifest_before`]; see
+/// [`finish_with_report`]).
 pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
-    let title = report_title(p);
+    let ctx = report_context(p);
     let dir = run.out_dir().to_path_buf();
-    let settings = (&title, run.manifest_view("report"));
+    let settings = (
+        (&ctx.title, ctx.synthetic, &ctx.verdict.criteria),
+        run.manifest_view("report"),
+    );
     run.stage("report", &report_inputs(&dir), &settings, |_bar| {
-        let r = crate::report::build(&dir, &title).map_err(|e| PipelineError::Stage {
+        let r = crate::report::build_with(&dir, &ctx).map_err(|e| PipelineError::Stage {
             stage: "report".into(),
             message: e.to_string(),
         })?;
@@ -452,15 +446,37 @@ pub fn finish_with_report(mut run: Run, p: &Pipeline) -> Result<Vec<StageReport>
     run.finish()
 }
 
+/// Whether a pipeline reads the synthetic sample (its raw folder carries the marker `fsm synth`
+/// writes), so the report and summary can say so.
+pub fn is_synthetic(p: &Pipeline) -> bool {
+    p.raw_dir().join(cds::SYNTHETIC_MARKER).is_file()
+}
+
 /// The report's heading for a pipeline.
 pub fn report_title(p: &Pipeline) -> String {
+    let years = if is_synthetic(p) {
+        format!("synthetic sample, {}", p.years)
+    } else {
+        p.years.to_string()
+    };
     if p.description.is_empty() {
-        format!("Fleet systems model — {} ({})", p.name, p.years)
+        format!("Fleet systems model — {} ({years})", p.name)
     } else {
         format!(
-            "Fleet systems model — {}: {} ({})",
-            p.name, p.description, p.years
+            "Fleet systems model — {}: {} ({years})",
+            p.name, p.description
         )
+    }
+}
+
+/// What the report of a pipeline's run says about it.
+pub fn report_context(p: &Pipeline) -> crate::report::ReportContext {
+    crate::report::ReportContext {
+        pipeline: p.name.clone(),
+        title: report_title(p),
+        years: p.years.to_string(),
+        synthetic: is_synthetic(p),
+        verdict: p.verdict.clone(),
     }
 }
 

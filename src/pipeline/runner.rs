@@ -38,6 +38,8 @@ pub enum PipelineError {
     Occupant(#[from] crate::occupant::OccupantError),
     #[error(transparent)]
     Injury(#[from] crate::injury::InjuryError),
+    #[error(transparent)]
+    Dictionary(#[from] crate::dictionary::DictionaryError),
     #[error("raw data folder {0} does not exist: pass --raw DIR, or run `fsm synth` to write the sample")]
     MissingRaw(PathBuf),
     #[error("raw data path {0} is a file, not a folder: pass the folder that holds the gvYYYY, veYYYY and oaYYYY tables")]
@@ -76,6 +78,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Fail at once, instead of waiting, when another run holds the output folder's lock.
     pub no_wait: bool,
+    /// Print a line on stderr as each stage ends (ran, reused or failed).
+    pub stage_lines: bool,
 }
 
 /// One stage's entry in the manifest.
@@ -132,6 +136,8 @@ pub struct Run {
     state: State,
     reports: Vec<StageReport>,
     bars: MultiProgress,
+    /// Prefix of this run's stage names in stage lines (a scenario's folder: `<name> `).
+    label: String,
     pipeline_json: serde_json::Value,
     pipeline_files: Vec<FileEntry>,
     source: PathBuf,
@@ -172,7 +178,12 @@ impl Run {
             path: out.clone(),
             source,
         })?;
-        Self::with(p, out, self.root.clone(), None, opts)
+        let mut run = Self::with(p, out, self.root.clone(), None, opts)?;
+        run.label = rel
+            .rsplit('/')
+            .next()
+            .map_or(String::new(), |n| format!("{n} "));
+        Ok(run)
     }
 
     /// Remove what a [`Run::sub_run`] in `rel` left from an earlier run (its outputs, the copies
@@ -234,6 +245,7 @@ impl Run {
             state,
             reports: Vec::new(),
             bars,
+            label: String::new(),
             pipeline_json: serde_json::to_value(p).unwrap_or(serde_json::Value::Null),
             pipeline_files,
             source: p.source.clone(),
@@ -286,15 +298,6 @@ impl Run {
         }
         let fingerprint = hex(&h.finalize());
 
-        let bar = self.bars.add(ProgressBar::new_spinner());
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix:>10} {spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-        );
-        bar.set_prefix(name.to_string());
-
         let previous = self.state.stages.get(name).cloned();
         if !self.opts.force {
             if let Some(prev) = &previous {
@@ -303,22 +306,45 @@ impl Run {
                     let mut r = prev.clone();
                     r.status = "cached".into();
                     r.inputs = inputs;
-                    bar.finish_with_message("unchanged, reused");
+                    self.stage_line(&r);
                     self.reports.push(r.clone());
                     return Ok(r);
                 }
             }
         }
 
-        let produced = body(&bar)?;
+        let bar = ProgressBar::hidden();
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>22} {spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        bar.set_prefix(format!("{}{name}", self.label));
+        let shown = self
+            .opts
+            .progress
+            .then(|| DelayedBar::start(&self.bars, &bar));
+        let produced = match body(&bar) {
+            Ok(p) => p,
+            Err(e) => {
+                drop(shown);
+                self.failed_line(name, t0.elapsed().as_secs_f64());
+                return Err(e);
+            }
+        };
+        drop(shown);
         let mut set = OutputSet::new();
         let mut rows = Vec::new();
         for (rel, output) in produced {
             let path = self.out.join(&rel);
             match output {
-                Output::Table(mut df) => {
-                    rows.push((rel, Some(df.height())));
-                    set.parquet(&path, &mut df)?;
+                Output::Table(df) => {
+                    // written as the data dictionary documents it, with its descriptions
+                    let mut df = crate::dictionary::conform(&rel, df)?;
+                    rows.push((rel.clone(), Some(df.height())));
+                    let meta = crate::dictionary::metadata(&rel, &df);
+                    set.parquet_with_metadata(&path, &mut df, meta)?;
                 }
                 Output::File(bytes) => {
                     rows.push((rel, None));
@@ -349,11 +375,37 @@ impl Run {
             notes: Vec::new(),
             stale: false,
         };
-        bar.finish_with_message(format!("done in {:.2} s", report.seconds));
+        self.stage_line(&report);
         self.state.stages.insert(name.to_string(), report.clone());
         self.save_state()?;
         self.reports.push(report.clone());
         Ok(report)
+    }
+
+    /// The line of a stage that ran or was reused: name, status, seconds, what it wrote.
+    fn stage_line(&self, r: &StageReport) {
+        if self.opts.stage_lines {
+            let mut named = r.clone();
+            named.stage = format!("{}{}", self.label, r.stage);
+            self.print(stage_line(&named));
+        }
+    }
+
+    fn failed_line(&self, name: &str, seconds: f64) {
+        if self.opts.stage_lines {
+            self.print(format!(
+                "{:>22}  FAILED {seconds:>7.2} s",
+                format!("{}{name}", self.label)
+            ));
+        }
+    }
+
+    /// A line on stderr above any progress bar.
+    fn print(&self, line: String) {
+        if self.opts.progress && self.bars.println(&line).is_ok() {
+            return;
+        }
+        eprintln!("{line}");
     }
 
     /// Set the notes of a stage this run ran or reused (kept with its cached outputs).
@@ -523,6 +575,92 @@ impl Run {
             tx.commit()?;
         }
         Ok(reports)
+    }
+}
+
+/// One stage's line: `    stats  ran    1.03 s  cpt (102 rows), …; 6 files`.
+pub fn stage_line(r: &StageReport) -> String {
+    let tables: Vec<String> = r
+        .outputs
+        .iter()
+        .filter_map(|o| {
+            let rows = o.rows?;
+            let name = o.path.rsplit('/').next().unwrap_or(&o.path);
+            Some(format!(
+                "{} ({rows} rows)",
+                name.trim_end_matches(".parquet")
+            ))
+        })
+        .collect();
+    let files = r.outputs.iter().filter(|o| o.rows.is_none()).count();
+    let mut what = tables.join(", ");
+    if files > 0 {
+        if !what.is_empty() {
+            what.push_str("; ");
+        }
+        what.push_str(&format!(
+            "{files} file{}",
+            if files == 1 { "" } else { "s" }
+        ));
+    }
+    format!(
+        "{:>22}  {:<6} {:>7.2} s  {what}",
+        r.stage, r.status, r.seconds
+    )
+}
+
+/// A progress bar that appears only once its stage has run for a second: short stages print
+/// their line without a flash of bar. Dropping it clears the bar.
+struct DelayedBar {
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<bool>>,
+    bars: MultiProgress,
+    bar: ProgressBar,
+}
+
+impl DelayedBar {
+    const DELAY: std::time::Duration = std::time::Duration::from_secs(1);
+
+    fn start(bars: &MultiProgress, bar: &ProgressBar) -> Self {
+        use std::sync::atomic::Ordering;
+        let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (d, m, b) = (done.clone(), bars.clone(), bar.clone());
+        let thread = std::thread::spawn(move || {
+            let t0 = Instant::now();
+            while t0.elapsed() < Self::DELAY {
+                if d.load(Ordering::Relaxed) {
+                    return false;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(25));
+            }
+            if d.load(Ordering::Relaxed) {
+                return false;
+            }
+            let b = m.add(b);
+            b.enable_steady_tick(std::time::Duration::from_millis(120));
+            true
+        });
+        DelayedBar {
+            done,
+            thread: Some(thread),
+            bars: bars.clone(),
+            bar: bar.clone(),
+        }
+    }
+}
+
+impl Drop for DelayedBar {
+    fn drop(&mut self) {
+        self.done.store(true, std::sync::atomic::Ordering::Relaxed);
+        let shown = self
+            .thread
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or(false);
+        if shown {
+            self.bar.finish_and_clear();
+            self.bars.remove(&self.bar);
+        }
     }
 }
 

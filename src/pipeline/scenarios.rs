@@ -161,12 +161,17 @@ pub fn run_scenarios(
             reweighted_field: stats,
         };
         let (calibration, cal_file) = super::field_calibration(&s)?;
+        let (weights, weights_file) = super::outputs::harm_weights(&s)?;
+        let tagged = |df: DataFrame| {
+            harm::outputs::with_scenario(df, &s.name).map_err(|e| stage_err(&stage, e))
+        };
         let mut files_in = inputs.paths();
         files_in.push(run.path(files::HARM));
         files_in.push(run.path(files::HARM_CASE_WEIGHTS));
         files_in.push(base_inputs.harm_vectors.clone());
         files_in.extend(cal_file);
-        let settings = (s.harm.stage_fingerprint(), &info);
+        files_in.extend(weights_file);
+        let settings = (s.harm.stage_fingerprint(), &info, &weights);
         let base_case_weights = run.path(files::HARM_CASE_WEIGHTS);
         let r = run.stage(&stage, &files_in, &settings, |bar| {
             bar.set_length(3);
@@ -209,33 +214,23 @@ pub fn run_scenarios(
             };
             let mut out = vec![
                 (
-                    format!("{prefix}{}", files::HARM),
-                    Output::Table(tables.harm),
+                    format!("{prefix}{}", files::CHANGE),
+                    Output::Table(tagged(change)?),
                 ),
-                (
-                    format!("{prefix}{}", files::VALIDATION),
-                    Output::Table(tables.validation),
-                ),
-                (
-                    format!("{prefix}{}", files::DOSE_RESPONSE),
-                    Output::Table(tables.dose_response),
-                ),
-                (
-                    format!("{prefix}{}", files::HARM_CASE_WEIGHTS),
-                    Output::Table(tables.case_weights),
-                ),
-                (format!("{prefix}{}", files::CHANGE), Output::Table(change)),
                 (
                     format!("{prefix}{}", files::SCENARIO),
                     Output::File(serde_json::to_vec_pretty(&info).unwrap_or_default()),
                 ),
             ];
-            if let Some(fm) = tables.fleet_mix {
-                out.push((format!("{prefix}{}", files::FLEET_MIX), Output::Table(fm)));
-            }
             if let Some(sh) = shift {
-                out.push((format!("{prefix}{}", files::SHIFT), Output::Table(sh)));
+                out.push((
+                    format!("{prefix}{}", files::SHIFT),
+                    Output::Table(tagged(sh)?),
+                ));
             }
+            out.extend(super::outputs::harm_outputs(
+                &stage, tables, &s.name, &weights, &prefix,
+            )?);
             bar.inc(1);
             Ok(out)
         })?;

@@ -94,6 +94,9 @@ pub struct Pipeline {
     /// The fit/check split of field-fitted quantities and the dose-response bands.
     #[serde(default)]
     pub validation: crate::stats::ValidationSettings,
+    /// The validation criteria the report's verdicts judge (and `fsm run --check` gates on).
+    #[serde(default)]
+    pub verdict: crate::report::verdict::VerdictSettings,
     /// Folder of the pipeline file; relative paths in the file resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -159,6 +162,7 @@ impl Pipeline {
             .validate(self.grid.n_speeds)
             .map_err(|e| bad(e.to_string()))?;
         self.harm.validate().map_err(|e| bad(e.to_string()))?;
+        self.verdict.validate().map_err(bad)?;
         let design = &self.occupant.design;
         for (key, list) in [
             ("barrier_speeds_kph", &design.barrier_speeds_kph),

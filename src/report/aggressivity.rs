@@ -27,7 +27,7 @@ pub fn section(doc: &mut Document, harm: &[HarmRow]) -> Option<String> {
     let val = |r: Option<&HarmRow>| r.map(|r| r.occupants / n).unwrap_or(f64::NAN);
     let chart = BarChart {
         title: "Figure 10. Serious injuries in car–LTV head-on crashes, by subject vehicle".into(),
-        y_label: "share of occupants of car–LTV crashes".into(),
+        y_label: "share of occupants of car–LTV crashes (%)".into(),
         categories: levels.iter().map(|k| format!("AIS {k}")).collect(),
         groups: vec![
             BarGroup {
@@ -42,7 +42,15 @@ pub fn section(doc: &mut Document, harm: &[HarmRow]) -> Option<String> {
             },
         ],
     };
-    match chart.to_svg(720, 400) {
+    let style = super::chart::Style {
+        y_percent: true,
+        note: Some(doc.figure_note(&format!(
+            "model; 100% = {} occupants a year of car–LTV head-on crashes",
+            count(n)
+        ))),
+        ..Default::default()
+    };
+    match chart.to_svg_styled(720, 420, &style) {
         Ok(svg) => doc.figure(
             "fig10_car_ltv.svg",
             svg,

@@ -122,9 +122,183 @@ fn padded(lo: f64, hi: f64, from_zero: bool) -> (f64, f64) {
     )
 }
 
+/// How a chart is drawn beyond its data: the y axis as percentages of fractions, a note under
+/// the plot (n, years, what the whiskers are), and the x axis cut where every series has gone
+/// quiet (a pulse ends long before its record does).
+#[derive(Debug, Clone, Default)]
+pub struct Style {
+    /// The y values are fractions; label the axis in percent.
+    pub y_percent: bool,
+    /// A line under the plot, so a standalone SVG says what it shows.
+    pub note: Option<String>,
+    /// End the x axis shortly after the last point where any series exceeds 2% of its peak.
+    pub trim_quiet_tail: bool,
+}
+
+/// A tick label: decimals from the axis span (no `20000.0`), thousands separated, `%` for
+/// percent axes (`value` then a fraction).
+pub fn tick_label(value: f64, span: f64, percent: bool) -> String {
+    let (v, span) = if percent {
+        (100.0 * value, 100.0 * span)
+    } else {
+        (value, span)
+    };
+    let step = span.abs() / 6.0;
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 6.0) as usize
+    } else {
+        0
+    };
+    let text = if decimals == 0 {
+        super::frame::count(v)
+    } else {
+        let t = format!("{v:.decimals$}");
+        if t.starts_with('-') && t[1..].chars().all(|c| c == '0' || c == '.') {
+            t[1..].to_string()
+        } else {
+            t
+        }
+    };
+    if percent {
+        format!("{text}%")
+    } else {
+        text
+    }
+}
+
+/// Where the x axis of quiet-tailed series ends: 10% past the last point where any series
+/// exceeds 2% of the largest |y| (the whole range if it never goes quiet).
+fn quiet_end(series: &[Series]) -> Option<f64> {
+    let peak = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .map(|p| p.1.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    if peak <= 0.0 {
+        return None;
+    }
+    let last = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.1.abs() > 0.02 * peak && p.0.is_finite())
+        .map(|p| p.0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .map(|p| p.0)
+        .filter(|x| x.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    (last > first).then(|| last + 0.1 * (last - first))
+}
+
+/// One legend entry: what its sample glyph looks like.
+#[derive(Clone, Copy)]
+enum Glyph {
+    Line(RGBColor),
+    Dashed(RGBColor),
+    Point(RGBColor),
+    Bar(RGBColor),
+    Marker,
+}
+
+/// Width of the legend panel right of the plot, from its longest label.
+fn legend_width(labels: &[&str], width: u32) -> u32 {
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32;
+    (34 + 7 * longest).clamp(90, width * 2 / 5)
+}
+
+/// Draw the legend in its own panel, so it never covers data; dashed series get dashed samples.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    entries: &[(String, Glyph)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let style = ("sans-serif", 13).into_font().color(&BLACK);
+    for (i, (label, glyph)) in entries.iter().enumerate() {
+        let y = 44 + 20 * i as i32;
+        let x = 6;
+        match *glyph {
+            Glyph::Line(c) => area.draw(&PathElement::new(
+                vec![(x, y), (x + 22, y)],
+                c.stroke_width(2),
+            ))?,
+            Glyph::Dashed(c) => {
+                for k in 0..3 {
+                    let a = x + 9 * k;
+                    area.draw(&PathElement::new(
+                        vec![(a, y), (a + 5, y)],
+                        c.stroke_width(2),
+                    ))?;
+                }
+            }
+            Glyph::Point(c) => area.draw(&Circle::new((x + 11, y), 3, c.filled()))?,
+            Glyph::Bar(c) => area.draw(&Rectangle::new(
+                [(x + 5, y - 5), (x + 17, y + 5)],
+                c.mix(0.75).filled(),
+            ))?,
+            Glyph::Marker => {
+                for k in 0..3 {
+                    let a = x + 9 * k;
+                    area.draw(&PathElement::new(
+                        vec![(a, y), (a + 4, y)],
+                        BLACK.stroke_width(1),
+                    ))?;
+                }
+            }
+        }
+        area.draw(&Text::new(label.clone(), (x + 30, y - 7), style.clone()))?;
+    }
+    Ok(())
+}
+
+/// Split off the note strip at the bottom and the legend panel at the right.
+type Areas<'a> = (
+    DrawingArea<SVGBackend<'a>, plotters::coord::Shift>,
+    Option<DrawingArea<SVGBackend<'a>, plotters::coord::Shift>>,
+);
+
+fn layout<'a>(
+    root: &DrawingArea<SVGBackend<'a>, plotters::coord::Shift>,
+    width: u32,
+    height: u32,
+    legend: &[(String, Glyph)],
+    note: Option<&str>,
+) -> Areas<'a> {
+    let body = match note {
+        Some(n) => {
+            let (top, bottom) = root.split_vertically(height.saturating_sub(22));
+            let _ = bottom.draw(&Text::new(
+                n.to_string(),
+                (12, 4),
+                ("sans-serif", 12).into_font().color(&RGBColor(70, 70, 70)),
+            ));
+            top
+        }
+        None => root.clone(),
+    };
+    if legend.is_empty() {
+        return (body, None);
+    }
+    let labels: Vec<&str> = legend.iter().map(|(l, _)| l.as_str()).collect();
+    let lw = legend_width(&labels, width);
+    let (plot, side) = body.split_horizontally(width.saturating_sub(lw));
+    (plot, Some(side))
+}
+
 impl LineChart {
     /// Render as an SVG document.
     pub fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
+        self.to_svg_styled(width, height, &Style::default())
+    }
+
+    /// Render as an SVG document with a [`Style`].
+    pub fn to_svg_styled(
+        &self,
+        width: u32,
+        height: u32,
+        style: &Style,
+    ) -> Result<String, ChartError> {
         let t = &self.title;
         let all = || {
             self.series
@@ -135,7 +309,7 @@ impl LineChart {
         if all().next().is_none() {
             return Err(err(t, "no finite points to draw"));
         }
-        let (x0, x1) = self.x_range.unwrap_or_else(|| {
+        let (x0, mut x1) = self.x_range.unwrap_or_else(|| {
             let lo = all().map(|p| p.0).fold(f64::INFINITY, f64::min);
             let hi = all().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
             if hi > lo {
@@ -144,26 +318,51 @@ impl LineChart {
                 (lo - 0.5, lo + 0.5)
             }
         });
+        if style.trim_quiet_tail {
+            if let Some(end) = quiet_end(&self.series) {
+                x1 = x1.min(end.max(x0 + 1e-9));
+            }
+        }
         let (y0, y1) = self.y_range.unwrap_or_else(|| {
             let lo = all().map(|p| p.1).fold(f64::INFINITY, f64::min);
             let hi = all().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
             padded(lo, hi, lo >= 0.0)
         });
+        let mut legend: Vec<(String, Glyph)> = self
+            .series
+            .iter()
+            .filter(|s| !s.label.is_empty())
+            .map(|s| {
+                let c = color(s.color);
+                let g = match s.kind {
+                    SeriesKind::Line | SeriesKind::Steps => Glyph::Line(c),
+                    SeriesKind::Dashed => Glyph::Dashed(c),
+                    SeriesKind::Points => Glyph::Point(c),
+                };
+                (s.label.clone(), g)
+            })
+            .collect();
+        legend.extend(self.markers.iter().map(|(_, c)| (c.clone(), Glyph::Marker)));
+        let (xspan, yspan) = (x1 - x0, y1 - y0);
         let mut buf = String::new();
         {
             let root = SVGBackend::with_string(&mut buf, (width, height)).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(t, e))?;
-            let mut chart = ChartBuilder::on(&root)
+            let (plot, side) = layout(&root, width, height, &legend, style.note.as_deref());
+            let mut chart = ChartBuilder::on(&plot)
                 .caption(t, ("sans-serif", 18))
                 .margin(12)
                 .x_label_area_size(40)
-                .y_label_area_size(56)
+                .y_label_area_size(64)
                 .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(|e| err(t, e))?;
+            let yp = style.y_percent;
             chart
                 .configure_mesh()
                 .x_desc(self.x_label.as_str())
                 .y_desc(self.y_label.as_str())
+                .x_label_formatter(&|v| tick_label(*v, xspan, false))
+                .y_label_formatter(&|v| tick_label(*v, yspan, yp))
                 .light_line_style(RGBColor(235, 235, 235))
                 .draw()
                 .map_err(|e| err(t, e))?;
@@ -173,33 +372,32 @@ impl LineChart {
                     .points
                     .iter()
                     .copied()
-                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .filter(|p| p.0.is_finite() && p.1.is_finite() && p.0 <= x1)
                     .collect();
-                let anno = match s.kind {
-                    SeriesKind::Line => chart.draw_series(LineSeries::new(pts, c.stroke_width(2))),
-                    SeriesKind::Dashed => {
-                        chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(2)))
-                    }
-                    SeriesKind::Points => {
-                        chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
-                    }
+                match s.kind {
+                    SeriesKind::Line => chart
+                        .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+                        .map(|_| ()),
+                    SeriesKind::Dashed => chart
+                        .draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(2)))
+                        .map(|_| ()),
+                    SeriesKind::Points => chart
+                        .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                        .map(|_| ()),
                     SeriesKind::Steps => {
                         let mut step = Vec::with_capacity(pts.len() * 2);
                         for w in pts.windows(2) {
                             step.push((w[0].0, w[0].1));
                             step.push((w[1].0, w[0].1));
                         }
-                        chart.draw_series(LineSeries::new(step, c.mix(0.8).stroke_width(1)))
+                        chart
+                            .draw_series(LineSeries::new(step, c.mix(0.8).stroke_width(1)))
+                            .map(|_| ())
                     }
                 }
                 .map_err(|e| err(t, e))?;
-                if !s.label.is_empty() {
-                    anno.label(s.label.as_str()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
-                }
             }
-            for (x, caption) in &self.markers {
+            for (x, _) in &self.markers {
                 chart
                     .draw_series(DashedLineSeries::new(
                         vec![(*x, y0), (*x, y1)],
@@ -207,20 +405,10 @@ impl LineChart {
                         4,
                         BLACK.stroke_width(1),
                     ))
-                    .map_err(|e| err(t, e))?
-                    .label(caption.as_str())
-                    .legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1))
-                    });
-            }
-            if self.series.iter().any(|s| !s.label.is_empty()) || !self.markers.is_empty() {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(RGBColor(200, 200, 200))
-                    .position(SeriesLabelPosition::UpperRight)
-                    .draw()
                     .map_err(|e| err(t, e))?;
+            }
+            if let Some(side) = side {
+                draw_legend(&side, &legend).map_err(|e| err(t, e))?;
             }
             root.present().map_err(|e| err(t, e))?;
         }
@@ -231,6 +419,16 @@ impl LineChart {
 impl BarChart {
     /// Render as an SVG document.
     pub fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
+        self.to_svg_styled(width, height, &Style::default())
+    }
+
+    /// Render as an SVG document with a [`Style`].
+    pub fn to_svg_styled(
+        &self,
+        width: u32,
+        height: u32,
+        style: &Style,
+    ) -> Result<String, ChartError> {
         let t = &self.title;
         let n = self.categories.len();
         if n == 0 || self.groups.is_empty() {
@@ -260,18 +458,29 @@ impl BarChart {
         let (_, y1) = padded(0.0, top, true);
         let k = self.groups.len() as f64;
         let width_per = 0.8 / k;
+        let mut legend: Vec<(String, Glyph)> = self
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(i, g)| (g.label.clone(), Glyph::Bar(color(i))))
+            .collect();
+        if self.groups.iter().any(|g| g.intervals.is_some()) {
+            legend.push(("95% interval".into(), Glyph::Line(BLACK)));
+        }
         let mut buf = String::new();
         {
             let root = SVGBackend::with_string(&mut buf, (width, height)).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(t, e))?;
+            let (plot, side) = layout(&root, width, height, &legend, style.note.as_deref());
             let cats = self.categories.clone();
-            let mut chart = ChartBuilder::on(&root)
+            let mut chart = ChartBuilder::on(&plot)
                 .caption(t, ("sans-serif", 18))
                 .margin(12)
                 .x_label_area_size(40)
-                .y_label_area_size(56)
+                .y_label_area_size(64)
                 .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), 0.0..y1)
                 .map_err(|e| err(t, e))?;
+            let yp = style.y_percent;
             chart
                 .configure_mesh()
                 .disable_x_mesh()
@@ -284,6 +493,7 @@ impl BarChart {
                         String::new()
                     }
                 })
+                .y_label_formatter(&|v| tick_label(*v, y1, yp))
                 .y_desc(self.y_label.as_str())
                 .draw()
                 .map_err(|e| err(t, e))?;
@@ -298,11 +508,7 @@ impl BarChart {
                             c.mix(0.75).filled(),
                         )
                     }))
-                    .map_err(|e| err(t, e))?
-                    .label(g.label.as_str())
-                    .legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.mix(0.75).filled())
-                    });
+                    .map_err(|e| err(t, e))?;
                 if let Some(iv) = &g.intervals {
                     chart
                         .draw_series(iv.iter().enumerate().map(|(i, &(lo, hi))| {
@@ -319,13 +525,9 @@ impl BarChart {
                         .map_err(|e| err(t, e))?;
                 }
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(200, 200, 200))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|e| err(t, e))?;
+            if let Some(side) = side {
+                draw_legend(&side, &legend).map_err(|e| err(t, e))?;
+            }
             root.present().map_err(|e| err(t, e))?;
         }
         Ok(buf)
@@ -369,6 +571,58 @@ mod tests {
             ..Default::default()
         };
         assert!(empty.to_svg(100, 100).is_err());
+    }
+
+    #[test]
+    fn ticks_read_as_numbers_and_percent() {
+        assert_eq!(tick_label(20000.0, 60000.0, false), "20,000");
+        assert_eq!(tick_label(0.045, 0.2, true), "4.5%");
+        assert_eq!(tick_label(0.05, 0.2, true), "5.0%");
+        assert_eq!(tick_label(2.5, 10.0, false), "2.5");
+        assert_eq!(tick_label(-0.0, 1.0, false), "0.0");
+    }
+
+    #[test]
+    fn legends_sit_beside_the_plot_and_dashes_stay_dashed() {
+        let c = LineChart {
+            title: "t".into(),
+            series: vec![
+                Series::new("solid", SeriesKind::Line, vec![(0.0, 0.0), (10.0, 1.0)], 0),
+                Series::new(
+                    "dashed",
+                    SeriesKind::Dashed,
+                    vec![(0.0, 1.0), (10.0, 0.0)],
+                    1,
+                ),
+            ],
+            ..Default::default()
+        };
+        let svg = c.to_svg(600, 400).unwrap();
+        // the legend's text lies right of the plot area (x beyond the plot's width)
+        let x_of = |label: &str| -> f64 {
+            let i = svg.find(&format!(">\n{label}\n</text>")).unwrap();
+            let open = svg[..i].rfind("<text").unwrap();
+            let tag = &svg[open..i];
+            let x = tag.split("x=\"").nth(1).unwrap().split('"').next().unwrap();
+            x.parse().unwrap()
+        };
+        let plot_right = 600.0 - legend_width(&["solid", "dashed"], 600) as f64;
+        assert!(x_of("solid") > plot_right && x_of("dashed") > plot_right);
+        // three short segments sample the dashed series, one the solid
+        let red = "stroke=\"#D62728\"";
+        assert!(
+            svg.matches(red).count() >= 3 + 1,
+            "dashed legend sample missing"
+        );
+        // a quiet tail is cut: pulse ends at 10 of 100
+        let mut pts: Vec<(f64, f64)> = (0..=100).map(|i| (i as f64, 0.0)).collect();
+        for p in pts.iter_mut().take(11) {
+            p.1 = 5.0;
+        }
+        assert_eq!(
+            quiet_end(&[Series::new("p", SeriesKind::Line, pts, 0)]),
+            Some(11.0)
+        );
     }
 
     #[test]

@@ -10,6 +10,37 @@ pub struct Table {
     pub rows: Vec<Vec<String>>,
     /// Right-align these columns (numbers).
     pub numeric: Vec<bool>,
+    /// Per row: whether it is outside its interval (or fails its target), for the marking.
+    pub flags: Vec<RowFlag>,
+}
+
+/// How a table row compares with its interval or target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RowFlag {
+    #[default]
+    None,
+    Inside,
+    Outside,
+}
+
+impl RowFlag {
+    /// From an inside/outside judgement (none without one).
+    pub fn of(inside: Option<bool>) -> Self {
+        match inside {
+            Some(true) => RowFlag::Inside,
+            Some(false) => RowFlag::Outside,
+            None => RowFlag::None,
+        }
+    }
+}
+
+/// The text of an inside/outside cell, the same in every table.
+pub fn inside_text(inside: Option<bool>) -> String {
+    match inside {
+        Some(true) => "✓ inside".into(),
+        Some(false) => "✗ OUTSIDE".into(),
+        None => "—".into(),
+    }
 }
 
 impl Table {
@@ -19,11 +50,30 @@ impl Table {
             header: header.iter().map(|h| h.to_string()).collect(),
             rows: Vec::new(),
             numeric: header.iter().enumerate().map(|(i, _)| i > 0).collect(),
+            flags: Vec::new(),
         }
     }
     pub fn row(&mut self, cells: Vec<String>) {
-        self.rows.push(cells);
+        self.row_flagged(cells, RowFlag::None);
     }
+    /// A row marked inside or outside its interval.
+    pub fn row_flagged(&mut self, cells: Vec<String>, flag: RowFlag) {
+        self.flags.resize(self.rows.len(), RowFlag::None);
+        self.rows.push(cells);
+        self.flags.push(flag);
+    }
+    pub fn flag(&self, row: usize) -> RowFlag {
+        self.flags.get(row).copied().unwrap_or_default()
+    }
+}
+
+/// One line of the verdict panel.
+#[derive(Debug, Clone)]
+pub struct VerdictLine {
+    pub status: super::verdict::Status,
+    pub required: bool,
+    pub title: String,
+    pub detail: String,
 }
 
 #[derive(Debug, Clone)]
@@ -39,6 +89,55 @@ pub enum Block {
         file: String,
         caption: String,
     },
+    /// A warning the reader must not miss (a synthetic run), at the top.
+    Banner(String),
+    /// The verdict panel: the overall verdict and one line per criterion.
+    Verdicts {
+        overall: super::verdict::Status,
+        lines: Vec<VerdictLine>,
+    },
+    /// The table of contents: every level-2 and level-3 heading, linked.
+    Toc,
+    /// A paragraph of links to files beside the report (file, label).
+    Links(Vec<(String, String)>),
+}
+
+/// The anchor of each heading, in document order: GitHub's slugs (lowercase, punctuation
+/// dropped, spaces as hyphens, repeats numbered), so Markdown links work on GitHub too.
+pub fn anchors(blocks: &[Block]) -> Vec<Option<String>> {
+    let mut used: std::collections::HashMap<String, usize> = Default::default();
+    blocks
+        .iter()
+        .map(|b| match b {
+            Block::Heading(_, t) => {
+                let base = slug(t);
+                let n = used.entry(base.clone()).or_insert(0);
+                let s = if *n == 0 {
+                    base.clone()
+                } else {
+                    format!("{base}-{n}")
+                };
+                *n += 1;
+                Some(s)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// GitHub's heading slug.
+pub fn slug(text: &str) -> String {
+    text.chars()
+        .filter_map(|c| {
+            if c.is_alphanumeric() || c == '-' || c == '_' {
+                Some(c.to_lowercase().collect::<String>())
+            } else if c == ' ' {
+                Some("-".into())
+            } else {
+                None
+            }
+        })
+        .collect()
 }
 
 /// The report being assembled, with the SVGs its figures refer to.
@@ -50,9 +149,22 @@ pub struct Document {
     pub svgs: Vec<(String, String)>,
     /// SVGs already in the output folder that figures refer to (file name, SVG text).
     pub external_svgs: Vec<(String, String)>,
+    /// What the data are (`NASS CDS 2005-2011`, `synthetic sample 2005-2011`), for the note
+    /// each figure carries, so a standalone SVG says what it shows.
+    pub data_label: String,
 }
 
 impl Document {
+    /// A figure's note: the data, then what the figure needs said (n, the whiskers).
+    pub fn figure_note(&self, what: &str) -> String {
+        if self.data_label.is_empty() {
+            what.to_string()
+        } else if what.is_empty() {
+            self.data_label.clone()
+        } else {
+            format!("{}; {what}", self.data_label)
+        }
+    }
     pub fn h(&mut self, level: u8, text: impl Into<String>) {
         self.blocks.push(Block::Heading(level, text.into()));
     }

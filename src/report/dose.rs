@@ -74,12 +74,9 @@ pub fn read(df: &DataFrame) -> Res<Vec<Row>> {
         .collect())
 }
 
+/// The inside/outside cell, as every table of the report writes it.
 fn yes_no(b: Option<bool>) -> String {
-    match b {
-        Some(true) => "yes".into(),
-        Some(false) => "**no**".into(),
-        None => "—".into(),
-    }
+    super::document::inside_text(b)
 }
 
 fn interval(r: &Row) -> String {
@@ -243,7 +240,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
         }
         let chart = BarChart {
             title: format!("MAIS 3+ by delta-V band and belt use, {s} years {y}"),
-            y_label: "share of occupants".into(),
+            y_label: "share of occupants (%)".into(),
             categories: cats,
             groups: vec![
                 BarGroup {
@@ -259,7 +256,14 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             ],
         };
         let file = format!("fig_dose_mais3_{s}.svg");
-        match chart.to_svg(900, 420) {
+        let style = super::chart::Style {
+            y_percent: true,
+            note: Some(doc.figure_note(&format!(
+                "sample {s} ({y}); bands of GV.DVTOTAL km/h; whiskers: design-based 95% interval"
+            ))),
+            ..Default::default()
+        };
+        match chart.to_svg_styled(900, 440, &style) {
             Ok(svg) => doc.figure(
                 &file,
                 svg,
@@ -288,16 +292,19 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
         for b in &bands {
             for belt in ["belted", "unbelted", ALL] {
                 if let Some(r) = find(&rows, s, b, belt, "mais3plus") {
-                    t.row(vec![
-                        s.clone(),
-                        b.clone(),
-                        belt.into(),
-                        opt_pct(r.model),
-                        opt_pct(r.field),
-                        interval(r),
-                        yes_no(r.inside),
-                        count(r.rows),
-                    ]);
+                    t.row_flagged(
+                        vec![
+                            s.clone(),
+                            b.clone(),
+                            belt.into(),
+                            opt_pct(r.model),
+                            opt_pct(r.field),
+                            interval(r),
+                            yes_no(r.inside),
+                            count(r.rows),
+                        ],
+                        super::document::RowFlag::of(r.inside),
+                    );
                 }
             }
         }
@@ -346,15 +353,18 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
                     (Some(m), Some(f)) if f > 0.0 => format!("{:.2}", m / f),
                     _ => "—".into(),
                 };
-                t.row(vec![
-                    s.clone(),
-                    b.clone(),
-                    r.model_occupants.map_or("—".into(), count),
-                    fd.map_or("—".into(), count),
-                    ratio,
-                    count(r.events),
-                    yes_no(r.inside),
-                ]);
+                t.row_flagged(
+                    vec![
+                        s.clone(),
+                        b.clone(),
+                        r.model_occupants.map_or("—".into(), count),
+                        fd.map_or("—".into(), count),
+                        ratio,
+                        count(r.events),
+                        yes_no(r.inside),
+                    ],
+                    super::document::RowFlag::of(r.inside),
+                );
             }
         }
     }

@@ -75,7 +75,14 @@ pub fn section(doc: &mut Document, fm: Result<DataFrame, String>) -> Option<Stri
         x_range: Some((0.0, 100.0)),
         y_range: None,
     };
-    match chart.to_svg(720, 420) {
+    let style =
+        super::chart::Style {
+            note: Some(doc.figure_note(
+                "model; whole subset environment; dashed line: the baseline's LTV share",
+            )),
+            ..Default::default()
+        };
+    match chart.to_svg_styled(760, 440, &style) {
         Ok(svg) => doc.figure("fig11_fleet_mix.svg", svg, "Figure 11: AIS 3–6 occupants a year by LTV fleet share; the dashed line marks the baseline environment's share."),
         Err(e) => doc.note(format!("Figure 11 could not be drawn: {e}")),
     }

@@ -101,21 +101,53 @@ pub fn number(x: f64) -> String {
     }
 }
 
-fn any_to_string(v: AnyValue) -> String {
+/// Integer columns that name things (years, keys, levels) rather than count them: written
+/// without thousands separators (`2005`, not `2,005`).
+const IDENTIFIERS: [&str; 12] = [
+    "year",
+    "psu",
+    "caseno",
+    "vehno",
+    "occno",
+    "line",
+    "case_id",
+    "speed_index",
+    "mais",
+    "chi2_df",
+    "n_params",
+    "rank",
+];
+
+/// One cell: yes/no for booleans (as every table of the report), counts with separators.
+pub fn cell_text(v: AnyValue, identifier: bool) -> String {
     match v {
         AnyValue::Null => String::new(),
-        AnyValue::Boolean(b) => b.to_string(),
+        AnyValue::Boolean(b) => yes_no(b).into(),
         AnyValue::String(s) => s.to_string(),
         AnyValue::StringOwned(s) => s.to_string(),
         AnyValue::Float64(x) => number(x),
         AnyValue::Float32(x) => number(x as f64),
-        v if v.is_integer() => v.extract::<i64>().map(count_i).unwrap_or_default(),
+        v if v.is_integer() => v
+            .extract::<i64>()
+            .map(|x| {
+                if identifier {
+                    x.to_string()
+                } else {
+                    count(x as f64)
+                }
+            })
+            .unwrap_or_default(),
         other => other.to_string(),
     }
 }
 
-fn count_i(x: i64) -> String {
-    count(x as f64)
+/// `yes` / `no`, the report's one spelling of a boolean.
+pub fn yes_no(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "no"
+    }
 }
 
 /// Render any DataFrame as a table, at most `max_rows` rows (the caption says when cut).
@@ -130,12 +162,17 @@ pub fn render(df: &DataFrame, caption: &str, max_rows: usize) -> Table {
         .iter()
         .map(|c| c.dtype().is_primitive_numeric())
         .collect();
+    let ident: Vec<bool> = header
+        .iter()
+        .map(|h| IDENTIFIERS.contains(&h.as_str()))
+        .collect();
     let n = df.height().min(max_rows);
     let rows = (0..n)
         .map(|i| {
             df.columns()
                 .iter()
-                .map(|c| c.get(i).map(any_to_string).unwrap_or_default())
+                .enumerate()
+                .map(|(j, c)| c.get(i).map(|v| cell_text(v, ident[j])).unwrap_or_default())
                 .collect()
         })
         .collect();
@@ -149,5 +186,6 @@ pub fn render(df: &DataFrame, caption: &str, max_rows: usize) -> Table {
         header,
         rows,
         numeric,
+        flags: Vec::new(),
     }
 }

@@ -14,13 +14,15 @@ pub mod markdown;
 pub mod provenance;
 pub mod scenarios;
 pub mod sources;
+pub mod summary;
 pub mod validation;
+pub mod verdict;
 
 use std::path::{Path, PathBuf};
 
 use crate::pipeline::files;
 use crate::table::{OutputSet, TableError};
-use document::{Block, Document};
+use document::{Block, Document, VerdictLine};
 use sources::Sources;
 
 /// Errors of the report stage (only writing can fail; inputs are optional).
@@ -32,6 +34,26 @@ pub enum ReportError {
     Table(#[from] TableError),
 }
 
+/// What the report is about, beyond the tables of its folder.
+#[derive(Debug, Clone, Default)]
+pub struct ReportContext {
+    /// The pipeline's name.
+    pub pipeline: String,
+    /// The report's heading.
+    pub title: String,
+    /// The run's accident years.
+    pub years: String,
+    /// The run read the synthetic sample, not NASS CDS data: the report says so at the top.
+    pub synthetic: bool,
+    /// The validation criteria the verdict panel and `summary.json` judge.
+    pub verdict: verdict::VerdictSettings,
+}
+
+/// The summary's file name.
+pub const SUMMARY_JSON: &str = "summary.json";
+/// The what-if page's file name (written by the what-if stage).
+pub const WHATIF_HTML: &str = "whatif.html";
+
 /// The rendered report.
 #[derive(Debug, Clone)]
 pub struct Report {
@@ -39,6 +61,10 @@ pub struct Report {
     pub md: String,
     /// (file name, SVG) of the report's own figures, to be written beside `report.md`.
     pub svgs: Vec<(String, String)>,
+    /// The verdicts and headline figures (`summary.json`).
+    pub summary: summary::Summary,
+    /// Other files beside the report (the ledger as CSV).
+    pub extra: Vec<(String, Vec<u8>)>,
 }
 
 impl Report {
@@ -50,12 +76,22 @@ impl Report {
                 self.html.clone().into_bytes(),
             ),
             (files::REPORT_MD.to_string(), self.md.clone().into_bytes()),
+            (
+                SUMMARY_JSON.to_string(),
+                serde_json::to_vec_pretty(&self.summary)
+                    .map(|mut v| {
+                        v.push(b'\n');
+                        v
+                    })
+                    .unwrap_or_default(),
+            ),
         ];
         out.extend(
             self.svgs
                 .iter()
                 .map(|(n, s)| (n.clone(), s.clone().into_bytes())),
         );
+        out.extend(self.extra.iter().cloned());
         out
     }
 
@@ -70,21 +106,81 @@ impl Report {
 }
 
 /// Build the report from the tables in `out_dir`; `title` heads it (the pipeline's name and
-/// description, say).
+/// description, say). The default criteria judge it.
 pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
+    build_with(
+        out_dir,
+        &ReportContext {
+            title: title.to_string(),
+            verdict: verdict::VerdictSettings::default(),
+            ..Default::default()
+        },
+    )
+}
+
+/// Build the report, its verdicts and `summary.json` from the tables in `out_dir`.
+pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportError> {
     if !out_dir.is_dir() {
         return Err(ReportError::MissingDir(out_dir.to_path_buf()));
     }
     let src = Sources::new(out_dir);
     let mut doc = Document {
-        title: title.to_string(),
+        title: ctx.title.clone(),
+        data_label: match (ctx.synthetic, ctx.years.is_empty()) {
+            (true, _) => format!("synthetic sample (not NASS CDS) {}", ctx.years),
+            (false, false) => format!("NASS CDS {}", ctx.years),
+            (false, true) => String::new(),
+        },
         ..Default::default()
     };
-    doc.p(
+    if ctx.synthetic {
+        doc.blocks.push(Block::Banner(
+            "SYNTHETIC DATA. This run reads the synthetic sample that `fsm synth` writes (drawn from \
+             published marginal shares in the NASS CDS layout), not NASS CDS records: its numbers \
+             show what the pipeline does, not what happens in real crashes. Run on real data with \
+             `--raw DIR`."
+                .into(),
+        ));
+    }
+    let verdicts = verdict::evaluate(&ctx.verdict, &src);
+    let overall = if verdicts.iter().any(|v| v.fails_check()) {
+        verdict::Status::Fail
+    } else {
+        verdict::Status::Pass
+    };
+    doc.blocks.push(Block::Verdicts {
+        overall,
+        lines: verdicts
+            .iter()
+            .map(|v| VerdictLine {
+                status: v.status,
+                required: v.required,
+                title: v.title.clone(),
+                detail: verdict_detail(v),
+            })
+            .collect(),
+    });
+    let mut links = vec![(
+        SUMMARY_JSON.to_string(),
+        format!("`{SUMMARY_JSON}` (verdicts and headline figures)"),
+    )];
+    if src.dir.join(WHATIF_HTML).is_file() {
+        links.push((
+            WHATIF_HTML.to_string(),
+            format!("`{WHATIF_HTML}` (what-if sliders: belt use, air bags, fleet mix)"),
+        ));
+    }
+    doc.blocks.push(Block::Links(links));
+    doc.blocks.push(Block::Toc);
+    doc.p(if ctx.synthetic {
+        "Fleet systems model: expected annual occupants by maximum AIS, Harm = Σ p_i s_i, with case \
+         weights p_i from the field statistics of the synthetic sample (not NASS CDS) and harm \
+         vectors s_i from crash simulation, occupant approximating functions and injury risk curves."
+    } else {
         "Fleet systems model: expected annual occupants by maximum AIS, Harm = Σ p_i s_i, with case \
          weights p_i from NASS CDS field statistics and harm vectors s_i from crash simulation, \
-         occupant approximating functions and injury risk curves.",
-    );
+         occupant approximating functions and injury risk curves."
+    });
     doc.h(2, "Findings");
     let findings_at = doc.blocks.len();
     let mut findings: Vec<String> = Vec::new();
@@ -130,9 +226,76 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
         Block::List(findings)
     };
     doc.blocks.insert(findings_at, findings_block);
+    let mut outputs = vec![
+        files::REPORT_HTML.to_string(),
+        files::REPORT_MD.to_string(),
+        SUMMARY_JSON.to_string(),
+    ];
+    outputs.extend(doc.svgs.iter().map(|(f, _)| f.clone()));
+    let mut extra = Vec::new();
+    if let Ok(mut ledger) = src.table(files::LEDGER) {
+        if let Ok(csv) = crate::table::csv_bytes(&mut ledger) {
+            outputs.push(provenance::LEDGER_CSV.to_string());
+            extra.push((provenance::LEDGER_CSV.to_string(), csv));
+        }
+    }
+    let summary = summary::build(&src, ctx, verdicts, outputs);
     Ok(Report {
         html: html::render(&doc),
         md: markdown::render(&doc),
         svgs: doc.svgs,
+        summary,
+        extra,
     })
+}
+
+/// The panel's detail of a verdict: counts, and the worst comparisons outside.
+fn verdict_detail(v: &verdict::Verdict) -> String {
+    let mut d = match v.status {
+        verdict::Status::Unavailable => format!(
+            "not judged: {}",
+            v.note.clone().unwrap_or_else(|| "no data".into())
+        ),
+        _ => v.counts(),
+    };
+    if !v.sample.is_empty() && v.sample != crate::harm::ALL {
+        d.push_str(&format!(" (sample `{}`)", v.sample));
+    }
+    if !v.outside.is_empty() {
+        let shown: Vec<String> = v
+            .outside
+            .iter()
+            .take(3)
+            .map(|c| {
+                let pct = |x: Option<f64>| x.map_or("—".into(), frame::pct);
+                match (c.field, c.lo, c.hi) {
+                    (Some(f), Some(lo), Some(hi)) => format!(
+                        "{}: model {} vs field {} ({} – {})",
+                        c.label,
+                        pct(c.model),
+                        frame::pct(f),
+                        frame::pct(lo),
+                        frame::pct(hi)
+                    ),
+                    _ => format!(
+                        "{}: {} (target {} – {})",
+                        c.label,
+                        c.model.map_or("—".into(), frame::number),
+                        c.lo.map_or("—".into(), frame::number),
+                        c.hi.map_or("∞".into(), frame::number)
+                    ),
+                }
+            })
+            .collect();
+        d.push_str(&format!(
+            "; outside: {}{}",
+            shown.join("; "),
+            if v.outside.len() > 3 {
+                format!("; … {} more", v.outside.len() - 3)
+            } else {
+                String::new()
+            }
+        ));
+    }
+    d
 }

@@ -3,8 +3,8 @@
 //! the last run's manifest. These tables are shown as their stages wrote them (columns read
 //! generically), so the report does not break when a stage adds a column.
 
-use super::document::{Document, Table};
-use super::frame::{bools, render};
+use super::document::{Block, Document, RowFlag, Table};
+use super::frame::{bools, count, f64s, number, render, strs, yes_no};
 use super::sources::Sources;
 use crate::pipeline::files;
 
@@ -28,11 +28,17 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
                     df.height()
                 ))
             ));
-            doc.table(render(
-                &df,
-                "Surrogate vs target (occupant_checks.parquet)",
-                100,
-            ));
+            let mut t = render(&df, "Surrogate vs target (occupant_checks.parquet)", 100);
+            if let Ok(pass) = bools(&df, "pass") {
+                t.flags = pass.iter().map(|p| RowFlag::of(*p)).collect();
+                if let Some(j) = t.header.iter().position(|h| h == "pass") {
+                    for (row, p) in t.rows.iter_mut().zip(&pass) {
+                        row[j] = super::document::inside_text(*p);
+                    }
+                    t.header[j] = "target met".into();
+                }
+            }
+            doc.table(t);
         }
         Ok(_) => doc
             .p("Trained on test results: no surrogate checks (occupant_checks.parquet is empty)."),
@@ -71,8 +77,14 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
 
 pub fn pdf_fits(doc: &mut Document, src: &Sources) {
     doc.h(2, "Fitted distributions");
-    match src.table(files::PDF_FITS) {
-        Ok(df) => doc.table(render(&df, "Fitted PDFs (pdf_fits.parquet)", 200)),
+    match src.table(files::PDF_FITS).and_then(|df| pdf_table(&df)) {
+        Ok(t) => {
+            doc.table(t);
+            doc.blocks.push(Block::Links(vec![(
+                files::PDF_FITS.to_string(),
+                format!("every column of every fit: `{}`", files::PDF_FITS),
+            )]));
+        }
         Err(e) => doc.note(format!("No PDF fits: {e}")),
     }
     for f in src.svg_files().into_iter().filter(|f| is_pdf_figure(f)) {
@@ -82,18 +94,105 @@ pub fn pdf_fits(doc: &mut Document, src: &Sources) {
     }
 }
 
+/// `name=value,…` with each value to 4 significant digits (the table keeps full precision).
+fn short_parameters(p: &str) -> String {
+    p.split(',')
+        .map(|kv| match kv.split_once('=') {
+            Some((k, v)) => match v.parse::<f64>() {
+                Ok(x) => format!("{k} = {}", number(x)),
+                Err(_) => kv.to_string(),
+            },
+            None => kv.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The fitted PDFs, the columns a reader compares (the file has them all).
+fn pdf_table(df: &polars::prelude::DataFrame) -> Result<Table, String> {
+    let s = |c: &str| strs(df, c);
+    let f = |c: &str| f64s(df, c);
+    let (var, group, family, params) =
+        (s("variable")?, s("group")?, s("family")?, s("parameters")?);
+    let chosen = bools(df, "chosen")?;
+    let (daic, ks, chi2p, mean, sd, n) = (
+        f("delta_aic")?,
+        f("ks")?,
+        f("chi2_p")?,
+        f("mean")?,
+        f("sd")?,
+        f("n")?,
+    );
+    let mut t = Table::new(
+        "Fitted PDFs: every candidate family of every group (the lowest AIC is chosen)",
+        &[
+            "variable",
+            "group",
+            "family",
+            "chosen",
+            "parameters",
+            "ΔAIC",
+            "KS D",
+            "χ² p",
+            "mean",
+            "sd",
+            "n",
+        ],
+    );
+    t.numeric = vec![
+        false, false, false, false, false, true, true, true, true, true, true,
+    ];
+    let num = |x: Option<f64>| x.map_or("—".into(), number);
+    for i in 0..df.height() {
+        t.row(vec![
+            var[i].clone(),
+            group[i].replace(',', ", "),
+            family[i].clone(),
+            chosen[i].map_or("—", yes_no).into(),
+            short_parameters(&params[i]),
+            num(daic[i]),
+            num(ks[i]),
+            num(chi2p[i]),
+            num(mean[i]),
+            num(sd[i]),
+            n[i].map_or("—".into(), count),
+        ]);
+    }
+    Ok(t)
+}
+
 fn is_pdf_figure(f: &str) -> bool {
     f.contains("pdf") || f.contains("fit")
 }
+
+/// The ledger's CSV copy beside the report (for readers without Parquet).
+pub const LEDGER_CSV: &str = "ledger.csv";
 
 pub fn ledger(doc: &mut Document, src: &Sources) {
     doc.h(2, "Row ledger");
     doc.p(
         "Every input row of every table and year: kept, excluded by a named rule, or quarantined; \
-         every value set unknown, by field and reason; every line of the text files.",
+         every value set unknown, by field and reason; every line of the text files. The tables \
+         below sum it; the full ledger is linked.",
     );
     match src.table(files::LEDGER) {
-        Ok(df) => doc.table(render(&df, "ledger.parquet", 800)),
+        Ok(df) => match ledger_tables(&df) {
+            Ok((by_year, by_rule)) => {
+                doc.table(by_year);
+                doc.table(by_rule);
+                doc.blocks.push(Block::Links(vec![
+                    (
+                        files::LEDGER.to_string(),
+                        format!("the full ledger, `{}`", files::LEDGER),
+                    ),
+                    (
+                        LEDGER_CSV.to_string(),
+                        format!("the same as CSV, `{LEDGER_CSV}`"),
+                    ),
+                ]));
+            }
+            Err(e) => doc.note(format!("ledger.parquet: {e}")),
+        },
         Err(e) => doc.note(format!("No row ledger: {e}")),
     }
     match src.table(files::QUARANTINE) {
@@ -105,7 +204,7 @@ pub fn ledger(doc: &mut Document, src: &Sources) {
                     .map_or(df.height(), |c| c.iter().filter(|v| *v == Some(a)).count())
             };
             doc.p(format!(
-                "{} rows are quarantined and {} values set unknown (quarantine.parquet).",
+                "{} rows are quarantined and {} values set unknown (`quarantine.parquet`).",
                 count(crate::cds::quarantine::QUARANTINED),
                 if action.is_some() {
                     count(crate::cds::quarantine::SET_UNKNOWN)
@@ -116,6 +215,86 @@ pub fn ledger(doc: &mut Document, src: &Sources) {
         }
         Err(e) => doc.note(format!("No quarantine table: {e}")),
     }
+}
+
+/// The ledger summed: rows by table and year (read = kept + excluded + quarantined), and the
+/// exclusions, quarantines and values set unknown by rule over all years.
+fn ledger_tables(df: &polars::prelude::DataFrame) -> Result<(Table, Table), String> {
+    let (table, file, outcome, rule) = (
+        strs(df, "table")?,
+        strs(df, "file")?,
+        strs(df, "outcome")?,
+        strs(df, "rule")?,
+    );
+    let year = f64s(df, "year")?;
+    let rows = f64s(df, "rows")?;
+    let weighted = f64s(df, "weighted")?;
+    type Key = (String, i64);
+    let mut keys: Vec<Key> = Vec::new();
+    let mut sums: std::collections::HashMap<(Key, &str), f64> = Default::default();
+    let mut files_of: std::collections::HashMap<Key, String> = Default::default();
+    let mut by_rule: Vec<((String, String, String), f64, f64)> = Vec::new();
+    for i in 0..df.height() {
+        let k: Key = (table[i].clone(), year[i].unwrap_or(0.0) as i64);
+        if !keys.contains(&k) {
+            keys.push(k.clone());
+        }
+        let name = file[i].rsplit('/').next().unwrap_or(&file[i]).to_string();
+        files_of.entry(k.clone()).or_insert(name);
+        let o = outcome[i].as_str();
+        let slot = match o {
+            "read" | "kept" | "excluded" | "quarantined" | "set_unknown" => o,
+            _ => continue,
+        };
+        *sums.entry((k, slot)).or_insert(0.0) += rows[i].unwrap_or(0.0);
+        if matches!(o, "excluded" | "quarantined" | "set_unknown") {
+            let rk = (table[i].clone(), o.to_string(), rule[i].clone());
+            let (r, w) = (rows[i].unwrap_or(0.0), weighted[i].unwrap_or(0.0));
+            match by_rule.iter_mut().find(|x| x.0 == rk) {
+                Some(x) => {
+                    x.1 += r;
+                    x.2 += w;
+                }
+                None => by_rule.push((rk, r, w)),
+            }
+        }
+    }
+    let mut t = Table::new(
+        "Rows by table and year (ledger.parquet): read = kept + excluded + quarantined",
+        &[
+            "table",
+            "year",
+            "file",
+            "read",
+            "kept",
+            "excluded",
+            "quarantined",
+            "values set unknown",
+        ],
+    );
+    t.numeric = vec![false, false, false, true, true, true, true, true];
+    for k in &keys {
+        let g = |slot: &str| count(sums.get(&(k.clone(), slot)).copied().unwrap_or(0.0));
+        t.row(vec![
+            k.0.clone(),
+            k.1.to_string(),
+            files_of.get(k).cloned().unwrap_or_default(),
+            g("read"),
+            g("kept"),
+            g("excluded"),
+            g("quarantined"),
+            g("set_unknown"),
+        ]);
+    }
+    let mut r = Table::new(
+        "Rows excluded or quarantined and values set unknown, by rule, all years",
+        &["table", "outcome", "rule", "rows", "weighted rows"],
+    );
+    r.numeric = vec![false, false, false, true, true];
+    for ((tb, o, rl), n, w) in by_rule.into_iter().filter(|x| x.1 > 0.0) {
+        r.row(vec![tb, o, rl, count(n), count(w)]);
+    }
+    Ok((t, r))
 }
 
 pub fn stage_figures(doc: &mut Document, src: &Sources) {

@@ -156,6 +156,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             header,
             rows: Vec::new(),
             numeric: (0..=TABLE2_COLUMNS.len()).map(|i| i > 0).collect(),
+            flags: Vec::new(),
         };
         table_no += 1;
         let bands: [(&str, i32, i32); 6] = [
@@ -372,7 +373,14 @@ fn pulses(doc: &mut Document, src: &Sources, dir: &str, name: &str) {
                     ],
                     ..Default::default()
                 };
-                match chart.to_svg(720, 380) {
+                let style = super::chart::Style {
+                    trim_quiet_tail: true,
+                    note: Some(format!(
+                        "{which}; occupant-compartment deceleration, SAE J211 CFC 60"
+                    )),
+                    ..Default::default()
+                };
+                match chart.to_svg_styled(760, 400, &style) {
                     Ok(svg) => doc.figure(
                         &format!("fig{fig}_pulses_{}.svg", slug(which)),
                         svg,

@@ -4,7 +4,7 @@
 use polars::prelude::DataFrame;
 
 use super::chart::{BarChart, BarGroup};
-use super::document::{Document, Table};
+use super::document::{inside_text, Document, RowFlag, Table};
 use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
@@ -235,7 +235,7 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             "model",
             "field",
             "field 95% interval",
-            "model inside",
+            "model vs interval",
             "field occupants / year",
         ],
     );
@@ -252,7 +252,7 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         }
         let chart = BarChart {
             title: title.to_string(),
-            y_label: "share of occupants".into(),
+            y_label: "share of occupants (%)".into(),
             categories: serious_rows
                 .iter()
                 .map(|r| format!("AIS {}", r.mais))
@@ -274,7 +274,15 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             ],
         };
         let n = group_total(&g, |r| r.field_occupants);
-        match chart.to_svg(720, 400) {
+        let style = super::chart::Style {
+            y_percent: true,
+            note: Some(doc.figure_note(&format!(
+                "field n = {} occupants a year; whiskers: design-based 95% interval of the field share",
+                count(n)
+            ))),
+            ..Default::default()
+        };
+        match chart.to_svg_styled(720, 420, &style) {
             Ok(svg) => doc.figure(
                 file,
                 svg,
@@ -283,30 +291,59 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             Err(e) => doc.note(format!("{title} could not be drawn: {e}")),
         }
         if let Some(s) = serious(&g) {
-            conservative |= s.conservative;
             let inside = s.model.map(|m| m >= s.lo && m <= s.hi);
-            summary.row(vec![
-                group_label(m, v, w),
-                opt_pct(s.model),
-                pct(s.field),
-                format!("{} – {}", pct(s.lo), pct(s.hi)),
-                match inside {
-                    Some(true) => "yes".into(),
-                    Some(false) => "no".into(),
-                    None => "—".into(),
-                },
-                count(n),
-            ]);
             lines.push(format!(
-                "AIS {SERIOUS_MIN_AIS}+ share, {}: model {} against field {} (interval {} – {}).",
+                "AIS {SERIOUS_MIN_AIS}+ share, {}: model {} against field {} (interval {} – {}): {}.",
                 group_label(m, v, w),
                 opt_pct(s.model),
                 pct(s.field),
                 pct(s.lo),
-                pct(s.hi)
+                pct(s.hi),
+                match inside {
+                    Some(true) => "inside",
+                    Some(false) => "**outside**",
+                    None => "no model value",
+                }
             ));
         }
     }
+    // Every group of the table, those of figures 5–9 first.
+    let mut groups: Vec<(String, String, String)> = FIGURE_GROUPS
+        .iter()
+        .map(|g| (g.0.to_string(), g.1.to_string(), g.2.to_string()))
+        .collect();
+    for r in rows {
+        let g = (r.mode.clone(), r.vehicle.clone(), r.partner.clone());
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    let mut outside = 0;
+    let mut judged = 0;
+    for (m, v, w) in &groups {
+        let g = of_group(rows, m, v, w);
+        let Some(s) = serious(&g) else {
+            continue;
+        };
+        conservative |= s.conservative;
+        let inside = s.model.map(|x| x >= s.lo && x <= s.hi);
+        judged += usize::from(inside.is_some());
+        outside += usize::from(inside == Some(false));
+        summary.row_flagged(
+            vec![
+                group_label(m, v, w),
+                opt_pct(s.model),
+                pct(s.field),
+                format!("{} – {}", pct(s.lo), pct(s.hi)),
+                inside_text(inside),
+                count(group_total(&g, |r| r.field_occupants)),
+            ],
+            RowFlag::of(inside),
+        );
+    }
+    summary.caption = format!(
+        "AIS {SERIOUS_MIN_AIS}+ share by group: {outside} of {judged} groups outside the field's 95% interval"
+    );
     doc.table(summary);
     if conservative {
         doc.p(
@@ -334,24 +371,28 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             "inside",
         ],
     );
+    let outside = rows.iter().filter(|r| r.inside == Some(false)).count();
+    let judged = rows.iter().filter(|r| r.inside.is_some()).count();
+    t.caption = format!(
+        "Every group and level (validation.parquet): {outside} of {judged} outside the field's 95% interval"
+    );
     for r in rows {
-        t.row(vec![
-            r.group(),
-            r.mais.to_string(),
-            opt_pct(r.model),
-            pct(r.field),
-            format!("{} – {}", pct(r.lo), pct(r.hi)),
-            r.model
-                .map(|m| signed_pct(m - r.field))
-                .unwrap_or_else(|| "—".into()),
-            z(r).map(|z| format!("{z:+.2}"))
-                .unwrap_or_else(|| "—".into()),
-            match r.inside {
-                Some(true) => "yes".into(),
-                Some(false) => "no".into(),
-                None => "—".into(),
-            },
-        ]);
+        t.row_flagged(
+            vec![
+                r.group(),
+                r.mais.to_string(),
+                opt_pct(r.model),
+                pct(r.field),
+                format!("{} – {}", pct(r.lo), pct(r.hi)),
+                r.model
+                    .map(|m| signed_pct(m - r.field))
+                    .unwrap_or_else(|| "—".into()),
+                z(r).map(|z| format!("{z:+.2}"))
+                    .unwrap_or_else(|| "—".into()),
+                inside_text(r.inside),
+            ],
+            RowFlag::of(r.inside),
+        );
     }
     doc.table(t);
     lines

@@ -30,7 +30,8 @@ fn chart(title: String, series: Vec<Series>) -> LineChart {
         x_label: "time after contact (ms)".into(),
         y_label: "compartment deceleration, CFC 60 (g)".into(),
         series,
-        x_range: Some((0.0, 160.0)),
+        // from contact; the axis ends where the pulses have died out (report::chart::Style)
+        x_range: None,
         ..Default::default()
     }
 }
@@ -77,8 +78,18 @@ pub fn pulse_figures(
             ),
         ],
     );
+    let trimmed = crate::report::chart::Style {
+        trim_quiet_tail: true,
+        ..Default::default()
+    };
     Ok(vec![
-        (BARRIER_SVG.to_string(), barrier.to_svg(800, 480)?),
-        (HEADON_SVG.to_string(), headon.to_svg(800, 480)?),
+        (
+            BARRIER_SVG.to_string(),
+            barrier.to_svg_styled(800, 480, &trimmed)?,
+        ),
+        (
+            HEADON_SVG.to_string(),
+            headon.to_svg_styled(800, 480, &trimmed)?,
+        ),
     ])
 }

@@ -374,7 +374,17 @@ pub fn synthesize_sample(dir: &Path, years: &[u16], s: &SynthSettings) -> Result
                 .map_err(|e| CdsError::Internal(e.to_string()))?;
         }
     }
+    // Runs on this folder say so in their report and summary.
+    set.bytes(dir.join(SYNTHETIC_MARKER), SYNTHETIC_NOTE.as_bytes())
+        .map_err(|e| CdsError::Internal(e.to_string()))?;
     set.commit()
         .map_err(|e| CdsError::Internal(e.to_string()))?;
     Ok(())
 }
+
+/// The file `fsm synth` leaves in the sample's folder: a run reading it is labelled synthetic.
+pub const SYNTHETIC_MARKER: &str = "SYNTHETIC.txt";
+const SYNTHETIC_NOTE: &str =
+    "This folder holds a synthetic sample written by `fsm synth`: NASS CDS \
+layout, values drawn from published marginal shares. It is not NASS CDS data; reports of runs on \
+it are labelled synthetic.\n";

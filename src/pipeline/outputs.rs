@@ -1,0 +1,64 @@
+//! The harm-stage tables as a run writes them: each tagged with the pipeline it belongs to and
+//! harm in fatal equivalents beside the counts (the baseline's and every scenario's alike).
+
+use std::path::PathBuf;
+
+use super::files;
+use super::runner::{Output, PipelineError};
+use super::settings::Pipeline;
+use crate::harm::outputs::{with_fatal_equivalents, with_scenario};
+use crate::harm::HarmTables;
+use crate::injury::DataTable;
+
+/// The harm weights of a pipeline (`[injury] harm_weights`, else the embedded table) and the
+/// file they came from, for the stage fingerprint.
+pub fn harm_weights(p: &Pipeline) -> Result<(Vec<f64>, Option<PathBuf>), PipelineError> {
+    let file = p.injury.resolved(&p.base_dir).harm_weights;
+    let w = crate::injury::HarmWeights::load_or_embedded(file.as_deref())?;
+    Ok((w.weights, file))
+}
+
+fn stage_err(stage: &str, e: impl std::fmt::Display) -> PipelineError {
+    PipelineError::Stage {
+        stage: stage.to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// The tables of one harm evaluation, named under `prefix` (`""` or `scenarios/<name>/`),
+/// tagged with `scenario` and with fatal equivalents in the harm-shaped tables.
+pub fn harm_outputs(
+    stage: &str,
+    t: crate::harm::HarmTables,
+    scenario: &str,
+    weights: &[f64],
+    prefix: &str,
+) -> Result<Vec<(String, Output)>, PipelineError> {
+    let err = |e| stage_err(stage, e);
+    let tag = |df| with_scenario(df, scenario).map_err(err);
+    let fe = |df| with_fatal_equivalents(df, weights).map_err(err);
+    let HarmTables {
+        harm,
+        validation,
+        dose_response,
+        region_coverage,
+        fleet_mix,
+        case_weights,
+        cases,
+    } = t;
+    let mut out = vec![
+        (files::HARM, tag(fe(harm)?)?),
+        (files::VALIDATION, tag(validation)?),
+        (files::DOSE_RESPONSE, tag(dose_response)?),
+        (files::REGION_COVERAGE, tag(region_coverage)?),
+        (files::HARM_CASE_WEIGHTS, tag(case_weights)?),
+        (files::HARM_CASES, tag(cases)?),
+    ];
+    if let Some(fm) = fleet_mix {
+        out.push((files::FLEET_MIX, tag(fe(fm)?)?));
+    }
+    Ok(out
+        .into_iter()
+        .map(|(name, df)| (format!("{prefix}{name}"), Output::Table(df)))
+        .collect())
+}
