@@ -9,6 +9,7 @@ pub mod outputs;
 pub mod runner;
 pub mod scenarios;
 pub mod settings;
+pub mod whatif;
 
 pub use crate::years::Years;
 pub use runner::{Output, PipelineError, Run, RunOptions, StageReport};
@@ -424,6 +425,7 @@ pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
     let dir = run.out_dir().to_path_buf();
     let settings = (
         (&ctx.title, ctx.synthetic, &ctx.verdict.criteria),
+        dir.join(crate::report::WHATIF_HTML).is_file(),
         run.manifest_view("report"),
     );
     run.stage("report", &report_inputs(&dir), &settings, |_bar| {
@@ -622,6 +624,7 @@ pub fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, Pipel
         physics_same_fits: &physics_stages_same_fits,
     };
     let scenario_reports = scenarios::run_scenarios(&mut run, p, opts, &upstream)?;
+    whatif::run_whatif(&mut run, p)?;
     // Every stage ran: outputs of stages no longer in the pipeline go (the report's own are
     // replaced by the report stage).
     run.prune(&["report"])?;

@@ -17,6 +17,7 @@ pub mod sources;
 pub mod summary;
 pub mod validation;
 pub mod verdict;
+pub mod whatif;
 
 use std::path::{Path, PathBuf};
 

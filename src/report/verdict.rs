@@ -234,10 +234,12 @@ fn parse_group(spec: &str) -> Result<Option<Group>, String> {
                 partner = t.into();
                 vehicles = 2;
             }
-            _ => return Err(format!(
+            _ => {
+                return Err(format!(
                 "group `{spec}`: expected `all`, a mode (single, headon), a vehicle (car, ltv), \
                      `<mode> <vehicle>`, `headon <vehicle> <partner>` or `*`"
-            )),
+            ))
+            }
         }
     }
     Ok(Some((mode, vehicle, partner)))
