@@ -37,4 +37,6 @@ pub enum Command {
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Harm totals of a finished run on finer and coarser speed grids.
     Converge(cmd::converge::ConvergeArgs),
+    /// A run's tables as CSV files, with the data dictionary, for readers without Parquet.
+    Export(cmd::export::ExportArgs),
 }

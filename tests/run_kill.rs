@@ -242,6 +242,9 @@ fn a_stage_failing_late_changes_nothing() {
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success());
     assert!(stderr.contains("broken.toml"), "{stderr}");
+    // the failing stage says so, and the run says the folder is unchanged
+    assert!(stderr.contains("stiff vehicle  FAILED"), "{stderr}");
+    assert!(stderr.contains("nothing of this run was kept"), "{stderr}");
     let after: Vec<(String, Vec<u8>)> = common::files_under(&out)
         .into_iter()
         .map(|f| (f.clone(), std::fs::read(out.join(&f)).unwrap()))

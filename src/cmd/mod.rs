@@ -3,6 +3,7 @@
 
 pub mod calibrate;
 pub mod converge;
+pub mod export;
 pub mod extract;
 pub mod fit_occupant;
 pub mod ingest;
@@ -27,6 +28,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Report(a) => report::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Converge(a) => converge::run(a),
+        Command::Export(a) => export::run(a),
     }
 }
 

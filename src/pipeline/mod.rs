@@ -4,6 +4,7 @@
 
 pub mod commit;
 pub mod convergence;
+pub mod export;
 pub mod lock;
 pub mod outputs;
 pub mod runner;
@@ -625,6 +626,10 @@ pub fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, Pipel
     };
     let scenario_reports = scenarios::run_scenarios(&mut run, p, opts, &upstream)?;
     whatif::run_whatif(&mut run, p)?;
+    // Once exported as CSV, the copies follow the tables.
+    if run.recorded("export") {
+        export::run_export(&mut run)?;
+    }
     // Every stage ran: outputs of stages no longer in the pipeline go (the report's own are
     // replaced by the report stage).
     run.prune(&["report"])?;

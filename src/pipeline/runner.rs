@@ -254,6 +254,11 @@ impl Run {
         })
     }
 
+    /// Whether the folder's state records stage `name` from an earlier run.
+    pub fn recorded(&self, name: &str) -> bool {
+        self.state.stages.contains_key(name)
+    }
+
     /// Where this run's stages write (the staging folder until the run finishes).
     pub fn out_dir(&self) -> &Path {
         &self.out
