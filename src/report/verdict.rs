@@ -633,6 +633,14 @@ mod tests {
     use polars::prelude::*;
 
     #[test]
+    fn the_baseline_pipeline_lists_the_default_criteria() {
+        let text = include_str!("../../pipelines/baseline.toml");
+        let v: toml::Table = toml::from_str(text).unwrap();
+        let listed: VerdictSettings = v["verdict"].clone().try_into().unwrap();
+        assert_eq!(listed, VerdictSettings::default());
+    }
+
+    #[test]
     fn specs_parse_and_bad_ones_are_named() {
         assert_eq!(
             parse_group("headon car ltv").unwrap(),
