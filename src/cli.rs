@@ -41,4 +41,6 @@ pub enum Command {
     Loyo(cmd::loyo::LoyoArgs),
     /// Compare the chest risk-curve sets out of sample (fit years against check years).
     Curves(cmd::curves::CurvesArgs),
+    /// A run's tables as CSV files, with the data dictionary, for readers without Parquet.
+    Export(cmd::export::ExportArgs),
 }

@@ -39,7 +39,14 @@ fn two_runs_into_one_folder_run_one_after_the_other() {
         .spawn()
         .unwrap();
     wait_for(&lock);
-    let holder = std::fs::read_to_string(&lock).unwrap_or_default();
+    // The lock file exists from the moment the run opens it; its holder record is written
+    // just after the lock is taken, so read until the record is complete.
+    let t0 = Instant::now();
+    let mut holder = String::new();
+    while !holder.contains("command = ") && t0.elapsed() < Duration::from_secs(60) {
+        holder = std::fs::read_to_string(&lock).unwrap_or_default();
+        std::thread::sleep(Duration::from_millis(2));
+    }
     assert!(
         holder.contains(&format!("pid = {}", first.id())) && holder.contains("started = \""),
         "{holder}"

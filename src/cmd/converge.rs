@@ -21,7 +21,7 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
     }
     let (p, mut run) = args
         .pipeline
-        .open_after_run(&[files::OCCUPANTS, files::APPROX_FITS], false)?;
+        .open_after_run(&[files::OCCUPANTS, files::APPROX_FITS])?;
     let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
     let inputs = vec![dir.join(files::OCCUPANTS), dir.join(files::APPROX_FITS)];

@@ -20,8 +20,7 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
         files::OCCUPANT_RESPONSE,
         files::PULSE_FEATURES,
     ];
-    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let (p, mut run) = args.pipeline.open_after_run(&needed, progress)?;
+    let (p, mut run) = args.pipeline.open_after_run(&needed)?;
     let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
     let inputs: Vec<_> = needed.iter().map(|f| dir.join(f)).collect();

@@ -14,11 +14,11 @@ pub struct LoyoArgs {
 }
 
 pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
-    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let (p, mut run) = args.pipeline.open_after_run(
-        &[files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES],
-        progress,
-    )?;
+    let (p, mut run) = args.pipeline.open_after_run(&[
+        files::OCCUPANTS,
+        files::HARM_VECTORS,
+        files::PULSE_FEATURES,
+    ])?;
     let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
     let inputs: Vec<_> = [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES]

@@ -5,7 +5,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 
 use crate::pipeline::settings::Overrides;
-use crate::pipeline::{Pipeline, Run, RunOptions, Years};
+use crate::pipeline::{Pipeline, Run, Years};
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct PipelineArgs {
@@ -23,9 +23,23 @@ pub struct PipelineArgs {
     /// Fail at once if another run is writing the output folder (default: wait for it).
     #[arg(long)]
     pub no_wait: bool,
+    /// Print nothing but errors (no stage lines, no closing summary).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
 }
 
 impl PipelineArgs {
+    /// Run options of these flags: progress bars on a terminal, stage lines unless quiet.
+    pub fn run_options(&self, force: bool) -> crate::pipeline::RunOptions {
+        use std::io::IsTerminal;
+        crate::pipeline::RunOptions {
+            force,
+            progress: !self.quiet && std::io::stderr().is_terminal(),
+            no_wait: self.no_wait,
+            stage_lines: !self.quiet,
+        }
+    }
+
     /// Load the pipeline file and apply the overrides. Paths given on the command line are
     /// relative to the working directory, not to the pipeline file.
     pub fn load(&self) -> anyhow::Result<Pipeline> {
@@ -44,11 +58,7 @@ impl PipelineArgs {
     /// For a command that adds a stage to a finished run (`converge`, `loyo`, `curves`): the
     /// pipeline, with `needed` files required in its output folder (else an error saying to run
     /// `fsm run` first), and the run opened on that folder.
-    pub fn open_after_run(
-        &self,
-        needed: &[&str],
-        progress: bool,
-    ) -> anyhow::Result<(Pipeline, Run)> {
+    pub fn open_after_run(&self, needed: &[&str]) -> anyhow::Result<(Pipeline, Run)> {
         let p = self.load()?;
         let out = p.output_dir();
         for f in needed {
@@ -60,12 +70,7 @@ impl PipelineArgs {
                 );
             }
         }
-        let opts = RunOptions {
-            progress,
-            no_wait: self.no_wait,
-            ..RunOptions::default()
-        };
-        let run = Run::open(&p, opts)?;
+        let run = Run::open(&p, self.run_options(false))?;
         Ok((p, run))
     }
 }

@@ -9,6 +9,7 @@ pub mod compare;
 pub mod dose;
 pub mod fleet_mix;
 pub mod inputs;
+pub mod outputs;
 pub mod regions;
 pub mod settings;
 pub mod validation;
@@ -83,6 +84,8 @@ pub struct HarmTables {
     pub case_weights: DataFrame,
     /// `field_terms.parquet`: every field-fitted parameter the run applied, with its fit years.
     pub field_terms: DataFrame,
+    /// Every case as summed (`harm_cases.parquet`): adjusted weight, s0..s6, d0..d6.
+    pub cases: DataFrame,
 }
 
 /// What the harm stage reads.
@@ -199,5 +202,6 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         fleet_mix,
         case_weights: cw,
         field_terms,
+        cases: outputs::cases_table(&joined)?,
     })
 }
