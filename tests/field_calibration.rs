@@ -35,6 +35,10 @@ fn occupants(p: &Pipeline) -> DataFrame {
 /// MAIS 3+ rows of sample `all`, every air bag and vehicle, by band × belt:
 /// (band, belt) → (model, field, field rows).
 fn mais3_cells(dose: &DataFrame) -> Vec<(String, String, f64, f64, i64)> {
+    cells_of(dose, "mais3plus")
+}
+
+fn cells_of(dose: &DataFrame, outcome: &str) -> Vec<(String, String, f64, f64, i64)> {
     let d = dose
         .clone()
         .lazy()
@@ -45,7 +49,7 @@ fn mais3_cells(dose: &DataFrame) -> Vec<(String, String, f64, f64, i64)> {
                 .and(col("vehicle").eq(lit("all")))
                 .and(col("band").neq(lit("all")))
                 .and(col("belt").neq(lit("all")))
-                .and(col("outcome").eq(lit("mais3plus"))),
+                .and(col("outcome").eq(lit(outcome))),
         )
         .collect()
         .unwrap();
@@ -145,6 +149,26 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     let years: Years = "2005-2006".parse().unwrap();
     let with = calibration::harm_on(&p, &occ, &years, &physics, &cal, false).unwrap();
     let without = calibration::harm_on(&p, &occ, &years, &physics, &cal, true).unwrap();
+    // The crashes without a delta-V: their severity scale makes the model's MAIS 3+ share of
+    // all occupants the fit years' field share (the term refitted at that scale after it), and
+    // the evidence the table records is the field's, recomputed here row by row.
+    let u = cal.unknown_delta_v.clone().expect("the scale is fitted");
+    assert!(u.scale > 0.2 && u.scale < 2.0, "scale {}", u.scale);
+    let (model3, field3) = all_occupants_mais3plus(&with.validation);
+    assert!((field3 - u.field_share).abs() < 1e-12);
+    eprintln!(
+        "fit-year MAIS 3+: model {model3} field {field3} scale {}",
+        u.scale
+    );
+    assert!(
+        (model3 - field3).abs() < 5e-5,
+        "model {model3} vs field {field3}"
+    );
+    let (w_unknown, w_all, s_u, m_u, s_k, m_k) = evidence_by_rows(&occ);
+    assert!((u.unknown_share - w_unknown / w_all).abs() < 1e-12);
+    assert!((u.unknown_mais3plus - s_u / m_u).abs() < 1e-12);
+    assert!((u.known_mais3plus - s_k / m_k).abs() < 1e-12);
+    assert_eq!(u.rows, occ.height());
     let (with, without) = (
         mais3_cells(&with.dose_response),
         mais3_cells(&without.dose_response),
@@ -181,6 +205,54 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     // the run records what it applied
     let terms = with_terms(&cal, &p, &occ, &physics);
     assert_eq!(terms, (28 + 8 + 3, "2005-2006".to_string()));
+}
+
+/// (model, field) MAIS 3+ share of all occupants in a validation table (sample `all`).
+fn all_occupants_mais3plus(v: &DataFrame) -> (f64, f64) {
+    let s = |c: &str| v.column(c).unwrap().str().unwrap().clone();
+    let (sample, mode, vehicle, partner) = (s("sample"), s("mode"), s("vehicle"), s("partner"));
+    let mais = v.column("mais").unwrap().i32().unwrap().clone();
+    let f = |c: &str| v.column(c).unwrap().f64().unwrap().clone();
+    let (model, field) = (f("model_at_least"), f("field_at_least"));
+    let i = (0..v.height())
+        .find(|&i| {
+            sample.get(i) == Some("all")
+                && mode.get(i) == Some("all")
+                && vehicle.get(i) == Some("all")
+                && partner.get(i) == Some("all")
+                && mais.get(i) == Some(3)
+        })
+        .expect("the all-occupant MAIS 3+ row");
+    (model.get(i).unwrap(), field.get(i).unwrap())
+}
+
+/// Weights of the rows without a delta-V (no DVTOTAL, no DVEST band) and of all rows, then
+/// MAIS 3+ and MAIS-known weights of the rows without and with one, by a plain loop.
+fn evidence_by_rows(occ: &DataFrame) -> (f64, f64, f64, f64, f64, f64) {
+    let dv = occ.column("delta_v_kph").unwrap().f64().unwrap().clone();
+    let band = occ.column("dv_est_band").unwrap().i32().unwrap().clone();
+    let mais = occ.column("mais").unwrap().i32().unwrap().clone();
+    let w = occ.column("ratwgt").unwrap().f64().unwrap().clone();
+    let mut t = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..occ.height() {
+        let wi = w.get(i).unwrap();
+        let unknown = dv.get(i).is_none() && band.get(i).is_none();
+        t.1 += wi;
+        if unknown {
+            t.0 += wi;
+        }
+        if let Some(m) = mais.get(i).filter(|m| *m <= 6) {
+            let serious = if m >= 3 { wi } else { 0.0 };
+            if unknown {
+                t.2 += serious;
+                t.3 += wi;
+            } else {
+                t.4 += serious;
+                t.5 += wi;
+            }
+        }
+    }
+    t
 }
 
 fn with_terms(
@@ -222,6 +294,7 @@ fn the_shipped_table_was_fitted_on_the_shared_data() {
         );
     }
     assert!(cal.other_regions.is_some());
+    assert!(cal.unknown_delta_v.is_some());
 }
 
 /// Leave-one-year-out on 2005-2007: each fold's term is fitted without its held-out year —

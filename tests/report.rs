@@ -40,6 +40,7 @@ fn setup(dir: &Path) -> Pipeline {
     write_parquet(out.join(files::FIELD_MAIS), &mut f.field_mais(3)).unwrap();
     write_parquet(out.join(files::FIELD_DOSE), &mut f.field_dose()).unwrap();
     write_parquet(out.join(files::CASE_BANDS), &mut f.case_bands()).unwrap();
+    write_parquet(out.join(files::FIELD_BELT_RATIO), &mut f.field_belt_ratio()).unwrap();
     p
 }
 
@@ -67,6 +68,10 @@ fn upstream_stats(
             (
                 files::CASE_BANDS.into(),
                 pipeline::Output::Table(f.case_bands()),
+            ),
+            (
+                files::FIELD_BELT_RATIO.into(),
+                pipeline::Output::Table(f.field_belt_ratio()),
             ),
         ])
     })?;

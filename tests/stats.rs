@@ -164,6 +164,7 @@ fn try_run(
         years: &years,
         validation: &validation,
         impact_speeds: &speeds,
+        unknown_delta_v_scale: 1.0,
     };
     stats::run(s, &GridLevels::default(), &inputs, &ProgressBar::hidden())
 }

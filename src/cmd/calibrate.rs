@@ -134,6 +134,19 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
             r.given_serious[0], r.given_serious[1], r.given_serious[2]
         );
     }
+    if let Some(u) = &cal.unknown_delta_v {
+        println!(
+            "\nCrashes without a delta-V ({:.1}% of the weight; field MAIS 3+ {:.2}% against {:.2}% with one):\n\
+             severity scale {:.3}: model MAIS 3+ of all occupants {:.2}% (scale 1: {:.2}%), field {:.2}%",
+            100.0 * u.unknown_share,
+            100.0 * u.unknown_mais3plus,
+            100.0 * u.known_mais3plus,
+            u.scale,
+            100.0 * u.model_share,
+            100.0 * u.model_share_unscaled,
+            100.0 * u.field_share
+        );
+    }
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -58,7 +58,93 @@ pub struct FieldCalibration {
     /// The unsimulated regions' term; absent, MAIS comes from the simulated regions alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub other_regions: Option<OtherRegions>,
+    /// The severity of the crashes without a field delta-V; absent, they are distributed like
+    /// the crashes with one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unknown_delta_v: Option<UnknownDeltaV>,
 }
+
+/// Crashes whose delta-V CDS did not reconstruct (neither GV.DVTOTAL nor a GV.DVEST band: a
+/// yielding object, a sideswipe, too little data) carry about half the serious-injury share of
+/// those it did. The stats stage gives their share of each fit group the group's delta-V PDF
+/// on a scale `scale` times as severe; `scale` is fitted so that the model's MAIS 3+ share of
+/// all occupants equals the field's on the fit years (with the other field-fitted terms).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnknownDeltaV {
+    /// Severity of the crashes without a delta-V relative to those with one (1 = alike).
+    pub scale: f64,
+    /// The fit years' field MAIS 3+ share of all occupants, the target.
+    pub field_share: f64,
+    /// The model's share with the fitted scale, and with the scale 1 (and the term as fitted at
+    /// scale 1: the model without this part of the table).
+    pub model_share: f64,
+    pub model_share_unscaled: f64,
+    /// Weighted share of the fit years' rows without a delta-V, and their field MAIS 3+ share
+    /// against that of the rows with one (the evidence the scale stands for).
+    pub unknown_share: f64,
+    pub unknown_mais3plus: f64,
+    pub known_mais3plus: f64,
+    /// Unweighted rows of the fit years.
+    pub rows: usize,
+}
+
+/// The fit years' evidence for the scale: the weighted share of rows without a delta-V
+/// (neither GV.DVTOTAL nor a DVEST band), and the MAIS 3+ share (MAIS 0–6 known) of the rows
+/// without and with one. `occupants` has the ingest schema.
+pub fn unknown_delta_v_evidence(
+    occupants: &polars::prelude::DataFrame,
+) -> polars::prelude::PolarsResult<(f64, f64, f64)> {
+    use polars::prelude::*;
+    let unknown = col("delta_v_kph")
+        .is_null()
+        .and(col("dv_est_band").is_null());
+    let known_mais = col("mais").is_not_null().and(col("mais").lt_eq(lit(6)));
+    let serious = col("mais").gt_eq(lit(3)).cast(DataType::Float64);
+    let w = col("ratwgt");
+    let s = occupants
+        .clone()
+        .lazy()
+        .select([
+            (w.clone() * unknown.clone().cast(DataType::Float64))
+                .sum()
+                .alias("w_unknown"),
+            w.clone().sum().alias("w_all"),
+            (w.clone() * serious.clone())
+                .filter(known_mais.clone().and(unknown.clone()))
+                .sum()
+                .alias("s_unknown"),
+            w.clone()
+                .filter(known_mais.clone().and(unknown.clone()))
+                .sum()
+                .alias("m_unknown"),
+            (w.clone() * serious)
+                .filter(known_mais.clone().and(unknown.clone().not()))
+                .sum()
+                .alias("s_known"),
+            w.filter(known_mais.and(unknown.not()))
+                .sum()
+                .alias("m_known"),
+        ])
+        .collect()?;
+    let g = |c: &str| -> PolarsResult<f64> {
+        Ok(s.column(c)?
+            .cast(&DataType::Float64)?
+            .f64()?
+            .get(0)
+            .unwrap_or(0.0))
+    };
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+    Ok((
+        ratio(g("w_unknown")?, g("w_all")?),
+        ratio(g("s_unknown")?, g("m_unknown")?),
+        ratio(g("s_known")?, g("m_known")?),
+    ))
+}
+
+/// Range of the fitted scale: a crash without a delta-V is taken as between a fifth and twice
+/// as severe as one with it; a fit at either end says the assumption does not hold.
+pub const UNKNOWN_DELTA_V_SCALE_RANGE: [f64; 2] = [0.2, 2.0];
 
 impl FieldCalibration {
     pub fn embedded() -> Self {
@@ -99,6 +185,15 @@ impl FieldCalibration {
                 )));
             }
         }
+        if let Some(u) = &t.unknown_delta_v {
+            let [lo, hi] = UNKNOWN_DELTA_V_SCALE_RANGE;
+            if !(u.scale >= lo && u.scale <= hi) {
+                return Err(bad(format!(
+                    "unknown_delta_v.scale = {} is outside [{lo}, {hi}]",
+                    u.scale
+                )));
+            }
+        }
         Ok(t)
     }
 
@@ -126,7 +221,11 @@ impl FieldCalibration {
              # simulated regions as one more independent region. Fitted from a run of the physics\n\
              # alone on the fit years: q makes each cell's MAIS 3+ share the field's (0 where the\n\
              # physics already reaches it; cells under `min_rows` field rows take their band's value\n\
-             # with belts pooled); `field_share` and `physics_share` are that cell's before the term.\n\n{body}"
+             # with belts pooled); `field_share` and `physics_share` are that cell's before the term.\n\
+             #\n\
+             # [unknown_delta_v]: the crashes without a field delta-V (no DVTOTAL, no DVEST band) get\n\
+             # their fit group's delta-V PDF on a scale `scale` times as severe, fitted so that the\n\
+             # model's MAIS 3+ share of all occupants is the field's on the fit years.\n\n{body}"
         ))
     }
 
@@ -161,10 +260,12 @@ impl FieldCalibration {
     /// Every parameter of the table as rows (`field_terms.parquet`): P(death | MAIS, band)
     /// (`death`), and, when `with_regions` and the table has them, the unsimulated regions'
     /// P(serious injury | band, belt) (`other_regions_q`) and P(AIS ≥ k | serious)
-    /// (`other_regions_given_serious`, k in `mais`).
+    /// (`other_regions_given_serious`, k in `mais`); when `with_unknown_delta_v`, the severity
+    /// scale of the crashes without a delta-V (`unknown_delta_v_scale`).
     pub fn parameters(
         &self,
         with_regions: bool,
+        with_unknown_delta_v: bool,
     ) -> polars::prelude::PolarsResult<polars::prelude::DataFrame> {
         let mut quantity: Vec<&str> = Vec::new();
         let mut band: Vec<Option<String>> = Vec::new();
@@ -205,6 +306,16 @@ impl FieldCalibration {
                 rows.push(None);
                 pooled.push(None);
             }
+        }
+        if let (true, Some(u)) = (with_unknown_delta_v, &self.unknown_delta_v) {
+            quantity.push("unknown_delta_v_scale");
+            band.push(None);
+            belt.push(None);
+            mais.push(Some(3));
+            value.push(u.scale);
+            se.push(None);
+            rows.push(Some(u.rows as i64));
+            pooled.push(None);
         }
         let n = quantity.len();
         polars::prelude::df! {
@@ -268,6 +379,7 @@ pub fn fit(
         input,
         death: death::fit(&occ, dvest, validation, death::DEFAULT_MIN_ROWS),
         other_regions: None,
+        unknown_delta_v: None,
     })
 }
 
@@ -296,5 +408,25 @@ mod tests {
         let fit = t.fit_years.clone();
         assert_eq!(t.relation(&fit), "in_sample");
         assert_eq!(t.relation(&"2030".parse().unwrap()), "out_of_sample");
+    }
+
+    #[test]
+    fn a_severity_scale_outside_its_range_is_refused() {
+        let mut t = FieldCalibration::embedded();
+        let u = t
+            .unknown_delta_v
+            .as_mut()
+            .expect("the shipped table has the scale");
+        u.scale = 2.5;
+        let err = FieldCalibration::parse(&t.to_toml().unwrap(), "cal.toml").unwrap_err();
+        assert!(
+            err.to_string().contains("cal.toml")
+                && err.to_string().contains("unknown_delta_v.scale = 2.5"),
+            "{err}"
+        );
+        // and the fit years' evidence is what it says: fewer serious injuries without a delta-V
+        let u = FieldCalibration::embedded().unknown_delta_v.unwrap();
+        assert!(u.unknown_mais3plus < u.known_mais3plus);
+        assert!(u.scale < 1.0 && u.model_share_unscaled > u.field_share);
     }
 }

@@ -571,3 +571,70 @@ pub fn region_fit_cells(
     }
     Ok((cells, pooled, field_all))
 }
+
+/// `belt_ratio.parquet`: for each sample, delta-V band (and `all`) and outcome of the field's
+/// unbelted/belted ratio table, the model's ratio of its unbelted to its belted share (the
+/// dose-response cells, air bag and vehicle pooled) beside the field's ratio and interval.
+pub fn belt_ratios(dose: &DataFrame, field: &DataFrame) -> Result<DataFrame, HarmError> {
+    let keys = || [col("sample"), col("band"), col("outcome")];
+    let pooled = dose
+        .clone()
+        .lazy()
+        .filter(col("airbag").eq(lit(ALL)).and(col("vehicle").eq(lit(ALL))));
+    let side = |belt: &str, name: &str| {
+        pooled.clone().filter(col("belt").eq(lit(belt))).select([
+            col("sample"),
+            col("band"),
+            col("outcome"),
+            col("years"),
+            col("fit_relation"),
+            col("model_share").alias(name),
+        ])
+    };
+    let model = side("unbelted", "model_unbelted").join(
+        side("belted", "model_belted").select([
+            col("sample"),
+            col("band"),
+            col("outcome"),
+            col("model_belted"),
+        ]),
+        keys(),
+        keys(),
+        JoinArgs::new(JoinType::Inner),
+    );
+    let lo = col("ci_lo") * lit(1.0 - super::validation::INTERVAL_TOLERANCE);
+    let hi = col("ci_hi") * lit(1.0 + super::validation::INTERVAL_TOLERANCE);
+    let model_ratio = when(col("model_belted").gt(lit(0.0)))
+        .then(col("model_unbelted") / col("model_belted"))
+        .otherwise(lit(NULL).cast(DataType::Float64));
+    Ok(field
+        .clone()
+        .lazy()
+        .drop(by_name(["years"], true, false))
+        .join(model, keys(), keys(), JoinArgs::new(JoinType::Left))
+        .with_column(model_ratio.alias("model_ratio"))
+        .with_column(
+            col("model_ratio")
+                .gt_eq(lo)
+                .and(col("model_ratio").lt_eq(hi))
+                .alias("in_interval"),
+        )
+        .select([
+            col("sample"),
+            col("years"),
+            col("fit_relation"),
+            col("band"),
+            col("outcome"),
+            col("model_ratio"),
+            col("model_unbelted"),
+            col("model_belted"),
+            col("ratio").alias("field_ratio"),
+            col("se_log").alias("field_se_log"),
+            col("ci_lo"),
+            col("ci_hi"),
+            col("in_interval"),
+            col("rows_unbelted"),
+            col("rows_belted"),
+        ])
+        .collect()?)
+}

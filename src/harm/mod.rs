@@ -193,7 +193,7 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         Some(fleet_mix_sweep(&rated, &hv, &settings.fleet_mix)?)
     };
     let applied = !settings.simulated_regions_only;
-    let field_terms = inputs.calibration.parameters(applied)?;
+    let field_terms = inputs.calibration.parameters(applied, false)?;
     Ok(HarmTables {
         harm,
         validation,

@@ -118,6 +118,7 @@ pub fn harm_on(
         years,
         validation: &validation,
         impact_speeds: &speeds,
+        unknown_delta_v_scale: super::unknown_delta_v_scale(p, calibration),
     };
     let t = crate::stats::run(&settings, &p.grid, &inputs, &ProgressBar::hidden())?;
     // The baseline environment: no rate changes, no fleet-mix sweep.
@@ -161,7 +162,40 @@ pub fn fit(
     };
     let mut cal = field_fit::fit(&occ, fit_years, raw_files, &p.validation, &dvest)
         .map_err(|e| err(e.to_string()))?;
-    let physics_only = harm_on(p, &occ, fit_years, physics, &cal, true)?;
+    fit_other_regions(p, &occ, fit_years, physics, &mut cal)?;
+    if p.stats.unknown_delta_v == crate::stats::UnknownDeltaVUse::FieldScaled {
+        // The scale depends on the term and the term's band × belt cells (a little) on the
+        // scale: alternate, scale then term, until the scale stops moving. The term is fitted
+        // last, so its cells hold exactly; the all-occupant share is then off by what the last
+        // term refit moved it.
+        let mut previous: Option<field_fit::UnknownDeltaV> = None;
+        for _ in 0..UNKNOWN_SCALE_ROUNDS {
+            let u = fit_unknown_delta_v(p, &occ, fit_years, physics, &cal, previous.as_ref())?;
+            let moved = previous
+                .as_ref()
+                .map_or(f64::INFINITY, |x| (u.scale - x.scale).abs());
+            previous = Some(u.clone());
+            cal.unknown_delta_v = Some(u);
+            fit_other_regions(p, &occ, fit_years, physics, &mut cal)?;
+            if moved < UNKNOWN_SCALE_SETTLED {
+                break;
+            }
+        }
+    }
+    Ok(cal)
+}
+
+/// The unsimulated regions' term, from a run of the physics alone on the fit years with the
+/// table's other quantities as they stand.
+fn fit_other_regions(
+    p: &Pipeline,
+    occ: &DataFrame,
+    fit_years: &Years,
+    physics: &Physics,
+    cal: &mut FieldCalibration,
+) -> Result<(), PipelineError> {
+    let err = stage_err("calibrate");
+    let physics_only = harm_on(p, occ, fit_years, physics, cal, true)?;
     let bands = p.validation.bands();
     let (cells, pooled, field_all) =
         crate::harm::dose::region_fit_cells(&physics_only.dose_response, "all", &bands)
@@ -176,7 +210,176 @@ pub fn fit(
         )
         .map_err(&err)?,
     );
-    Ok(cal)
+    Ok(())
+}
+
+/// Tolerance of the fitted severity scale (Brent's method).
+const UNKNOWN_SCALE_TOL: f64 = 1e-4;
+/// The scale-then-term rounds stop when the scale moves less than this, or after this many.
+/// On 2005–2009 each round moves it about a tenth of the one before (0.822, 0.8027, 0.8006,
+/// 0.80043, 0.80041), so the last scale is within about a tenth of this of the fixed point and
+/// the all-occupant share within ~1e-5 of the field's.
+const UNKNOWN_SCALE_SETTLED: f64 = 3e-3;
+const UNKNOWN_SCALE_ROUNDS: usize = 8;
+/// Half-width of the bracket around the previous round's scale.
+const UNKNOWN_SCALE_NEAR: f64 = 0.03;
+
+/// The model's and the field's MAIS 3+ share of all occupants on the fit years with the
+/// crashes without a delta-V on severity scale `scale`.
+struct ScaleProblem<'a> {
+    p: &'a Pipeline,
+    occ: &'a DataFrame,
+    fit_years: &'a Years,
+    physics: &'a Physics,
+    cal: &'a FieldCalibration,
+    /// Evaluations by scale (Brent's method starts from the bracket's ends, known already).
+    seen: std::cell::RefCell<Vec<(f64, (f64, f64))>>,
+}
+
+impl ScaleProblem<'_> {
+    fn shares(&self, scale: f64) -> Result<(f64, f64), PipelineError> {
+        if let Some((_, v)) = self.seen.borrow().iter().find(|(x, _)| *x == scale) {
+            return Ok(*v);
+        }
+        let mut cal = self.cal.clone();
+        let mut u = cal
+            .unknown_delta_v
+            .clone()
+            .unwrap_or(field_fit::UnknownDeltaV {
+                scale,
+                field_share: 0.0,
+                model_share: 0.0,
+                model_share_unscaled: 0.0,
+                unknown_share: 0.0,
+                unknown_mais3plus: 0.0,
+                known_mais3plus: 0.0,
+                rows: 0,
+            });
+        u.scale = scale;
+        cal.unknown_delta_v = Some(u);
+        let h = harm_on(self.p, self.occ, self.fit_years, self.physics, &cal, false)?;
+        let v = all_occupants_mais3plus(&h.validation)
+            .map_err(|e| stage_err("calibrate")(e.to_string()))?;
+        self.seen.borrow_mut().push((scale, v));
+        Ok(v)
+    }
+}
+
+/// The root-finding view of a [`ScaleProblem`]: model − field.
+struct ScaleCost<'a, 'b>(&'b ScaleProblem<'a>);
+
+impl argmin::core::CostFunction for ScaleCost<'_, '_> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, scale: &f64) -> Result<f64, argmin::core::Error> {
+        let (model, field) = self
+            .0
+            .shares(*scale)
+            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        Ok(model - field)
+    }
+}
+
+/// (model, field) MAIS 3+ share of all occupants, sample `all`, from a validation table.
+fn all_occupants_mais3plus(validation: &DataFrame) -> PolarsResult<(f64, f64)> {
+    let all = crate::harm::ALL;
+    let row = validation
+        .clone()
+        .lazy()
+        .filter(
+            col("sample")
+                .eq(lit("all"))
+                .and(col("mode").eq(lit(all)))
+                .and(col("vehicle").eq(lit(all)))
+                .and(col("partner").eq(lit(all)))
+                .and(col("mais").eq(lit(3))),
+        )
+        .select([col("model_at_least"), col("field_at_least")])
+        .collect()?;
+    let get = |c: &str| -> PolarsResult<f64> {
+        row.column(c)?
+            .f64()?
+            .get(0)
+            .ok_or_else(|| polars_err!(ComputeError: "validation has no all-occupant MAIS 3+ row"))
+    };
+    Ok((get("model_at_least")?, get("field_at_least")?))
+}
+
+/// The severity scale of the crashes without a field delta-V that makes the model's MAIS 3+
+/// share of all occupants the field's on the fit years (Brent's method within
+/// [`field_fit::UNKNOWN_DELTA_V_SCALE_RANGE`]; at the range's end when the share cannot be
+/// reached inside it), with the field evidence it stands for.
+fn fit_unknown_delta_v(
+    p: &Pipeline,
+    occ: &DataFrame,
+    fit_years: &Years,
+    physics: &Physics,
+    cal: &FieldCalibration,
+    previous: Option<&field_fit::UnknownDeltaV>,
+) -> Result<field_fit::UnknownDeltaV, PipelineError> {
+    let err = stage_err("calibrate");
+    let problem = ScaleProblem {
+        p,
+        occ,
+        fit_years,
+        physics,
+        cal,
+        seen: Default::default(),
+    };
+    let [lo, hi] = field_fit::UNKNOWN_DELTA_V_SCALE_RANGE;
+    // The model at scale 1 with the term fitted at scale 1: the first round's, carried on.
+    let (unscaled, field) = match previous {
+        Some(u) => (u.model_share_unscaled, u.field_share),
+        None => problem.shares(1.0)?,
+    };
+    let near = previous.map(|u| u.scale);
+    // The model above the field: the crashes without a delta-V are milder (scale below 1).
+    let below = unscaled > field;
+    let (mut a, mut b) = if below { (lo, 1.0) } else { (1.0, hi) };
+    // A later round starts from a bracket around the last round's scale, when it holds the root.
+    let mut bracketed = false;
+    if let Some(x) = near {
+        let (na, nb) = (
+            (x - UNKNOWN_SCALE_NEAR).max(lo),
+            (x + UNKNOWN_SCALE_NEAR).min(hi),
+        );
+        let (fa, fb) = (problem.shares(na)?, problem.shares(nb)?);
+        if (fa.0 - fa.1) * (fb.0 - fb.1) < 0.0 {
+            (a, b, bracketed) = (na, nb, true);
+        }
+    }
+    // Without a root inside the range the scale stays at the range's end.
+    let at_end = |end: f64| -> Result<bool, PipelineError> {
+        let (m, _) = problem.shares(end)?;
+        Ok((m - field).signum() == (unscaled - field).signum())
+    };
+    let end = if below { lo } else { hi };
+    let scale = if unscaled == field {
+        1.0
+    } else if !bracketed && at_end(end)? {
+        end
+    } else {
+        let solver = argmin::solver::brent::BrentRoot::new(a, b, UNKNOWN_SCALE_TOL);
+        let res = argmin::core::Executor::new(ScaleCost(&problem), solver)
+            .configure(|s| s.max_iters(60))
+            .run()
+            .map_err(|e| err(format!("fitting the unknown-delta-V scale: {e}")))?;
+        argmin::core::State::get_best_param(&res.state)
+            .copied()
+            .unwrap_or(1.0)
+    };
+    let (model, _) = problem.shares(scale)?;
+    let ev = field_fit::unknown_delta_v_evidence(occ).map_err(|e| err(e.to_string()))?;
+    Ok(field_fit::UnknownDeltaV {
+        scale,
+        field_share: field,
+        model_share: model,
+        model_share_unscaled: unscaled,
+        unknown_share: ev.0,
+        unknown_mais3plus: ev.1,
+        known_mais3plus: ev.2,
+        rows: occ.height(),
+    })
 }
 
 /// Leave-one-year-out: for each year of the run, everything field-fitted is refitted on the

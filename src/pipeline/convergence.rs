@@ -86,6 +86,7 @@ fn totals(
         years: &q.years,
         validation: &validation,
         impact_speeds: &speeds,
+        unknown_delta_v_scale: super::unknown_delta_v_scale(&q, calibration),
     };
     let t = crate::stats::run(&settings, &q.grid, &inputs, &bar)?;
     let harm_settings = crate::harm::HarmSettings {

@@ -30,7 +30,7 @@ pub mod files {
     pub const LEDGER: &str = "ledger.parquet";
     pub const QUARANTINE: &str = "quarantine.parquet";
     pub use crate::stats::files::{
-        CASE_BANDS, CASE_WEIGHTS, CPT, FIELD_DOSE, FIELD_MAIS, PDF_FITS,
+        CASE_BANDS, CASE_WEIGHTS, CPT, FIELD_BELT_RATIO, FIELD_DOSE, FIELD_MAIS, PDF_FITS,
     };
     pub const PULSES: &str = "pulses.parquet";
     pub const PULSE_FEATURES: &str = "pulse_features.parquet";
@@ -41,6 +41,8 @@ pub mod files {
     pub const REGION_COVERAGE: &str = "region_coverage.parquet";
     /// The field-fitted parameters a run applied (harm stage).
     pub const FIELD_TERMS: &str = "field_terms.parquet";
+    /// Harm stage: the unbelted/belted ratios, model against field.
+    pub const BELT_RATIO: &str = "belt_ratio.parquet";
     /// Harm totals on other speed grids (`fsm converge`).
     pub const CONVERGENCE: &str = "convergence.parquet";
     /// Leave-one-year-out fits of the field calibration, each judged on its held-out year
@@ -239,6 +241,15 @@ pub fn field_calibration(
     Ok((t, path))
 }
 
+/// The severity scale of the crashes without a field delta-V that the stats stage applies:
+/// the calibration's fitted scale under `[stats] unknown_delta_v = "field_scaled"`, else 1.
+pub fn unknown_delta_v_scale(p: &Pipeline, cal: &crate::field_fit::FieldCalibration) -> f64 {
+    match (p.stats.unknown_delta_v, &cal.unknown_delta_v) {
+        (stats::UnknownDeltaVUse::FieldScaled, Some(u)) => u.scale,
+        _ => 1.0,
+    }
+}
+
 /// The harm stage: harm, validation, dose-response and the fleet-mix sweep from the run's case
 /// weights, harm vectors and field tables.
 pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
@@ -246,19 +257,51 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
     let (calibration, cal_file) = field_calibration(p)?;
     let (weights, weights_file) = outputs::harm_weights(p)?;
     let mut files_in = inputs.paths();
+    let ratio_file = run.out_dir().join(files::FIELD_BELT_RATIO);
+    files_in.push(ratio_file.clone());
     files_in.extend(cal_file);
     files_in.extend(weights_file);
     let settings = (p.harm.stage_fingerprint(), &p.name, &weights);
     run.stage("harm", &files_in, &settings, |bar| {
         let t = inputs.read()?;
-        let h = crate::harm::run(&p.harm, &t.inputs(&calibration)).map_err(|e| {
+        let field_ratio = read_parquet(&ratio_file)?;
+        let mut h = crate::harm::run(&p.harm, &t.inputs(&calibration)).map_err(|e| {
             PipelineError::Stage {
                 stage: "harm".into(),
                 message: e.to_string(),
             }
         })?;
+        // The stats stage applied the severity scale of the crashes without a delta-V: list it
+        // with the parameters the harm stage applied.
+        if unknown_delta_v_scale(p, &calibration) != 1.0 {
+            h.field_terms = calibration
+                .parameters(!p.harm.simulated_regions_only, true)
+                .map_err(|e| PipelineError::Stage {
+                    stage: "harm".into(),
+                    message: e.to_string(),
+                })?;
+        }
+        let ratios =
+            crate::harm::dose::belt_ratios(&h.dose_response, &field_ratio).map_err(|e| {
+                PipelineError::Stage {
+                    stage: "harm".into(),
+                    message: e.to_string(),
+                }
+            })?;
         bar.inc(1);
-        outputs::harm_outputs("harm", h, &p.name, &weights, "")
+        let mut out = outputs::harm_outputs("harm", h, &p.name, &weights, "")?;
+        out.push((
+            files::BELT_RATIO.into(),
+            Output::Table(
+                crate::harm::outputs::with_scenario(ratios, &p.name).map_err(|e| {
+                    PipelineError::Stage {
+                        stage: "harm".into(),
+                        message: e.to_string(),
+                    }
+                })?,
+            ),
+        ));
+        Ok(out)
     })
 }
 
@@ -268,7 +311,10 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
     let occupants = run.path(files::OCCUPANTS);
     let pulses = run.path(stats::files::PULSE_FEATURES);
     let settings = stats_settings(p);
+    let (calibration, cal_file) = field_calibration(p)?;
+    let unknown_scale = unknown_delta_v_scale(p, &calibration);
     let mut inputs = vec![occupants.clone()];
+    inputs.extend(cal_file);
     let use_pulses = pulses.is_file() && settings.delta_v_source != stats::DeltaVSource::Momentum;
     if use_pulses {
         inputs.push(pulses.clone());
@@ -330,6 +376,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         p.years.to_string(),
         &p.validation,
         (&speeds.single, &speeds.headon),
+        unknown_scale,
     );
     let report = run.stage("stats", &inputs, &fingerprint, |bar| {
         let occ = crate::table::read_parquet(&occupants)?;
@@ -344,6 +391,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             years: &data_years,
             validation: &p.validation,
             impact_speeds: &speeds,
+            unknown_delta_v_scale: unknown_scale,
         };
         let t = stats::run(&settings, &p.grid, &inputs, bar)?;
         let mut out = vec![
@@ -356,6 +404,10 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             (stats::files::FIELD_MAIS.into(), Output::Table(t.field_mais)),
             (stats::files::FIELD_DOSE.into(), Output::Table(t.field_dose)),
             (stats::files::CASE_BANDS.into(), Output::Table(t.case_bands)),
+            (
+                stats::files::FIELD_BELT_RATIO.into(),
+                Output::Table(t.field_belt_ratio),
+            ),
         ];
         out.extend(
             t.charts

@@ -493,6 +493,7 @@ pub fn field_terms_section(doc: &mut Document, src: &Sources) {
                 "death" => "P(death | MAIS, band)",
                 "other_regions_q" => "P(serious unsimulated-region injury | band, belt)",
                 "other_regions_given_serious" => "P(AIS ≥ k | serious), unsimulated regions",
+                "unknown_delta_v_scale" => "severity scale of the crashes without a delta-V",
                 q => q,
             };
             let v = value[i].unwrap_or(f64::NAN);
@@ -529,6 +530,93 @@ pub fn field_terms_section(doc: &mut Document, src: &Sources) {
         }
         Err(e) => doc.note(format!("field_terms.parquet: {e}")),
     }
+}
+
+/// The unbelted/belted ratios, model against the field's design-based interval.
+pub fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
+    let Ok(df) = src.table(files::BELT_RATIO) else {
+        return Vec::new();
+    };
+    doc.h(2, "Belts: the unbelted / belted ratio");
+    let mut findings = Vec::new();
+    let read = |findings: &mut Vec<String>| -> Res<Table> {
+        let (sample, years, rel, band, outcome) = (
+            strs(&df, "sample")?,
+            strs(&df, "years")?,
+            strs(&df, "fit_relation")?,
+            strs(&df, "band")?,
+            strs(&df, "outcome")?,
+        );
+        let (model, field, lo, hi) = (
+            f64s(&df, "model_ratio")?,
+            f64s(&df, "field_ratio")?,
+            f64s(&df, "ci_lo")?,
+            f64s(&df, "ci_hi")?,
+        );
+        let (ru, rb) = (f64s(&df, "rows_unbelted")?, f64s(&df, "rows_belted")?);
+        let inside = bools(&df, "in_interval")?;
+        let mut t = Table::new(
+            "Unbelted / belted ratio of the MAIS 3+ share and of the death share: model against the field (95% interval, (year, PSU) clusters, the two shares' covariance counted)",
+            &["sample", "years", "band", "outcome", "model", "field", "95% interval", "rows unbelted / belted", "inside"],
+        );
+        let x = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}×"));
+        for i in 0..df.height() {
+            if band[i] == ALL && outcome[i] == "mais3plus" {
+                findings.push(format!(
+                    "Unbelted / belted MAIS 3+, {} years {} ({}): model {} against the field's {} [{}–{}]{}.",
+                    sample[i],
+                    years[i],
+                    relation_label(&rel[i]),
+                    x(model[i]),
+                    x(field[i]),
+                    x(lo[i]),
+                    x(hi[i]),
+                    match inside[i] {
+                        Some(true) => ", inside",
+                        Some(false) => ", OUTSIDE",
+                        None => "",
+                    }
+                ));
+            }
+            t.row_flagged(
+                vec![
+                    format!("{} ({})", sample[i], relation_label(&rel[i])),
+                    years[i].clone(),
+                    band[i].clone(),
+                    if outcome[i] == "death" {
+                        "death".into()
+                    } else {
+                        "MAIS 3+".into()
+                    },
+                    x(model[i]),
+                    x(field[i]),
+                    format!("{}–{}", x(lo[i]), x(hi[i])),
+                    format!(
+                        "{} / {}",
+                        ru[i].map_or(0.0, |v| v),
+                        rb[i].map_or(0.0, |v| v)
+                    ),
+                    super::document::inside_text(inside[i]),
+                ],
+                super::document::RowFlag::of(inside[i]),
+            );
+        }
+        Ok(t)
+    };
+    match read(&mut findings) {
+        Ok(t) => {
+            doc.p(
+                "Within a delta-V band the ratio is the belt's effect at a given severity, the \
+                 comparison a physical model should approach; over all bands the field's ratio \
+                 also carries confounding (unbelted occupants are in more severe crashes, and \
+                 differ in age and alcohol), which the model's independent belt factor \
+                 p(belt | seat) does not reproduce.",
+            );
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("belt_ratio.parquet: {e}")),
+    }
+    findings
 }
 
 /// The speed-grid convergence table, when `fsm converge` has written one.

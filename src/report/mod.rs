@@ -198,6 +198,7 @@ pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportE
         }
     }
     findings.extend(dose::section(&mut doc, &src));
+    findings.extend(dose::belt_ratio_section(&mut doc, &src));
     dose::regions_section(&mut doc, &src);
     findings.extend(loyo::section(&mut doc, &src));
     findings.extend(loyo::curve_sets_section(&mut doc, &src));

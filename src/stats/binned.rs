@@ -63,6 +63,75 @@ fn band_fractions(
     Ok(out)
 }
 
+/// The delta-V distribution a crash configuration's bins integrate: the group's fitted PDF f
+/// for the rows with a delta-V, and for the share `unknown` of rows without one (neither
+/// GV.DVTOTAL nor a DVEST band) the same PDF on a scale `scale` times as severe,
+/// f(v / scale) / scale. `scale` = 1 is the missing-at-random assumption of the fit itself.
+struct SeverityMix<'a> {
+    dist: &'a super::family::Dist,
+    unknown: f64,
+    scale: f64,
+}
+
+impl SeverityMix<'_> {
+    fn is_plain(&self) -> bool {
+        self.unknown <= 0.0 || self.scale == 1.0
+    }
+
+    /// Each bin's probability (summing to 1) and its quadrature check.
+    fn bins(&self, bins: &[(f64, f64)], limit: f64) -> Result<Vec<(f64, f64)>, StatsError> {
+        let known = bin_probabilities(self.dist, bins, limit)?;
+        if self.is_plain() {
+            return Ok(known);
+        }
+        let scaled: Vec<(f64, f64)> = bins
+            .iter()
+            .map(|&(a, b)| (a / self.scale, b / self.scale))
+            .collect();
+        let unknown = bin_probabilities(self.dist, &scaled, limit)?;
+        Ok(known
+            .iter()
+            .zip(&unknown)
+            .map(|(k, u)| {
+                (
+                    (1.0 - self.unknown) * k.0 + self.unknown * u.0,
+                    k.1.max(u.1),
+                )
+            })
+            .collect())
+    }
+
+    /// The share of the bin's probability in each dose-response band.
+    fn band_fractions(
+        &self,
+        (lo, hi): (f64, f64),
+        bands: &DoseBands,
+        limit: f64,
+    ) -> Result<Vec<f64>, StatsError> {
+        let known = band_fractions(self.dist, (lo, hi), bands, limit)?;
+        if self.is_plain() {
+            return Ok(known);
+        }
+        let k = self.scale;
+        let scaled_bands = DoseBands {
+            lower: bands.lower.iter().map(|b| b / k).collect(),
+        };
+        let unknown = band_fractions(self.dist, (lo / k, hi / k), &scaled_bands, limit)?;
+        let (mk, mu) = (
+            (1.0 - self.unknown) * self.dist.prob(lo, hi),
+            self.unknown * self.dist.prob(lo / k, hi / k),
+        );
+        if mk + mu <= 0.0 || (mk + mu).is_nan() {
+            return Ok(known);
+        }
+        Ok(known
+            .iter()
+            .zip(&unknown)
+            .map(|(a, b)| (mk * a + mu * b) / (mk + mu))
+            .collect())
+    }
+}
+
 /// Fits keyed by group, computed once per group.
 #[derive(Default)]
 struct FitCache {
@@ -84,6 +153,7 @@ impl FitCache {
 }
 
 /// p(speed | mode, vehicle, partner): bins around each crash configuration's subject delta-Vs.
+#[allow(clippy::too_many_arguments)]
 pub fn speed_factor(
     s: &StatsSettings,
     grid: &GridLevels,
@@ -92,6 +162,7 @@ pub fn speed_factor(
     dv_source: &str,
     bands: &DvBands,
     dose: &DoseBands,
+    unknown_scale: f64,
 ) -> Result<Fitted, StatsError> {
     let vars = &s.conditioning.speed;
     let key_vars = vec![Var::Mode, Var::Vehicle, Var::Partner];
@@ -118,6 +189,11 @@ pub fn speed_factor(
             fit_delta_v(grp, &r.rows, bands, &s.delta_v_families, s.delta_v_missing)
         })?;
         let dist = &g.best().fit.dist;
+        let mix = SeverityMix {
+            dist,
+            unknown: g.unknown_share,
+            scale: unknown_scale,
+        };
         let bins = bins_around(&config.iter().map(|d| d.delta_v_kph).collect::<Vec<_>>()).map_err(
             |e| {
                 StatsError::Fit(format!(
@@ -125,7 +201,7 @@ pub fn speed_factor(
                 ))
             },
         )?;
-        let probs = bin_probabilities(dist, &bins, s.quadrature_check)?;
+        let probs = mix.bins(&bins, s.quadrature_check)?;
         let given = given_string(
             &key_vars,
             &[mode.as_str(), vehicle.as_str(), partner.as_str()],
@@ -133,7 +209,7 @@ pub fn speed_factor(
         for ((d, (lo, hi)), (p, check)) in config.iter().zip(&bins).zip(probs) {
             fractions.push((
                 d.key,
-                band_fractions(dist, (*lo, *hi), dose, s.quadrature_check)?,
+                mix.band_fractions((*lo, *hi), dose, s.quadrature_check)?,
             ));
             rows.push(CptRow {
                 factor: Factor::Speed,
@@ -233,6 +309,67 @@ pub fn size_factor(
 mod tests {
     use super::*;
     use crate::stats::family::{Dist, Family};
+
+    /// The scaled component of a Weibull(k, λ) is Weibull(k, scale × λ): the mixture's bins and
+    /// band fractions are the closed-form mixture of the two CDFs.
+    #[test]
+    fn crashes_without_a_delta_v_on_a_scale_mix_two_closed_form_weibulls() {
+        let (k, lam, u, scale) = (1.8, 24.0, 0.4, 0.8);
+        let d = Dist::new(Family::Weibull, &[k, lam]).expect("valid Weibull");
+        let cdf = |x: f64, l: f64| {
+            if x.is_infinite() {
+                1.0
+            } else {
+                1.0 - (-(x / l).powf(k)).exp()
+            }
+        };
+        let mix_cdf = |x: f64| (1.0 - u) * cdf(x, lam) + u * cdf(x, scale * lam);
+        let mix = SeverityMix {
+            dist: &d,
+            unknown: u,
+            scale,
+        };
+        let bins = [
+            (0.0, 12.0),
+            (12.0, 28.0),
+            (28.0, 44.0),
+            (44.0, f64::INFINITY),
+        ];
+        let p = mix.bins(&bins, 1e-9).unwrap();
+        let total: f64 = p.iter().map(|x| x.0).sum();
+        assert!((total - 1.0).abs() < 1e-12, "{total}");
+        for ((lo, hi), (pi, _)) in bins.iter().zip(&p) {
+            let want = mix_cdf(*hi) - mix_cdf(*lo);
+            assert!((pi - want).abs() < 1e-10, "bin {lo}-{hi}: {pi} vs {want}");
+        }
+        let bands = crate::stats::dose::ValidationSettings::default().bands();
+        for (lo, hi) in bins {
+            let f = mix.band_fractions((lo, hi), &bands, 1e-9).unwrap();
+            let whole = mix_cdf(hi) - mix_cdf(lo);
+            for (i, fi) in f.iter().enumerate() {
+                let (a, b) = bands.interval(i);
+                let (a, b) = (a.max(lo), b.min(hi));
+                let want = if b > a {
+                    (mix_cdf(b) - mix_cdf(a)) / whole
+                } else {
+                    0.0
+                };
+                assert!((fi - want).abs() < 1e-10, "bin {lo}-{hi} band {i}");
+            }
+        }
+        // scale 1, or no rows without a delta-V: the fitted PDF itself, bit for bit
+        for (unknown, scale) in [(u, 1.0), (0.0, scale)] {
+            let plain = SeverityMix {
+                dist: &d,
+                unknown,
+                scale,
+            };
+            assert_eq!(
+                plain.bins(&bins, 1e-9).unwrap(),
+                bin_probabilities(&d, &bins, 1e-9).unwrap()
+            );
+        }
+    }
 
     /// A planted case bin of a Weibull(k = 2, λ = 20 km/h) severity PDF cut by the default
     /// dose-response bands: each fraction is the closed-form CDF difference over the overlap,

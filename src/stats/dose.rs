@@ -365,6 +365,99 @@ pub fn field_dose_rows(
     out
 }
 
+/// One row of `field_belt_ratio.parquet`: in a delta-V band (`None`: all), the ratio of an
+/// outcome's share among unbelted occupants to its share among belted ones, with a
+/// design-based interval that counts the two shares' covariance within PSUs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BeltRatioRow {
+    pub sample: &'static str,
+    pub years: String,
+    pub band: Option<usize>,
+    pub outcome: Outcome,
+    pub ratio: Option<f64>,
+    pub se_log: Option<f64>,
+    pub ci_lo: Option<f64>,
+    pub ci_hi: Option<f64>,
+    /// Rows of known outcome, unbelted and belted.
+    pub rows_unbelted: usize,
+    pub rows_belted: usize,
+}
+
+/// The outcomes whose unbelted/belted ratio is reported.
+pub const RATIO_OUTCOMES: [Outcome; 2] = [Outcome::MaisAtLeast(3), Outcome::Death];
+
+/// The unbelted/belted ratios of one sample, each band and `all`, air bag and vehicle pooled.
+pub fn field_belt_ratio_rows(
+    sample: &Sample,
+    occ: &Occupants,
+    bands: &DoseBands,
+    dvest: &DvBands,
+    settings: &ValidationSettings,
+    confidence: f64,
+) -> Vec<BeltRatioRow> {
+    let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
+    let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
+    let design = Design {
+        cluster: &cluster,
+        weight: &weight,
+        n_clusters: occ.clusters.len(),
+    };
+    let band_of: Vec<Option<usize>> = occ
+        .rows
+        .iter()
+        .map(|o| bands.of_occupant(o, dvest, settings.dvest_rows))
+        .collect();
+    let mut out = Vec::new();
+    for band in std::iter::once(None).chain((0..bands.len()).map(Some)) {
+        for outcome in RATIO_OUTCOMES {
+            let (mut y, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
+            for (o, ob) in occ.rows.iter().zip(&band_of) {
+                let known = outcome.of(o);
+                let inside = band.is_none_or(|x| *ob == Some(x)) && known.is_some();
+                y.push(f64::from(u8::from(known == Some(true))));
+                a.push(f64::from(u8::from(
+                    inside && o.belt == Some(Belt::Unbelted),
+                )));
+                b.push(f64::from(u8::from(inside && o.belt == Some(Belt::Belted))));
+            }
+            let count = |v: &[f64]| v.iter().filter(|x| **x > 0.0).count();
+            let r = design.share_ratio(&y, &a, &b);
+            let ratio = r.estimate.is_finite().then_some(r.estimate);
+            let ci = ratio.and(r.interval(confidence));
+            out.push(BeltRatioRow {
+                sample: sample.name,
+                years: sample.years.to_string(),
+                band,
+                outcome,
+                ratio,
+                se_log: ratio.and(r.se_log),
+                ci_lo: ci.map(|c| c.0),
+                ci_hi: ci.map(|c| c.1),
+                rows_unbelted: count(&a),
+                rows_belted: count(&b),
+            });
+        }
+    }
+    out
+}
+
+/// `field_belt_ratio.parquet`.
+pub fn field_belt_ratio_frame(rows: &[BeltRatioRow], bands: &DoseBands) -> PolarsResult<DataFrame> {
+    let band = |b: Option<usize>| b.map_or(ALL_BANDS.to_string(), |b| bands.label(b));
+    df!(
+        "sample" => rows.iter().map(|r| r.sample).collect::<Vec<_>>(),
+        "years" => rows.iter().map(|r| r.years.as_str()).collect::<Vec<_>>(),
+        "band" => rows.iter().map(|r| band(r.band)).collect::<Vec<_>>(),
+        "outcome" => rows.iter().map(|r| r.outcome.as_str()).collect::<Vec<_>>(),
+        "ratio" => rows.iter().map(|r| r.ratio).collect::<Vec<_>>(),
+        "se_log" => rows.iter().map(|r| r.se_log).collect::<Vec<_>>(),
+        "ci_lo" => rows.iter().map(|r| r.ci_lo).collect::<Vec<_>>(),
+        "ci_hi" => rows.iter().map(|r| r.ci_hi).collect::<Vec<_>>(),
+        "rows_unbelted" => rows.iter().map(|r| r.rows_unbelted as i64).collect::<Vec<_>>(),
+        "rows_belted" => rows.iter().map(|r| r.rows_belted as i64).collect::<Vec<_>>(),
+    )
+}
+
 fn opt_label<L: Label>(v: Option<L>) -> &'static str {
     v.map_or(ALL_BANDS, |l| l.as_str())
 }

@@ -27,7 +27,9 @@ use indicatif::ProgressBar;
 use polars::prelude::*;
 
 pub use dose::ValidationSettings;
-pub use settings::{Conditioning, DeltaVSource, Factor, Severity, StatsSettings, Var};
+pub use settings::{
+    Conditioning, DeltaVSource, Factor, Severity, StatsSettings, UnknownDeltaVUse, Var,
+};
 
 use crate::domain::{GridLevels, Label, Size};
 use crate::dummy::DummyTable;
@@ -46,6 +48,7 @@ pub mod files {
     pub const FIELD_MAIS: &str = "field_mais.parquet";
     pub const FIELD_DOSE: &str = "field_dose.parquet";
     pub const CASE_BANDS: &str = "case_bands.parquet";
+    pub const FIELD_BELT_RATIO: &str = "field_belt_ratio.parquet";
     pub use super::speed::PULSE_FEATURES;
 }
 
@@ -87,6 +90,8 @@ pub struct StatsTables {
     pub field_dose: DataFrame,
     /// Every sample: each case's weight and the share of it in each dose-response band.
     pub case_bands: DataFrame,
+    /// Every sample: the unbelted/belted ratio of MAIS 3+ and of deaths by delta-V band.
+    pub field_belt_ratio: DataFrame,
     /// (file name, SVG document) per fit group.
     pub charts: Vec<(String, String)>,
 }
@@ -100,6 +105,9 @@ pub struct StatsInputs<'a> {
     pub validation: &'a ValidationSettings,
     /// The vehicle stage's impact speeds (the stand-in uses them unless its table has its own).
     pub impact_speeds: &'a speed::Speeds,
+    /// Severity of the crashes without a field delta-V relative to those with one (the field
+    /// calibration's `unknown_delta_v.scale`; 1 = distributed like them).
+    pub unknown_delta_v_scale: f64,
 }
 
 struct Tables {
@@ -143,6 +151,7 @@ struct Estimate {
     annual: f64,
     field: Vec<field::FieldRow>,
     dose: Vec<dose::FieldDoseRow>,
+    ratio: Vec<dose::BeltRatioRow>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -155,6 +164,7 @@ fn estimate(
     dv_source: &str,
     t: &Tables,
     validation: &ValidationSettings,
+    unknown_scale: f64,
 ) -> Result<Estimate, StatsError> {
     if occ.rows.is_empty() {
         return Err(StatsError::EmptySample {
@@ -185,6 +195,7 @@ fn estimate(
         dv_source,
         &t.bands,
         &dose_bands,
+        unknown_scale,
     )?;
     let sizes: Vec<Size> = grid.sizes.clone();
     let size = binned::size_factor(settings, &cases, &occ.rows, &t.dummies, &sizes)?;
@@ -204,6 +215,14 @@ fn estimate(
         &grid.vehicles,
         settings.confidence,
     );
+    let ratio = dose::field_belt_ratio_rows(
+        sample,
+        occ,
+        &dose_bands,
+        &t.bands,
+        validation,
+        settings.confidence,
+    );
     Ok(Estimate {
         discrete,
         speed,
@@ -212,6 +231,7 @@ fn estimate(
         annual,
         field,
         dose,
+        ratio,
     })
 }
 
@@ -280,6 +300,7 @@ pub fn run(
             dv_source,
             &t,
             inputs.validation,
+            inputs.unknown_delta_v_scale,
         )?);
         progress.inc(1);
     }
@@ -291,6 +312,9 @@ pub fn run(
         estimates.iter().flat_map(|e| e.dose.clone()).collect();
     let dose_bands = inputs.validation.bands();
     let field_dose = dose::field_dose_frame(&dose_rows, &dose_bands)?;
+    let ratio_rows: Vec<dose::BeltRatioRow> =
+        estimates.iter().flat_map(|e| e.ratio.clone()).collect();
+    let field_belt_ratio = dose::field_belt_ratio_frame(&ratio_rows, &dose_bands)?;
     let case_bands = weights::case_bands_frame(
         samples
             .iter()
@@ -339,6 +363,7 @@ pub fn run(
         field_mais,
         field_dose,
         case_bands,
+        field_belt_ratio,
         charts,
     })
 }

@@ -242,6 +242,18 @@ impl Severity {
     }
 }
 
+/// How the crashes without a field delta-V enter the case weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum UnknownDeltaVUse {
+    /// Their share of each fit group takes the group's delta-V PDF on the field calibration's
+    /// fitted severity scale (`unknown_delta_v.scale`; 1 where the table has none).
+    #[default]
+    FieldScaled,
+    /// Distributed like the crashes with a delta-V (the fit's own missing-data assumption).
+    AsKnown,
+}
+
 /// `[stats]` settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -264,6 +276,9 @@ pub struct StatsSettings {
     pub severity: Severity,
     /// How the rows without a delta-V enter the delta-V fits.
     pub delta_v_missing: super::fit::DeltaVMissing,
+    /// The severity of the crashes without a delta-V in the case weights: the field
+    /// calibration's fitted scale (`field_scaled`) or alike those with one (`as_known`).
+    pub unknown_delta_v: UnknownDeltaVUse,
     /// A named correction of the field delta-V (e.g. WinSMASH against event-data-recorder
     /// delta-V) from the correction table; `none` by default.
     pub delta_v_correction: String,
@@ -298,6 +313,7 @@ impl Default for StatsSettings {
             delta_v_source: DeltaVSource::Auto,
             severity: Severity::CrashPhase,
             delta_v_missing: super::fit::DeltaVMissing::MarGivenExtent,
+            unknown_delta_v: UnknownDeltaVUse::FieldScaled,
             delta_v_correction: "none".into(),
             corrections_file: None,
             standin_file: None,

@@ -74,6 +74,73 @@ impl Design<'_> {
     }
 }
 
+/// A ratio of two domain shares, R = (Σ w y a / Σ w a) / (Σ w y b / Σ w b), with the
+/// design-based SE of ln R: both shares come from the same clusters, so their covariance
+/// enters (a PSU with many unbelted serious injuries often has belted ones too).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShareRatio {
+    pub estimate: f64,
+    /// SE of ln R; `None` with fewer than two clusters or an empty share.
+    pub se_log: Option<f64>,
+    pub df: usize,
+}
+
+impl ShareRatio {
+    /// Two-sided t interval at `level` on the log scale, back-transformed.
+    pub fn interval(&self, level: f64) -> Option<(f64, f64)> {
+        let se = self.se_log?;
+        let t = StudentsT::new(0.0, 1.0, self.df as f64)
+            .ok()?
+            .inverse_cdf(0.5 + level / 2.0);
+        Some((
+            self.estimate * (-t * se).exp(),
+            self.estimate * (t * se).exp(),
+        ))
+    }
+}
+
+impl Design<'_> {
+    /// The ratio of the share of `y` among rows with `a` to its share among rows with `b` (`y`,
+    /// `a`, `b` per-row 0/1 values). ln R = ln Ŷa − ln X̂a − ln Ŷb + ln X̂b is linearised:
+    /// zᵢ = wᵢ [aᵢ(yᵢ − Ra)/(X̂a Ra) − bᵢ(yᵢ − Rb)/(X̂b Rb)], totalled per cluster.
+    pub fn share_ratio(&self, y: &[f64], a: &[f64], b: &[f64]) -> ShareRatio {
+        let (mut ya, mut xa, mut yb, mut xb) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..self.weight.len() {
+            let w = self.weight[i];
+            ya += w * y[i] * a[i];
+            xa += w * a[i];
+            yb += w * y[i] * b[i];
+            xb += w * b[i];
+        }
+        let df = self.n_clusters.saturating_sub(1);
+        if !(ya > 0.0 && xa > 0.0 && yb > 0.0 && xb > 0.0) {
+            return ShareRatio {
+                estimate: f64::NAN,
+                se_log: None,
+                df,
+            };
+        }
+        let (ra, rb) = (ya / xa, yb / xb);
+        let mut zc = vec![0.0; self.n_clusters];
+        for i in 0..self.weight.len() {
+            let w = self.weight[i];
+            zc[self.cluster[i]] +=
+                w * (a[i] * (y[i] - ra) / (xa * ra) - b[i] * (y[i] - rb) / (xb * rb));
+        }
+        let n = self.n_clusters as f64;
+        let se_log = (self.n_clusters >= 2).then(|| {
+            let mean = zc.iter().sum::<f64>() / n;
+            let ss: f64 = zc.iter().map(|z| (z - mean).powi(2)).sum();
+            (n / (n - 1.0) * ss).sqrt()
+        });
+        ShareRatio {
+            estimate: ra / rb,
+            se_log,
+            df,
+        }
+    }
+}
+
 /// The naive (simple random sample of rows) SE of a share p from m rows, for comparison.
 pub fn naive_se(p: f64, rows: usize) -> f64 {
     (p * (1.0 - p) / rows as f64).sqrt()
@@ -84,6 +151,78 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Planted clusters where belted and unbelted risks rise and fall together (a PSU of
+    /// severe crashes): the spread of ln R̂ over many cluster samples is the true SE, which the
+    /// mean linearised SE must match; treating the two shares as independent overstates it.
+    #[test]
+    fn share_ratio_se_matches_the_monte_carlo_spread_of_ln_r() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let m = 300;
+        // (y, unbelted) rows per cluster; unbelted risk 4× the belted, both scaled per cluster
+        let pop: Vec<Vec<(f64, f64)>> = (0..m)
+            .map(|_| {
+                let severity: f64 = rng.random_range(0.3..1.7);
+                let size = rng.random_range(10..40);
+                (0..size)
+                    .map(|_| {
+                        let unbelted = rng.random::<f64>() < 0.2;
+                        let p = severity * if unbelted { 0.2 } else { 0.05 };
+                        (
+                            f64::from(u8::from(rng.random::<f64>() < p)),
+                            f64::from(u8::from(unbelted)),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let n = 60;
+        let reps = 2000;
+        let (mut logs, mut ses, mut indep) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..reps {
+            let (mut cl, mut w, mut y, mut a, mut b) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for c in 0..n {
+                let k = rng.random_range(0..m);
+                for &(yi, u) in &pop[k] {
+                    cl.push(c);
+                    w.push(m as f64 / n as f64);
+                    y.push(yi);
+                    a.push(u);
+                    b.push(1.0 - u);
+                }
+            }
+            let d = Design {
+                cluster: &cl,
+                weight: &w,
+                n_clusters: n,
+            };
+            let r = d.share_ratio(&y, &a, &b);
+            let Some(se) = r.se_log else { continue };
+            logs.push(r.estimate.ln());
+            ses.push(se);
+            // the two shares' own SEs, combined as if independent
+            let ya: Vec<f64> = y.iter().zip(&a).map(|(y, a)| y * a).collect();
+            let yb: Vec<f64> = y.iter().zip(&b).map(|(y, b)| y * b).collect();
+            let (sa, sb) = (d.ratio(&ya, &a), d.ratio(&yb, &b));
+            indep.push(
+                ((sa.se.unwrap() / sa.estimate).powi(2) + (sb.se.unwrap() / sb.estimate).powi(2))
+                    .sqrt(),
+            );
+        }
+        let k = logs.len() as f64;
+        let mean = logs.iter().sum::<f64>() / k;
+        let mc = (logs.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+        let lin = ses.iter().sum::<f64>() / k;
+        let ind = indep.iter().sum::<f64>() / k;
+        assert!(
+            (lin / mc - 1.0).abs() < 0.1,
+            "linearised {lin} vs Monte Carlo {mc}"
+        );
+        assert!(ind > 1.1 * lin, "independent {ind} vs linearised {lin}");
+        // and the estimate is the ratio of the two weighted shares, near the planted 4
+        assert!((mean.exp() - 4.0).abs() < 0.4, "{}", mean.exp());
+    }
 
     #[test]
     fn hand_worked_three_cluster_example() {

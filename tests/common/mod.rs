@@ -53,6 +53,7 @@ pub fn stats_default(
         years: &years,
         validation: &validation,
         impact_speeds: &speeds,
+        unknown_delta_v_scale: 1.0,
     };
     fsm::stats::run(
         &fsm::stats::StatsSettings::default(),

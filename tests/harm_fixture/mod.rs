@@ -253,6 +253,31 @@ impl Fixture {
         .unwrap()
     }
 
+    /// The field's unbelted/belted ratios as the stats stage writes them (`field_belt_ratio`):
+    /// every band and `all`, MAIS 3+ and death, the shares' ratio 1 with a wide interval.
+    pub fn field_belt_ratio(&self) -> DataFrame {
+        let mut rows: Vec<(String, &str)> = Vec::new();
+        for b in BANDS.iter().copied().chain(["all"]) {
+            for outcome in ["mais3plus", "death"] {
+                rows.push((b.to_string(), outcome));
+            }
+        }
+        let n = rows.len();
+        df!(
+            "sample" => vec!["all"; n],
+            "years" => vec![YEARS; n],
+            "band" => rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
+            "outcome" => rows.iter().map(|r| r.1).collect::<Vec<_>>(),
+            "ratio" => vec![Some(1.0); n],
+            "se_log" => vec![Some(0.3); n],
+            "ci_lo" => vec![Some(0.55); n],
+            "ci_hi" => vec![Some(1.8); n],
+            "rows_unbelted" => vec![500i64; n],
+            "rows_belted" => vec![500i64; n],
+        )
+        .unwrap()
+    }
+
     pub fn case_weights(&self) -> DataFrame {
         let mut cols = key_columns(&self.cases);
         cols.push(Column::new(
