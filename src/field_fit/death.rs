@@ -13,7 +13,6 @@ use serde::{Deserialize, Serialize};
 use crate::stats::dose::{DoseBands, ValidationSettings};
 use crate::stats::fit::DvBands;
 use crate::stats::input::{Occ, Occupants};
-use crate::stats::survey::Design;
 
 /// One cell of the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,24 +108,14 @@ pub fn fit(
     min_rows: usize,
 ) -> DeathTable {
     let bands = validation.bands();
-    let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
-    let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
-    let design = Design {
-        cluster: &cluster,
-        weight: &weight,
-        n_clusters: occ.clusters.len(),
-    };
-    let band: Vec<Option<usize>> = occ
-        .rows
-        .iter()
-        .map(|o| bands.of_occupant(o, dvest, validation.dvest_rows))
-        .collect();
+    let banded = crate::stats::dose::BandedRows::new(occ, &bands, dvest, validation.dvest_rows);
+    let (design, band) = (banded.design(), &banded.band);
     // (share, se, rows, deaths) of the rows `keep` selects among those with known death status.
     let share = |keep: &dyn Fn(&Occ, Option<usize>) -> bool| {
         let x: Vec<f64> = occ
             .rows
             .iter()
-            .zip(&band)
+            .zip(band)
             .map(|(o, &b)| f64::from(u8::from(o.fatal.is_some() && keep(o, b))))
             .collect();
         let y: Vec<f64> = occ

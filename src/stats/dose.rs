@@ -262,6 +262,38 @@ impl Cell {
     }
 }
 
+/// A sample's rows as the design-based estimates read them: each row's cluster and weight, and
+/// its dose-response band (`None`: unknown).
+pub struct BandedRows {
+    pub cluster: Vec<usize>,
+    pub weight: Vec<f64>,
+    pub band: Vec<Option<usize>>,
+    pub n_clusters: usize,
+}
+
+impl BandedRows {
+    pub fn new(occ: &Occupants, bands: &DoseBands, dvest: &DvBands, dvest_rows: bool) -> Self {
+        BandedRows {
+            cluster: occ.rows.iter().map(|o| o.cluster).collect(),
+            weight: occ.rows.iter().map(|o| o.weight).collect(),
+            band: occ
+                .rows
+                .iter()
+                .map(|o| bands.of_occupant(o, dvest, dvest_rows))
+                .collect(),
+            n_clusters: occ.clusters.len(),
+        }
+    }
+
+    pub fn design(&self) -> Design<'_> {
+        Design {
+            cluster: &self.cluster,
+            weight: &self.weight,
+            n_clusters: self.n_clusters,
+        }
+    }
+}
+
 /// One row of `field_dose.parquet`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldDoseRow {
@@ -293,25 +325,15 @@ pub fn field_dose_rows(
     vehicles: &[VehicleClass],
     confidence: f64,
 ) -> Vec<FieldDoseRow> {
-    let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
-    let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
-    let design = Design {
-        cluster: &cluster,
-        weight: &weight,
-        n_clusters: occ.clusters.len(),
-    };
-    let band: Vec<Option<usize>> = occ
-        .rows
-        .iter()
-        .map(|o| bands.of_occupant(o, dvest, settings.dvest_rows))
-        .collect();
+    let banded = BandedRows::new(occ, bands, dvest, settings.dvest_rows);
+    let (design, band, weight) = (banded.design(), &banded.band, &banded.weight);
     let n_years = sample.years.len().max(1) as f64;
     let mut out = Vec::new();
     for cell in Cell::all(bands.len(), vehicles) {
         let member: Vec<bool> = occ
             .rows
             .iter()
-            .zip(&band)
+            .zip(band)
             .map(|(o, b)| cell.contains(o, *b))
             .collect();
         let w_cell: f64 = occ
@@ -395,23 +417,13 @@ pub fn field_belt_ratio_rows(
     settings: &ValidationSettings,
     confidence: f64,
 ) -> Vec<BeltRatioRow> {
-    let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
-    let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
-    let design = Design {
-        cluster: &cluster,
-        weight: &weight,
-        n_clusters: occ.clusters.len(),
-    };
-    let band_of: Vec<Option<usize>> = occ
-        .rows
-        .iter()
-        .map(|o| bands.of_occupant(o, dvest, settings.dvest_rows))
-        .collect();
+    let banded = BandedRows::new(occ, bands, dvest, settings.dvest_rows);
+    let (design, band_of) = (banded.design(), &banded.band);
     let mut out = Vec::new();
     for band in std::iter::once(None).chain((0..bands.len()).map(Some)) {
         for outcome in RATIO_OUTCOMES {
             let (mut y, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
-            for (o, ob) in occ.rows.iter().zip(&band_of) {
+            for (o, ob) in occ.rows.iter().zip(band_of) {
                 let known = outcome.of(o);
                 let inside = band.is_none_or(|x| *ob == Some(x)) && known.is_some();
                 y.push(f64::from(u8::from(known == Some(true))));
