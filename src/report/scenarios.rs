@@ -275,7 +275,7 @@ fn shift(doc: &mut Document, src: &Sources, file: &str, name: &str) -> Option<St
         })
         .collect();
     doc.p(format!(
-        "Why some levels rise: the occupants `{name}` moves end in cases where these levels are more          likely than where they came from — {}. A level rises exactly when the share after exceeds          the share before; a restraint that turns serious injuries into moderate ones raises the          moderate levels while it lowers the serious ones.",
+        "Why some levels rise: the occupants `{name}` moves end in cases where these levels are more likely than where they came from — {}. A level rises exactly when the share after exceeds the share before; a restraint that turns serious injuries into moderate ones raises the moderate levels while it lowers the serious ones.",
         levels.join("; ")
     ));
     risen.iter().any(|r| r.0 >= SERIOUS_MIN_AIS).then(|| {
