@@ -470,12 +470,37 @@ fn group_label(m: &str, v: &str, w: &str) -> String {
     super::validation::group_label(m, v, w)
 }
 
-fn validation_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
+/// Which rows of a table are the criterion's sample. A run of the check years alone (or of
+/// the fit years alone) has only the sample `all`; its rows say how they stand to the fit
+/// (`fit_relation`), so there `check` selects the `all` rows that are out of sample and `fit`
+/// those in sample.
+fn in_sample(c: &Criterion, df: &DataFrame) -> Res<Vec<bool>> {
     let sample = if df.column("sample").is_ok() {
         strs(df, "sample")?
     } else {
         vec![ALL.to_string(); df.height()]
     };
+    let relation = if df.column("fit_relation").is_ok() {
+        strs(df, "fit_relation")?
+    } else {
+        vec![String::new(); df.height()]
+    };
+    let by_relation = match c.sample.as_str() {
+        "check" => Some("out_of_sample"),
+        "fit" => Some("in_sample"),
+        _ => None,
+    }
+    .filter(|_| !sample.contains(&c.sample));
+    Ok((0..df.height())
+        .map(|i| match by_relation {
+            Some(r) => sample[i] == ALL && relation[i] == r,
+            None => sample[i] == c.sample,
+        })
+        .collect())
+}
+
+fn validation_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
+    let chosen = in_sample(c, df)?;
     let (m, v, w) = (
         strs(df, "mode")?,
         strs(df, "vehicle")?,
@@ -512,7 +537,7 @@ fn validation_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>>
     for g in &groups {
         for l in &levels {
             for i in 0..df.height() {
-                if sample[i] != c.sample {
+                if !chosen[i] {
                     continue;
                 }
                 if let Some((gm, gv, gw)) = g {
@@ -555,8 +580,8 @@ fn validation_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>>
 
 fn dose_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
     let s = |n: &str| strs(df, n);
-    let (sample, band, belt, bag, veh, outcome) = (
-        s("sample")?,
+    let chosen = in_sample(c, df)?;
+    let (band, belt, bag, veh, outcome) = (
         s("band")?,
         s("belt")?,
         s("airbag")?,
@@ -574,7 +599,7 @@ fn dose_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
     let mut out = Vec::new();
     for o in &c.outcomes {
         for i in 0..df.height() {
-            let keep = sample[i] == c.sample
+            let keep = chosen[i]
                 && outcome[i] == *o
                 && c.bands.admits(&band[i])
                 && c.belt.admits(&belt[i])
@@ -720,5 +745,18 @@ mod tests {
             judge(&other, Ok(validation_table([0.05, 0.05]))).status,
             Status::Unavailable
         );
+        // a run of the check years alone: its `all` rows out of sample are the check sample
+        let mut alone = validation_table([0.05, 0.09]);
+        alone
+            .with_column(Column::new(
+                "fit_relation".into(),
+                ["out_of_sample", "out_of_sample"],
+            ))
+            .unwrap();
+        let v = judge(&other, Ok(alone.clone()));
+        assert_eq!((v.status, v.inside, v.judged), (Status::Fail, 1, 2));
+        let mut fit = other.clone();
+        fit.sample = "fit".into();
+        assert_eq!(judge(&fit, Ok(alone)).status, Status::Unavailable);
     }
 }
