@@ -34,6 +34,26 @@ fn occupants(p: &Pipeline) -> DataFrame {
 
 /// MAIS 3+ rows of sample `all`, every air bag and vehicle, by band × belt:
 /// (band, belt) → (model, field, field rows).
+/// `fsm <command> pipelines/baseline.toml --raw RAW <rest> --out OUT`, which must succeed.
+fn fsm_on_baseline(raw: &Path, args: &[&str], out: &Path) {
+    let (command, rest) = args.split_first().expect("a command");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
+        .arg(command)
+        .arg(common::project_path("pipelines/baseline.toml"))
+        .arg("--raw")
+        .arg(raw)
+        .args(rest)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "fsm {args:?}: {}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+}
+
 fn mais3_cells(dose: &DataFrame) -> Vec<(String, String, f64, f64, i64)> {
     cells_of(dose, "mais3plus")
 }
@@ -100,20 +120,7 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cal.toml");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
-        .arg("calibrate")
-        .arg(common::project_path("pipelines/baseline.toml"))
-        .arg("--raw")
-        .arg(&raw)
-        .args(["--fit-years", "2005-2006", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    fsm_on_baseline(&raw, &["calibrate", "--fit-years", "2005-2006"], &out);
     let cal = FieldCalibration::load_or_embedded(Some(&out)).unwrap();
     assert_eq!(cal.fit_years.to_string(), "2005-2006");
     // it read the fit years' tables and nothing else, and says so with their hashes
@@ -409,20 +416,7 @@ fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
-        .arg("run")
-        .arg(common::project_path("pipelines/baseline.toml"))
-        .arg("--raw")
-        .arg(&raw)
-        .args(["--years", "2005-2011", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    fsm_on_baseline(&raw, &["run", "--years", "2005-2011"], &out);
     for scenario in ["belt-use-90", "airbags-everywhere"] {
         let c =
             fsm::table::read_parquet(out.join("scenarios").join(scenario).join("change.parquet"))

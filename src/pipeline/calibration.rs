@@ -280,20 +280,22 @@ impl argmin::core::CostFunction for ScaleCost<'_, '_> {
     }
 }
 
+/// The rows of a validation table for all occupants (every mode, vehicle, partner), sample `all`.
+fn all_occupants(validation: &DataFrame) -> LazyFrame {
+    let all = crate::harm::ALL;
+    validation.clone().lazy().filter(
+        col("sample")
+            .eq(lit("all"))
+            .and(col("mode").eq(lit(all)))
+            .and(col("vehicle").eq(lit(all)))
+            .and(col("partner").eq(lit(all))),
+    )
+}
+
 /// (model, field) MAIS 3+ share of all occupants, sample `all`, from a validation table.
 fn all_occupants_mais3plus(validation: &DataFrame) -> PolarsResult<(f64, f64)> {
-    let all = crate::harm::ALL;
-    let row = validation
-        .clone()
-        .lazy()
-        .filter(
-            col("sample")
-                .eq(lit("all"))
-                .and(col("mode").eq(lit(all)))
-                .and(col("vehicle").eq(lit(all)))
-                .and(col("partner").eq(lit(all)))
-                .and(col("mais").eq(lit(3))),
-        )
+    let row = all_occupants(validation)
+        .filter(col("mais").eq(lit(3)))
         .select([col("model_at_least"), col("field_at_least")])
         .collect()?;
     let get = |c: &str| -> PolarsResult<f64> {
@@ -434,13 +436,7 @@ fn fold_rows(
     cal: &FieldCalibration,
 ) -> PolarsResult<LazyFrame> {
     let all = crate::harm::ALL;
-    let overall = h.validation.clone().lazy().filter(
-        col("sample")
-            .eq(lit("all"))
-            .and(col("mode").eq(lit(all)))
-            .and(col("vehicle").eq(lit(all)))
-            .and(col("partner").eq(lit(all))),
-    );
+    let overall = all_occupants(&h.validation);
     let level = overall.clone().select([
         lit("validation").alias("table"),
         lit(all).alias("band"),
