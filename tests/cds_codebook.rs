@@ -1,7 +1,7 @@
 //! The codebook module against NHTSA's 2015 SAS format catalogue (`codebook-2015.csv` beside
 //! the real data) and against the codes that occur in the 2004–2011 tables.
 
-mod common;
+use crate::common;
 
 use fsm::cds::codebook::*;
 use std::collections::{BTreeMap, BTreeSet};

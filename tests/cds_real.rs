@@ -3,7 +3,7 @@
 //! ledger balance of every year 2004–2011 against the files' own record counts, and the
 //! quarantine of occupants whose vehicle is missing from GV.
 
-mod common;
+use crate::common;
 
 use fsm::cds::{self, SubsetSettings};
 use indicatif::ProgressBar;

@@ -2,7 +2,7 @@
 //! that every cell the later stages use has in-scope occupants. (It is a demo, not an oracle:
 //! nothing here checks a model result against it.)
 
-mod common;
+use crate::common;
 
 use fsm::cds::synth::{targets, SynthTargets};
 use fsm::cds::{self, SubsetSettings, SynthSettings};

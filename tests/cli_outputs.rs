@@ -2,7 +2,7 @@
 //! with `--quiet`), `summary.json` with the verdicts, `fsm run --check` / `[verdict] check`
 //! exiting 3 exactly when a required criterion fails, `--json`, and `fsm export --csv`.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};

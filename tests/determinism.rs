@@ -3,7 +3,7 @@
 //! byte-identical Parquet tables and figures, and the same stage fingerprints and output hashes
 //! in the manifests (the report aside: it shows each stage's run time).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

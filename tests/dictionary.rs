@@ -3,7 +3,7 @@
 //! it, and a whole run writes every table documented, in the documented types, without ±inf,
 //! NaN or unsigned columns, its metadata equal to the dictionary's entries.
 
-mod common;
+use crate::common;
 
 use fsm::dictionary::{self, Dictionary};
 use polars::prelude::*;

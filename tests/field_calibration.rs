@@ -3,7 +3,7 @@
 //! independent run of the harm stage shows; the shipped table is the one the shared data gives;
 //! and leave-one-year-out never lets a fold see the year it is judged on.
 
-mod common;
+use crate::common;
 
 use fsm::field_fit::FieldCalibration;
 use fsm::pipeline::calibration::{self, Physics};

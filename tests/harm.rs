@@ -1,7 +1,7 @@
 //! Harm stage: group sums against independent loops, invariants between groups, validation,
 //! input errors, rate and fleet-mix reweighting, and the change table.
 
-mod harm_fixture;
+use crate::harm_fixture;
 
 use fsm::domain::{Case, Label};
 use fsm::field_fit::FieldCalibration;

@@ -3,7 +3,7 @@
 //! (`FSM_REQUIRE_READERS=1`, as in `.ci/run`, makes their absence an error), the R one where R's
 //! `arrow` loads.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

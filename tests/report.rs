@@ -1,7 +1,7 @@
 //! Harm, scenario and report stages wired through the pipeline runner on fixture tables: outputs
 //! land where the report looks, the report is self-contained, and missing tables become notes.
 
-mod harm_fixture;
+use crate::harm_fixture;
 
 use fsm::pipeline::scenarios::{run_scenarios, Upstream};
 use fsm::pipeline::{self, files, Pipeline, Run, RunOptions, StageReport};

@@ -5,7 +5,7 @@
 //! Run A (2005–2006) is the folder's content; run B (2006 only, `--force`) is killed after each
 //! of its stages lands in its staging folder, and at fractions of its duration (mid-stage).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

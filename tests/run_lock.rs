@@ -2,7 +2,7 @@
 //! the folder then holds the second run, consistent; `--no-wait` fails at once naming the
 //! holder; a lock left by a dead process is taken over.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Stdio};

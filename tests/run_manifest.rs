@@ -3,7 +3,7 @@
 //! and reuses the report; a change reruns what it touches and the report shows it at once (never
 //! a run behind); `fsm report` and `fsm ingest` keep the other stages, flagging stale ones.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

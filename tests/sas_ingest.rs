@@ -5,7 +5,7 @@
 //! MAIS tables, CPTs and case weights. The SAS missing codes reach `occupants.*_missing`;
 //! from CSV they are `indistinct`. A corrupt SAS file stops the run with an error naming it.
 
-mod common;
+use crate::common;
 
 use fsm::cds::sas::fixture;
 use fsm::cds::sas::missing::OCCUPANT_MISSING;

@@ -3,7 +3,7 @@
 //! values decoded. Skips with a notice where the data or `readstat` is absent, except under
 //! `FSM_REQUIRE_REAL_DATA=1`.
 
-mod common;
+use crate::common;
 
 use fsm::cds::sas::fixture::{self, Plant};
 use fsm::cds::sas::{missing_column, read_sas, SasMissing};

@@ -2,7 +2,7 @@
 //! the case weights, the delta-V and stature fits of every group, and the field MAIS tables.
 //! Prints every group's chosen family, parameters and fit statistics (run with --nocapture).
 
-mod common;
+use crate::common;
 
 use fsm::cds::{self, SubsetSettings};
 use fsm::domain::GridLevels;

@@ -1,5 +1,5 @@
 //! The shipped models against their calibration targets, and (ignored) the search that tuned them.
-mod common;
+use crate::common;
 
 use argmin::core::{CostFunction, Error, Executor, State};
 use argmin::solver::neldermead::NelderMead;
@@ -80,7 +80,7 @@ fn shipped_models_meet_their_calibration_targets() {
     }
 }
 
-// ---- the search (run with `cargo test --test vehicle_calibration -- --ignored --nocapture`) ----
+// ---- the search (run with `cargo test --test integration vehicle_calibration:: -- --ignored --nocapture`) ----
 
 /// Breakpoints of the main rail spring (crush, m) and the parameter layout per vehicle:
 /// 5 rail force increments, engine gap, 2 engine-stack forces, cross-member force, unload factor.

@@ -1,6 +1,6 @@
 //! Model extraction: pulses simulated from a known model at two speeds, a perturbed start model,
 //! and the fit recovers the barrier peak force and crush within 2 %.
-mod common;
+use crate::common;
 
 use fsm::vehicle::extract::{extract, ExtractOptions, MeasuredPulse};
 use fsm::vehicle::model::ModelSpec;

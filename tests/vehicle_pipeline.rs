@@ -1,5 +1,5 @@
 //! The vehicle stage through the pipeline runner: tables, figures, caching.
-mod common;
+use crate::common;
 
 use fsm::pipeline::{run_vehicle, Pipeline, Run, RunOptions};
 use fsm::table::{read_parquet, Columns};

@@ -1,5 +1,5 @@
 //! Accuracy and invariants of the crash simulation (issue 2, "Simulation").
-mod common;
+use crate::common;
 
 use fsm::vehicle::simulate::*;
 use fsm::vehicle::{cfc_filter, VehicleModel, G0};

@@ -1,6 +1,6 @@
 //! The sweep: 5 simulations a speed (2 barrier, 3 head-on pairs) → 6 subject pulses a speed
 //! keyed as the grid lists them, and its tables.
-mod common;
+use crate::common;
 
 use fsm::domain::{GridLevels, Mode, Partner, VehicleClass};
 use fsm::vehicle::{run_sweep, VehicleSettings};

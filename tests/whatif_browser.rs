@@ -8,7 +8,7 @@
 //! `$FSM_CHROMIUM`) the test skips with a notice; with `FSM_REQUIRE_BROWSER=1` (`.ci/run`) it
 //! fails instead.
 
-mod common;
+use crate::common;
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::FromRawFd;
