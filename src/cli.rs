@@ -1,4 +1,5 @@
-//! The command-line surface: one subcommand per file under `cmd/`, each with its own flags.
+//! The command-line surface: one subcommand per file under `cmd/`, each with its own flags, and
+//! the dispatch from a parsed command line to its file (the top floor: `cmd` never sees this).
 
 use clap::{Parser, Subcommand};
 
@@ -43,4 +44,23 @@ pub enum Command {
     Curves(cmd::curves::CurvesArgs),
     /// A run's tables as CSV files, with the data dictionary, for readers without Parquet.
     Export(cmd::export::ExportArgs),
+}
+
+/// Run the parsed command.
+pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run(a) => cmd::run::run(a),
+        Command::Ingest(a) => cmd::ingest::run(a),
+        Command::Synth(a) => cmd::synth::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Extract(a) => cmd::extract::run(a),
+        Command::Metrics(a) => cmd::metrics::run(a),
+        Command::FitOccupant(a) => cmd::fit_occupant::run(a),
+        Command::Report(a) => cmd::report::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Converge(a) => cmd::converge::run(a),
+        Command::Loyo(a) => cmd::loyo::run(a),
+        Command::Curves(a) => cmd::curves::run(a),
+        Command::Export(a) => cmd::export::run(a),
+    }
 }

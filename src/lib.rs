@@ -9,6 +9,7 @@
 //! [`report`] draws the validation report; [`pipeline`] runs the stages from a pipeline file.
 
 pub mod cds;
+pub mod chart;
 pub mod cli;
 pub mod cmd;
 pub mod dictionary;
@@ -17,6 +18,7 @@ pub mod dummy;
 pub mod field_fit;
 pub mod harm;
 pub mod injury;
+pub mod layout;
 pub mod occupant;
 pub mod pipeline;
 pub mod report;

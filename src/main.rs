@@ -6,7 +6,7 @@ use clap::Parser;
 
 fn main() -> std::process::ExitCode {
     let cli = fsm::cli::Cli::parse();
-    match fsm::cmd::dispatch(cli) {
+    match fsm::cli::dispatch(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", fsm::cmd::render_error(&err));

@@ -6,8 +6,9 @@
 use crate::common;
 
 use fsm::field_fit::FieldCalibration;
+use fsm::layout;
 use fsm::pipeline::calibration::{self, Physics};
-use fsm::pipeline::{files, Pipeline, Years};
+use fsm::pipeline::{Pipeline, Years};
 use indicatif::ProgressBar;
 use polars::prelude::*;
 use std::path::Path;
@@ -316,14 +317,14 @@ fn leave_one_year_out_never_sees_the_year_it_judges() {
     let occ = occupants(&p);
     let physics = Physics::compute(&p, &ProgressBar::hidden()).unwrap();
     let write = |dir: &Path, occ: &DataFrame| {
-        fsm::table::write_parquet(dir.join(files::OCCUPANTS), &mut occ.clone()).unwrap();
+        fsm::table::write_parquet(dir.join(layout::OCCUPANTS), &mut occ.clone()).unwrap();
         fsm::table::write_parquet(
-            dir.join(files::HARM_VECTORS),
+            dir.join(layout::HARM_VECTORS),
             &mut physics.harm_vectors.clone(),
         )
         .unwrap();
         fsm::table::write_parquet(
-            dir.join(files::PULSE_FEATURES),
+            dir.join(layout::PULSE_FEATURES),
             &mut physics.pulse_features.clone(),
         )
         .unwrap();
@@ -429,7 +430,7 @@ fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
         let worst = c.column("change").unwrap().f64().unwrap().max().unwrap();
         assert!(worst < 0.0, "{scenario}: a MAIS 3-6 cell rises by {worst}");
     }
-    let h = fsm::table::read_parquet(out.join(files::HARM)).unwrap();
+    let h = fsm::table::read_parquet(out.join(layout::HARM)).unwrap();
     let serious = |vehicle: &str, partner: &str| -> f64 {
         let g = h
             .clone()
@@ -446,7 +447,7 @@ fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
         g.column("share").unwrap().f64().unwrap().sum().unwrap()
     };
     assert!(serious("car", "ltv") > serious("ltv", "car"));
-    let terms = fsm::table::read_parquet(out.join(files::FIELD_TERMS)).unwrap();
+    let terms = fsm::table::read_parquet(out.join(layout::FIELD_TERMS)).unwrap();
     let q = terms
         .column("quantity")
         .unwrap()

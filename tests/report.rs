@@ -4,7 +4,7 @@
 use crate::harm_fixture;
 
 use fsm::pipeline::scenarios::{run_scenarios, Upstream};
-use fsm::pipeline::{self, files, Pipeline, Run, RunOptions, StageReport};
+use fsm::pipeline::{self, Pipeline, Run, RunOptions, StageReport};
 use fsm::table::{read_parquet, write_parquet};
 use harm_fixture::fixture;
 use polars::prelude::*;
@@ -35,12 +35,16 @@ fn setup(dir: &Path) -> Pipeline {
     let out = p.output_dir();
     std::fs::create_dir_all(&out).unwrap();
     let f = fixture(21);
-    write_parquet(out.join(files::CASE_WEIGHTS), &mut f.case_weights()).unwrap();
-    write_parquet(out.join(files::HARM_VECTORS), &mut f.harm_vectors()).unwrap();
-    write_parquet(out.join(files::FIELD_MAIS), &mut f.field_mais(3)).unwrap();
-    write_parquet(out.join(files::FIELD_DOSE), &mut f.field_dose()).unwrap();
-    write_parquet(out.join(files::CASE_BANDS), &mut f.case_bands()).unwrap();
-    write_parquet(out.join(files::FIELD_BELT_RATIO), &mut f.field_belt_ratio()).unwrap();
+    write_parquet(out.join(layout::CASE_WEIGHTS), &mut f.case_weights()).unwrap();
+    write_parquet(out.join(layout::HARM_VECTORS), &mut f.harm_vectors()).unwrap();
+    write_parquet(out.join(layout::FIELD_MAIS), &mut f.field_mais(3)).unwrap();
+    write_parquet(out.join(layout::FIELD_DOSE), &mut f.field_dose()).unwrap();
+    write_parquet(out.join(layout::CASE_BANDS), &mut f.case_bands()).unwrap();
+    write_parquet(
+        out.join(layout::FIELD_BELT_RATIO),
+        &mut f.field_belt_ratio(),
+    )
+    .unwrap();
     p
 }
 
@@ -54,23 +58,23 @@ fn upstream_stats(
     let r = run.stage("stats", &[], &(), |_| {
         Ok(vec![
             (
-                files::CASE_WEIGHTS.into(),
+                layout::CASE_WEIGHTS.into(),
                 pipeline::Output::Table(f.case_weights()),
             ),
             (
-                files::FIELD_MAIS.into(),
+                layout::FIELD_MAIS.into(),
                 pipeline::Output::Table(f.field_mais(3)),
             ),
             (
-                files::FIELD_DOSE.into(),
+                layout::FIELD_DOSE.into(),
                 pipeline::Output::Table(f.field_dose()),
             ),
             (
-                files::CASE_BANDS.into(),
+                layout::CASE_BANDS.into(),
                 pipeline::Output::Table(f.case_bands()),
             ),
             (
-                files::FIELD_BELT_RATIO.into(),
+                layout::FIELD_BELT_RATIO.into(),
                 pipeline::Output::Table(f.field_belt_ratio()),
             ),
         ])
@@ -92,7 +96,7 @@ fn upstream_physics(
     }
     let r = run.stage("injury", &[], &(), |_| {
         Ok(vec![(
-            files::HARM_VECTORS.into(),
+            layout::HARM_VECTORS.into(),
             pipeline::Output::Table(f.harm_vectors()),
         )])
     })?;
@@ -100,6 +104,7 @@ fn upstream_physics(
 }
 
 use fsm::domain::Label;
+use fsm::layout;
 
 #[test]
 fn harm_scenarios_and_report_run_end_to_end() {
@@ -148,7 +153,7 @@ fn harm_scenarios_and_report_run_end_to_end() {
     assert_eq!(info["resimulated"], true);
 
     // The report: self-contained HTML with inline SVG, Markdown with its SVGs beside it.
-    let html = std::fs::read_to_string(out.join(files::REPORT_HTML)).unwrap();
+    let html = std::fs::read_to_string(out.join(layout::REPORT_HTML)).unwrap();
     assert!(html.contains("<svg") && !html.contains("<script") && !html.contains("src=\"http"));
     for needle in [
         "Figure 5",
@@ -176,7 +181,7 @@ fn harm_scenarios_and_report_run_end_to_end() {
             "literal backtick in report.html: {line}"
         );
     }
-    let md = std::fs::read_to_string(out.join(files::REPORT_MD)).unwrap();
+    let md = std::fs::read_to_string(out.join(layout::REPORT_MD)).unwrap();
     for f in ["fig05_all.svg", "fig10_car_ltv.svg", "fig11_fleet_mix.svg"] {
         assert!(md.contains(&format!("]({f})")), "{f} not linked");
         assert!(out.join(f).is_file(), "{f} not written");
@@ -209,13 +214,13 @@ fn report_numbers_match_the_tables() {
         "surrogate" => [680.0, 48.0], "target_low" => [660.0, 49.5],
         "target_high" => [690.0, 54.5], "source" => ["s", "s"], "pass" => [true, false])
     .unwrap();
-    fsm::table::write_parquet(out.join(files::OCCUPANT_CHECKS), &mut checks).unwrap();
+    fsm::table::write_parquet(out.join(layout::OCCUPANT_CHECKS), &mut checks).unwrap();
     let mut fits = df!("vehicle" => ["car", "ltv"], "size" => ["m50", "m50"],
         "seat" => ["driver", "driver"], "belt" => ["belted", "belted"],
         "airbag" => ["available", "available"], "target" => ["chest_g", "chest_g"],
         "n" => [40i64, 40], "r2" => [0.9, 0.8], "rmse" => [2.0, 3.0], "loo_rmse" => [2.5, 3.5])
     .unwrap();
-    fsm::table::write_parquet(out.join(files::APPROX_FITS), &mut fits).unwrap();
+    fsm::table::write_parquet(out.join(layout::APPROX_FITS), &mut fits).unwrap();
     let report = fsm::report::build(&out, "t").unwrap();
     assert!(report.md.contains("1 of 2 checks outside their target"));
     assert!(report
@@ -246,8 +251,8 @@ fn report_numbers_match_the_tables() {
         "ratio {ratio:.2}"
     );
     // Deleting a table turns a section into a note.
-    std::fs::remove_file(out.join(files::FLEET_MIX)).unwrap();
-    std::fs::write(out.join(files::HARM), b"not parquet").unwrap();
+    std::fs::remove_file(out.join(layout::FLEET_MIX)).unwrap();
+    std::fs::write(out.join(layout::HARM), b"not parquet").unwrap();
     let r = fsm::report::build(&out, "t").unwrap();
     assert!(r.md.contains("No fleet-mix sweep") && r.md.contains("could not be read"));
     assert!(fsm::report::build(&out.join("nope"), "t").is_err());

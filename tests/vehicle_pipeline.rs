@@ -29,9 +29,7 @@ fn vehicle_stage_writes_tables_and_figures_and_caches() {
     assert!(cp.iter().zip(&dv).all(|(c, d)| *c > 0.0 && c < d));
     for svg in ["pulses_barrier.svg", "pulses_headon.svg"] {
         let text = std::fs::read_to_string(out.path().join(svg)).unwrap();
-        assert!(
-            fsm::report::chart::svg_has_text(&text, "car, baseline") || svg == "pulses_barrier.svg"
-        );
+        assert!(fsm::chart::svg_has_text(&text, "car, baseline") || svg == "pulses_barrier.svg");
         assert!(text.starts_with("<svg"));
     }
     // A second run reuses the stage.

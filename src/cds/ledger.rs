@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 
 use super::quarantine::{value_fault_kinds, REASONS};
 use super::read::{LineCounts, TableKind};
-use super::stage::{OA_RULES, VEHICLE_RULES};
+use super::subset::{OA_RULES, VEHICLE_RULES};
 use super::typing::{fault_column, value_columns};
 use super::CdsError;
 use crate::table::stable_sum;

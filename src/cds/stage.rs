@@ -12,29 +12,6 @@ use super::typing::{fault_column, Q_COLUMN, Q_REASON, Q_VALUE};
 use super::CdsError;
 use crate::domain::Mode;
 
-/// Vehicle rules, in the order they are tried (the first that fails names the exclusion).
-/// They exclude the GV row, its VE row and its OA rows.
-pub const VEHICLE_RULES: &[(&str, &str)] = &[
-    ("body_type", "GV.BODYTYPE is in neither `car_body_types` nor `ltv_body_types` (or unknown)"),
-    ("no_exterior", "the vehicle has no VE row, so its impact is unknown"),
-    ("not_frontal", "VE.GAD1 not in `frontal_gad1` or VE.DOF1 mod 20 not in `frontal_clock`"),
-    ("vehicle_count", "the case has neither 1 vehicle (single mode) nor 2 (head-on mode), or that mode is not in `modes`"),
-    ("not_fixed_object", "single vehicle: VE.OBJCONT1 outside `fixed_object_min`..`fixed_object_max`"),
-    ("partner_unusable", "head-on: the other vehicle's GV row is quarantined"),
-    ("not_head_on", "head-on: VE.OBJCONT1 is not the other vehicle's VEHNO (`headon_contact_partner`)"),
-    ("partner_body_type", "head-on: the other vehicle is neither car nor LTV"),
-    ("partner_not_frontal", "head-on: the other vehicle's impact is not frontal (`headon_partner_frontal`)"),
-];
-
-/// Occupant rules, tried after the vehicle rules.
-pub const OA_RULES: &[(&str, &str)] = &[
-    (
-        "seat",
-        "OA.SEATPOS is neither `seat_driver` nor `seat_right_front` (or unknown)",
-    ),
-    ("age", "OA.AGE below `min_age` (unknown age stays)"),
-];
-
 /// The GV value faults of a vehicle, carried to its occupants (the OA frame has its own
 /// `DVTOTAL`-free fault columns, so the names differ).
 const VEH_FAULT_DVTOTAL: &str = "__veh_vf_DVTOTAL";

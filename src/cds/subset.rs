@@ -13,6 +13,29 @@ use super::codebook as cb;
 use super::CdsError;
 use crate::domain::{Label, Mode};
 
+/// Vehicle rules of the subset environment (each a ledger row), in the order they are tried (the first that fails names the exclusion).
+/// They exclude the GV row, its VE row and its OA rows.
+pub const VEHICLE_RULES: &[(&str, &str)] = &[
+    ("body_type", "GV.BODYTYPE is in neither `car_body_types` nor `ltv_body_types` (or unknown)"),
+    ("no_exterior", "the vehicle has no VE row, so its impact is unknown"),
+    ("not_frontal", "VE.GAD1 not in `frontal_gad1` or VE.DOF1 mod 20 not in `frontal_clock`"),
+    ("vehicle_count", "the case has neither 1 vehicle (single mode) nor 2 (head-on mode), or that mode is not in `modes`"),
+    ("not_fixed_object", "single vehicle: VE.OBJCONT1 outside `fixed_object_min`..`fixed_object_max`"),
+    ("partner_unusable", "head-on: the other vehicle's GV row is quarantined"),
+    ("not_head_on", "head-on: VE.OBJCONT1 is not the other vehicle's VEHNO (`headon_contact_partner`)"),
+    ("partner_body_type", "head-on: the other vehicle is neither car nor LTV"),
+    ("partner_not_frontal", "head-on: the other vehicle's impact is not frontal (`headon_partner_frontal`)"),
+];
+
+/// Occupant rules, tried after the vehicle rules.
+pub const OA_RULES: &[(&str, &str)] = &[
+    (
+        "seat",
+        "OA.SEATPOS is neither `seat_driver` nor `seat_right_front` (or unknown)",
+    ),
+    ("age", "OA.AGE below `min_age` (unknown age stays)"),
+];
+
 /// Subset-environment rules.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -426,20 +449,5 @@ mod tests {
         };
         assert!(s.validate().is_err());
         SubsetSettings::default().validate().unwrap();
-    }
-}
-
-#[cfg(test)]
-mod baseline_tests {
-    use super::*;
-
-    /// The commented `[subset]` of pipelines/baseline.toml states exactly the defaults.
-    #[test]
-    fn baseline_subset_section_is_the_default() {
-        let text = include_str!("../../pipelines/baseline.toml");
-        let p = crate::pipeline::Pipeline::from_toml(text, std::path::Path::new("baseline.toml"))
-            .unwrap();
-        assert_eq!(p.subset, SubsetSettings::default());
-        assert!(text.contains("[subset]"));
     }
 }

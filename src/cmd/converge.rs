@@ -4,7 +4,8 @@
 //! run's `convergence` stage (`convergence.parquet`), with the report rebuilt to show it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, convergence, files, Output};
+use crate::layout;
+use crate::pipeline::{self, convergence, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct ConvergeArgs {
@@ -21,10 +22,10 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
     }
     let (p, mut run) = args
         .pipeline
-        .open_after_run(&[files::OCCUPANTS, files::APPROX_FITS])?;
+        .open_after_run(&[layout::OCCUPANTS, layout::APPROX_FITS])?;
     let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
-    let inputs = vec![dir.join(files::OCCUPANTS), dir.join(files::APPROX_FITS)];
+    let inputs = vec![dir.join(layout::OCCUPANTS), dir.join(layout::APPROX_FITS)];
     let settings = (
         &args.speeds,
         (&p.grid, &p.vehicle, &p.stats, &p.validation),
@@ -32,10 +33,10 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
     );
     run.stage("convergence", &inputs, &settings, |bar| {
         let table = convergence::convergence(&p, &dir, &args.speeds, bar)?;
-        Ok(vec![(files::CONVERGENCE.into(), Output::Table(table))])
+        Ok(vec![(layout::CONVERGENCE.into(), Output::Table(table))])
     })?;
     pipeline::finish_with_report(run, &p)?;
-    let table = crate::table::read_parquet(out.join(files::CONVERGENCE))?;
+    let table = crate::table::read_parquet(out.join(layout::CONVERGENCE))?;
     let grid = table.column("grid")?.str()?.clone();
     let n = table.column("n_speeds")?.i32()?.clone();
     let mais = table.column("mais")?.i32()?.clone();
@@ -55,6 +56,6 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
             100.0 * ge.get(i).unwrap_or_default()
         );
     }
-    println!("wrote {}", out.join(files::CONVERGENCE).display());
+    println!("wrote {}", out.join(layout::CONVERGENCE).display());
     Ok(())
 }

@@ -6,7 +6,8 @@
 //! rebuilt to show it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, calibration, files, Output};
+use crate::layout;
+use crate::pipeline::{self, calibration, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct CurvesArgs {
@@ -16,9 +17,9 @@ pub struct CurvesArgs {
 
 pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
     let needed = [
-        files::OCCUPANTS,
-        files::OCCUPANT_RESPONSE,
-        files::PULSE_FEATURES,
+        layout::OCCUPANTS,
+        layout::OCCUPANT_RESPONSE,
+        layout::PULSE_FEATURES,
     ];
     let (p, mut run) = args.pipeline.open_after_run(&needed)?;
     let out = p.output_dir();
@@ -31,10 +32,10 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
     );
     run.stage("curve_sets", &inputs, &settings, |bar| {
         let table = calibration::curve_sets(&p, &dir, bar)?;
-        Ok(vec![(files::CURVE_SETS.into(), Output::Table(table))])
+        Ok(vec![(layout::CURVE_SETS.into(), Output::Table(table))])
     })?;
     pipeline::finish_with_report(run, &p)?;
-    let t = crate::table::read_parquet(out.join(files::CURVE_SETS))?;
+    let t = crate::table::read_parquet(out.join(layout::CURVE_SETS))?;
     let s = |c: &str| -> anyhow::Result<Vec<String>> {
         crate::report::frame::strs(&t, c).map_err(anyhow::Error::msg)
     };
@@ -62,6 +63,6 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
             chi2[i].unwrap_or(f64::NAN)
         );
     }
-    println!("wrote {}", out.join(files::CURVE_SETS).display());
+    println!("wrote {}", out.join(layout::CURVE_SETS).display());
     Ok(())
 }

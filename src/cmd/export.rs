@@ -4,7 +4,8 @@
 use anyhow::Context;
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, export, Run};
+use crate::layout;
+use crate::pipeline::{export, Run};
 
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
@@ -21,7 +22,7 @@ pub struct ExportArgs {
 pub fn run(args: ExportArgs) -> anyhow::Result<()> {
     let p = args.pipeline.load()?;
     let dir = p.output_dir();
-    if !dir.join(pipeline::runner::MANIFEST_FILE).is_file() {
+    if !dir.join(layout::MANIFEST).is_file() {
         anyhow::bail!(
             "{} holds no run: run the pipeline first (`fsm run {}`)",
             dir.display(),

@@ -5,7 +5,8 @@
 //! it.
 
 use super::pipeline_args::PipelineArgs;
-use crate::pipeline::{self, calibration, files, Output};
+use crate::layout;
+use crate::pipeline::{self, calibration, Output};
 
 #[derive(Debug, clap::Args)]
 pub struct LoyoArgs {
@@ -15,16 +16,20 @@ pub struct LoyoArgs {
 
 pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
     let (p, mut run) = args.pipeline.open_after_run(&[
-        files::OCCUPANTS,
-        files::HARM_VECTORS,
-        files::PULSE_FEATURES,
+        layout::OCCUPANTS,
+        layout::HARM_VECTORS,
+        layout::PULSE_FEATURES,
     ])?;
     let out = p.output_dir();
     let dir = run.out_dir().to_path_buf();
-    let inputs: Vec<_> = [files::OCCUPANTS, files::HARM_VECTORS, files::PULSE_FEATURES]
-        .iter()
-        .map(|f| dir.join(f))
-        .collect();
+    let inputs: Vec<_> = [
+        layout::OCCUPANTS,
+        layout::HARM_VECTORS,
+        layout::PULSE_FEATURES,
+    ]
+    .iter()
+    .map(|f| dir.join(f))
+    .collect();
     let settings = (
         p.years.to_string(),
         (&p.grid, &p.vehicle, &p.stats, &p.validation),
@@ -32,12 +37,12 @@ pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
     );
     run.stage("loyo", &inputs, &settings, |bar| {
         let table = calibration::loyo(&p, &dir, bar)?;
-        Ok(vec![(files::LOYO.into(), Output::Table(table))])
+        Ok(vec![(layout::LOYO.into(), Output::Table(table))])
     })?;
     pipeline::finish_with_report(run, &p)?;
-    let table = crate::table::read_parquet(out.join(files::LOYO))?;
+    let table = crate::table::read_parquet(out.join(layout::LOYO))?;
     print_summary(&table)?;
-    println!("wrote {}", out.join(files::LOYO).display());
+    println!("wrote {}", out.join(layout::LOYO).display());
     Ok(())
 }
 

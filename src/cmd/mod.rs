@@ -16,26 +16,7 @@ pub mod run;
 pub mod simulate;
 pub mod synth;
 
-use crate::cli::{Cli, Command};
-
-pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        Command::Run(a) => run::run(a),
-        Command::Ingest(a) => ingest::run(a),
-        Command::Synth(a) => synth::run(a),
-        Command::Simulate(a) => simulate::run(a),
-        Command::Extract(a) => extract::run(a),
-        Command::Metrics(a) => metrics::run(a),
-        Command::FitOccupant(a) => fit_occupant::run(a),
-        Command::Report(a) => report::run(a),
-        Command::Calibrate(a) => calibrate::run(a),
-        Command::Converge(a) => converge::run(a),
-        Command::Loyo(a) => loyo::run(a),
-        Command::Curves(a) => curves::run(a),
-        Command::Export(a) => export::run(a),
-    }
-}
-
+use crate::layout;
 /// An error and its causes on one line, `error: context: cause: …`, each cause once: library
 /// errors often show their source in their own message too (`{path}: {source}`), so a cause
 /// already part of the text before it is not repeated.
@@ -81,7 +62,7 @@ pub(crate) fn finish(
     f: &Finish,
 ) -> anyhow::Result<()> {
     let dir = p.output_dir();
-    let path = dir.join(crate::report::SUMMARY_JSON);
+    let path = dir.join(layout::SUMMARY_JSON);
     let summary = crate::report::summary::read(&path).map_err(anyhow::Error::msg)?;
     if f.json {
         let text = std::fs::read_to_string(&path)?;
@@ -109,7 +90,7 @@ pub(crate) fn say_nothing_changed(p: &crate::pipeline::Pipeline, quiet: bool) {
         return;
     }
     let dir = p.output_dir();
-    if dir.join(crate::pipeline::runner::MANIFEST_FILE).is_file() {
+    if dir.join(layout::MANIFEST).is_file() {
         eprintln!(
             "nothing of this run was kept: {} holds the previous run, unchanged",
             dir.display()
@@ -187,7 +168,7 @@ pub fn closing_summary(
     out.push_str(&format!(
         "outputs: {} (report.html, summary.json{})\n",
         dir.display(),
-        if dir.join(crate::report::WHATIF_HTML).is_file() {
+        if dir.join(layout::WHATIF_HTML).is_file() {
             ", whatif.html"
         } else {
             ""

@@ -16,11 +16,9 @@ use std::path::Path;
 use super::inputs::s_columns;
 use super::{HarmError, ALL};
 use crate::field_fit::{regions, DeathTable, FieldCalibration};
+use crate::layout;
 use crate::stats::dose::DoseBands;
 use crate::table::Columns;
-
-pub const CASE_BANDS: &str = "case_bands.parquet";
-pub const FIELD_DOSE: &str = "field_dose.parquet";
 
 use super::validation::INTERVAL_TOLERANCE;
 
@@ -39,7 +37,7 @@ pub struct SampleCases {
 
 /// Read `case_bands.parquet` into one [`SampleCases`] per sample, in table order.
 pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
-    let path = Path::new(CASE_BANDS);
+    let path = Path::new(layout::CASE_BANDS);
     let c = Columns::new(df, path);
     let sample = c.str("sample")?;
     let years = c.str("years")?;
@@ -51,7 +49,7 @@ pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
     let mut out: Vec<SampleCases> = Vec::new();
     for r in 0..df.height() {
         let bad = |col: &str, what: &str| HarmError::Column {
-            table: CASE_BANDS.into(),
+            table: layout::CASE_BANDS.into(),
             column: col.into(),
             problem: format!("row {}: {what}", r + 1),
         };
@@ -85,7 +83,7 @@ pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
             let sum: f64 = f.iter().sum();
             if f.len() != sc.bands.len() || (sum - 1.0).abs() > 1e-9 {
                 return Err(HarmError::input(
-                    CASE_BANDS,
+                    layout::CASE_BANDS,
                     format!(
                         "sample {}, case {id}: band fractions {f:?} do not cover the {} bands once (sum {sum})",
                         sc.sample,
@@ -108,7 +106,7 @@ impl SampleCases {
             let id = id.unwrap_or_default();
             let (pi, _) = self.cases.get(&id).ok_or_else(|| {
                 HarmError::input(
-                    CASE_BANDS,
+                    layout::CASE_BANDS,
                     format!("sample {} has no weight for case {id}", self.sample),
                 )
             })?;
@@ -153,7 +151,7 @@ impl SampleCases {
         let labels: Vec<String> = (0..tb.len()).map(|b| tb.label(b)).collect();
         if labels != self.bands {
             return Err(HarmError::input(
-                CASE_BANDS,
+                layout::CASE_BANDS,
                 format!(
                 "bands {:?}, but the field calibration's other-regions term was fitted on {:?} \
                  (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)",
@@ -175,7 +173,10 @@ impl SampleCases {
         for r in 0..hv.height() {
             let id = ids[r].unwrap_or_default();
             let (_, f) = self.cases.get(&id).ok_or_else(|| {
-                HarmError::input(CASE_BANDS, format!("no band fractions for case {id}"))
+                HarmError::input(
+                    layout::CASE_BANDS,
+                    format!("no band fractions for case {id}"),
+                )
             })?;
             let b = belt[r].as_deref().unwrap_or_default();
             let q: f64 = f.iter().enumerate().map(|(i, fb)| fb * term.q(i, b)).sum();
@@ -208,7 +209,10 @@ pub fn with_death_columns(
     for id in ids.iter() {
         let id = id.unwrap_or_default();
         let d = death.get(&id).ok_or_else(|| {
-            HarmError::input(CASE_BANDS, format!("no band fractions for case {id}"))
+            HarmError::input(
+                layout::CASE_BANDS,
+                format!("no band fractions for case {id}"),
+            )
         })?;
         for (k, c) in cols.iter_mut().enumerate() {
             c.push(d[k]);
@@ -265,7 +269,10 @@ fn model_cells(
     for r in 0..cases.height() {
         let i = id[r].unwrap_or_default();
         let (_, f) = sc.cases.get(&i).ok_or_else(|| {
-            HarmError::input(CASE_BANDS, format!("sample {}: no case {i}", sc.sample))
+            HarmError::input(
+                layout::CASE_BANDS,
+                format!("sample {}: no case {i}", sc.sample),
+            )
         })?;
         let own: [f64; 7] = std::array::from_fn(|k| s[k][r]);
         let labels = |v: &Option<String>| [v.clone().unwrap_or_default(), ALL.to_string()];
@@ -349,7 +356,7 @@ pub fn dose_response(
     models: &[SampleModel],
     calibration: &FieldCalibration,
 ) -> Result<DataFrame, HarmError> {
-    let path = Path::new(FIELD_DOSE);
+    let path = Path::new(layout::FIELD_DOSE);
     let c = Columns::new(field_dose, path);
     let sample = c.str("sample")?;
     let years = c.str("years")?;
@@ -386,7 +393,7 @@ pub fn dose_response(
         let s = sample[r].clone().unwrap_or_default();
         let y: crate::years::Years = years[r].clone().unwrap_or_default().parse().map_err(
             |e: crate::years::YearsError| HarmError::Column {
-                table: FIELD_DOSE.into(),
+                table: layout::FIELD_DOSE.into(),
                 column: "years".into(),
                 problem: format!("row {}: {e}", r + 1),
             },

@@ -9,8 +9,9 @@ use polars::prelude::*;
 
 use super::aggregate::harm_table;
 use super::inputs::join_cases;
-use super::{tables, FleetMixSettings, HarmError};
+use super::{FleetMixSettings, HarmError};
 use crate::domain::{Label, Mode, VehicleClass};
+use crate::layout;
 
 /// The baseline LTV fleet share when none is set: the case-weighted share of LTV subject
 /// vehicles (Σ p over vehicle = ltv), i.e. the LTV share of involved vehicles by occupants.
@@ -66,7 +67,7 @@ pub fn reweight_fleet_mix(cw: &DataFrame, s: f64, s0: f64) -> Result<DataFrame, 
     for ((m, a), b) in modes.iter().zip(mass.iter()).zip(weighted.iter()) {
         if a.unwrap_or(0.0) > 0.0 && b.unwrap_or(0.0) <= 0.0 {
             return Err(HarmError::input(
-                tables::CASE_WEIGHTS,
+                layout::CASE_WEIGHTS,
                 format!(
                     "mode {}: at an LTV share of {s} no vehicle pairing of the baseline keeps any weight",
                     m.unwrap_or_default()

@@ -5,8 +5,9 @@
 use polars::prelude::*;
 use std::path::Path;
 
-use super::{tables, HarmError};
+use super::HarmError;
 use crate::domain::{AgeBand, Airbag, Belt, Mode, Partner, Seat, Size, VehicleClass};
+use crate::layout;
 use crate::table::Columns;
 
 /// The case-key columns shared by `case_weights` and `harm_vectors`.
@@ -67,7 +68,7 @@ fn unique_ids(table: &str, ids: &[Option<i64>]) -> Result<Vec<i64>, HarmError> {
 /// Check `case_weights` (every p finite and ≥ 0, Σ p = 1, annual_occupants = p·N, valid levels,
 /// unique case ids) and return it with integer ids and float weights.
 pub fn check_case_weights(df: &DataFrame) -> Result<DataFrame, HarmError> {
-    let t = tables::CASE_WEIGHTS;
+    let t = layout::CASE_WEIGHTS;
     let path = Path::new(t);
     let cols = Columns::new(df, path);
     unique_ids(t, &cols.i64("case_id")?)?;
@@ -121,7 +122,7 @@ pub fn check_case_weights(df: &DataFrame) -> Result<DataFrame, HarmError> {
 /// Check `harm_vectors` (unique case ids, s0..s6 in [0, 1] summing to 1) and return case_id,
 /// s0..s6 and whichever case-key columns it carries.
 pub fn check_harm_vectors(df: &DataFrame) -> Result<DataFrame, HarmError> {
-    let t = tables::HARM_VECTORS;
+    let t = layout::HARM_VECTORS;
     let cols = Columns::new(df, Path::new(t));
     unique_ids(t, &cols.i64("case_id")?)?;
     let s: Vec<Vec<f64>> = s_columns()
@@ -194,11 +195,11 @@ pub fn join_cases(cw: &DataFrame, hv: &DataFrame) -> Result<DataFrame, HarmError
     let no_vector = missing(cw, hv)?;
     if !no_vector.is_empty() {
         return Err(HarmError::input(
-            tables::HARM_VECTORS,
+            layout::HARM_VECTORS,
             format!(
                 "no harm vector for {} case(s) of {}: case_id {}",
                 no_vector.len(),
-                tables::CASE_WEIGHTS,
+                layout::CASE_WEIGHTS,
                 preview(&no_vector)
             ),
         ));
@@ -206,11 +207,11 @@ pub fn join_cases(cw: &DataFrame, hv: &DataFrame) -> Result<DataFrame, HarmError
     let no_weight = missing(hv, cw)?;
     if !no_weight.is_empty() {
         return Err(HarmError::input(
-            tables::CASE_WEIGHTS,
+            layout::CASE_WEIGHTS,
             format!(
                 "no case weight for {} case(s) of {}: case_id {} (were the two built from the same grid?)",
                 no_weight.len(),
-                tables::HARM_VECTORS,
+                layout::HARM_VECTORS,
                 preview(&no_weight)
             ),
         ));
@@ -243,13 +244,13 @@ pub fn join_cases(cw: &DataFrame, hv: &DataFrame) -> Result<DataFrame, HarmError
         for ((x, y), id) in a.iter().zip(b.iter()).zip(ids.iter()) {
             if x != y {
                 return Err(HarmError::input(
-                    tables::HARM_VECTORS,
+                    layout::HARM_VECTORS,
                     format!(
                         "case_id {}: `{k}` is {:?} here but {:?} in {}",
                         id.unwrap_or_default(),
                         y.unwrap_or_default(),
                         x.unwrap_or_default(),
-                        tables::CASE_WEIGHTS
+                        layout::CASE_WEIGHTS
                     ),
                 ));
             }

@@ -17,20 +17,14 @@ pub mod weights;
 
 use polars::prelude::*;
 
+use crate::layout;
+
 pub use aggregate::harm_table;
 pub use compare::{change_table, shift_table, TABLE2_COLUMNS};
 pub use fleet_mix::{baseline_ltv_share, fleet_mix_sweep, reweight_fleet_mix};
 pub use settings::{FleetMixSettings, HarmSettings, WeightSettings};
 pub use validation::validation_table;
 pub use weights::{apply_rates, set_level_rate};
-
-/// Table names used in error messages (the stage works on frames, the runner knows the paths).
-pub mod tables {
-    pub const CASE_WEIGHTS: &str = "case_weights.parquet";
-    pub const HARM_VECTORS: &str = "harm_vectors.parquet";
-    pub const FIELD_MAIS: &str = "field_mais.parquet";
-    pub const HARM: &str = "harm.parquet";
-}
 
 /// AIS levels of a harm vector (s0..s6) and of the field tables.
 pub const AIS_LEVELS: std::ops::RangeInclusive<i32> = 0..=6;
@@ -126,7 +120,7 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
     let all = samples
         .iter()
         .find(|s| s.sample == "all")
-        .ok_or_else(|| HarmError::input(dose::CASE_BANDS, "has no sample `all`"))?;
+        .ok_or_else(|| HarmError::input(layout::CASE_BANDS, "has no sample `all`"))?;
     // The run's case weights are the `all` sample's.
     let ids = cw.column("case_id")?.i64()?;
     let p = cw.column("p")?.f64()?;
@@ -135,7 +129,7 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         let q = all.cases.get(&id).map(|c| c.0);
         if q.is_none_or(|q| (q - p).abs() > 1e-12 * p.abs().max(1e-300)) {
             return Err(HarmError::input(
-                dose::CASE_BANDS,
+                layout::CASE_BANDS,
                 format!("case {id}: sample `all` has p = {q:?}, case_weights.parquet {p} (were they written by the same stats run?)"),
             ));
         }
@@ -162,7 +156,7 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
     let mut joined_by_sample = Vec::new();
     for sc in &samples {
         let relation = inputs.calibration.relation(&sc.years.parse().map_err(
-            |e: crate::years::YearsError| HarmError::input(dose::CASE_BANDS, e.to_string()),
+            |e: crate::years::YearsError| HarmError::input(layout::CASE_BANDS, e.to_string()),
         )?);
         let j = if sc.sample == "all" {
             joined.clone()

@@ -9,7 +9,8 @@ use polars::prelude::*;
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::{tables, HarmError, ALL};
+use super::{HarmError, ALL};
+use crate::layout;
 use crate::table::Columns;
 
 /// Columns of `region_coverage.parquet`, in order.
@@ -42,7 +43,7 @@ pub fn region_coverage(
     harm_vectors: &DataFrame,
     field_mais: &DataFrame,
 ) -> Result<DataFrame, HarmError> {
-    let cols = Columns::new(cw, Path::new(tables::CASE_WEIGHTS));
+    let cols = Columns::new(cw, Path::new(layout::CASE_WEIGHTS));
     let ids = cols.i64("case_id")?;
     let n = cols.f64_required("annual_occupants")?;
     let weight: HashMap<i64, f64> = ids
@@ -51,9 +52,9 @@ pub fn region_coverage(
         .filter_map(|(i, n)| i.map(|i| (i, *n)))
         .collect();
     let total: f64 = n.iter().sum();
-    let hv = Columns::new(harm_vectors, Path::new(tables::HARM_VECTORS));
+    let hv = Columns::new(harm_vectors, Path::new(layout::HARM_VECTORS));
     let hv_ids = hv.i64("case_id")?;
-    let fm = Columns::new(field_mais, Path::new(tables::FIELD_MAIS));
+    let fm = Columns::new(field_mais, Path::new(layout::FIELD_MAIS));
     let (sample, mode, veh, partner) = (
         fm.str("sample")?,
         fm.str("mode")?,
@@ -83,7 +84,7 @@ pub fn region_coverage(
             for (r, id) in hv_ids.iter().enumerate() {
                 let w = id.and_then(|i| weight.get(&i)).copied().ok_or_else(|| {
                     HarmError::input(
-                        tables::HARM_VECTORS,
+                        layout::HARM_VECTORS,
                         format!("row {}: case {id:?} has no case weight", r + 1),
                     )
                 })?;

@@ -5,7 +5,8 @@
 use polars::prelude::*;
 use std::path::Path;
 
-use super::{tables, HarmError};
+use super::HarmError;
+use crate::layout;
 use crate::table::Columns;
 
 const FIELD_COLUMNS: [&str; 17] = [
@@ -104,7 +105,7 @@ pub fn validation_table(
     sample: &str,
     fit_relation: &str,
 ) -> Result<DataFrame, HarmError> {
-    let path = Path::new(tables::FIELD_MAIS);
+    let path = Path::new(layout::FIELD_MAIS);
     let cols = Columns::new(field_mais, path);
     for c in ["sample", "years", "mode", "vehicle", "partner"] {
         cols.str(c)?;

@@ -8,8 +8,9 @@
 use polars::prelude::*;
 
 use super::inputs::CASE_KEYS;
-use super::{tables, HarmError, WeightSettings};
+use super::{HarmError, WeightSettings};
 use crate::domain::{Airbag, Belt, Label};
+use crate::layout;
 
 /// Set P(`column` = `level` | all other case variables) to `rate` in checked case weights.
 pub fn set_level_rate(
@@ -58,7 +59,7 @@ pub fn set_level_rate(
         let (t, o) = (t.unwrap_or(0), o.unwrap_or(0));
         if t == 0 && rate > 0.0 {
             return Err(HarmError::input(
-                tables::CASE_WEIGHTS,
+                layout::CASE_WEIGHTS,
                 format!(
                     "case_id {}: the grid has no `{column}` = {level} case beside it, so a {column} rate of {rate} cannot be applied",
                     id.unwrap_or_default()
@@ -67,7 +68,7 @@ pub fn set_level_rate(
         }
         if o == 0 && rate < 1.0 {
             return Err(HarmError::input(
-                tables::CASE_WEIGHTS,
+                layout::CASE_WEIGHTS,
                 format!(
                     "case_id {}: the grid has only `{column}` = {level} here, so a {column} rate of {rate} below 1 cannot be applied",
                     id.unwrap_or_default()

@@ -3,7 +3,7 @@
 
 use super::risk::CurveSet;
 use super::{HarmModel, InjuryError};
-use crate::report::chart::{LineChart, Series, SeriesKind};
+use crate::chart::{LineChart, Series, SeriesKind};
 
 /// File name of the HIC risk-curve figure.
 pub const HIC_FIGURE: &str = "risk_curves_hic.svg";
@@ -67,7 +67,7 @@ pub fn risk_figures(model: &HarmModel) -> Result<Vec<(String, String)>, InjuryEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::chart::svg_has_text;
+    use crate::chart::svg_has_text;
 
     #[test]
     fn figures_name_every_level_and_the_curve_set() {

@@ -163,7 +163,7 @@ pub enum InjuryError {
     #[error("building harm_vectors: {0}")]
     Polars(#[from] polars::prelude::PolarsError),
     #[error(transparent)]
-    Chart(#[from] crate::report::chart::ChartError),
+    Chart(#[from] crate::chart::ChartError),
 }
 
 impl InjuryError {

@@ -4,8 +4,8 @@
 
 use super::approx::{ApproxFunctions, Observation};
 use super::OccupantError;
+use crate::chart::{LineChart, Series, SeriesKind};
 use crate::domain::{Airbag, Belt};
-use crate::report::chart::{LineChart, Series, SeriesKind};
 
 /// File names of the regression-quality figures.
 pub const FIGURES: [&str; 3] = [

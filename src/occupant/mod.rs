@@ -19,9 +19,10 @@ use std::path::PathBuf;
 
 pub use approx::{ApproxFunctions, Prediction};
 pub use design::DesignSettings;
+pub use params::Precrash;
 pub use params::SurrogateParams;
 pub use stage::{predict_cases, run, OccupantTables};
-pub use surrogate::{CompartmentPulse, Model, OccupantConfig, Precrash, Response};
+pub use surrogate::{CompartmentPulse, Model, OccupantConfig, Response};
 
 /// `[occupant]` settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

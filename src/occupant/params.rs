@@ -150,7 +150,7 @@ pub struct SurrogateParams {
     /// occupant; the NCAP and FMVSS 208 point checks, barrier tests, have none. Absent: every
     /// run starts at rest in the seat.
     #[serde(default)]
-    pub precrash: Option<super::surrogate::Precrash>,
+    pub precrash: Option<Precrash>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/occupant_surrogate.toml");
@@ -241,4 +241,13 @@ mod tests {
         let p = super::SurrogateParams::embedded();
         assert!(p.integration.step_s > 0.0);
     }
+}
+
+/// Pre-crash braking before the impact: a constant compartment deceleration for a while, the
+/// air bag not fired, from which the crash starts with the occupant where braking left it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Precrash {
+    pub decel_g: f64,
+    pub duration_s: f64,
 }

@@ -16,7 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::params::SurrogateParams;
+use super::params::{Precrash, SurrogateParams};
 use super::restraint::{Contact, ContactState};
 use super::OccupantError;
 use crate::domain::{Airbag, Belt, Label, Seat, Size, VehicleClass};
@@ -181,15 +181,6 @@ struct Forces {
     decel_h: f64,
     chest_load: f64,
     knee: f64,
-}
-
-/// Pre-crash braking before the impact: a constant compartment deceleration for a while, the
-/// air bag not fired, from which the crash starts with the occupant where braking left it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Precrash {
-    pub decel_g: f64,
-    pub duration_s: f64,
 }
 
 /// Integration step of the pre-crash phase: its loads are a fraction of a g, so a coarser step

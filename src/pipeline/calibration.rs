@@ -11,9 +11,10 @@ use indicatif::ProgressBar;
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
-use super::{files, Pipeline, PipelineError};
+use super::{Pipeline, PipelineError};
 use crate::field_fit::{self, FieldCalibration};
 use crate::harm::HarmTables;
+use crate::layout;
 use crate::table::read_parquet;
 use crate::years::Years;
 
@@ -74,15 +75,15 @@ impl Physics {
     /// The physics of a run already in `dir` (`harm_vectors`, `pulse_features`).
     pub fn read(dir: &Path) -> Result<Self, PipelineError> {
         Ok(Physics {
-            harm_vectors: read_parquet(dir.join(files::HARM_VECTORS))?,
-            pulse_features: read_parquet(dir.join(files::PULSE_FEATURES))?,
+            harm_vectors: read_parquet(dir.join(layout::HARM_VECTORS))?,
+            pulse_features: read_parquet(dir.join(layout::PULSE_FEATURES))?,
         })
     }
 }
 
 /// The rows of `occupants` (the ingest table) of `years`.
 pub fn occupants_of(occupants: &DataFrame, years: &Years) -> Result<DataFrame, PipelineError> {
-    let y = crate::table::Columns::new(occupants, Path::new(files::OCCUPANTS)).i64("year")?;
+    let y = crate::table::Columns::new(occupants, Path::new(layout::OCCUPANTS)).i64("year")?;
     let keep: BooleanChunked = y
         .iter()
         .map(|v| Some(v.is_some_and(|v| years.as_slice().iter().any(|&w| i64::from(w) == v))))
@@ -395,7 +396,7 @@ pub fn loyo(
     progress: &ProgressBar,
 ) -> Result<DataFrame, PipelineError> {
     let err = stage_err("loyo");
-    let occupants = read_parquet(out_dir.join(files::OCCUPANTS))?;
+    let occupants = read_parquet(out_dir.join(layout::OCCUPANTS))?;
     let physics = Physics::read(out_dir)?;
     let years = p.years.as_slice().to_vec();
     if years.len() < 2 {
@@ -562,9 +563,9 @@ pub fn curve_sets(
             "comparing curve sets needs [validation] fit_years and check_years".into(),
         ));
     };
-    let occupants = read_parquet(out_dir.join(files::OCCUPANTS))?;
-    let response = read_parquet(out_dir.join(files::OCCUPANT_RESPONSE))?;
-    let pulse_features = read_parquet(out_dir.join(files::PULSE_FEATURES))?;
+    let occupants = read_parquet(out_dir.join(layout::OCCUPANTS))?;
+    let response = read_parquet(out_dir.join(layout::OCCUPANT_RESPONSE))?;
+    let pulse_features = read_parquet(out_dir.join(layout::PULSE_FEATURES))?;
     let variants = chest_variants(p)?;
     progress.set_length(variants.len() as u64);
     let mut rows: Vec<CurveSetRow> = Vec::new();

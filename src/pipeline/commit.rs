@@ -19,13 +19,15 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::layout;
+
 use super::lock::{RunLock, Wait};
 use super::runner::PipelineError;
 
 /// Marker of a staging folder whose run has finished (written last, before the swap).
 pub const READY: &str = ".fsm-ready";
 /// Files that mark a folder as written by fsm.
-const MARKERS: [&str; 2] = [super::runner::MANIFEST_FILE, super::runner::STATE_FILE];
+const MARKERS: [&str; 2] = [layout::MANIFEST, layout::STATE];
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> PipelineError + '_ {
     move |source| PipelineError::Io {
@@ -321,7 +323,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let live = d.path().join("out");
         std::fs::create_dir_all(live.join("sub")).unwrap();
-        std::fs::write(live.join(super::super::runner::MANIFEST_FILE), "{}").unwrap();
+        std::fs::write(live.join(layout::MANIFEST), "{}").unwrap();
         std::fs::write(live.join("a.txt"), "old a").unwrap();
         std::fs::write(live.join("sub/b.txt"), "old b").unwrap();
         std::fs::write(live.join(".a.txt.123.partial"), "junk").unwrap();

@@ -10,7 +10,8 @@ use indicatif::ProgressBar;
 use polars::prelude::*;
 use std::path::Path;
 
-use super::{files, Pipeline, PipelineError};
+use super::{Pipeline, PipelineError};
+use crate::layout;
 use crate::table::read_parquet;
 
 /// Columns of `convergence.parquet`, in order.
@@ -132,8 +133,8 @@ pub fn convergence(
     sizes: &[usize],
     progress: &ProgressBar,
 ) -> Result<DataFrame, PipelineError> {
-    let occupants = read_parquet(out_dir.join(files::OCCUPANTS))?;
-    let fits_path = out_dir.join(files::APPROX_FITS);
+    let occupants = read_parquet(out_dir.join(layout::OCCUPANTS))?;
+    let fits_path = out_dir.join(layout::APPROX_FITS);
     let fits = crate::occupant::ApproxFunctions::from_table(&read_parquet(&fits_path)?, &fits_path)
         .map_err(stage_err)?;
     let (calibration, _) = super::field_calibration(p)?;

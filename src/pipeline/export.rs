@@ -6,12 +6,11 @@
 use std::path::{Path, PathBuf};
 
 use super::runner::{Output, PipelineError, Run, StageReport};
+use crate::layout;
 use crate::table::{csv_bytes, read_parquet};
 
 /// Folder of the CSV copies inside a run folder.
 pub const CSV_DIR: &str = "csv";
-/// The data dictionary as CSV.
-pub const DICTIONARY_CSV: &str = "dictionary.csv";
 
 /// Parquet tables under `dir` (relative, sorted), the CSV folder and hidden files left out.
 pub fn tables_in(dir: &Path) -> Vec<String> {
@@ -80,7 +79,7 @@ pub fn csv_files(dir: &Path) -> Result<Vec<(String, Vec<u8>)>, PipelineError> {
         let bytes = csv_bytes(&mut df).map_err(|e| crate::table::TableError::polars(&path, e))?;
         out.push((format!("{}.csv", rel.trim_end_matches(".parquet")), bytes));
     }
-    out.push((DICTIONARY_CSV.to_string(), dictionary_csv()));
+    out.push((layout::DICTIONARY_CSV.to_string(), dictionary_csv()));
     Ok(out)
 }
 

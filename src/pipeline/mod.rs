@@ -21,53 +21,9 @@ use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
 
 use crate::cds;
+use crate::layout;
 use crate::stats;
 use crate::table::read_parquet;
-
-/// Table file names (one place, so stages and the report agree).
-pub mod files {
-    pub const OCCUPANTS: &str = "occupants.parquet";
-    pub const LEDGER: &str = "ledger.parquet";
-    pub const QUARANTINE: &str = "quarantine.parquet";
-    pub use crate::stats::files::{
-        CASE_BANDS, CASE_WEIGHTS, CPT, FIELD_BELT_RATIO, FIELD_DOSE, FIELD_MAIS, PDF_FITS,
-    };
-    pub const PULSES: &str = "pulses.parquet";
-    pub const PULSE_FEATURES: &str = "pulse_features.parquet";
-    pub const HARM_VECTORS: &str = "harm_vectors.parquet";
-    pub const HARM: &str = "harm.parquet";
-    pub const VALIDATION: &str = "validation.parquet";
-    pub const DOSE_RESPONSE: &str = "dose_response.parquet";
-    pub const REGION_COVERAGE: &str = "region_coverage.parquet";
-    /// The field-fitted parameters a run applied (harm stage).
-    pub const FIELD_TERMS: &str = "field_terms.parquet";
-    /// Harm stage: the unbelted/belted ratios, model against field.
-    pub const BELT_RATIO: &str = "belt_ratio.parquet";
-    /// Harm totals on other speed grids (`fsm converge`).
-    pub const CONVERGENCE: &str = "convergence.parquet";
-    /// Leave-one-year-out fits of the field calibration, each judged on its held-out year
-    /// (`fsm loyo`).
-    pub const LOYO: &str = "loyo.parquet";
-    /// The chest risk-curve sets judged in and out of sample (`fsm curves`).
-    pub const CURVE_SETS: &str = "curve_sets.parquet";
-    pub const FLEET_MIX: &str = "fleet_mix.parquet";
-    /// Weights after a scenario's `[harm.weights]` changes (harm stage).
-    pub const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
-    /// Every case as the harm stage sums it (weights, harm vector, P(death | MAIS)).
-    pub const HARM_CASES: &str = "harm_cases.parquet";
-    /// Where a weights-only scenario moves occupants, by MAIS level.
-    pub const SHIFT: &str = "shift.parquet";
-    /// A scenario's change against its reference (Table 2 layout, long).
-    pub const CHANGE: &str = "change.parquet";
-    /// What a scenario is and what it re-ran.
-    pub const SCENARIO: &str = "scenario.json";
-    pub const REPORT_HTML: &str = "report.html";
-    pub const REPORT_MD: &str = "report.md";
-    pub const APPROX_FITS: &str = "approx_fits.parquet";
-    pub const OCCUPANT_RESPONSE: &str = "occupant_response.parquet";
-    pub const OCCUPANT_CHECKS: &str = "occupant_checks.parquet";
-    pub const APPROX_QUALITY: &str = "approx_quality.md";
-}
 
 /// Make sure the raw folder exists, writing the synthetic sample if the pipeline asks for it.
 pub fn prepare_raw(p: &Pipeline) -> Result<(), PipelineError> {
@@ -128,9 +84,9 @@ pub fn run_ingest(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
     run.stage("ingest", &inputs, &fingerprint, |bar| {
         let t = cds::ingest_with(&raw, years, &subset, &options, bar)?;
         Ok(vec![
-            (files::OCCUPANTS.into(), Output::Table(t.occupants)),
-            (files::LEDGER.into(), Output::Table(t.ledger)),
-            (files::QUARANTINE.into(), Output::Table(t.quarantine)),
+            (layout::OCCUPANTS.into(), Output::Table(t.occupants)),
+            (layout::LEDGER.into(), Output::Table(t.ledger)),
+            (layout::QUARANTINE.into(), Output::Table(t.quarantine)),
         ])
     })
 }
@@ -195,11 +151,11 @@ impl HarmInputs {
 /// The harm stage's inputs in one output folder.
 pub fn harm_inputs_in(dir: &Path) -> HarmInputs {
     HarmInputs {
-        case_weights: dir.join(files::CASE_WEIGHTS),
-        harm_vectors: dir.join(files::HARM_VECTORS),
-        field_mais: dir.join(files::FIELD_MAIS),
-        field_dose: dir.join(files::FIELD_DOSE),
-        case_bands: dir.join(files::CASE_BANDS),
+        case_weights: dir.join(layout::CASE_WEIGHTS),
+        harm_vectors: dir.join(layout::HARM_VECTORS),
+        field_mais: dir.join(layout::FIELD_MAIS),
+        field_dose: dir.join(layout::FIELD_DOSE),
+        case_bands: dir.join(layout::CASE_BANDS),
     }
 }
 
@@ -257,7 +213,7 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
     let (calibration, cal_file) = field_calibration(p)?;
     let (weights, weights_file) = outputs::harm_weights(p)?;
     let mut files_in = inputs.paths();
-    let ratio_file = run.out_dir().join(files::FIELD_BELT_RATIO);
+    let ratio_file = run.out_dir().join(layout::FIELD_BELT_RATIO);
     files_in.push(ratio_file.clone());
     files_in.extend(cal_file);
     files_in.extend(weights_file);
@@ -291,7 +247,7 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
         bar.inc(1);
         let mut out = outputs::harm_outputs("harm", h, &p.name, &weights, "")?;
         out.push((
-            files::BELT_RATIO.into(),
+            layout::BELT_RATIO.into(),
             Output::Table(
                 crate::harm::outputs::with_scenario(ratios, &p.name).map_err(|e| {
                     PipelineError::Stage {
@@ -308,8 +264,8 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
 /// The statistics stage: `occupants.parquet` (and `pulse_features.parquet` when the run has it)
 /// → `cpt`, `pdf_fits`, `case_weights`, `field_mais` and one SVG per fit group.
 pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
-    let occupants = run.path(files::OCCUPANTS);
-    let pulses = run.path(stats::files::PULSE_FEATURES);
+    let occupants = run.path(layout::OCCUPANTS);
+    let pulses = run.path(layout::PULSE_FEATURES);
     let settings = stats_settings(p);
     let (calibration, cal_file) = field_calibration(p)?;
     let unknown_scale = unknown_delta_v_scale(p, &calibration);
@@ -395,17 +351,14 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         };
         let t = stats::run(&settings, &p.grid, &inputs, bar)?;
         let mut out = vec![
-            (stats::files::CPT.into(), Output::Table(t.cpt)),
-            (stats::files::PDF_FITS.into(), Output::Table(t.pdf_fits)),
+            (layout::CPT.into(), Output::Table(t.cpt)),
+            (layout::PDF_FITS.into(), Output::Table(t.pdf_fits)),
+            (layout::CASE_WEIGHTS.into(), Output::Table(t.case_weights)),
+            (layout::FIELD_MAIS.into(), Output::Table(t.field_mais)),
+            (layout::FIELD_DOSE.into(), Output::Table(t.field_dose)),
+            (layout::CASE_BANDS.into(), Output::Table(t.case_bands)),
             (
-                stats::files::CASE_WEIGHTS.into(),
-                Output::Table(t.case_weights),
-            ),
-            (stats::files::FIELD_MAIS.into(), Output::Table(t.field_mais)),
-            (stats::files::FIELD_DOSE.into(), Output::Table(t.field_dose)),
-            (stats::files::CASE_BANDS.into(), Output::Table(t.case_bands)),
-            (
-                stats::files::FIELD_BELT_RATIO.into(),
+                layout::FIELD_BELT_RATIO.into(),
                 Output::Table(t.field_belt_ratio),
             ),
         ];
@@ -462,7 +415,7 @@ fn report_inputs(dir: &Path) -> Vec<PathBuf> {
                 let name = e.file_name().to_string_lossy().into_owned();
                 let keep = (name.ends_with(".parquet")
                     || name.ends_with(".svg")
-                    || name == files::SCENARIO)
+                    || name == layout::SCENARIO)
                     && !name.starts_with('.')
                     && !name.starts_with("fig");
                 if keep && e.path().is_file() {
@@ -472,7 +425,7 @@ fn report_inputs(dir: &Path) -> Vec<PathBuf> {
         }
     };
     visit(dir);
-    if let Ok(rd) = std::fs::read_dir(dir.join(crate::report::sources::SCENARIOS_DIR)) {
+    if let Ok(rd) = std::fs::read_dir(dir.join(layout::SCENARIOS_DIR)) {
         let mut subs: Vec<PathBuf> = rd
             .flatten()
             .map(|e| e.path())
@@ -495,7 +448,7 @@ pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
     let dir = run.out_dir().to_path_buf();
     let settings = (
         (&ctx.title, ctx.synthetic, &ctx.verdict.criteria),
-        dir.join(crate::report::WHATIF_HTML).is_file(),
+        dir.join(layout::WHATIF_HTML).is_file(),
         run.manifest_view("report"),
     );
     run.stage("report", &report_inputs(&dir), &settings, |_bar| {
@@ -559,9 +512,9 @@ pub fn run_vehicle(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineE
     run.stage("vehicle", &inputs, &(v, &p.grid), |bar| {
         let t = crate::vehicle::run_sweep(v, &p.grid, &p.base_dir, bar)?;
         let mut out = vec![
-            (files::PULSES.into(), Output::Table(t.pulses)),
+            (layout::PULSES.into(), Output::Table(t.pulses)),
             (
-                files::PULSE_FEATURES.into(),
+                layout::PULSE_FEATURES.into(),
                 Output::Table(t.pulse_features),
             ),
         ];
@@ -577,7 +530,7 @@ pub fn run_vehicle(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineE
 /// regression-quality summary beside them.
 pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let o = &p.occupant;
-    let features = run.path(files::PULSE_FEATURES);
+    let features = run.path(layout::PULSE_FEATURES);
     let mut inputs = vec![features.clone()];
     inputs.extend(
         [&o.surrogate, &o.training]
@@ -595,14 +548,17 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
             .into_iter()
             .map(|(name, svg)| (name, Output::File(svg.into_bytes())));
         Ok(vec![
-            (files::APPROX_FITS.into(), Output::Table(t.approx_fits)),
+            (layout::APPROX_FITS.into(), Output::Table(t.approx_fits)),
             (
-                files::OCCUPANT_RESPONSE.into(),
+                layout::OCCUPANT_RESPONSE.into(),
                 Output::Table(t.occupant_response),
             ),
-            (files::OCCUPANT_CHECKS.into(), Output::Table(t.plausibility)),
             (
-                files::APPROX_QUALITY.into(),
+                layout::OCCUPANT_CHECKS.into(),
+                Output::Table(t.plausibility),
+            ),
+            (
+                layout::APPROX_QUALITY.into(),
                 Output::File(summary.into_bytes()),
             ),
         ]
@@ -617,8 +573,8 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
 /// changes only a vehicle model uses it with the baseline's functions, as the methodology does,
 /// so unchanged vehicles keep exactly their baseline responses.
 pub fn run_occupant_predict(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
-    let features = run.path(files::PULSE_FEATURES);
-    let fits = run.path(files::APPROX_FITS);
+    let features = run.path(layout::PULSE_FEATURES);
+    let fits = run.path(layout::APPROX_FITS);
     let inputs = vec![features.clone(), fits.clone()];
     run.stage("occupant", &inputs, &("predict", &p.grid), |_bar| {
         let pf = crate::table::read_parquet(&features)?;
@@ -626,7 +582,7 @@ pub fn run_occupant_predict(run: &mut Run, p: &Pipeline) -> Result<StageReport, 
         let fns = crate::occupant::ApproxFunctions::from_table(&table, &fits)?;
         let response = crate::occupant::predict_cases(&fns, &p.grid, &pf)?;
         Ok(vec![(
-            files::OCCUPANT_RESPONSE.into(),
+            layout::OCCUPANT_RESPONSE.into(),
             Output::Table(response),
         )])
     })
@@ -635,14 +591,14 @@ pub fn run_occupant_predict(run: &mut Run, p: &Pipeline) -> Result<StageReport, 
 /// The injury stage: `occupant_response` → `harm_vectors`.
 pub fn run_injury(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let settings = p.injury.resolved(&p.base_dir);
-    let response = run.path(files::OCCUPANT_RESPONSE);
+    let response = run.path(layout::OCCUPANT_RESPONSE);
     let mut inputs = vec![response.clone()];
     inputs.extend(settings.table_files());
     run.stage("injury", &inputs, &settings, |_bar| {
         let df = crate::table::read_parquet(&response)?;
         let model = crate::injury::HarmModel::load(&settings)?;
         let hv = crate::injury::vectors::harm_vectors(&model, &df)?;
-        let mut out = vec![(files::HARM_VECTORS.into(), Output::Table(hv))];
+        let mut out = vec![(layout::HARM_VECTORS.into(), Output::Table(hv))];
         for (name, svg) in crate::injury::figures::risk_figures(&model)? {
             out.push((name, Output::File(svg.into_bytes())));
         }

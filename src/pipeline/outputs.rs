@@ -3,12 +3,12 @@
 
 use std::path::PathBuf;
 
-use super::files;
 use super::runner::{Output, PipelineError};
 use super::settings::Pipeline;
 use crate::harm::outputs::{with_fatal_equivalents, with_scenario};
 use crate::harm::HarmTables;
 use crate::injury::DataTable;
+use crate::layout;
 
 /// The harm weights of a pipeline (`[injury] harm_weights`, else the embedded table) and the
 /// file they came from, for the stage fingerprint.
@@ -48,19 +48,19 @@ pub fn harm_outputs(
         field_terms,
     } = t;
     let mut out = vec![
-        (files::HARM, tag(fe(harm)?)?),
-        (files::VALIDATION, tag(validation)?),
-        (files::DOSE_RESPONSE, tag(dose_response)?),
-        (files::REGION_COVERAGE, tag(region_coverage)?),
-        (files::HARM_CASE_WEIGHTS, tag(case_weights)?),
-        (files::HARM_CASES, tag(cases)?),
+        (layout::HARM, tag(fe(harm)?)?),
+        (layout::VALIDATION, tag(validation)?),
+        (layout::DOSE_RESPONSE, tag(dose_response)?),
+        (layout::REGION_COVERAGE, tag(region_coverage)?),
+        (layout::HARM_CASE_WEIGHTS, tag(case_weights)?),
+        (layout::HARM_CASES, tag(cases)?),
     ];
     if let Some(fm) = fleet_mix {
-        out.push((files::FLEET_MIX, tag(fe(fm)?)?));
+        out.push((layout::FLEET_MIX, tag(fe(fm)?)?));
     }
     // The field-fitted parameters are the run's, the same under every scenario: written once.
     if prefix.is_empty() {
-        out.push((files::FIELD_TERMS, tag(field_terms)?));
+        out.push((layout::FIELD_TERMS, tag(field_terms)?));
     }
     Ok(out
         .into_iter()

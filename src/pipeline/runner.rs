@@ -19,6 +19,7 @@ use std::time::Instant;
 use super::commit::Transaction;
 use super::lock::{now_iso, unix_now, Wait};
 use super::settings::{Pipeline, SettingsError};
+use crate::layout;
 use crate::table::{OutputSet, TableError};
 
 /// Errors of a pipeline run; each stage's own error passes through with its context.
@@ -121,9 +122,6 @@ struct State {
     stages: BTreeMap<String, StageReport>,
 }
 
-pub(crate) const STATE_FILE: &str = ".fsm-state.json";
-pub const MANIFEST_FILE: &str = "manifest.json";
-
 /// A run in progress over one output folder.
 pub struct Run {
     /// Where the stages write: the staging folder of `tx`, or the folder itself.
@@ -190,13 +188,13 @@ impl Run {
     /// it read there, its manifest and state), when this run has no stages there any more.
     pub fn remove_sub_run(&self, rel: &str) -> Result<(), PipelineError> {
         let dir = self.out.join(rel);
-        let Some(state) = std::fs::read(dir.join(STATE_FILE))
+        let Some(state) = std::fs::read(dir.join(layout::STATE))
             .ok()
             .and_then(|b| serde_json::from_slice::<State>(&b).ok())
         else {
             return Ok(());
         };
-        let mut doomed: Vec<PathBuf> = vec![dir.join(STATE_FILE), dir.join(MANIFEST_FILE)];
+        let mut doomed: Vec<PathBuf> = vec![dir.join(layout::STATE), dir.join(layout::MANIFEST)];
         for s in state.stages.values() {
             doomed.extend(s.outputs.iter().map(|o| dir.join(&o.path)));
             doomed.extend(
@@ -223,7 +221,7 @@ impl Run {
         tx: Option<Transaction>,
         opts: RunOptions,
     ) -> Result<Self, PipelineError> {
-        let state = std::fs::read(out.join(STATE_FILE))
+        let state = std::fs::read(out.join(layout::STATE))
             .ok()
             .and_then(|b| serde_json::from_slice(&b).ok())
             .unwrap_or_default();
@@ -492,7 +490,10 @@ impl Run {
 
     fn save_state(&self) -> Result<(), PipelineError> {
         let json = serde_json::to_vec_pretty(&self.state).unwrap_or_default();
-        crate::table::write_text(self.out.join(STATE_FILE), &String::from_utf8_lossy(&json))?;
+        crate::table::write_text(
+            self.out.join(layout::STATE),
+            &String::from_utf8_lossy(&json),
+        )?;
         Ok(())
     }
 
@@ -567,7 +568,7 @@ impl Run {
             "stages": self.folder_stages(pending),
         });
         let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
-        crate::table::write_text(self.out.join(MANIFEST_FILE), &text)?;
+        crate::table::write_text(self.out.join(layout::MANIFEST), &text)?;
         Ok(())
     }
 

@@ -19,10 +19,10 @@ use std::path::PathBuf;
 
 use super::runner::{Output, PipelineError, Run, RunOptions, StageReport};
 use super::settings::Pipeline;
-use super::{files, harm_inputs_in, HarmInputs};
+use super::{harm_inputs_in, HarmInputs};
 use crate::harm;
-use crate::report::scenarios::{ScenarioInfo, REF_BASELINE, REF_UNMODIFIED};
-use crate::report::sources::SCENARIOS_DIR;
+use crate::layout;
+use crate::report::scenarios::{REF_BASELINE, REF_UNMODIFIED};
 use crate::table::read_parquet;
 
 fn stage_err(stage: &str, e: impl std::fmt::Display) -> PipelineError {
@@ -106,7 +106,7 @@ pub fn run_scenarios(
     let scenarios = load_scenarios(p)?;
     let names: Vec<String> = scenarios.iter().map(|s| s.name.clone()).collect();
     for s in scenarios {
-        let rel = format!("{SCENARIOS_DIR}/{}", s.name);
+        let rel = format!("{}/{}", layout::SCENARIOS_DIR, s.name);
         let dir: PathBuf = run.out_dir().join(&rel);
         let stats = changes_statistics(p, &s);
         let physics = changes_physics(p, &s);
@@ -121,13 +121,13 @@ pub fn run_scenarios(
             if stats {
                 // Statistics read the simulated delta-Vs: give them the baseline's unless re-simulated.
                 if !physics {
-                    copy_into(run.out_dir(), &dir, files::PULSE_FEATURES)?;
+                    copy_into(run.out_dir(), &dir, layout::PULSE_FEATURES)?;
                 }
                 sub_reports.extend((upstream.statistics)(&mut sub, &s)?);
-                inputs.case_weights = dir.join(files::CASE_WEIGHTS);
-                inputs.field_mais = dir.join(files::FIELD_MAIS);
-                inputs.field_dose = dir.join(files::FIELD_DOSE);
-                inputs.case_bands = dir.join(files::CASE_BANDS);
+                inputs.case_weights = dir.join(layout::CASE_WEIGHTS);
+                inputs.field_mais = dir.join(layout::FIELD_MAIS);
+                inputs.field_dose = dir.join(layout::FIELD_DOSE);
+                inputs.case_bands = dir.join(layout::CASE_BANDS);
             }
             if physics {
                 // A vehicle-design change keeps the baseline's approximating functions (the
@@ -135,14 +135,14 @@ pub fn run_scenarios(
                 // would move the responses of vehicles the scenario did not touch.
                 let same_fits = same(&p.occupant, &s.occupant)
                     && same(&p.grid, &s.grid)
-                    && run.out_dir().join(files::APPROX_FITS).is_file();
+                    && run.out_dir().join(layout::APPROX_FITS).is_file();
                 if same_fits {
-                    copy_into(run.out_dir(), &dir, files::APPROX_FITS)?;
+                    copy_into(run.out_dir(), &dir, layout::APPROX_FITS)?;
                     sub_reports.extend((upstream.physics_same_fits)(&mut sub, &s)?);
                 } else {
                     sub_reports.extend((upstream.physics)(&mut sub, &s)?);
                 }
-                inputs.harm_vectors = dir.join(files::HARM_VECTORS);
+                inputs.harm_vectors = dir.join(layout::HARM_VECTORS);
             }
             sub.finish()?;
             // Named by scenario in the summary (their own manifest is in the scenario folder).
@@ -153,7 +153,7 @@ pub fn run_scenarios(
         }
         let prefix = format!("{rel}/");
         let stage = format!("scenario {}", s.name);
-        let info = ScenarioInfo {
+        let info = layout::ScenarioInfo {
             name: s.name.clone(),
             description: s.description.clone(),
             file: s.source.display().to_string(),
@@ -166,20 +166,20 @@ pub fn run_scenarios(
             harm::outputs::with_scenario(df, &s.name).map_err(|e| stage_err(&stage, e))
         };
         let mut files_in = inputs.paths();
-        files_in.push(run.path(files::HARM));
-        files_in.push(run.path(files::HARM_CASE_WEIGHTS));
+        files_in.push(run.path(layout::HARM));
+        files_in.push(run.path(layout::HARM_CASE_WEIGHTS));
         files_in.push(base_inputs.harm_vectors.clone());
         files_in.extend(cal_file);
         files_in.extend(weights_file);
         let settings = (s.harm.stage_fingerprint(), &info, &weights);
-        let base_case_weights = run.path(files::HARM_CASE_WEIGHTS);
+        let base_case_weights = run.path(layout::HARM_CASE_WEIGHTS);
         let r = run.stage(&stage, &files_in, &settings, |bar| {
             bar.set_length(3);
             let t = inputs.read().map_err(|e| stage_err(&stage, e))?;
             let tables =
                 harm::run(&s.harm, &t.inputs(&calibration)).map_err(|e| stage_err(&stage, e))?;
             bar.inc(1);
-            let baseline_harm = read_parquet(run_path(&base_inputs, files::HARM))?;
+            let baseline_harm = read_parquet(run_path(&base_inputs, layout::HARM))?;
             let mut change = tag(
                 harm::change_table(&tables.harm, &baseline_harm)
                     .map_err(|e| stage_err(&stage, e))?,
@@ -214,17 +214,17 @@ pub fn run_scenarios(
             };
             let mut out = vec![
                 (
-                    format!("{prefix}{}", files::CHANGE),
+                    format!("{prefix}{}", layout::CHANGE),
                     Output::Table(tagged(change)?),
                 ),
                 (
-                    format!("{prefix}{}", files::SCENARIO),
+                    format!("{prefix}{}", layout::SCENARIO),
                     Output::File(serde_json::to_vec_pretty(&info).unwrap_or_default()),
                 ),
             ];
             if let Some(sh) = shift {
                 out.push((
-                    format!("{prefix}{}", files::SHIFT),
+                    format!("{prefix}{}", layout::SHIFT),
                     Output::Table(tagged(sh)?),
                 ));
             }
@@ -242,7 +242,7 @@ pub fn run_scenarios(
 
 /// Remove the folders of scenarios no longer listed, so the run's folder holds this run only.
 fn remove_other_scenarios(out: &std::path::Path, names: &[String]) -> Result<(), PipelineError> {
-    let dir = out.join(SCENARIOS_DIR);
+    let dir = out.join(layout::SCENARIOS_DIR);
     let Ok(entries) = std::fs::read_dir(&dir) else {
         return Ok(());
     };

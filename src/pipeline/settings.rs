@@ -380,6 +380,15 @@ fn with_suggestion(message: String) -> String {
 mod tests {
     use super::*;
 
+    /// The commented `[subset]` of pipelines/baseline.toml states exactly the defaults.
+    #[test]
+    fn baseline_subset_section_is_the_default() {
+        let text = include_str!("../../pipelines/baseline.toml");
+        let p = Pipeline::from_toml(text, Path::new("baseline.toml")).unwrap();
+        assert_eq!(p.subset, crate::cds::SubsetSettings::default());
+        assert!(text.contains("[subset]"));
+    }
+
     #[test]
     fn unknown_key_names_key_file_and_suggestion() {
         let text = "name = \"x\"\nyears = \"2005-2006\"\n[input]\nraww = \"a\"\n";

@@ -6,11 +6,9 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::files;
 use super::runner::{Output, PipelineError, Run, StageReport};
 use super::settings::Pipeline;
-use crate::report::scenarios::ScenarioInfo;
-use crate::report::sources::SCENARIOS_DIR;
+use crate::layout;
 use crate::report::whatif::{Cases, FieldBand, Variant, WhatIfData};
 use crate::table::{read_parquet, Columns};
 
@@ -23,8 +21,8 @@ fn stage_err(e: impl std::fmt::Display) -> PipelineError {
 
 /// Scenario folders whose harm vectors the page offers: re-simulated on the baseline's case
 /// weights (a statistics change would be a different crash environment).
-fn variant_dirs(out: &Path) -> Vec<(PathBuf, ScenarioInfo)> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join(SCENARIOS_DIR))
+fn variant_dirs(out: &Path) -> Vec<(PathBuf, layout::ScenarioInfo)> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join(layout::SCENARIOS_DIR))
         .map(|rd| {
             rd.flatten()
                 .map(|e| e.path())
@@ -35,10 +33,10 @@ fn variant_dirs(out: &Path) -> Vec<(PathBuf, ScenarioInfo)> {
     dirs.sort();
     dirs.into_iter()
         .filter_map(|d| {
-            let info: ScenarioInfo = std::fs::read_to_string(d.join(files::SCENARIO))
+            let info: layout::ScenarioInfo = std::fs::read_to_string(d.join(layout::SCENARIO))
                 .ok()
                 .and_then(|t| serde_json::from_str(&t).ok())?;
-            (info.resimulated && !info.reweighted_field && d.join(files::HARM_CASES).is_file())
+            (info.resimulated && !info.reweighted_field && d.join(layout::HARM_CASES).is_file())
                 .then_some((d, info))
         })
         .collect()
@@ -114,15 +112,15 @@ fn field_bands(path: &Path) -> Vec<FieldBand> {
 /// The what-if stage (after the harm stage and the scenarios).
 pub fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let out = run.out_dir().to_path_buf();
-    let cw_path = out.join(files::CASE_WEIGHTS);
-    let base_cases = out.join(files::HARM_CASES);
-    let validation = out.join(files::VALIDATION);
+    let cw_path = out.join(layout::CASE_WEIGHTS);
+    let base_cases = out.join(layout::HARM_CASES);
+    let validation = out.join(layout::VALIDATION);
     let variants = variant_dirs(&out);
     let (weights, weights_file) = super::outputs::harm_weights(p)?;
     let mut inputs = vec![cw_path.clone(), base_cases.clone(), validation.clone()];
     for (d, _) in &variants {
-        inputs.push(d.join(files::HARM_CASES));
-        inputs.push(d.join(files::SCENARIO));
+        inputs.push(d.join(layout::HARM_CASES));
+        inputs.push(d.join(layout::SCENARIO));
     }
     inputs.extend(weights_file);
     let ctx = super::report_context(p);
@@ -188,7 +186,7 @@ pub fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
                 format!("scenario {}: {}", info.name, info.description)
             };
             vs.push(variant(
-                &d.join(files::HARM_CASES),
+                &d.join(layout::HARM_CASES),
                 &ids,
                 &info.name,
                 label,
@@ -209,7 +207,7 @@ pub fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
             field: field_bands(&validation),
         };
         Ok(vec![(
-            crate::report::WHATIF_HTML.to_string(),
+            layout::WHATIF_HTML.to_string(),
             Output::File(crate::report::whatif::page(&data).into_bytes()),
         )])
     })

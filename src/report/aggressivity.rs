@@ -1,10 +1,10 @@
 //! Car against LTV occupants in car–LTV head-on crashes (the paper's figure 10): the share of all
 //! occupants of those crashes at each serious AIS level, by subject vehicle.
 
-use super::chart::{BarChart, BarGroup};
 use super::document::{Document, Table};
 use super::frame::{count, pct};
 use super::harm_view::{find, sum_levels, HarmRow};
+use crate::chart::{BarChart, BarGroup};
 use crate::harm::SERIOUS_MIN_AIS;
 
 /// Figure 10 and its table; returns the finding line.
@@ -42,7 +42,7 @@ pub fn section(doc: &mut Document, harm: &[HarmRow]) -> Option<String> {
             },
         ],
     };
-    let style = super::chart::Style {
+    let style = crate::chart::Style {
         y_percent: true,
         note: Some(doc.figure_note(&format!(
             "model; 100% = {} occupants a year of car–LTV head-on crashes",

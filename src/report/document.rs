@@ -70,7 +70,7 @@ impl Table {
 /// One line of the verdict panel.
 #[derive(Debug, Clone)]
 pub struct VerdictLine {
-    pub status: super::verdict::Status,
+    pub status: Status,
     pub required: bool,
     pub title: String,
     pub detail: String,
@@ -93,7 +93,7 @@ pub enum Block {
     Banner(String),
     /// The verdict panel: the overall verdict and one line per criterion.
     Verdicts {
-        overall: super::verdict::Status,
+        overall: Status,
         lines: Vec<VerdictLine>,
     },
     /// The table of contents: every level-2 and level-3 heading, linked.
@@ -205,5 +205,25 @@ impl Document {
             .chain(&self.external_svgs)
             .find(|(f, _)| f == file)
             .map(|(_, s)| s.as_str())
+    }
+}
+
+/// How a criterion came out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Pass,
+    Fail,
+    /// Could not be judged: its table is missing, or it has nothing to compare.
+    Unavailable,
+}
+
+impl Status {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Pass => "pass",
+            Status::Fail => "fail",
+            Status::Unavailable => "unavailable",
+        }
     }
 }

@@ -5,12 +5,12 @@
 
 use polars::prelude::DataFrame;
 
-use super::chart::{BarChart, BarGroup};
 use super::document::{Document, Table};
 use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res};
 use super::sources::Sources;
+use crate::chart::{BarChart, BarGroup};
 use crate::harm::ALL;
-use crate::pipeline::files;
+use crate::layout;
 
 /// Cells with fewer field rows than this are shown but not counted in the verdicts.
 pub const MIN_ROWS: f64 = 100.0;
@@ -149,7 +149,7 @@ pub fn inside_count(rows: &[Row], keep: impl Fn(&Row) -> bool) -> (usize, usize)
 /// The dose-response section; returns lines for the findings.
 pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     doc.h(2, "Dose-response: injury by crash severity and restraint");
-    let rows = match src.table(files::DOSE_RESPONSE).and_then(|df| read(&df)) {
+    let rows = match src.table(layout::DOSE_RESPONSE).and_then(|df| read(&df)) {
         Ok(r) => r,
         Err(e) => {
             doc.note(format!("No dose-response table: {e}"));
@@ -256,7 +256,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             ],
         };
         let file = format!("fig_dose_mais3_{s}.svg");
-        let style = super::chart::Style {
+        let style = crate::chart::Style {
             y_percent: true,
             note: Some(doc.figure_note(&format!(
                 "sample {s} ({y}); bands of GV.DVTOTAL km/h; whiskers: design-based 95% interval"
@@ -381,7 +381,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
 /// unsimulated regions' field-fitted term adds.
 pub fn regions_section(doc: &mut Document, src: &Sources) {
     doc.h(2, "What the simulated body regions account for");
-    let df = match src.table(files::REGION_COVERAGE) {
+    let df = match src.table(layout::REGION_COVERAGE) {
         Ok(df) => df,
         Err(e) => {
             doc.note(format!("No region coverage table: {e}"));
@@ -467,7 +467,7 @@ pub fn regions_section(doc: &mut Document, src: &Sources) {
 
 /// Every parameter fitted to field injury data that the run applied, with its fit years.
 pub fn field_terms_section(doc: &mut Document, src: &Sources) {
-    let Ok(df) = src.table(files::FIELD_TERMS) else {
+    let Ok(df) = src.table(layout::FIELD_TERMS) else {
         return;
     };
     doc.h(2, "Parameters fitted to field injury data");
@@ -534,7 +534,7 @@ pub fn field_terms_section(doc: &mut Document, src: &Sources) {
 
 /// The unbelted/belted ratios, model against the field's design-based interval.
 pub fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
-    let Ok(df) = src.table(files::BELT_RATIO) else {
+    let Ok(df) = src.table(layout::BELT_RATIO) else {
         return Vec::new();
     };
     doc.h(2, "Belts: the unbelted / belted ratio");
@@ -621,7 +621,7 @@ pub fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
 
 /// The speed-grid convergence table, when `fsm converge` has written one.
 pub fn convergence_section(doc: &mut Document, src: &Sources) {
-    let Ok(df) = src.table(files::CONVERGENCE) else {
+    let Ok(df) = src.table(layout::CONVERGENCE) else {
         return;
     };
     doc.h(2, "Speed-grid convergence");

@@ -3,10 +3,10 @@
 
 use polars::prelude::DataFrame;
 
-use super::chart::{LineChart, Series, SeriesKind};
 use super::document::{Document, Table};
 use super::frame::{bools, count, f64s, signed_count};
 use super::harm_view::{self, sum_levels};
+use crate::chart::{LineChart, Series, SeriesKind};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// Figure 11 and its table; returns the finding line.
@@ -76,7 +76,7 @@ pub fn section(doc: &mut Document, fm: Result<DataFrame, String>) -> Option<Stri
         y_range: None,
     };
     let style =
-        super::chart::Style {
+        crate::chart::Style {
             note: Some(doc.figure_note(
                 "model; whole subset environment; dashed line: the baseline's LTV share",
             )),

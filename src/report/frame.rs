@@ -41,27 +41,8 @@ pub fn bools(df: &DataFrame, c: &str) -> Res<Vec<Option<bool>>> {
     Ok(ca.iter().collect())
 }
 
-/// `1,234,567` (rounded to a whole number).
-pub fn count(x: f64) -> String {
-    if !x.is_finite() {
-        return x.to_string();
-    }
-    let r = x.round();
-    let neg = r < 0.0;
-    let digits = format!("{:.0}", r.abs());
-    let mut out = String::new();
-    for (i, ch) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i) % 3 == 0 {
-            out.push(',');
-        }
-        out.push(ch);
-    }
-    if neg && out != "0" {
-        format!("−{out}")
-    } else {
-        out
-    }
-}
+/// Whole numbers as the charts label them (one formatting for figures and tables).
+pub use crate::chart::count;
 
 /// A signed whole number: `+1,234`, `−56`, `0`.
 pub fn signed_count(x: f64) -> String {

@@ -8,7 +8,7 @@ use super::dose::MIN_ROWS;
 use super::frame::{bools, f64s, opt_pct, strs, Res};
 use super::sources::Sources;
 use crate::harm::ALL;
-use crate::pipeline::files;
+use crate::layout;
 
 /// One fold's verdicts.
 #[derive(Debug, Clone, PartialEq)]
@@ -138,7 +138,7 @@ pub fn fold_summaries(df: &DataFrame) -> Res<Vec<FoldSummary>> {
 
 /// The leave-one-year-out section, when `fsm loyo` has written its table.
 pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
-    let Ok(df) = src.table(files::LOYO) else {
+    let Ok(df) = src.table(layout::LOYO) else {
         return Vec::new();
     };
     doc.h(2, "Leave one accident year out");
@@ -232,7 +232,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
 
 /// The chest risk-curve sets judged in and out of sample, when `fsm curves` has written them.
 pub fn curve_sets_section(doc: &mut Document, src: &Sources) -> Vec<String> {
-    let Ok(df) = src.table(files::CURVE_SETS) else {
+    let Ok(df) = src.table(layout::CURVE_SETS) else {
         return Vec::new();
     };
     doc.h(2, "Chest risk-curve sets, in and out of sample");

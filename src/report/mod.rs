@@ -3,7 +3,6 @@
 //! input table is optional: a missing or unreadable one becomes a note in the report.
 
 pub mod aggressivity;
-pub mod chart;
 pub mod document;
 pub mod dose;
 pub mod fleet_mix;
@@ -22,7 +21,7 @@ pub mod whatif;
 
 use std::path::{Path, PathBuf};
 
-use crate::pipeline::files;
+use crate::layout;
 use crate::table::{OutputSet, TableError};
 use document::{Block, Document, VerdictLine};
 use sources::Sources;
@@ -51,11 +50,6 @@ pub struct ReportContext {
     pub verdict: verdict::VerdictSettings,
 }
 
-/// The summary's file name.
-pub const SUMMARY_JSON: &str = "summary.json";
-/// The what-if page's file name (written by the what-if stage).
-pub const WHATIF_HTML: &str = "whatif.html";
-
 /// The rendered report.
 #[derive(Debug, Clone)]
 pub struct Report {
@@ -74,12 +68,12 @@ impl Report {
     pub fn files(&self) -> Vec<(String, Vec<u8>)> {
         let mut out = vec![
             (
-                files::REPORT_HTML.to_string(),
+                layout::REPORT_HTML.to_string(),
                 self.html.clone().into_bytes(),
             ),
-            (files::REPORT_MD.to_string(), self.md.clone().into_bytes()),
+            (layout::REPORT_MD.to_string(), self.md.clone().into_bytes()),
             (
-                SUMMARY_JSON.to_string(),
+                layout::SUMMARY_JSON.to_string(),
                 serde_json::to_vec_pretty(&self.summary)
                     .map(|mut v| {
                         v.push(b'\n');
@@ -163,13 +157,16 @@ pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportE
             .collect(),
     });
     let mut links = vec![(
-        SUMMARY_JSON.to_string(),
-        format!("`{SUMMARY_JSON}` (verdicts and headline figures)"),
+        layout::SUMMARY_JSON.to_string(),
+        format!("`{}` (verdicts and headline figures)", layout::SUMMARY_JSON),
     )];
-    if src.dir.join(WHATIF_HTML).is_file() {
+    if src.dir.join(layout::WHATIF_HTML).is_file() {
         links.push((
-            WHATIF_HTML.to_string(),
-            format!("`{WHATIF_HTML}` (what-if sliders: belt use, air bags, fleet mix)"),
+            layout::WHATIF_HTML.to_string(),
+            format!(
+                "`{}` (what-if sliders: belt use, air bags, fleet mix)",
+                layout::WHATIF_HTML
+            ),
         ));
     }
     doc.blocks.push(Block::Links(links));
@@ -188,7 +185,7 @@ pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportE
     let mut findings: Vec<String> = Vec::new();
 
     let rows = src
-        .table(files::VALIDATION)
+        .table(layout::VALIDATION)
         .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
     match &rows {
         Ok(rows) => findings.extend(validation::section(&mut doc, rows)),
@@ -204,14 +201,14 @@ pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportE
     findings.extend(loyo::curve_sets_section(&mut doc, &src));
     dose::field_terms_section(&mut doc, &src);
     dose::convergence_section(&mut doc, &src);
-    match src.table(files::HARM).and_then(|df| harm_view::read(&df)) {
+    match src.table(layout::HARM).and_then(|df| harm_view::read(&df)) {
         Ok(h) => findings.extend(aggressivity::section(&mut doc, &h)),
         Err(e) => {
             doc.h(2, "Car and LTV occupants in car–LTV head-on crashes");
             doc.note(format!("No harm table: {e}"));
         }
     }
-    findings.extend(fleet_mix::section(&mut doc, src.table(files::FLEET_MIX)));
+    findings.extend(fleet_mix::section(&mut doc, src.table(layout::FLEET_MIX)));
     findings.extend(scenarios::section(&mut doc, &src));
     match &rows {
         Ok(rows) => validation::limitations(&mut doc, rows),
@@ -233,16 +230,16 @@ pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportE
     };
     doc.blocks.insert(findings_at, findings_block);
     let mut outputs = vec![
-        files::REPORT_HTML.to_string(),
-        files::REPORT_MD.to_string(),
-        SUMMARY_JSON.to_string(),
+        layout::REPORT_HTML.to_string(),
+        layout::REPORT_MD.to_string(),
+        layout::SUMMARY_JSON.to_string(),
     ];
     outputs.extend(doc.svgs.iter().map(|(f, _)| f.clone()));
     let mut extra = Vec::new();
-    if let Ok(mut ledger) = src.table(files::LEDGER) {
+    if let Ok(mut ledger) = src.table(layout::LEDGER) {
         if let Ok(csv) = crate::table::csv_bytes(&mut ledger) {
-            outputs.push(provenance::LEDGER_CSV.to_string());
-            extra.push((provenance::LEDGER_CSV.to_string(), csv));
+            outputs.push(layout::LEDGER_CSV.to_string());
+            extra.push((layout::LEDGER_CSV.to_string(), csv));
         }
     }
     let summary = summary::build(&src, ctx, verdicts, outputs);

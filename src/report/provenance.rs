@@ -6,7 +6,8 @@
 use super::document::{Block, Document, RowFlag, Table};
 use super::frame::{bools, count, f64s, number, render, strs, yes_no};
 use super::sources::Sources;
-use crate::pipeline::files;
+
+use crate::layout;
 
 const REPORT_FIGURE_PREFIX: &str = "fig";
 const APPROX_FIGURE_PREFIX: &str = "approx_quality";
@@ -15,7 +16,7 @@ const APPROX_FIGURE_PREFIX: &str = "approx_quality";
 /// approximating functions, with their predicted-vs-training figures.
 pub fn occupant(doc: &mut Document, src: &Sources) {
     doc.h(2, "Occupant surrogate and approximating functions");
-    match src.table(files::OCCUPANT_CHECKS) {
+    match src.table(layout::OCCUPANT_CHECKS) {
         Ok(df) if df.height() > 0 => {
             let failed = bools(&df, "pass")
                 .ok()
@@ -55,14 +56,14 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
             .p("Trained on test results: no surrogate checks (occupant_checks.parquet is empty)."),
         Err(e) => doc.note(format!("No surrogate checks: {e}")),
     }
-    match src
-        .table(files::APPROX_FITS)
-        .and_then(|df| crate::occupant::approx::quality_table(&df).map_err(|e| e.to_string()))
-    {
-        Ok(rows) => {
+    match src.text(layout::APPROX_QUALITY).and_then(|text| {
+        markdown_table(&text).ok_or_else(|| format!("{} holds no table", layout::APPROX_QUALITY))
+    }) {
+        Ok((header, rows)) => {
+            let header: Vec<&str> = header.iter().map(String::as_str).collect();
             let mut t = Table::new(
                 "Approximating functions: regression quality (approx_fits.parquet)",
-                &crate::occupant::approx::QUALITY_HEADER,
+                &header,
             );
             for r in rows {
                 t.row(r);
@@ -88,12 +89,12 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
 
 pub fn pdf_fits(doc: &mut Document, src: &Sources) {
     doc.h(2, "Fitted distributions");
-    match src.table(files::PDF_FITS).and_then(|df| pdf_table(&df)) {
+    match src.table(layout::PDF_FITS).and_then(|df| pdf_table(&df)) {
         Ok(t) => {
             doc.table(t);
             doc.blocks.push(Block::Links(vec![(
-                files::PDF_FITS.to_string(),
-                format!("every column of every fit: `{}`", files::PDF_FITS),
+                layout::PDF_FITS.to_string(),
+                format!("every column of every fit: `{}`", layout::PDF_FITS),
             )]));
         }
         Err(e) => doc.note(format!("No PDF fits: {e}")),
@@ -176,9 +177,6 @@ fn is_pdf_figure(f: &str) -> bool {
     f.contains("pdf") || f.contains("fit")
 }
 
-/// The ledger's CSV copy beside the report (for readers without Parquet).
-pub const LEDGER_CSV: &str = "ledger.csv";
-
 pub fn ledger(doc: &mut Document, src: &Sources) {
     doc.h(2, "Row ledger");
     doc.p(
@@ -186,19 +184,19 @@ pub fn ledger(doc: &mut Document, src: &Sources) {
          every value set unknown, by field and reason; every line of the text files. The tables \
          below sum it; the full ledger is linked.",
     );
-    match src.table(files::LEDGER) {
+    match src.table(layout::LEDGER) {
         Ok(df) => match ledger_tables(&df) {
             Ok((by_year, by_rule)) => {
                 doc.table(by_year);
                 doc.table(by_rule);
                 doc.blocks.push(Block::Links(vec![
                     (
-                        files::LEDGER.to_string(),
-                        format!("the full ledger, `{}`", files::LEDGER),
+                        layout::LEDGER.to_string(),
+                        format!("the full ledger, `{}`", layout::LEDGER),
                     ),
                     (
-                        LEDGER_CSV.to_string(),
-                        format!("the same as CSV, `{LEDGER_CSV}`"),
+                        layout::LEDGER_CSV.to_string(),
+                        format!("the same as CSV, `{}`", layout::LEDGER_CSV),
                     ),
                 ]));
             }
@@ -206,7 +204,7 @@ pub fn ledger(doc: &mut Document, src: &Sources) {
         },
         Err(e) => doc.note(format!("No row ledger: {e}")),
     }
-    match src.table(files::QUARANTINE) {
+    match src.table(layout::QUARANTINE) {
         Ok(df) => {
             let action = df.column("action").ok().and_then(|c| c.str().ok().cloned());
             let count = |a: &str| {
@@ -335,7 +333,7 @@ pub fn stage_figures(doc: &mut Document, src: &Sources) {
 /// behind the manifest.
 pub fn manifest(doc: &mut Document, src: &Sources) {
     doc.h(2, "Run");
-    let Ok(text) = src.text(crate::pipeline::runner::MANIFEST_FILE) else {
+    let Ok(text) = src.text(layout::MANIFEST) else {
         doc.note("No manifest.json (the report was built outside a run).");
         return;
     };
@@ -393,5 +391,48 @@ pub fn manifest(doc: &mut Document, src: &Sources) {
     doc.table(t);
     for n in notes {
         doc.note(n);
+    }
+}
+
+/// Header and rows of the first Markdown table in `text` (`| a | b |` lines, the second one the
+/// `|---|` rule). The occupant stage writes its regression-quality summary so; the report shows
+/// what the stage wrote rather than summarising the fits again.
+fn markdown_table(text: &str) -> Option<(Vec<String>, Vec<Vec<String>>)> {
+    let cells = |line: &str| -> Vec<String> {
+        let inner = line.trim().trim_start_matches('|').trim_end_matches('|');
+        inner.split('|').map(|c| c.trim().to_string()).collect()
+    };
+    let mut lines = text
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with('|'));
+    let header = cells(lines.next()?);
+    lines.next().filter(|rule| rule.contains("---"))?;
+    let rows = lines
+        .take_while(|l| l.trim_start().starts_with('|'))
+        .map(cells)
+        .collect();
+    Some((header, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::markdown_table;
+
+    #[test]
+    fn markdown_table_reads_back_what_the_occupant_stage_writes() {
+        let header = crate::occupant::approx::QUALITY_HEADER;
+        let text = format!(
+            "# Approximating functions: regression quality\n\n| {} |\n|{}\n| a | 1 | 2–3 |\n| b | 4 | 5 |\n\nafter\n",
+            header.join(" | "),
+            "---|".repeat(header.len())
+        );
+        let (h, rows) = markdown_table(&text).unwrap();
+        assert_eq!(h, header);
+        assert_eq!(rows, vec![vec!["a", "1", "2–3"], vec!["b", "4", "5"]]);
+        assert!(markdown_table("no table here\n").is_none());
+        assert!(
+            markdown_table("| a |\n| b |\n").is_none(),
+            "a header without its rule"
+        );
     }
 }

@@ -3,27 +3,12 @@
 
 use polars::prelude::DataFrame;
 
-use super::chart::{LineChart, Series, SeriesKind};
 use super::document::{Document, Table};
 use super::frame::{count, f64s, pct, signed_count, strs, Res};
-use super::sources::{Sources, SCENARIOS_DIR};
+use super::sources::Sources;
+use crate::chart::{LineChart, Series, SeriesKind};
 use crate::harm::{SERIOUS_MIN_AIS, TABLE2_COLUMNS};
-
-/// `scenario.json`, written by the scenario runner beside a scenario's tables.
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize, Default)]
-pub struct ScenarioInfo {
-    pub name: String,
-    #[serde(default)]
-    pub description: String,
-    #[serde(default)]
-    pub file: String,
-    /// Whether vehicle → occupant → injury were re-run (a vehicle, occupant or injury change).
-    #[serde(default)]
-    pub resimulated: bool,
-    /// Whether the statistics side (ingest, stats) was re-run.
-    #[serde(default)]
-    pub reweighted_field: bool,
-}
+use crate::layout;
 
 /// Reference of a change table: the baseline as it is, or the baseline's vehicles under the
 /// scenario's own case weights (isolates a design change from its weight changes).
@@ -76,12 +61,12 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     let mut findings = Vec::new();
     let mut table_no = 2;
     for d in dirs {
-        let rel = |f: &str| format!("{SCENARIOS_DIR}/{d}/{f}");
-        let info: ScenarioInfo = src
-            .text(&rel(crate::pipeline::files::SCENARIO))
+        let rel = |f: &str| format!("{}/{d}/{f}", layout::SCENARIOS_DIR);
+        let info: layout::ScenarioInfo = src
+            .text(&rel(layout::SCENARIO))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_else(|| ScenarioInfo {
+            .unwrap_or_else(|| layout::ScenarioInfo {
                 name: d.clone(),
                 ..Default::default()
             });
@@ -105,7 +90,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             }
         ));
         let changes = match src
-            .table(&rel(crate::pipeline::files::CHANGE))
+            .table(&rel(layout::CHANGE))
             .and_then(|df| read_changes(&df))
         {
             Ok(c) => c,
@@ -201,7 +186,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
                 info.name,
                 signed_count(tot)
             ));
-            if let Some(line) = shift(doc, src, &rel(crate::pipeline::files::SHIFT), &info.name) {
+            if let Some(line) = shift(doc, src, &rel(layout::SHIFT), &info.name) {
                 findings.push(line);
             }
         }
@@ -346,10 +331,10 @@ fn pulse_pair(df: &DataFrame) -> Res<(String, Points, Points)> {
 }
 
 fn pulses(doc: &mut Document, src: &Sources, dir: &str, name: &str) {
-    let file = crate::pipeline::files::PULSES;
+    let file = layout::PULSES;
     let base = src.table(file).and_then(|d| pulse_pair(&d));
     let scen = src
-        .table(&format!("{SCENARIOS_DIR}/{dir}/{file}"))
+        .table(&format!("{}/{dir}/{file}", layout::SCENARIOS_DIR))
         .and_then(|d| pulse_pair(&d));
     for (i, (which, r)) in [("baseline", base), (name, scen)].into_iter().enumerate() {
         let fig = 12 + i;
@@ -373,7 +358,7 @@ fn pulses(doc: &mut Document, src: &Sources, dir: &str, name: &str) {
                     ],
                     ..Default::default()
                 };
-                let style = super::chart::Style {
+                let style = crate::chart::Style {
                     trim_quiet_tail: true,
                     note: Some(format!(
                         "{which}; occupant-compartment deceleration, SAE J211 CFC 60"

@@ -4,6 +4,8 @@
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
 
+use crate::layout;
+
 pub struct Sources {
     pub dir: PathBuf,
 }
@@ -45,7 +47,7 @@ impl Sources {
 
     /// Scenario folders (`scenarios/<name>/`), sorted.
     pub fn scenario_dirs(&self) -> Vec<String> {
-        let mut out: Vec<String> = std::fs::read_dir(self.dir.join(SCENARIOS_DIR))
+        let mut out: Vec<String> = std::fs::read_dir(self.dir.join(layout::SCENARIOS_DIR))
             .map(|rd| {
                 rd.filter_map(|e| e.ok())
                     .filter(|e| e.path().is_dir())
@@ -57,6 +59,3 @@ impl Sources {
         out
     }
 }
-
-/// Folder of scenario outputs inside a run's output folder.
-pub const SCENARIOS_DIR: &str = "scenarios";

@@ -6,10 +6,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::harm_view::{self, sum_levels, HarmRow};
-use super::sources::{Sources, SCENARIOS_DIR};
+use super::sources::Sources;
 use super::verdict::{Status, Verdict};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
-use crate::pipeline::files;
+use crate::layout;
 
 /// Identifies the document type.
 pub const SCHEMA: &str = "fsm.summary";
@@ -116,7 +116,7 @@ fn group_sum(rows: &[HarmRow], x: &[Option<f64>], m: &str, v: &str, w: &str) -> 
 }
 
 fn headline_of(src: &Sources, dir: &str) -> Option<(Vec<HarmRow>, Extra)> {
-    let df = src.table(&format!("{dir}{}", files::HARM)).ok()?;
+    let df = src.table(&format!("{dir}{}", layout::HARM)).ok()?;
     let rows = harm_view::read(&df).ok()?;
     Some((rows, extra(&df)))
 }
@@ -151,7 +151,7 @@ fn headline(src: &Sources) -> Headline {
         }
     }
     if let Ok(rows) = src
-        .table(files::VALIDATION)
+        .table(layout::VALIDATION)
         .and_then(|df| super::validation::read_rows(&super::validation::sample_all(df)?))
     {
         if let Some(r) = rows.iter().find(|r| {
@@ -169,9 +169,9 @@ fn headline(src: &Sources) -> Headline {
 fn scenarios(src: &Sources, base: &Headline) -> Vec<ScenarioHeadline> {
     let mut out = Vec::new();
     for d in src.scenario_dirs() {
-        let rel = format!("{SCENARIOS_DIR}/{d}/");
-        let info: super::scenarios::ScenarioInfo = src
-            .text(&format!("{rel}{}", files::SCENARIO))
+        let rel = format!("{}/{d}/", layout::SCENARIOS_DIR);
+        let info: layout::ScenarioInfo = src
+            .text(&format!("{rel}{}", layout::SCENARIO))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .unwrap_or_default();

@@ -3,9 +3,9 @@
 
 use polars::prelude::DataFrame;
 
-use super::chart::{BarChart, BarGroup};
 use super::document::{inside_text, Document, RowFlag, Table};
 use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res};
+use crate::chart::{BarChart, BarGroup};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// One row of the validation table, as the report reads it.
@@ -274,7 +274,7 @@ pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             ],
         };
         let n = group_total(&g, |r| r.field_occupants);
-        let style = super::chart::Style {
+        let style = crate::chart::Style {
             y_percent: true,
             note: Some(doc.figure_note(&format!(
                 "field n = {} occupants a year; whiskers: design-based 95% interval of the field share",

@@ -9,10 +9,11 @@
 use polars::prelude::DataFrame;
 use serde::{Deserialize, Serialize};
 
+pub use super::document::Status;
 use super::frame::{bools, f64s, strs, Res};
 use super::sources::Sources;
 use crate::harm::ALL;
-use crate::pipeline::files;
+use crate::layout;
 
 /// `[verdict]` settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -48,9 +49,9 @@ pub enum CriterionTable {
 impl CriterionTable {
     fn file(self) -> &'static str {
         match self {
-            CriterionTable::Validation => files::VALIDATION,
-            CriterionTable::DoseResponse => files::DOSE_RESPONSE,
-            CriterionTable::OccupantChecks => files::OCCUPANT_CHECKS,
+            CriterionTable::Validation => layout::VALIDATION,
+            CriterionTable::DoseResponse => layout::DOSE_RESPONSE,
+            CriterionTable::OccupantChecks => layout::OCCUPANT_CHECKS,
         }
     }
 }
@@ -336,26 +337,6 @@ impl VerdictSettings {
             }
         }
         Ok(())
-    }
-}
-
-/// How a criterion came out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Status {
-    Pass,
-    Fail,
-    /// Could not be judged: its table is missing, or it has nothing to compare.
-    Unavailable,
-}
-
-impl Status {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Pass => "pass",
-            Status::Fail => "fail",
-            Status::Unavailable => "unavailable",
-        }
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::fit::{DvBands, GroupFit};
 use super::mle::Value;
-use crate::report::chart::{ChartError, LineChart, Series, SeriesKind};
+use crate::chart::{ChartError, LineChart, Series, SeriesKind};
 
 /// File name of a group's chart, e.g. `stats_fit_delta_v_kph_mode-single_vehicle-car.svg`.
 pub fn file_name(g: &GroupFit) -> String {

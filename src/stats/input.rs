@@ -6,9 +6,8 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::domain::{Airbag, Belt, Label, Mode, Partner, Seat, VehicleClass};
+use crate::layout;
 use crate::table::{Columns, TableError};
-
-pub const OCCUPANTS: &str = "occupants.parquet";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Sex {
@@ -55,7 +54,7 @@ pub struct Occupants {
 
 fn bad(column: &str, row: usize, problem: String) -> TableError {
     TableError::Column {
-        path: OCCUPANTS.into(),
+        path: layout::OCCUPANTS.into(),
         column: column.to_string(),
         problem: format!("row {row}: {problem}"),
     }
@@ -97,7 +96,7 @@ fn req_int(cols: &Columns, name: &str) -> Result<Vec<i64>, TableError> {
 impl Occupants {
     /// Validate an occupants table (schema of the ingest stage).
     pub fn from_frame(df: &DataFrame) -> Result<Occupants, TableError> {
-        let path = Path::new(OCCUPANTS);
+        let path = Path::new(layout::OCCUPANTS);
         let cols = Columns::new(df, path);
         let year = req_int(&cols, "year")?;
         let psu = req_int(&cols, "psu")?;

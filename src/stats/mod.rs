@@ -31,26 +31,14 @@ pub use settings::{
     Conditioning, DeltaVSource, Factor, Severity, StatsSettings, UnknownDeltaVUse, Var,
 };
 
+use crate::chart::ChartError;
 use crate::domain::{GridLevels, Label, Size};
 use crate::dummy::DummyTable;
-use crate::report::chart::ChartError;
 use crate::table::TableError;
 use crate::years::Years;
 use cpt::{CptRow, FactorTable};
 use fit::{DvBands, GroupFit};
 use input::Occupants;
-
-/// Output file names of the stage.
-pub mod files {
-    pub const CPT: &str = "cpt.parquet";
-    pub const PDF_FITS: &str = "pdf_fits.parquet";
-    pub const CASE_WEIGHTS: &str = "case_weights.parquet";
-    pub const FIELD_MAIS: &str = "field_mais.parquet";
-    pub const FIELD_DOSE: &str = "field_dose.parquet";
-    pub const CASE_BANDS: &str = "case_bands.parquet";
-    pub const FIELD_BELT_RATIO: &str = "field_belt_ratio.parquet";
-    pub use super::speed::PULSE_FEATURES;
-}
 
 /// Errors of the statistics stage.
 #[derive(Debug, thiserror::Error)]

@@ -14,9 +14,9 @@ use std::path::Path;
 
 use super::settings::Severity;
 use crate::domain::{CrashKey, GridLevels, Mode, Partner, VehicleClass};
+use crate::layout;
 use crate::table::{Columns, TableError};
 
-pub const PULSE_FEATURES: &str = "pulse_features.parquet";
 const EMBEDDED_STANDIN: &str = include_str!("../../pipelines/tables/delta_v_standin.toml");
 const EMBEDDED_CORRECTIONS: &str = include_str!("../../pipelines/tables/delta_v_corrections.toml");
 
@@ -265,7 +265,7 @@ pub fn from_pulse_features(
     severity: Severity,
 ) -> Result<Vec<SubjectDv>, TableError> {
     let column = severity_column(severity);
-    let path = Path::new(PULSE_FEATURES);
+    let path = Path::new(layout::PULSE_FEATURES);
     let cols = Columns::new(df, path);
     let mode: Vec<Mode> = cols.label("mode")?;
     let vehicle: Vec<VehicleClass> = cols.label("vehicle")?;

@@ -9,8 +9,8 @@ use super::settings::VehicleSettings;
 use super::simulate::{simulate_barrier, simulate_headon, CrashRun};
 use super::sweep::load_model;
 use super::VehicleError;
+use crate::chart::{LineChart, Series, SeriesKind};
 use crate::domain::VehicleClass;
-use crate::report::chart::{LineChart, Series, SeriesKind};
 
 /// File name of the barrier-pulse figure.
 pub const BARRIER_SVG: &str = "pulses_barrier.svg";
@@ -78,7 +78,7 @@ pub fn pulse_figures(
             ),
         ],
     );
-    let trimmed = crate::report::chart::Style {
+    let trimmed = crate::chart::Style {
         trim_quiet_tail: true,
         ..Default::default()
     };

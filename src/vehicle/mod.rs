@@ -53,7 +53,7 @@ pub enum VehicleError {
     #[error(transparent)]
     Table(#[from] crate::table::TableError),
     #[error(transparent)]
-    Chart(#[from] crate::report::chart::ChartError),
+    Chart(#[from] crate::chart::ChartError),
     #[error("building table `{table}`: {source}")]
     Polars {
         table: String,

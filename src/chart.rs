@@ -150,7 +150,7 @@ pub fn tick_label(value: f64, span: f64, percent: bool) -> String {
         0
     };
     let text = if decimals == 0 {
-        super::frame::count(v)
+        count(v)
     } else {
         let t = format!("{v:.decimals$}");
         if t.starts_with('-') && t[1..].chars().all(|c| c == '0' || c == '.') {
@@ -163,6 +163,28 @@ pub fn tick_label(value: f64, span: f64, percent: bool) -> String {
         format!("{text}%")
     } else {
         text
+    }
+}
+
+/// `1,234,567` (rounded to a whole number).
+pub fn count(x: f64) -> String {
+    if !x.is_finite() {
+        return x.to_string();
+    }
+    let r = x.round();
+    let neg = r < 0.0;
+    let digits = format!("{:.0}", r.abs());
+    let mut out = String::new();
+    for (i, ch) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(ch);
+    }
+    if neg && out != "0" {
+        format!("−{out}")
+    } else {
+        out
     }
 }
 
