@@ -7,6 +7,7 @@
 mod common;
 mod harm_fixture;
 
+mod architecture;
 mod bad_inputs;
 mod cds_codebook;
 mod cds_inputs;
