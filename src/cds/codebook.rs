@@ -103,6 +103,14 @@ pub struct UndefinedCode {
     pub code: i32,
 }
 
+/// A letter code the format does not define (GV.GAD1).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{variable} code `{code}` is not defined")]
+pub struct UndefinedLetter {
+    pub variable: &'static str,
+    pub code: String,
+}
+
 /// Class of GV.BODYTYPE under the subset's code lists.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BodyClass {
@@ -305,7 +313,7 @@ pub enum DamageArea {
 }
 
 impl DamageArea {
-    pub fn decode(code: Option<&str>) -> Result<Self, String> {
+    pub fn decode(code: Option<&str>) -> Result<Self, UndefinedLetter> {
         Ok(match code.map(str::trim) {
             None | Some("") | Some("9") => DamageArea::Unknown,
             Some("F") => DamageArea::Front,
@@ -317,7 +325,12 @@ impl DamageArea {
             Some("C") | Some("D") | Some("V") => DamageArea::TruckArea,
             Some("N") => DamageArea::Noncollision,
             Some("0") => DamageArea::NotMotorVehicle,
-            Some(other) => return Err(format!("GAD1 code `{other}` is not defined")),
+            Some(other) => {
+                return Err(UndefinedLetter {
+                    variable: "GAD1",
+                    code: other.to_string(),
+                })
+            }
         })
     }
 }

@@ -81,8 +81,13 @@ pub enum CdsError {
     Sas(#[from] super::sas::SasError),
     #[error("ingest: {0}")]
     Internal(String),
+    /// Writing the synthetic sample's files.
+    #[error("ingest: {0}")]
+    Write(#[source] crate::table::TableError),
     #[error("subset settings: {0}")]
     Settings(String),
+    #[error("subset settings: {0}")]
+    MissingCodes(#[source] super::sas::missing::MissingTableError),
     #[error("ledger does not balance for {table} {year}: read {read}, accounted {accounted}")]
     Unbalanced {
         table: String,

@@ -94,7 +94,7 @@ pub fn run(
     s: &SubsetSettings,
 ) -> Result<Statuses, CdsError> {
     let missing = super::sas::MissingTable::load(s.sas_missing_file.as_deref())
-        .map_err(|e| CdsError::Settings(e.to_string()))?;
+        .map_err(CdsError::MissingCodes)?;
     let gv = apply(
         quarantine::mark_values(gv.lazy(), TableKind::Gv),
         quarantine::row_checks(TableKind::Gv)?,

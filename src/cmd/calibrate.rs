@@ -70,21 +70,21 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         (None, None) => p.base_dir.join("tables").join("field_calibration.toml"),
     };
     crate::table::write_text(&out, &cal.to_toml()?)?;
-    println!(
+    outln!(
         "P(death | MAIS, delta-V band), fitted on {fit_years} ({} occupants, {} files):",
         t.occupants.height(),
         files.len()
-    );
+    )?;
     let bands = cal.death.bands();
     let labels: Vec<String> = (0..bands.len()).map(|b| bands.label(b)).collect();
-    println!(
+    outln!(
         "{:>6}  {}",
         "MAIS",
         labels
             .iter()
             .map(|l| format!("{l:>20}"))
             .collect::<String>()
-    );
+    )?;
     for k in 0..=6u8 {
         let cells: String = labels
             .iter()
@@ -107,18 +107,18 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
                 )
             })
             .collect();
-        println!("{k:>6}  {cells}");
+        outln!("{k:>6}  {cells}")?;
     }
-    println!(
+    outln!(
         "(deaths/rows; * = pooled over bands, fewer than {} rows)",
         cal.death.min_rows
-    );
+    )?;
     if let Some(r) = &cal.other_regions {
-        println!(
+        outln!(
             "\nUnsimulated regions: P(serious injury) by delta-V band and belt (field / physics MAIS 3+, rows):"
-        );
+        )?;
         for c in &r.cell {
-            println!(
+            outln!(
                 "{:>8} {:>9}  q {:.4}  (field {:.4} / physics {:.4}, {} rows){}",
                 c.band,
                 c.belt,
@@ -127,15 +127,17 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
                 c.physics_share,
                 c.field_rows,
                 if c.pooled { " pooled over belts" } else { "" }
-            );
+            )?;
         }
-        println!(
+        outln!(
             "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries: {:.3}, {:.3}, {:.3}",
-            r.given_serious[0], r.given_serious[1], r.given_serious[2]
-        );
+            r.given_serious[0],
+            r.given_serious[1],
+            r.given_serious[2]
+        )?;
     }
     if let Some(u) = &cal.unknown_delta_v {
-        println!(
+        outln!(
             "\nCrashes without a delta-V ({:.1}% of the weight; field MAIS 3+ {:.2}% against {:.2}% with one):\n\
              severity scale {:.3}: model MAIS 3+ of all occupants {:.2}% (scale 1: {:.2}%), field {:.2}%",
             100.0 * u.unknown_share,
@@ -145,8 +147,8 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
             100.0 * u.model_share,
             100.0 * u.model_share_unscaled,
             100.0 * u.field_share
-        );
+        )?;
     }
-    println!("wrote {}", out.display());
+    outln!("wrote {}", out.display())?;
     Ok(())
 }

@@ -41,20 +41,24 @@ pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
     let mais = table.column("mais")?.i32()?.clone();
     let occ = table.column("expected_occupants")?.f64()?.clone();
     let ge = table.column("at_least_share")?.f64()?.clone();
-    println!(
+    outln!(
         "{:>10} {:>3} {:>4} {:>14} {:>10}",
-        "grid", "n", "MAIS", "occupants/yr", "≥ level"
-    );
+        "grid",
+        "n",
+        "MAIS",
+        "occupants/yr",
+        "≥ level"
+    )?;
     for i in 0..table.height() {
-        println!(
+        outln!(
             "{:>10} {:>3} {:>4} {:>14.0} {:>9.3}%",
             grid.get(i).unwrap_or_default(),
             n.get(i).unwrap_or_default(),
             mais.get(i).unwrap_or_default(),
             occ.get(i).unwrap_or_default(),
             100.0 * ge.get(i).unwrap_or_default()
-        );
+        )?;
     }
-    println!("wrote {}", out.join(files::CONVERGENCE).display());
+    outln!("wrote {}", out.join(files::CONVERGENCE).display())?;
     Ok(())
 }

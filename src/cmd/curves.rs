@@ -35,12 +35,9 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
     })?;
     pipeline::finish_with_report(run, &p)?;
     let t = crate::table::read_parquet(out.join(files::CURVE_SETS))?;
-    let s = |c: &str| -> anyhow::Result<Vec<String>> {
-        crate::report::frame::strs(&t, c).map_err(anyhow::Error::msg)
-    };
-    let f = |c: &str| -> anyhow::Result<Vec<Option<f64>>> {
-        crate::report::frame::f64s(&t, c).map_err(anyhow::Error::msg)
-    };
+    let s = |c: &str| -> anyhow::Result<Vec<String>> { Ok(crate::report::frame::strs(&t, c)?) };
+    let f =
+        |c: &str| -> anyhow::Result<Vec<Option<f64>>> { Ok(crate::report::frame::f64s(&t, c)?) };
     let (set, age, sample) = (s("cti_curves")?, s("chest_age")?, s("sample")?);
     let (li, l, ci, c, chi2) = (
         f("levels_inside")?,
@@ -50,7 +47,7 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
         f("chi2_levels")?,
     );
     for i in 0..t.height() {
-        println!(
+        outln!(
             "{:>22} age {:>5} {:>5}: MAIS levels inside {:.0}/{:.0}, MAIS 3+ cells {:.0}/{:.0}, chi2 {:.1}",
             set[i],
             age[i],
@@ -60,8 +57,8 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
             ci[i].unwrap_or(0.0),
             c[i].unwrap_or(0.0),
             chi2[i].unwrap_or(f64::NAN)
-        );
+        )?;
     }
-    println!("wrote {}", out.join(files::CURVE_SETS).display());
+    outln!("wrote {}", out.join(files::CURVE_SETS).display())?;
     Ok(())
 }

@@ -65,6 +65,6 @@ pub fn run(args: ExtractArgs) -> anyhow::Result<()> {
         "masses_kg": fit.model.spec.masses.iter().map(|m| (m.name.clone(), serde_json::json!(m.kg))).collect::<serde_json::Map<_, _>>(),
         "residuals": fit.residuals,
     });
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    outln!("{}", serde_json::to_string_pretty(&json)?)?;
     Ok(())
 }

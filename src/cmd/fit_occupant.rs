@@ -67,7 +67,7 @@ fn fit(csv: &Path, out: &Path) -> anyhow::Result<()> {
     let fits = approx::fit_all(&obs).with_context(|| format!("fitting {}", csv.display()))?;
     let mut table = approx::fits_table(&fits)?;
     crate::table::write_parquet(out, &mut table)?;
-    print!("{}", approx::quality_markdown(&table)?);
+    out!("{}", approx::quality_markdown(&table)?)?;
     eprintln!(
         "{} fits from {} rows written to {}",
         fits.len(),
@@ -129,7 +129,7 @@ fn check_table(
     let params = SurrogateParams::parse(&text, &table.display().to_string())?;
     let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
     let checks = calibrate::checks_against(&params, &DummyTable::embedded(), &pulses, cal)?;
-    print!("{}", checks_markdown(&checks));
+    out!("{}", checks_markdown(&checks))?;
     let failed = checks.iter().filter(|c| !c.pass).count();
     let known = checks
         .iter()
@@ -165,6 +165,6 @@ fn calibrate_table(
         eprintln!("{k} = {v:.4e}");
     }
     eprintln!("cost {cost:.5}; {} rewritten", table.display());
-    print!("{}", checks_markdown(&checks));
+    out!("{}", checks_markdown(&checks))?;
     Ok(())
 }

@@ -37,14 +37,14 @@ pub fn run(args: LoyoArgs) -> anyhow::Result<()> {
     pipeline::finish_with_report(run, &p)?;
     let table = crate::table::read_parquet(out.join(files::LOYO))?;
     print_summary(&table)?;
-    println!("wrote {}", out.join(files::LOYO).display());
+    outln!("wrote {}", out.join(files::LOYO).display())?;
     Ok(())
 }
 
 /// One line per held-out year: MAIS levels and band × belt MAIS 3+ cells (100+ rows) inside.
 fn print_summary(t: &polars::prelude::DataFrame) -> anyhow::Result<()> {
-    for s in crate::report::loyo::fold_summaries(t).map_err(anyhow::Error::msg)? {
-        println!(
+    for s in crate::report::loyo::fold_summaries(t)? {
+        outln!(
             "held out {}: MAIS levels inside {}/{}; MAIS 3+ band × belt cells (100+ rows) inside {}/{}; unbelted/belted MAIS 3+ {:.2}× (field {:.2}×)",
             s.held_out,
             s.levels_inside,
@@ -53,7 +53,7 @@ fn print_summary(t: &polars::prelude::DataFrame) -> anyhow::Result<()> {
             s.cells,
             s.model_ratio,
             s.field_ratio
-        );
+        )?;
     }
     Ok(())
 }

@@ -1,5 +1,35 @@
 //! The command layer: each subcommand turns its raw flags into validated settings, calls the
-//! library, and prints. This is the CLI edge, where errors become `anyhow` reports.
+//! library, and prints. This is the CLI edge, where errors become `anyhow` reports, and where
+//! an error becomes the exit status ([`exit_status`], `docs/exit-codes.md`):
+//!
+//! | status | meaning |
+//! |---|---|
+//! | 0 | success; also when stdout is closed early (`fsm … \| head`) |
+//! | 1 | any other failure (writing outputs, a stage that cannot finish) |
+//! | 2 | usage: unknown flag, missing or malformed argument (clap) |
+//! | 3 | `fsm run --check` (or `[verdict] check`): a required validation criterion failed |
+//! | 4 | bad input: the pipeline file, its settings, a raw table, a vehicle model or pulse file, or an argument's value cannot be used; the message names the file, row, column or setting |
+//! | 5 | the output folder is being written by another run and `--no-wait` was given |
+//!
+//! Commands print with [`outln!`] and [`out!`], which return a write error instead of
+//! panicking as `println!` does on a closed pipe.
+
+/// `println!` to a locked stdout that returns the write error (a closed pipe) instead of
+/// panicking; the error ends the command quietly with status 0 ([`exit_status`]).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
+
+/// `print!` as [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
 
 pub mod calibrate;
 pub mod converge;
@@ -34,6 +64,97 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Curves(a) => curves::run(a),
         Command::Export(a) => export::run(a),
     }
+}
+
+/// Exit status of any failure without a status of its own.
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit status of a bad input: a file, setting or argument value that cannot be used.
+pub const EXIT_BAD_INPUT: u8 = 4;
+/// Exit status of a run whose output folder another run holds (`--no-wait`).
+pub const EXIT_LOCKED: u8 = 5;
+
+/// How a command ends: its error, if any, on stderr as `error: …` with its causes, and the
+/// exit status of the table in the module doc. A closed stdout (`fsm … | head -1`) is not an
+/// error: the reader has what it wanted, so the command ends quietly with status 0.
+pub fn exit_status(result: anyhow::Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) if is_broken_pipe(&err) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {}", render_error(&err));
+            std::process::ExitCode::from(exit_code(&err))
+        }
+    }
+}
+
+/// Whether an error is a write to a closed pipe.
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// The exit status of an error: the first of its causes that has one of its own, else
+/// [`EXIT_FAILURE`].
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    use crate::pipeline::PipelineError as P;
+    for cause in err.chain() {
+        if cause.is::<CheckFailed>() {
+            return EXIT_CHECK_FAILED;
+        }
+        let pipeline = cause
+            .downcast_ref::<P>()
+            .or_else(|| cause.downcast_ref::<Box<P>>().map(|b| &**b));
+        match pipeline {
+            Some(P::Locked { .. }) => return EXIT_LOCKED,
+            Some(P::Cds(e)) if cds_bad_input(e) => return EXIT_BAD_INPUT,
+            Some(P::Vehicle(e)) if vehicle_bad_input(e) => return EXIT_BAD_INPUT,
+            Some(
+                P::Settings(_)
+                | P::MissingRaw(_)
+                | P::RawNotAFolder(_)
+                | P::OutputPath { .. }
+                | P::ForeignOutput { .. },
+            ) => return EXIT_BAD_INPUT,
+            _ => {}
+        }
+        if cause.is::<crate::pipeline::SettingsError>()
+            || cause.is::<crate::vehicle::simulate::SpeedOutOfRange>()
+            || cause
+                .downcast_ref::<crate::cds::CdsError>()
+                .is_some_and(cds_bad_input)
+            || cause
+                .downcast_ref::<crate::vehicle::VehicleError>()
+                .is_some_and(vehicle_bad_input)
+        {
+            return EXIT_BAD_INPUT;
+        }
+    }
+    EXIT_FAILURE
+}
+
+/// Whether a vehicle error is a model file's, a pulse file's or a setting's.
+fn vehicle_bad_input(e: &crate::vehicle::VehicleError) -> bool {
+    use crate::vehicle::VehicleError as V;
+    matches!(
+        e,
+        V::Read { .. }
+            | V::Parse { .. }
+            | V::Model { .. }
+            | V::Settings(_)
+            | V::SpeedSetting(_)
+            | V::Options(_)
+            | V::SimOptions { .. }
+            | V::Spec { .. }
+            | V::PulseFile { .. }
+    )
+}
+
+/// Whether an ingest error is the raw data's (or its settings') rather than the program's own.
+fn cds_bad_input(e: &crate::cds::CdsError) -> bool {
+    use crate::cds::CdsError as C;
+    !matches!(e, C::Internal(_) | C::Write(_) | C::Unbalanced { .. })
 }
 
 /// An error and its causes on one line, `error: context: cause: …`, each cause once: library
@@ -82,10 +203,10 @@ pub(crate) fn finish(
 ) -> anyhow::Result<()> {
     let dir = p.output_dir();
     let path = dir.join(crate::report::SUMMARY_JSON);
-    let summary = crate::report::summary::read(&path).map_err(anyhow::Error::msg)?;
+    let summary = crate::report::summary::read(&path)?;
     if f.json {
         let text = std::fs::read_to_string(&path)?;
-        print!("{text}");
+        out!("{text}")?;
     }
     if !f.quiet {
         eprintln!(

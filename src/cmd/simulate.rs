@@ -45,9 +45,9 @@ pub struct SimulateArgs {
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     // Speeds in the unit the user gave them, before any model is read.
-    check_speed_kph("--speed", args.speed).map_err(anyhow::Error::msg)?;
+    check_speed_kph("--speed", args.speed)?;
     if let Some(v) = args.partner_speed {
-        check_speed_kph("--partner-speed", v).map_err(anyhow::Error::msg)?;
+        check_speed_kph("--partner-speed", v)?;
     }
     let subject = VehicleModel::load(&args.vehicle)?.scaled(args.stiffness)?;
     let opts = SimOptions {
@@ -94,7 +94,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         "energy_balance_error".into(),
         serde_json::json!(run.energy.max_relative_error()),
     );
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    outln!("{}", serde_json::to_string_pretty(&json)?)?;
     if let Some(out) = &args.out {
         write_pulses(&run, out).with_context(|| format!("writing {}", out.display()))?;
         eprintln!("pulses written to {}", out.display());

@@ -34,12 +34,12 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.measure {
         let t: SynthTargets = cds::synth::targets::measure(dir, args.years.as_slice())?;
         let text = toml::to_string(&t).context("cannot write the targets as TOML")?;
-        println!(
+        outln!(
             "# Target shares of the synthetic sample: unweighted row shares of the real NASS CDS\n\
              # tables, keyed by the value as written in the CSV exports (NA = missing).\n\
              # Regenerate: fsm synth --measure <nass-cds dir> --years {}\n{text}",
             args.years
-        );
+        )?;
         return Ok(());
     }
     let s = SynthSettings {

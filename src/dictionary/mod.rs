@@ -18,12 +18,22 @@ pub const SOURCE_PATH: &str = "src/dictionary/columns.toml";
 pub enum DictionaryError {
     #[error("{SOURCE_PATH}: {0}")]
     Source(String),
+    #[error("{SOURCE_PATH}: {0}")]
+    Toml(#[source] toml::de::Error),
     #[error("{file}: column `{column}` cannot be written as {dtype}: {message}")]
     Cast {
         file: String,
         column: String,
         dtype: &'static str,
         message: String,
+    },
+    #[error("{file}: column `{column}` cannot be written as {dtype}: {source}")]
+    CastFailed {
+        file: String,
+        column: String,
+        dtype: &'static str,
+        #[source]
+        source: PolarsError,
     },
     #[error("{file}: {source}")]
     Polars {
@@ -152,8 +162,7 @@ const ALL: &str = "all";
 impl Dictionary {
     /// Parse a dictionary text (the embedded one: [`dictionary`]).
     pub fn parse(text: &str) -> Result<Self, DictionaryError> {
-        let raw: RawDictionary =
-            toml::from_str(text).map_err(|e| DictionaryError::Source(e.to_string()))?;
+        let raw: RawDictionary = toml::from_str(text).map_err(DictionaryError::Toml)?;
         let mut tables = Vec::with_capacity(raw.table.len());
         for t in raw.table {
             let bad = |m: String| DictionaryError::Source(format!("table `{}`: {m}", t.file));
@@ -266,7 +275,12 @@ pub fn conform_to(doc: &TableDoc, path: &str, df: DataFrame) -> Result<DataFrame
             }
             // strict: an integer that does not fit is an error, never a silent null
             c.strict_cast(&cd.dtype.dtype())
-                .map_err(|e| cast_err(e.to_string()))?
+                .map_err(|source| DictionaryError::CastFailed {
+                    file: path.to_string(),
+                    column: name.clone(),
+                    dtype: cd.dtype.name(),
+                    source,
+                })?
         };
         if cd.dtype == ColumnType::Float64 {
             out = finite_or_null(&out).map_err(pe)?;

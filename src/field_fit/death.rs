@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::InvalidTable;
 use crate::stats::dose::{DoseBands, ValidationSettings};
 use crate::stats::fit::DvBands;
 use crate::stats::input::{Occ, Occupants};
@@ -48,7 +49,7 @@ impl DeathTable {
     }
 
     /// Every cell present once, probabilities in [0, 1].
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), InvalidTable> {
         let bands = self.bands();
         for k in 0..=6u8 {
             for b in 0..bands.len() {
@@ -59,9 +60,9 @@ impl DeathTable {
                     .filter(|c| c.mais == k && c.band == label)
                     .count();
                 if n != 1 {
-                    return Err(format!(
+                    return Err(InvalidTable(format!(
                         "death: MAIS {k}, band {label} has {n} cells, expected 1"
-                    ));
+                    )));
                 }
             }
         }
@@ -70,10 +71,10 @@ impl DeathTable {
             .iter()
             .find(|c| !(c.p.is_finite() && (0.0..=1.0).contains(&c.p)))
         {
-            return Err(format!(
+            return Err(InvalidTable(format!(
                 "death: MAIS {}, band {}: p = {} is not a probability",
                 c.mais, c.band, c.p
-            ));
+            )));
         }
         Ok(())
     }
@@ -88,13 +89,13 @@ impl DeathTable {
     }
 
     /// The table's bands must be the run's.
-    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), String> {
+    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
         if self.delta_v_bands_kph != bands.lower {
-            return Err(format!(
+            return Err(InvalidTable(format!(
                 "the death table was fitted on delta-V bands {:?} km/h, the run uses {:?} \
                  (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)",
                 self.delta_v_bands_kph, bands.lower
-            ));
+            )));
         }
         Ok(())
     }

@@ -23,11 +23,35 @@ pub use regions::OtherRegions;
 pub const EMBEDDED: &str = include_str!("../../pipelines/tables/field_calibration.toml");
 pub const EMBEDDED_PATH: &str = "pipelines/tables/field_calibration.toml";
 
+/// A cell, probability or band of a calibration table that cannot be right.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidTable(pub String);
+
 /// Errors reading, checking or writing the calibration table.
 #[derive(Debug, thiserror::Error)]
 pub enum FieldFitError {
     #[error("{path}: {message}")]
     Table { path: String, message: String },
+    #[error("{path}: {source}")]
+    Toml {
+        path: String,
+        #[source]
+        source: toml::de::Error,
+    },
+    #[error("{path}: {source}")]
+    Invalid {
+        path: String,
+        #[source]
+        source: InvalidTable,
+    },
+    /// A fitted table that fails its own checks.
+    #[error(transparent)]
+    Fit(#[from] InvalidTable),
+    #[error("occupants: {0}")]
+    Occupants(#[source] crate::table::TableError),
+    #[error("occupants: {0}")]
+    Validation(#[source] crate::stats::dose::InvalidValidation),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -167,17 +191,21 @@ impl FieldCalibration {
     }
 
     pub fn parse(text: &str, path: &str) -> Result<Self, FieldFitError> {
-        let t: FieldCalibration = toml::from_str(text).map_err(|e| FieldFitError::Table {
+        let t: FieldCalibration = toml::from_str(text).map_err(|source| FieldFitError::Toml {
             path: path.into(),
-            message: e.to_string(),
+            source,
         })?;
+        let invalid = |source| FieldFitError::Invalid {
+            path: path.into(),
+            source,
+        };
         let bad = |message| FieldFitError::Table {
             path: path.into(),
             message,
         };
-        t.death.check().map_err(bad)?;
+        t.death.check().map_err(invalid)?;
         if let Some(r) = &t.other_regions {
-            r.check().map_err(bad)?;
+            r.check().map_err(invalid)?;
             if r.delta_v_bands_kph != t.death.delta_v_bands_kph {
                 return Err(bad(format!(
                     "other_regions bands {:?} differ from the death table's {:?}",
@@ -345,9 +373,9 @@ pub fn fit(
         path: "occupants".into(),
         message,
     };
-    validation.validate().map_err(table)?;
+    validation.validate().map_err(FieldFitError::Validation)?;
     let occ =
-        crate::stats::input::Occupants::from_frame(occupants).map_err(|e| table(e.to_string()))?;
+        crate::stats::input::Occupants::from_frame(occupants).map_err(FieldFitError::Occupants)?;
     if let Some(y) = occ
         .rows
         .iter()

@@ -18,6 +18,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::InvalidTable;
 use crate::stats::dose::DoseBands;
 
 /// Fewer field rows than this in a band × belt cell: the band's value, belts pooled.
@@ -62,7 +63,7 @@ impl OtherRegions {
     }
 
     /// Every band × belt cell once, probabilities in [0, 1], level shares non-increasing.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), InvalidTable> {
         let bands = self.bands();
         for b in 0..bands.len() {
             let label = bands.label(b);
@@ -73,36 +74,36 @@ impl OtherRegions {
                     .filter(|c| c.band == label && c.belt == belt)
                     .count();
                 if n != 1 {
-                    return Err(format!(
+                    return Err(InvalidTable(format!(
                         "other_regions: band {label}, {belt} has {n} cells, expected 1"
-                    ));
+                    )));
                 }
             }
         }
         let prob = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
         if let Some(c) = self.cell.iter().find(|c| !prob(c.q)) {
-            return Err(format!(
+            return Err(InvalidTable(format!(
                 "other_regions: band {}, {}: q = {} is not a probability",
                 c.band, c.belt, c.q
-            ));
+            )));
         }
         let r = self.given_serious;
         if !r.iter().all(|&x| prob(x)) || r[1] > r[0] || r[2] > r[1] {
-            return Err(format!(
+            return Err(InvalidTable(format!(
                 "other_regions: given_serious {r:?} must be probabilities, non-increasing"
-            ));
+            )));
         }
         Ok(())
     }
 
     /// The table's bands must be the run's.
-    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), String> {
+    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
         if self.delta_v_bands_kph != bands.lower {
-            return Err(format!(
+            return Err(InvalidTable(format!(
                 "the other-regions term was fitted on delta-V bands {:?} km/h, the run uses {:?} \
                  (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)",
                 self.delta_v_bands_kph, bands.lower
-            ));
+            )));
         }
         Ok(())
     }
@@ -164,13 +165,13 @@ pub fn fit(
     pooled: &[CellShares],
     field_all: [f64; 3],
     min_rows: usize,
-) -> Result<OtherRegions, String> {
+) -> Result<OtherRegions, InvalidTable> {
     if cells.len() != bands.len() || pooled.len() != bands.len() {
-        return Err(format!(
+        return Err(InvalidTable(format!(
             "other_regions: {} band rows for {} bands",
             cells.len(),
             bands.len()
-        ));
+        )));
     }
     let q_of = |c: &CellShares| {
         let s = c.model[2];
@@ -306,6 +307,6 @@ mod tests {
         assert!(t.check().is_err());
         t.given_serious = [0.1, 0.0, 0.0];
         t.cell.pop();
-        assert!(t.check().unwrap_err().contains("has 0 cells"));
+        assert!(t.check().unwrap_err().to_string().contains("has 0 cells"));
     }
 }

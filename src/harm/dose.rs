@@ -485,23 +485,26 @@ pub fn region_fit_cells(
         Vec<regions::CellShares>,
         [f64; 3],
     ),
-    String,
+    HarmError,
 > {
     let path = std::path::Path::new("dose_response.parquet");
     let c = crate::table::Columns::new(dose, path);
-    let e = |e: crate::table::TableError| e.to_string();
-    let s_sample = c.str("sample").map_err(e)?;
-    let s_band = c.str("band").map_err(e)?;
-    let s_belt = c.str("belt").map_err(e)?;
-    let s_bag = c.str("airbag").map_err(e)?;
-    let s_veh = c.str("vehicle").map_err(e)?;
-    let s_out = c.str("outcome").map_err(e)?;
-    let model = c.f64_required("model_share").map_err(e)?;
-    let weight = c.f64_required("model_cases_weight").map_err(e)?;
-    let field = c.f64("field_share").map_err(e)?;
-    let rows = c.i64("field_rows").map_err(e)?;
+    let s_sample = c.str("sample")?;
+    let s_band = c.str("band")?;
+    let s_belt = c.str("belt")?;
+    let s_bag = c.str("airbag")?;
+    let s_veh = c.str("vehicle")?;
+    let s_out = c.str("outcome")?;
+    let model = c.f64_required("model_share")?;
+    let weight = c.f64_required("model_cases_weight")?;
+    let field = c.f64("field_share")?;
+    let rows = c.i64("field_rows")?;
     let all = ALL;
-    let find = |band: &str, belt: &str| -> Result<regions::CellShares, String> {
+    let missing = |message: String| HarmError::Input {
+        table: "dose_response.parquet".into(),
+        message,
+    };
+    let find = |band: &str, belt: &str| -> Result<regions::CellShares, HarmError> {
         let mut out = regions::CellShares {
             weight: 0.0,
             model: [0.0; 6],
@@ -537,9 +540,9 @@ pub fn region_fit_cells(
             seen[k - 1] = true;
         }
         if !seen.iter().all(|&s| s) {
-            return Err(format!(
-                "dose_response.parquet: sample {sample}, band {band}, {belt}: MAIS 1+..6+ rows missing"
-            ));
+            return Err(missing(format!(
+                "sample {sample}, band {band}, {belt}: MAIS 1+..6+ rows missing"
+            )));
         }
         Ok(out)
     };
@@ -567,7 +570,7 @@ pub fn region_fit_cells(
                     && s_out[r].as_deref() == Some(outcome.as_str())
             })
             .and_then(|r| field[r])
-            .ok_or_else(|| format!("dose_response.parquet: no field share of {outcome}"))?;
+            .ok_or_else(|| missing(format!("no field share of {outcome}")))?;
     }
     Ok((cells, pooled, field_all))
 }

@@ -145,6 +145,19 @@ pub enum InjuryError {
     #[error("{path}: {message}")]
     Table { path: String, message: String },
     #[error("{path}: {source}")]
+    Toml {
+        path: String,
+        #[source]
+        source: toml::de::Error,
+    },
+    #[error("{path}: curve set `{set}`: {source}")]
+    CurveSet {
+        path: String,
+        set: String,
+        #[source]
+        source: risk::InvalidCurveSet,
+    },
+    #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         #[source]
@@ -167,10 +180,11 @@ pub enum InjuryError {
 }
 
 impl InjuryError {
-    pub(crate) fn table(path: &str, e: impl std::fmt::Display) -> Self {
-        InjuryError::Table {
+    /// A data table that is not the TOML it should be.
+    pub(crate) fn table(path: &str, source: toml::de::Error) -> Self {
+        InjuryError::Toml {
             path: path.to_string(),
-            message: e.to_string(),
+            source,
         }
     }
     pub(crate) fn invalid(path: &str, message: impl Into<String>) -> Self {

@@ -92,8 +92,11 @@ impl super::DataTable for RiskCurveFile {
     fn parse(text: &str, path: &str) -> Result<Self, InjuryError> {
         let f: RiskCurveFile = toml::from_str(text).map_err(|e| InjuryError::table(path, e))?;
         for s in &f.set {
-            s.validate()
-                .map_err(|m| InjuryError::invalid(path, format!("curve set `{}`: {m}", s.name)))?;
+            s.validate().map_err(|source| InjuryError::CurveSet {
+                path: path.to_string(),
+                set: s.name.clone(),
+                source,
+            })?;
         }
         Ok(f)
     }
@@ -124,12 +127,19 @@ impl RiskCurveFile {
     }
 }
 
+/// Why a risk-curve set cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidCurveSet(pub String);
+
 impl CurveSet {
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), InvalidCurveSet> {
         for n in 1..=6u8 {
             let c = self.curve.iter().filter(|c| c.n == n).count();
             if c != 1 {
-                return Err(format!("needs exactly one curve for AIS {n}+, found {c}"));
+                return Err(InvalidCurveSet(format!(
+                    "needs exactly one curve for AIS {n}+, found {c}"
+                )));
             }
         }
         for c in &self.curve {
@@ -159,11 +169,11 @@ impl CurveSet {
                 }
             };
             if !ok {
-                return Err(format!(
+                return Err(InvalidCurveSet(format!(
                     "AIS {}+ curve has invalid parameters (a shifted curve needs a non-shifted base, \
                      a curve with an age term a set reference_age)",
                     c.n
-                ));
+                )));
             }
         }
         Ok(())

@@ -109,13 +109,21 @@ pub struct Fit {
 /// Fewest observations a fit accepts: six coefficients plus one for leave-one-out.
 pub const MIN_OBSERVATIONS: usize = 7;
 
+/// Why a least-squares fit has no solution.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error("needs at least {MIN_OBSERVATIONS} observations, has {0}")]
+    TooFew(usize),
+    /// The SVD's own failure (nalgebra reports it as text).
+    #[error("{0}")]
+    Svd(&'static str),
+}
+
 /// Least-squares fit of y on [1, x].
-pub fn fit_one(xs: &[[f64; 5]], ys: &[f64]) -> Result<([f64; 6], usize, f64, f64, f64), String> {
+pub fn fit_one(xs: &[[f64; 5]], ys: &[f64]) -> Result<([f64; 6], usize, f64, f64, f64), FitError> {
     let n = xs.len();
     if n < MIN_OBSERVATIONS || ys.len() != n {
-        return Err(format!(
-            "needs at least {MIN_OBSERVATIONS} observations, has {n}"
-        ));
+        return Err(FitError::TooFew(n));
     }
     // Features differ by orders of magnitude (m vs ms): scale columns for a well-posed SVD.
     let mut scale = [1.0f64; 6];
@@ -138,9 +146,9 @@ pub fn fit_one(xs: &[[f64; 5]], ys: &[f64]) -> Result<([f64; 6], usize, f64, f64
     let svd = a.clone().svd(true, true);
     let smax = svd.singular_values.max();
     let tol = smax * 1e-10 * n as f64;
-    let b = svd.solve(&y, tol).map_err(|e| e.to_string())?;
+    let b = svd.solve(&y, tol).map_err(FitError::Svd)?;
     let rank = svd.rank(tol);
-    let u = svd.u.as_ref().ok_or("SVD without U")?;
+    let u = svd.u.as_ref().ok_or(FitError::Svd("SVD without U"))?;
     let resid = &y - &a * &b;
     let mean = y.mean();
     let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
@@ -190,10 +198,10 @@ pub fn fit_all(obs: &[Observation]) -> Result<Vec<Fit>, OccupantError> {
                 continue;
             };
             let (coef, rank, r2, rmse, loo_rmse) =
-                fit_one(&xs, &ys).map_err(|m| OccupantError::Fit {
+                fit_one(&xs, &ys).map_err(|source| OccupantError::Fit {
                     config: cfg.label(),
                     target: target.as_str().into(),
-                    message: m,
+                    source,
                 })?;
             fits.push(Fit {
                 cfg,

@@ -374,7 +374,7 @@ pub fn checks_against(
                 r.chest_d_mm,
                 r.femur_kn,
             )
-            .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+            .map_err(OccupantError::CalibrationRisk)?;
         let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
         Ok(at_least_3(&h.head).max(at_least_3(&h.chest)))
     };
@@ -725,7 +725,7 @@ pub fn calibrate(
     }
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(1e-7)
-        .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+        .map_err(|e| OccupantError::CalibrationSolver(e.into()))?;
     let problem = Objective {
         knobs: &knobs,
         table,
@@ -736,7 +736,7 @@ pub fn calibrate(
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(max_iters))
         .run()
-        .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+        .map_err(|e| OccupantError::CalibrationSolver(e.into()))?;
     let best = res
         .state
         .best_param

@@ -49,11 +49,12 @@ pub enum OccupantError {
     },
     #[error("compartment pulse: {0}")]
     BadPulse(String),
-    #[error("approximating function {config} / {target}: {message}")]
+    #[error("approximating function {config} / {target}: {source}")]
     Fit {
         config: String,
         target: String,
-        message: String,
+        #[source]
+        source: approx::FitError,
     },
     #[error("no fitted approximating function for {config} / {target}")]
     MissingFit { config: String, target: String },
@@ -67,6 +68,11 @@ pub enum OccupantError {
     MissingPulse(String),
     #[error("calibration: {0}")]
     Calibration(String),
+    #[error("calibration: {0}")]
+    CalibrationRisk(#[source] crate::injury::InjuryError),
+    /// The optimiser's own failure.
+    #[error("calibration: {0}")]
+    CalibrationSolver(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("occupant response signal: {0}")]
     Signal(crate::injury::SignalError),
 }

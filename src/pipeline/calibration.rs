@@ -12,7 +12,7 @@ use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
 use super::{files, Pipeline, PipelineError};
-use crate::field_fit::{self, FieldCalibration};
+use crate::field_fit::{self, FieldCalibration, FieldFitError};
 use crate::harm::HarmTables;
 use crate::table::read_parquet;
 use crate::years::Years;
@@ -50,7 +50,6 @@ impl Physics {
     /// Vehicle sweep, occupant functions (trained as the run's occupant stage trains them) and
     /// injury stage, in memory.
     pub fn compute(p: &Pipeline, bar: &ProgressBar) -> Result<Self, PipelineError> {
-        let err = stage_err("calibrate");
         let sweep = crate::vehicle::run_sweep(&p.vehicle, &p.grid, &p.base_dir, bar)?;
         let occ = crate::occupant::run(
             &p.occupant,
@@ -60,11 +59,12 @@ impl Physics {
             &p.base_dir,
             bar,
         )
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| PipelineError::in_stage("calibrate", e))?;
         let settings = p.injury.resolved(&p.base_dir);
-        let model = crate::injury::HarmModel::load(&settings).map_err(|e| err(e.to_string()))?;
+        let model = crate::injury::HarmModel::load(&settings)
+            .map_err(|e| PipelineError::in_stage("calibrate", e))?;
         let harm_vectors = crate::injury::vectors::harm_vectors(&model, &occ.occupant_response)
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| PipelineError::in_stage("calibrate", e))?;
         Ok(Physics {
             harm_vectors,
             pulse_features: sweep.pulse_features,
@@ -89,7 +89,7 @@ pub fn occupants_of(occupants: &DataFrame, years: &Years) -> Result<DataFrame, P
         .collect();
     occupants
         .filter(&keep)
-        .map_err(|e| stage_err("calibrate")(e.to_string()))
+        .map_err(PipelineError::stage_fn("calibrate"))
 }
 
 /// The harm stage of `p` on the accident years `years` of `occupants` (one sample, no split),
@@ -142,7 +142,7 @@ pub fn harm_on(
             calibration,
         },
     )
-    .map_err(|e| stage_err("harm")(e.to_string()))
+    .map_err(PipelineError::stage_fn("harm"))
 }
 
 /// Fit every field-fitted quantity on `fit_years` of `occupants`; `raw_files` are recorded
@@ -154,14 +154,14 @@ pub fn fit(
     fit_years: &Years,
     raw_files: &[PathBuf],
 ) -> Result<FieldCalibration, PipelineError> {
-    let err = stage_err("calibrate");
     let occ = occupants_of(occupants, fit_years)?;
     let dvest = match &p.stats.dvest_bands_file {
-        Some(f) => crate::stats::fit::DvBands::load(&p.resolve(f)).map_err(&err)?,
+        Some(f) => crate::stats::fit::DvBands::load(&p.resolve(f))
+            .map_err(|e| PipelineError::in_stage("calibrate", e))?,
         None => crate::stats::fit::DvBands::embedded(),
     };
     let mut cal = field_fit::fit(&occ, fit_years, raw_files, &p.validation, &dvest)
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| PipelineError::in_stage("calibrate", e))?;
     fit_other_regions(p, &occ, fit_years, physics, &mut cal)?;
     if p.stats.unknown_delta_v == crate::stats::UnknownDeltaVUse::FieldScaled {
         // The scale depends on the term and the term's band × belt cells (a little) on the
@@ -194,12 +194,11 @@ fn fit_other_regions(
     physics: &Physics,
     cal: &mut FieldCalibration,
 ) -> Result<(), PipelineError> {
-    let err = stage_err("calibrate");
     let physics_only = harm_on(p, occ, fit_years, physics, cal, true)?;
     let bands = p.validation.bands();
     let (cells, pooled, field_all) =
         crate::harm::dose::region_fit_cells(&physics_only.dose_response, "all", &bands)
-            .map_err(&err)?;
+            .map_err(|e| PipelineError::in_stage("calibrate", e))?;
     cal.other_regions = Some(
         field_fit::regions::fit(
             &bands,
@@ -208,7 +207,7 @@ fn fit_other_regions(
             field_all,
             field_fit::regions::DEFAULT_MIN_ROWS,
         )
-        .map_err(&err)?,
+        .map_err(|e| PipelineError::in_stage("calibrate", FieldFitError::from(e)))?,
     );
     Ok(())
 }
@@ -258,8 +257,8 @@ impl ScaleProblem<'_> {
         u.scale = scale;
         cal.unknown_delta_v = Some(u);
         let h = harm_on(self.p, self.occ, self.fit_years, self.physics, &cal, false)?;
-        let v = all_occupants_mais3plus(&h.validation)
-            .map_err(|e| stage_err("calibrate")(e.to_string()))?;
+        let v =
+            all_occupants_mais3plus(&h.validation).map_err(PipelineError::stage_fn("calibrate"))?;
         self.seen.borrow_mut().push((scale, v));
         Ok(v)
     }
@@ -272,10 +271,7 @@ impl argmin::core::CostFunction for ScaleCost<'_, '_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, scale: &f64) -> Result<f64, argmin::core::Error> {
-        let (model, field) = self
-            .0
-            .shares(*scale)
-            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        let (model, field) = self.0.shares(*scale).map_err(argmin::core::Error::new)?;
         Ok(model - field)
     }
 }
@@ -319,7 +315,6 @@ fn fit_unknown_delta_v(
     cal: &FieldCalibration,
     previous: Option<&field_fit::UnknownDeltaV>,
 ) -> Result<field_fit::UnknownDeltaV, PipelineError> {
-    let err = stage_err("calibrate");
     let problem = ScaleProblem {
         p,
         occ,
@@ -365,13 +360,18 @@ fn fit_unknown_delta_v(
         let res = argmin::core::Executor::new(ScaleCost(&problem), solver)
             .configure(|s| s.max_iters(60))
             .run()
-            .map_err(|e| err(format!("fitting the unknown-delta-V scale: {e}")))?;
+            .map_err(|e| PipelineError::Solver {
+                stage: "calibrate".into(),
+                what: "fitting the unknown-delta-V scale",
+                source: e.into(),
+            })?;
         argmin::core::State::get_best_param(&res.state)
             .copied()
             .unwrap_or(1.0)
     };
     let (model, _) = problem.shares(scale)?;
-    let ev = field_fit::unknown_delta_v_evidence(occ).map_err(|e| err(e.to_string()))?;
+    let ev = field_fit::unknown_delta_v_evidence(occ)
+        .map_err(|e| PipelineError::in_stage("calibrate", e))?;
     Ok(field_fit::UnknownDeltaV {
         scale,
         field_share: field,
@@ -409,8 +409,8 @@ pub fn loyo(
     for &held in &years {
         progress.set_message(format!("{held}"));
         let fit_years = Years::new(years.iter().copied().filter(|&y| y != held).collect())
-            .map_err(|e| err(e.to_string()))?;
-        let check = Years::new(vec![held]).map_err(|e| err(e.to_string()))?;
+            .map_err(|e| PipelineError::in_stage("loyo", e))?;
+        let check = Years::new(vec![held]).map_err(|e| PipelineError::in_stage("loyo", e))?;
         let cal = fit(p, &occupants, &physics, &fit_years, &[])?;
         let h = harm_on(
             p,
@@ -420,12 +420,15 @@ pub fn loyo(
             &cal,
             false,
         )?;
-        frames.push(fold_rows(held, &fit_years, &h, &cal).map_err(|e| err(e.to_string()))?);
+        frames.push(
+            fold_rows(held, &fit_years, &h, &cal)
+                .map_err(|e| PipelineError::in_stage("loyo", e))?,
+        );
         progress.inc(1);
     }
     concat(frames, UnionArgs::default())
         .and_then(|lf| lf.collect())
-        .map_err(|e| err(e.to_string()))
+        .map_err(|e| PipelineError::in_stage("loyo", e))
 }
 
 /// One fold's rows of `loyo.parquet`.
@@ -536,7 +539,7 @@ pub const CURVE_SETS_COLUMNS: [&str; 15] = [
 pub fn chest_variants(p: &Pipeline) -> Result<Vec<(String, bool)>, PipelineError> {
     let settings = p.injury.resolved(&p.base_dir);
     let names = crate::injury::HarmModel::cti_set_names(&settings)
-        .map_err(|e| stage_err("curve_sets")(e.to_string()))?;
+        .map_err(PipelineError::stage_fn("curve_sets"))?;
     Ok(names
         .into_iter()
         .flat_map(|n| [(n.clone(), true), (n, false)])
@@ -574,10 +577,11 @@ pub fn curve_sets(
         q.injury.cti_curves = set.clone();
         q.injury.chest_age = age;
         let settings = q.injury.resolved(&q.base_dir);
-        let model = crate::injury::HarmModel::load(&settings).map_err(|e| err(e.to_string()))?;
+        let model = crate::injury::HarmModel::load(&settings)
+            .map_err(|e| PipelineError::in_stage("curve_sets", e))?;
         let physics = Physics {
             harm_vectors: crate::injury::vectors::harm_vectors(&model, &response)
-                .map_err(|e| err(e.to_string()))?,
+                .map_err(|e| PipelineError::in_stage("curve_sets", e))?,
             pulse_features: pulse_features.clone(),
         };
         let cal = fit(&q, &occupants, &physics, &fit_years, &[])?;
@@ -590,7 +594,7 @@ pub fn curve_sets(
                 &cal,
                 false,
             )?;
-            let mut r = judge(&h).map_err(|e| err(e.to_string()))?;
+            let mut r = judge(&h).map_err(|e| PipelineError::in_stage("curve_sets", e))?;
             r.cti_curves = set.clone();
             r.chest_age = age;
             r.sample = sample.into();
@@ -601,7 +605,7 @@ pub fn curve_sets(
         }
         progress.inc(1);
     }
-    curve_set_table(&rows).map_err(|e| err(e.to_string()))
+    curve_set_table(&rows).map_err(|e| PipelineError::in_stage("curve_sets", e))
 }
 
 #[derive(Debug, Default)]

@@ -38,11 +38,8 @@ pub fn even_speeds(n: usize, lo: f64, hi: f64) -> Vec<f64> {
         .collect()
 }
 
-fn stage_err(e: impl std::fmt::Display) -> PipelineError {
-    PipelineError::Stage {
-        stage: "convergence".into(),
-        message: e.to_string(),
-    }
+fn stage_err(e: impl Into<PipelineError>) -> PipelineError {
+    PipelineError::in_stage("convergence", e)
 }
 
 /// The all-occupant harm table (long, by MAIS) of `p` with `n` speeds from `lo` to `hi` in both

@@ -210,12 +210,8 @@ pub fn field_calibration(
     p: &Pipeline,
 ) -> Result<(crate::field_fit::FieldCalibration, Option<PathBuf>), PipelineError> {
     let path = p.harm.field_calibration.as_ref().map(|f| p.resolve(f));
-    let t = crate::field_fit::FieldCalibration::load_or_embedded(path.as_deref()).map_err(|e| {
-        PipelineError::Stage {
-            stage: "harm".into(),
-            message: e.to_string(),
-        }
-    })?;
+    let t = crate::field_fit::FieldCalibration::load_or_embedded(path.as_deref())
+        .map_err(PipelineError::stage_fn("harm"))?;
     let name = path
         .as_ref()
         .map_or(crate::field_fit::EMBEDDED_PATH.to_string(), |p| {
@@ -234,9 +230,18 @@ pub fn field_calibration(
             )));
         }
     }
-    t.death.check_bands(&p.validation.bands()).map_err(bad)?;
+    let invalid = |source| {
+        let e = crate::field_fit::FieldFitError::Invalid {
+            path: name.clone(),
+            source,
+        };
+        PipelineError::in_stage("harm", e)
+    };
+    t.death
+        .check_bands(&p.validation.bands())
+        .map_err(invalid)?;
     if let Some(r) = &t.other_regions {
-        r.check_bands(&p.validation.bands()).map_err(bad)?;
+        r.check_bands(&p.validation.bands()).map_err(invalid)?;
     }
     Ok((t, path))
 }
@@ -265,40 +270,24 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
     run.stage("harm", &files_in, &settings, |bar| {
         let t = inputs.read()?;
         let field_ratio = read_parquet(&ratio_file)?;
-        let mut h = crate::harm::run(&p.harm, &t.inputs(&calibration)).map_err(|e| {
-            PipelineError::Stage {
-                stage: "harm".into(),
-                message: e.to_string(),
-            }
-        })?;
+        let mut h = crate::harm::run(&p.harm, &t.inputs(&calibration))
+            .map_err(PipelineError::stage_fn("harm"))?;
         // The stats stage applied the severity scale of the crashes without a delta-V: list it
         // with the parameters the harm stage applied.
         if unknown_delta_v_scale(p, &calibration) != 1.0 {
             h.field_terms = calibration
                 .parameters(!p.harm.simulated_regions_only, true)
-                .map_err(|e| PipelineError::Stage {
-                    stage: "harm".into(),
-                    message: e.to_string(),
-                })?;
+                .map_err(PipelineError::stage_fn("harm"))?;
         }
-        let ratios =
-            crate::harm::dose::belt_ratios(&h.dose_response, &field_ratio).map_err(|e| {
-                PipelineError::Stage {
-                    stage: "harm".into(),
-                    message: e.to_string(),
-                }
-            })?;
+        let ratios = crate::harm::dose::belt_ratios(&h.dose_response, &field_ratio)
+            .map_err(PipelineError::stage_fn("harm"))?;
         bar.inc(1);
         let mut out = outputs::harm_outputs("harm", h, &p.name, &weights, "")?;
         out.push((
             files::BELT_RATIO.into(),
             Output::Table(
-                crate::harm::outputs::with_scenario(ratios, &p.name).map_err(|e| {
-                    PipelineError::Stage {
-                        stage: "harm".into(),
-                        message: e.to_string(),
-                    }
-                })?,
+                crate::harm::outputs::with_scenario(ratios, &p.name)
+                    .map_err(PipelineError::stage_fn("harm"))?,
             ),
         ));
         Ok(out)
@@ -362,10 +351,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
             empty.join(", ")
         )
     });
-    let data_years = Years::new(with_data.clone()).map_err(|e| PipelineError::Stage {
-        stage: "stats".into(),
-        message: e.to_string(),
-    })?;
+    let data_years = Years::new(with_data.clone()).map_err(PipelineError::stage_fn("stats"))?;
     let speeds = stats::speed::Speeds {
         single: p.vehicle.barrier_speeds_kph.clone(),
         headon: p.vehicle.headon_speeds_kph.clone(),
@@ -499,10 +485,7 @@ pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
         run.manifest_view("report"),
     );
     run.stage("report", &report_inputs(&dir), &settings, |_bar| {
-        let r = crate::report::build_with(&dir, &ctx).map_err(|e| PipelineError::Stage {
-            stage: "report".into(),
-            message: e.to_string(),
-        })?;
+        let r = crate::report::build_with(&dir, &ctx).map_err(PipelineError::stage_fn("report"))?;
         Ok(r.files()
             .into_iter()
             .map(|(n, b)| (n, Output::File(b)))

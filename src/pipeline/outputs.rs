@@ -18,13 +18,6 @@ pub fn harm_weights(p: &Pipeline) -> Result<(Vec<f64>, Option<PathBuf>), Pipelin
     Ok((w.weights, file))
 }
 
-fn stage_err(stage: &str, e: impl std::fmt::Display) -> PipelineError {
-    PipelineError::Stage {
-        stage: stage.to_string(),
-        message: e.to_string(),
-    }
-}
-
 /// The tables of one harm evaluation, named under `prefix` (`""` or `scenarios/<name>/`),
 /// tagged with `scenario` and with fatal equivalents in the harm-shaped tables.
 pub fn harm_outputs(
@@ -34,7 +27,7 @@ pub fn harm_outputs(
     weights: &[f64],
     prefix: &str,
 ) -> Result<Vec<(String, Output)>, PipelineError> {
-    let err = |e| stage_err(stage, e);
+    let err = |e: crate::harm::HarmError| PipelineError::in_stage(stage, e);
     let tag = |df| with_scenario(df, scenario).map_err(err);
     let fe = |df| with_fatal_equivalents(df, weights).map_err(err);
     let HarmTables {

@@ -25,10 +25,10 @@ use crate::report::scenarios::{ScenarioInfo, REF_BASELINE, REF_UNMODIFIED};
 use crate::report::sources::SCENARIOS_DIR;
 use crate::table::read_parquet;
 
-fn stage_err(stage: &str, e: impl std::fmt::Display) -> PipelineError {
+fn stage_err(stage: &str, message: String) -> PipelineError {
     PipelineError::Stage {
         stage: stage.to_string(),
-        message: e.to_string(),
+        message,
     }
 }
 
@@ -163,7 +163,8 @@ pub fn run_scenarios(
         let (calibration, cal_file) = super::field_calibration(&s)?;
         let (weights, weights_file) = super::outputs::harm_weights(&s)?;
         let tagged = |df: DataFrame| {
-            harm::outputs::with_scenario(df, &s.name).map_err(|e| stage_err(&stage, e))
+            harm::outputs::with_scenario(df, &s.name)
+                .map_err(|e| PipelineError::in_stage(&stage, e))
         };
         let mut files_in = inputs.paths();
         files_in.push(run.path(files::HARM));
@@ -175,14 +176,16 @@ pub fn run_scenarios(
         let base_case_weights = run.path(files::HARM_CASE_WEIGHTS);
         let r = run.stage(&stage, &files_in, &settings, |bar| {
             bar.set_length(3);
-            let t = inputs.read().map_err(|e| stage_err(&stage, e))?;
-            let tables =
-                harm::run(&s.harm, &t.inputs(&calibration)).map_err(|e| stage_err(&stage, e))?;
+            let t = inputs
+                .read()
+                .map_err(|e| PipelineError::in_stage(&stage, e))?;
+            let tables = harm::run(&s.harm, &t.inputs(&calibration))
+                .map_err(|e| PipelineError::in_stage(&stage, e))?;
             bar.inc(1);
             let baseline_harm = read_parquet(run_path(&base_inputs, files::HARM))?;
             let mut change = tag(
                 harm::change_table(&tables.harm, &baseline_harm)
-                    .map_err(|e| stage_err(&stage, e))?,
+                    .map_err(|e| PipelineError::in_stage(&stage, e))?,
                 REF_BASELINE,
             )?;
             if physics {
@@ -192,14 +195,16 @@ pub fn run_scenarios(
                     harm_vectors: &base_hv,
                     ..t.inputs(&calibration)
                 };
-                let reference =
-                    harm::run(&s.harm, &reference_inputs).map_err(|e| stage_err(&stage, e))?;
+                let reference = harm::run(&s.harm, &reference_inputs)
+                    .map_err(|e| PipelineError::in_stage(&stage, e))?;
                 let c = tag(
                     harm::change_table(&tables.harm, &reference.harm)
-                        .map_err(|e| stage_err(&stage, e))?,
+                        .map_err(|e| PipelineError::in_stage(&stage, e))?,
                     REF_UNMODIFIED,
                 )?;
-                change = change.vstack(&c).map_err(|e| stage_err(&stage, e))?;
+                change = change
+                    .vstack(&c)
+                    .map_err(|e| PipelineError::in_stage(&stage, e))?;
             }
             bar.inc(1);
             // A weights-only scenario: where it moves occupants, level by level.
@@ -207,7 +212,7 @@ pub fn run_scenarios(
                 let base_cw = read_parquet(&base_case_weights)?;
                 Some(
                     harm::shift_table(&base_cw, &tables.case_weights, &t.harm_vectors)
-                        .map_err(|e| stage_err(&stage, e))?,
+                        .map_err(|e| PipelineError::in_stage(&stage, e))?,
                 )
             } else {
                 None
@@ -270,7 +275,7 @@ fn tag(df: DataFrame, reference: &str) -> Result<DataFrame, PipelineError> {
     let n = df.height();
     let mut df = df;
     df.insert_column(0, Column::new("reference".into(), vec![reference; n]))
-        .map_err(|e| stage_err("scenarios", e))?;
+        .map_err(|e| PipelineError::in_stage("scenarios", e))?;
     Ok(df)
 }
 

@@ -13,6 +13,23 @@ use std::path::{Path, PathBuf};
 use crate::domain::GridLevels;
 use crate::years::Years;
 
+/// A section's own validation error, the source of [`SettingsError::Section`].
+#[derive(Debug, thiserror::Error)]
+pub enum SectionError {
+    #[error(transparent)]
+    Subset(#[from] crate::cds::CdsError),
+    #[error(transparent)]
+    Vehicle(#[from] crate::vehicle::VehicleError),
+    #[error(transparent)]
+    Harm(#[from] crate::harm::HarmError),
+    #[error(transparent)]
+    Stats(#[from] crate::stats::StatsError),
+    #[error(transparent)]
+    Verdict(#[from] crate::report::verdict::InvalidCriterion),
+    #[error(transparent)]
+    Speed(#[from] crate::vehicle::simulate::SpeedOutOfRange),
+}
+
 /// Errors loading a pipeline file.
 #[derive(Debug, thiserror::Error)]
 pub enum SettingsError {
@@ -24,9 +41,20 @@ pub enum SettingsError {
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
-    /// Settings that parse but cannot mean what they say (a section's own validation).
-    #[error("{path}: {message}")]
-    Invalid { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Toml {
+        path: PathBuf,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// Settings that parse but cannot mean what they say: a section's own validation error
+    /// (`[subset]`, `[stats]`, `[vehicle]`, `[harm]`, `[verdict]`…) is the source.
+    #[error("{path}: {source}")]
+    Section {
+        path: PathBuf,
+        #[source]
+        source: Box<SectionError>,
+    },
     #[error("{path}: base file {base}: {message}")]
     Base {
         path: PathBuf,
@@ -150,19 +178,17 @@ impl Pipeline {
     /// Check every section's settings, so a bad value is an error naming this file before any
     /// stage runs (not a stage failing late without saying which setting).
     pub fn validate(&self) -> Result<(), SettingsError> {
-        let bad = |message: String| SettingsError::Invalid {
+        let section = |source: SectionError| SettingsError::Section {
             path: self.source.clone(),
-            message,
+            source: Box::new(source),
         };
-        self.subset.validate().map_err(|e| bad(e.to_string()))?;
-        self.stats
-            .validate()
-            .map_err(|m| bad(format!("[stats] settings: {m}")))?;
+        self.subset.validate().map_err(|e| section(e.into()))?;
+        self.stats.validate().map_err(|e| section(e.into()))?;
         self.vehicle
             .validate(self.grid.n_speeds)
-            .map_err(|e| bad(e.to_string()))?;
-        self.harm.validate().map_err(|e| bad(e.to_string()))?;
-        self.verdict.validate().map_err(bad)?;
+            .map_err(|e| section(e.into()))?;
+        self.harm.validate().map_err(|e| section(e.into()))?;
+        self.verdict.validate().map_err(|e| section(e.into()))?;
         let design = &self.occupant.design;
         for (key, list) in [
             ("barrier_speeds_kph", &design.barrier_speeds_kph),
@@ -173,7 +199,7 @@ impl Pipeline {
                     &format!("[occupant.design] `{key}` has speed"),
                     v,
                 )
-                .map_err(bad)?;
+                .map_err(|e| section(e.into()))?;
             }
         }
         Ok(())
@@ -267,7 +293,10 @@ fn load_table(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table, Sett
         path: path.to_path_buf(),
         message,
     };
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| parse_err(e.to_string()))?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|source| SettingsError::Toml {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let Some(base) = table.remove("base") else {
         // A file without a base must be a whole pipeline.
         Pipeline::from_toml(&text, path)?;

@@ -14,11 +14,20 @@ use crate::report::sources::SCENARIOS_DIR;
 use crate::report::whatif::{Cases, FieldBand, Variant, WhatIfData};
 use crate::table::{read_parquet, Columns};
 
-fn stage_err(e: impl std::fmt::Display) -> PipelineError {
+fn stage_err(message: String) -> PipelineError {
     PipelineError::Stage {
         stage: "whatif".into(),
-        message: e.to_string(),
+        message,
     }
+}
+
+/// A Polars error reading `case_weights.parquet`, as an error of the stage.
+fn case_weights_err(source: polars::prelude::PolarsError) -> PipelineError {
+    let e = crate::table::TableError::Polars {
+        path: files::CASE_WEIGHTS.into(),
+        source,
+    };
+    PipelineError::in_stage("whatif", e)
 }
 
 /// Scenario folders whose harm vectors the page offers: re-simulated on the baseline's case
@@ -154,10 +163,10 @@ pub fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
             let col = cw
                 .column(k)
                 .and_then(|x| x.cast(&polars::prelude::DataType::String))
-                .map_err(|e| stage_err(format!("case_weights.parquet: {e}")))?;
+                .map_err(case_weights_err)?;
             let vals: Vec<String> = col
                 .str()
-                .map_err(|e| stage_err(format!("case_weights.parquet: {e}")))?
+                .map_err(case_weights_err)?
                 .iter()
                 .map(|v| v.unwrap_or_default().to_string())
                 .collect();

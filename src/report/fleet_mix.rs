@@ -5,12 +5,12 @@ use polars::prelude::DataFrame;
 
 use super::chart::{LineChart, Series, SeriesKind};
 use super::document::{Document, Table};
-use super::frame::{bools, count, f64s, signed_count};
+use super::frame::{bools, count, f64s, signed_count, Res};
 use super::harm_view::{self, sum_levels};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// Figure 11 and its table; returns the finding line.
-pub fn section(doc: &mut Document, fm: Result<DataFrame, String>) -> Option<String> {
+pub fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> {
     doc.h(2, "Fleet mix");
     let fm = match fm {
         Ok(df) => df,
@@ -124,7 +124,7 @@ struct Step {
     serious: f64,
 }
 
-fn read_steps(df: &DataFrame) -> Result<Vec<Step>, String> {
+fn read_steps(df: &DataFrame) -> Res<Vec<Step>> {
     let share = f64s(df, "ltv_share")?;
     let base = bools(df, "is_baseline")?;
     let rows = harm_view::read(df)?;

@@ -7,37 +7,108 @@ use polars::prelude::*;
 
 use super::document::Table;
 
-pub type Res<T> = Result<T, String>;
+/// Why a part of the report cannot be shown: the report prints it as a note in its place.
+#[derive(Debug, thiserror::Error)]
+pub enum Unavailable {
+    #[error("`{rel}` is not in {dir}")]
+    Missing {
+        rel: String,
+        dir: std::path::PathBuf,
+    },
+    #[error("`{rel}` could not be read: {source}")]
+    Unreadable {
+        rel: String,
+        #[source]
+        source: crate::table::TableError,
+    },
+    #[error("`{rel}`: {source}")]
+    Text {
+        rel: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("column `{0}` is missing")]
+    MissingColumn(String),
+    #[error("column `{column}` is not {expected} ({dtype})")]
+    WrongType {
+        column: String,
+        expected: &'static str,
+        dtype: String,
+    },
+    #[error("column `{column}`: {source}")]
+    Column {
+        column: String,
+        #[source]
+        source: PolarsError,
+    },
+    #[error("{table}: {source}")]
+    Table {
+        table: &'static str,
+        #[source]
+        source: PolarsError,
+    },
+    #[error(transparent)]
+    Occupant(#[from] crate::occupant::OccupantError),
+    #[error(transparent)]
+    Criterion(#[from] super::verdict::InvalidCriterion),
+    /// What the report found wrong in a table it could read.
+    #[error("{0}")]
+    Note(String),
+}
+
+impl From<String> for Unavailable {
+    fn from(note: String) -> Self {
+        Unavailable::Note(note)
+    }
+}
+
+impl From<&str> for Unavailable {
+    fn from(note: &str) -> Self {
+        Unavailable::Note(note.to_string())
+    }
+}
+
+pub type Res<T> = Result<T, Unavailable>;
+
+fn column<'a>(df: &'a DataFrame, c: &str) -> Res<&'a Column> {
+    df.column(c)
+        .map_err(|_| Unavailable::MissingColumn(c.to_string()))
+}
+
+fn column_err(c: &str) -> impl Fn(PolarsError) -> Unavailable + '_ {
+    move |source| Unavailable::Column {
+        column: c.to_string(),
+        source,
+    }
+}
+
+fn wrong_type(c: &str, expected: &'static str, col: &Column) -> Unavailable {
+    Unavailable::WrongType {
+        column: c.to_string(),
+        expected,
+        dtype: col.dtype().to_string(),
+    }
+}
 
 pub fn strs(df: &DataFrame, c: &str) -> Res<Vec<String>> {
-    let col = df
-        .column(c)
-        .map_err(|_| format!("column `{c}` is missing"))?;
-    let s = col
-        .cast(&DataType::String)
-        .map_err(|e| format!("column `{c}`: {e}"))?;
-    let ca = s.str().map_err(|e| format!("column `{c}`: {e}"))?;
+    let col = column(df, c)?;
+    let s = col.cast(&DataType::String).map_err(column_err(c))?;
+    let ca = s.str().map_err(column_err(c))?;
     Ok(ca.iter().map(|v| v.unwrap_or("").to_string()).collect())
 }
 
 pub fn f64s(df: &DataFrame, c: &str) -> Res<Vec<Option<f64>>> {
-    let col = df
-        .column(c)
-        .map_err(|_| format!("column `{c}` is missing"))?;
+    let col = column(df, c)?;
     let s = col
         .cast(&DataType::Float64)
-        .map_err(|_| format!("column `{c}` is not numeric ({})", col.dtype()))?;
-    let ca = s.f64().map_err(|e| format!("column `{c}`: {e}"))?;
+        .map_err(|_| wrong_type(c, "numeric", col))?;
+    let ca = s.f64().map_err(column_err(c))?;
     Ok(ca.iter().collect())
 }
 
 pub fn bools(df: &DataFrame, c: &str) -> Res<Vec<Option<bool>>> {
-    let col = df
-        .column(c)
-        .map_err(|_| format!("column `{c}` is missing"))?;
-    let ca = col
-        .bool()
-        .map_err(|_| format!("column `{c}` is not boolean ({})", col.dtype()))?;
+    let col = column(df, c)?;
+    let ca = col.bool().map_err(|_| wrong_type(c, "boolean", col))?;
     Ok(ca.iter().collect())
 }
 

@@ -34,6 +34,24 @@ pub enum ReportError {
     MissingDir(PathBuf),
     #[error(transparent)]
     Table(#[from] TableError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    Json {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{path}: schema {schema} version {version}, this fsm reads {schema_now} version {version_now}", schema_now = summary::SCHEMA, version_now = summary::SCHEMA_VERSION)]
+    Schema {
+        path: PathBuf,
+        schema: String,
+        version: u32,
+    },
 }
 
 /// What the report is about, beyond the tables of its folder.

@@ -4,7 +4,7 @@
 //! generically), so the report does not break when a stage adds a column.
 
 use super::document::{Block, Document, RowFlag, Table};
-use super::frame::{bools, count, f64s, number, render, strs, yes_no};
+use super::frame::{bools, count, f64s, number, render, strs, yes_no, Res};
 use super::sources::Sources;
 use crate::pipeline::files;
 
@@ -57,7 +57,7 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
     }
     match src
         .table(files::APPROX_FITS)
-        .and_then(|df| crate::occupant::approx::quality_table(&df).map_err(|e| e.to_string()))
+        .and_then(|df| Ok(crate::occupant::approx::quality_table(&df)?))
     {
         Ok(rows) => {
             let mut t = Table::new(
@@ -120,7 +120,7 @@ fn short_parameters(p: &str) -> String {
 }
 
 /// The fitted PDFs, the columns a reader compares (the file has them all).
-fn pdf_table(df: &polars::prelude::DataFrame) -> Result<Table, String> {
+fn pdf_table(df: &polars::prelude::DataFrame) -> Res<Table> {
     let s = |c: &str| strs(df, c);
     let f = |c: &str| f64s(df, c);
     let (var, group, family, params) =
@@ -230,7 +230,7 @@ pub fn ledger(doc: &mut Document, src: &Sources) {
 
 /// The ledger summed: rows by table and year (read = kept + excluded + quarantined), and the
 /// exclusions, quarantines and values set unknown by rule over all years.
-fn ledger_tables(df: &polars::prelude::DataFrame) -> Result<(Table, Table), String> {
+fn ledger_tables(df: &polars::prelude::DataFrame) -> Res<(Table, Table)> {
     let (table, file, outcome, rule) = (
         strs(df, "table")?,
         strs(df, "file")?,

@@ -4,6 +4,8 @@
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
 
+use super::frame::{Res, Unavailable};
+
 pub struct Sources {
     pub dir: PathBuf,
 }
@@ -16,17 +18,26 @@ impl Sources {
     }
 
     /// A Parquet table relative to the folder, or why it is not available.
-    pub fn table(&self, rel: &str) -> Result<DataFrame, String> {
+    pub fn table(&self, rel: &str) -> Res<DataFrame> {
         let path = self.dir.join(rel);
         if !path.exists() {
-            return Err(format!("`{rel}` is not in {}", self.dir.display()));
+            return Err(Unavailable::Missing {
+                rel: rel.to_string(),
+                dir: self.dir.clone(),
+            });
         }
-        crate::table::read_parquet(&path).map_err(|e| format!("`{rel}` could not be read: {e}"))
+        crate::table::read_parquet(&path).map_err(|source| Unavailable::Unreadable {
+            rel: rel.to_string(),
+            source,
+        })
     }
 
-    pub fn text(&self, rel: &str) -> Result<String, String> {
+    pub fn text(&self, rel: &str) -> Res<String> {
         let path = self.dir.join(rel);
-        std::fs::read_to_string(&path).map_err(|e| format!("`{rel}`: {e}"))
+        std::fs::read_to_string(&path).map_err(|source| Unavailable::Text {
+            rel: rel.to_string(),
+            source,
+        })
     }
 
     /// SVG files directly in the folder, sorted by name.

@@ -235,16 +235,22 @@ pub fn build(
 }
 
 /// Read a `summary.json`.
-pub fn read(path: &std::path::Path) -> Result<Summary, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let s: Summary = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read(path: &std::path::Path) -> Result<Summary, super::ReportError> {
+    use super::ReportError;
+    let text = std::fs::read_to_string(path).map_err(|source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let s: Summary = serde_json::from_str(&text).map_err(|source| ReportError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
     if s.schema != SCHEMA || s.schema_version != SCHEMA_VERSION {
-        return Err(format!(
-            "{}: schema {} version {}, this fsm reads {SCHEMA} version {SCHEMA_VERSION}",
-            path.display(),
-            s.schema,
-            s.schema_version
-        ));
+        return Err(ReportError::Schema {
+            path: path.to_path_buf(),
+            schema: s.schema,
+            version: s.schema_version,
+        });
     }
     Ok(s)
 }

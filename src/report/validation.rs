@@ -5,7 +5,7 @@ use polars::prelude::DataFrame;
 
 use super::chart::{BarChart, BarGroup};
 use super::document::{inside_text, Document, RowFlag, Table};
-use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res};
+use super::frame::{bools, count, f64s, opt_pct, pct, strs, Res, Unavailable};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// One row of the validation table, as the report reads it.
@@ -78,7 +78,10 @@ pub fn sample_all(df: DataFrame) -> Res<DataFrame> {
     df.lazy()
         .filter(col("sample").eq(lit("all")))
         .collect()
-        .map_err(|e| format!("validation.parquet: {e}"))
+        .map_err(|source| Unavailable::Table {
+            table: "validation.parquet",
+            source,
+        })
 }
 
 pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {

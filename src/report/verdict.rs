@@ -211,11 +211,16 @@ fn default_criteria() -> Vec<Criterion> {
     ]
 }
 
+/// A `[[verdict.criteria]]` entry that cannot be judged as written.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidCriterion(pub String);
+
 /// A validation group: mode, vehicle, partner (`all` for a marginalised column).
 type Group = (String, String, String);
 
 /// Parse a group spec (see [`Criterion::groups`]); `None` for `*`.
-fn parse_group(spec: &str) -> Result<Option<Group>, String> {
+fn parse_group(spec: &str) -> Result<Option<Group>, InvalidCriterion> {
     let spec = spec.trim();
     if spec == "*" {
         return Ok(None);
@@ -235,10 +240,10 @@ fn parse_group(spec: &str) -> Result<Option<Group>, String> {
                 vehicles = 2;
             }
             _ => {
-                return Err(format!(
+                return Err(InvalidCriterion(format!(
                 "group `{spec}`: expected `all`, a mode (single, headon), a vehicle (car, ltv), \
                      `<mode> <vehicle>`, `headon <vehicle> <partner>` or `*`"
-            ))
+            )))
             }
         }
     }
@@ -246,7 +251,7 @@ fn parse_group(spec: &str) -> Result<Option<Group>, String> {
 }
 
 /// A validation level: MAIS k exactly, or MAIS ≥ k; `None` for `*` (every exact level).
-fn parse_level(spec: &str) -> Result<Option<(i32, bool)>, String> {
+fn parse_level(spec: &str) -> Result<Option<(i32, bool)>, InvalidCriterion> {
     let s = spec.trim();
     if s == "*" {
         return Ok(None);
@@ -257,9 +262,9 @@ fn parse_level(spec: &str) -> Result<Option<(i32, bool)>, String> {
     };
     match num.parse::<i32>() {
         Ok(k) if (0..=6).contains(&k) => Ok(Some((k, at_least))),
-        _ => Err(format!(
+        _ => Err(InvalidCriterion(format!(
             "level `{spec}`: expected k or k+ with k in 0..6, or `*`"
-        )),
+        ))),
     }
 }
 
@@ -275,11 +280,15 @@ const OUTCOMES: [&str; 7] = [
 
 impl VerdictSettings {
     /// Names unique, specs that parse, shares in [0, 1]: checked when the pipeline loads.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidCriterion> {
         for (i, c) in self.criteria.iter().enumerate() {
-            let at = |m: String| format!("[[verdict.criteria]] `{}`: {m}", c.name);
+            let at =
+                |m: String| InvalidCriterion(format!("[[verdict.criteria]] `{}`: {m}", c.name));
             if c.name.trim().is_empty() {
-                return Err(format!("[[verdict.criteria]] number {} has no name", i + 1));
+                return Err(InvalidCriterion(format!(
+                    "[[verdict.criteria]] number {} has no name",
+                    i + 1
+                )));
             }
             if self.criteria[..i].iter().any(|o| o.name == c.name) {
                 return Err(at("the name is used twice".into()));
@@ -301,10 +310,10 @@ impl VerdictSettings {
                         ));
                     }
                     for g in &c.groups {
-                        parse_group(g).map_err(at)?;
+                        parse_group(g).map_err(|e| at(e.0))?;
                     }
                     for l in &c.levels {
-                        parse_level(l).map_err(at)?;
+                        parse_level(l).map_err(|e| at(e.0))?;
                     }
                 }
                 CriterionTable::DoseResponse => {
@@ -420,7 +429,7 @@ pub fn evaluate(settings: &VerdictSettings, src: &Sources) -> Vec<Verdict> {
 }
 
 /// Judge one criterion on its table (or the reason it is not available).
-pub fn judge(c: &Criterion, table: Result<DataFrame, String>) -> Verdict {
+pub fn judge(c: &Criterion, table: Res<DataFrame>) -> Verdict {
     let result = table.and_then(|df| match c.table {
         CriterionTable::Validation => validation_comparisons(c, &df),
         CriterionTable::DoseResponse => dose_comparisons(c, &df),
@@ -443,7 +452,7 @@ pub fn judge(c: &Criterion, table: Result<DataFrame, String>) -> Verdict {
         outside: Vec::new(),
     };
     match result {
-        Err(e) => v.note = Some(e),
+        Err(e) => v.note = Some(e.to_string()),
         Ok(comps) if comps.is_empty() => {
             v.note = Some(format!(
                 "{} has no comparison this criterion selects",
@@ -690,7 +699,7 @@ mod tests {
         assert!(VerdictSettings::default().validate().is_ok());
         let mut s = VerdictSettings::default();
         s.criteria[1].name = s.criteria[0].name.clone();
-        assert!(s.validate().unwrap_err().contains("used twice"));
+        assert!(s.validate().unwrap_err().0.contains("used twice"));
     }
 
     fn validation_table(model: [f64; 2]) -> DataFrame {
@@ -735,7 +744,12 @@ mod tests {
             Status::Pass
         );
         // a missing table: unavailable, which a required criterion counts as failing
-        let v = judge(c, Err("`validation.parquet` is not in out".into()));
+        let v = judge(
+            c,
+            Err(crate::report::frame::Unavailable::Note(
+                "`validation.parquet` is not in out".into(),
+            )),
+        );
         assert_eq!(v.status, Status::Unavailable);
         assert!(v.fails_check());
         // nothing selected is unavailable, not a pass

@@ -142,7 +142,7 @@ impl FitCache {
     fn get_or_fit(
         &mut self,
         group: String,
-        fit: impl FnOnce(String) -> Result<GroupFit, String>,
+        fit: impl FnOnce(String) -> Result<GroupFit, super::fit::GroupFitError>,
     ) -> Result<&GroupFit, StatsError> {
         if !self.fits.contains_key(&group) {
             let g = fit(group.clone()).map_err(StatsError::Fit)?;
@@ -195,10 +195,11 @@ pub fn speed_factor(
             scale: unknown_scale,
         };
         let bins = bins_around(&config.iter().map(|d| d.delta_v_kph).collect::<Vec<_>>()).map_err(
-            |e| {
-                StatsError::Fit(format!(
-                    "crash mode={mode} vehicle={vehicle} partner={partner}: {e}"
-                ))
+            |source| StatsError::Bins {
+                mode: mode.to_string(),
+                vehicle: vehicle.to_string(),
+                partner: partner.to_string(),
+                source,
             },
         )?;
         let probs = mix.bins(&bins, s.quadrature_check)?;

@@ -45,20 +45,29 @@ impl Default for ValidationSettings {
     }
 }
 
+/// A `[validation]` setting that cannot mean what it says.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidValidation(pub String);
+
 impl ValidationSettings {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidValidation> {
         let b = &self.delta_v_bands_kph;
         if b.first() != Some(&0.0) {
-            return Err("validation.delta_v_bands_kph must start at 0".into());
+            return Err(InvalidValidation(
+                "validation.delta_v_bands_kph must start at 0".into(),
+            ));
         }
         if b.windows(2).any(|w| w[1] <= w[0]) || b.iter().any(|x| !x.is_finite()) {
-            return Err("validation.delta_v_bands_kph must be finite and increasing".into());
+            return Err(InvalidValidation(
+                "validation.delta_v_bands_kph must be finite and increasing".into(),
+            ));
         }
         if let (Some(f), Some(c)) = (&self.fit_years, &self.check_years) {
             if let Some(y) = f.as_slice().iter().find(|y| c.as_slice().contains(y)) {
-                return Err(format!(
+                return Err(InvalidValidation(format!(
                     "validation: {y} is both a fit year ({f}) and a check year ({c})"
-                ));
+                )));
             }
         }
         Ok(())
@@ -557,6 +566,6 @@ mod tests {
             check_years: Some("2009-2011".parse().unwrap()),
             ..Default::default()
         };
-        assert!(bad.validate().unwrap_err().contains("2009"));
+        assert!(bad.validate().unwrap_err().to_string().contains("2009"));
     }
 }

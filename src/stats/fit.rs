@@ -10,6 +10,7 @@ use super::gof::{binned_chi_square, ChiSquare};
 use super::input::Occ;
 use super::mle::{self, Fit, MleError, Obs, Sample, Value};
 use super::quadrature::{checked_bin, QuadratureError, Tolerance};
+use super::DataTableError;
 
 const EMBEDDED_BANDS: &str = include_str!("../../pipelines/tables/dvest_bands.toml");
 
@@ -36,13 +37,20 @@ impl DvBands {
             .expect("embedded dvest_bands.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<DvBands, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<DvBands, DataTableError> {
+        let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<DvBands, String> {
-        let mut t: DvBands = toml::from_str(text).map_err(|e| format!("{path}: {e}"))?;
+    pub fn parse(text: &str, path: &str) -> Result<DvBands, DataTableError> {
+        let invalid = |message: String| DataTableError::Invalid {
+            path: path.to_string(),
+            message,
+        };
+        let mut t: DvBands = toml::from_str(text).map_err(|source| DataTableError::Toml {
+            path: path.to_string(),
+            source,
+        })?;
         t.band.sort_by_key(|b| b.code);
         let contiguous = t.band.windows(2).all(|w| w[0].hi_kph == w[1].lo_kph);
         if t.band.is_empty()
@@ -51,8 +59,9 @@ impl DvBands {
                 .iter()
                 .any(|b| !(b.lo_kph >= 0.0 && b.hi_kph > b.lo_kph))
         {
-            return Err(format!(
-                "{path}: bands must be non-empty, contiguous in code order, with 0 ≤ lo_kph < hi_kph"
+            return Err(invalid(
+                "bands must be non-empty, contiguous in code order, with 0 ≤ lo_kph < hi_kph"
+                    .into(),
             ));
         }
         Ok(t)
@@ -187,6 +196,25 @@ impl GroupFit {
     }
 }
 
+/// Why a group's distribution could not be fitted.
+#[derive(Debug, thiserror::Error)]
+pub enum GroupFitError {
+    #[error("observation {value:?} falls in no goodness-of-fit bin of {edges:?}")]
+    NoBin { value: Value, edges: Vec<f64> },
+    #[error("group `{0}`: no family could be fitted")]
+    NoFamily(String),
+    #[error("delta-V group `{group}`: {source}")]
+    Mle {
+        group: String,
+        #[source]
+        source: MleError,
+    },
+    #[error("stature group `{0}`: fewer than 2 rows with a known stature")]
+    TooFewStatures(String),
+    #[error("stature group `{group}`: `{model}` is not a stature model")]
+    NotStature { group: String, model: &'static str },
+}
+
 /// Attach statistics to fits and choose the lowest AIC.
 pub fn choose(
     group: String,
@@ -196,7 +224,7 @@ pub fn choose(
     gof_edges: Vec<f64>,
     rows: usize,
     unknown_share: f64,
-) -> Result<GroupFit, String> {
+) -> Result<GroupFit, GroupFitError> {
     let mut out = Vec::with_capacity(fits.len());
     for fit in fits {
         let ks = super::gof::weighted_ks(&sample, &fit.dist);
@@ -208,7 +236,7 @@ pub fn choose(
         .enumerate()
         .min_by(|a, b| a.1.fit.aic.total_cmp(&b.1.fit.aic))
         .map(|(i, _)| i)
-        .ok_or_else(|| format!("group `{group}`: no family could be fitted"))?;
+        .ok_or_else(|| GroupFitError::NoFamily(group.clone()))?;
     Ok(GroupFit {
         group,
         variable,
@@ -229,7 +257,7 @@ pub fn fit_delta_v(
     bands: &DvBands,
     families: &[Family],
     missing: DeltaVMissing,
-) -> Result<GroupFit, String> {
+) -> Result<GroupFit, GroupFitError> {
     let sample = delta_v_sample(rows, bands, missing);
     let total: f64 = rows.iter().map(|o| o.weight).sum();
     let with_value: f64 = rows
@@ -246,7 +274,10 @@ pub fn fit_delta_v(
         .iter()
         .map(|&f| mle::fit(f, &sample))
         .collect::<Result<Vec<_>, MleError>>()
-        .map_err(|e| format!("delta-V group `{group}`: {e}"))?;
+        .map_err(|source| GroupFitError::Mle {
+            group: group.clone(),
+            source,
+        })?;
     choose(
         group,
         "delta_v_kph",

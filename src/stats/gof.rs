@@ -48,7 +48,7 @@ pub fn binned_chi_square(
     d: &Dist,
     edges: &[f64],
     n_params: usize,
-) -> Result<ChiSquare, String> {
+) -> Result<ChiSquare, super::fit::GroupFitError> {
     let k = edges.len().saturating_sub(1);
     let mut obs = vec![0.0; k];
     for o in &s.obs {
@@ -62,10 +62,10 @@ pub fn binned_chi_square(
         match bin {
             Some(i) => obs[i] += o.weight,
             None => {
-                return Err(format!(
-                    "observation {:?} falls in no goodness-of-fit bin of {edges:?}",
-                    o.value
-                ))
+                return Err(super::fit::GroupFitError::NoBin {
+                    value: o.value,
+                    edges: edges.to_vec(),
+                })
             }
         }
     }

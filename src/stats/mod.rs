@@ -52,11 +52,46 @@ pub mod files {
     pub use super::speed::PULSE_FEATURES;
 }
 
+/// Errors reading one of the stage's data tables (speed bands, stand-in, corrections).
+#[derive(Debug, thiserror::Error)]
+pub enum DataTableError {
+    #[error("{path}: {source}")]
+    Read {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    Toml {
+        path: String,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// The stand-in's impact speeds, its own or the vehicle stage's, do not fit the grid.
+    #[error("{0}")]
+    Standin(String),
+    /// A table that parses but cannot mean what it says.
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+}
+
+impl DataTableError {
+    /// The text of the file at `path`.
+    pub(crate) fn read(path: &std::path::Path) -> Result<String, DataTableError> {
+        std::fs::read_to_string(path).map_err(|source| DataTableError::Read {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
 /// Errors of the statistics stage.
 #[derive(Debug, thiserror::Error)]
 pub enum StatsError {
     #[error("[stats] settings: {0}")]
     Settings(String),
+    #[error("[stats] settings: {0}")]
+    Validation(#[from] dose::InvalidValidation),
     #[error(transparent)]
     Table(#[from] TableError),
     #[error("statistics tables: {0}")]
@@ -64,13 +99,23 @@ pub enum StatsError {
     #[error(transparent)]
     Empty(#[from] cpt::EmptyFactor),
     #[error("fit: {0}")]
-    Fit(String),
+    Fit(#[from] fit::GroupFitError),
+    #[error("fit: crash mode={mode} vehicle={vehicle} partner={partner}: {source}")]
+    Bins {
+        mode: String,
+        vehicle: String,
+        partner: String,
+        #[source]
+        source: speed::SameDeltaV,
+    },
     #[error("quadrature: {0}")]
     Quadrature(#[from] quadrature::QuadratureError),
     #[error("case weights: {0}")]
     Weights(String),
     #[error("data table: {0}")]
-    DataTable(String),
+    DataTable(#[from] DataTableError),
+    #[error("data table: {0}")]
+    Dummy(#[from] crate::dummy::DummyError),
     #[error(transparent)]
     Chart(#[from] ChartError),
     #[error("occupants.parquet has no rows")]
@@ -119,19 +164,19 @@ struct Tables {
 
 fn load_tables(s: &StatsSettings) -> Result<Tables, StatsError> {
     let bands = match &s.dvest_bands_file {
-        Some(p) => DvBands::load(p).map_err(StatsError::DataTable)?,
+        Some(p) => DvBands::load(p)?,
         None => DvBands::embedded(),
     };
     let standin = match &s.standin_file {
-        Some(p) => speed::Standin::load(p).map_err(StatsError::DataTable)?,
+        Some(p) => speed::Standin::load(p)?,
         None => speed::Standin::embedded(),
     };
     let dummies = match &s.dummies_file {
-        Some(p) => DummyTable::load(p).map_err(|e| StatsError::DataTable(e.to_string()))?,
+        Some(p) => DummyTable::load(p)?,
         None => DummyTable::embedded(),
     };
     let corrections = match &s.corrections_file {
-        Some(p) => speed::Corrections::load(p).map_err(StatsError::DataTable)?,
+        Some(p) => speed::Corrections::load(p)?,
         None => speed::Corrections::embedded(),
     };
     Ok(Tables {
@@ -202,7 +247,7 @@ fn estimate(
     let mut tables: Vec<&FactorTable> = discrete.iter().collect();
     tables.insert(2, &speed.table);
     tables.insert(4, &size.table);
-    let w = weights::case_weights(&cases, &tables, dvs).map_err(StatsError::Weights)?;
+    let w = weights::case_weights(&cases, &tables, dvs)?;
     let n_years = sample.years.len();
     let annual = occ.total_weight() / n_years as f64;
     let field = field::field_rows(sample, occ, grid, settings.confidence);
@@ -243,16 +288,15 @@ pub fn run(
     inputs: &StatsInputs,
     progress: &ProgressBar,
 ) -> Result<StatsTables, StatsError> {
-    settings.validate().map_err(StatsError::Settings)?;
-    inputs.validation.validate().map_err(StatsError::Settings)?;
+    settings.validate()?;
+    inputs.validation.validate()?;
     if inputs.years.is_empty() {
         return Err(StatsError::Settings("no accident years".into()));
     }
     let t = load_tables(settings)?;
     let factor = t
         .corrections
-        .factor(&settings.delta_v_correction, settings.severity)
-        .map_err(StatsError::Settings)?;
+        .factor(&settings.delta_v_correction, settings.severity)?;
     let occ = Occupants::from_frame(inputs.occupants)?;
     if occ.rows.is_empty() {
         return Err(StatsError::NoRows);
@@ -272,8 +316,7 @@ pub fn run(
         }
         (DeltaVSource::Momentum | DeltaVSource::Auto, _) => (
             t.standin
-                .delta_vs(grid, settings.severity, inputs.impact_speeds)
-                .map_err(StatsError::DataTable)?,
+                .delta_vs(grid, settings.severity, inputs.impact_speeds)?,
             "momentum_standin",
         ),
     };

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use super::family::Family;
 use super::input::Occ;
+use super::StatsError;
 use crate::domain::{Case, Label};
 
 /// A case variable a factor may be conditioned on.
@@ -174,32 +175,32 @@ impl Conditioning {
         }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StatsError> {
         for f in Factor::ALL {
             let vars = self.of(f);
             for (i, v) in vars.iter().enumerate() {
                 if v.rank() >= f.rank() {
-                    return Err(format!(
+                    return Err(StatsError::Settings(format!(
                         "stats.conditioning.{}: `{}` is drawn at or after `{}` in the chain of eq. (3), so it cannot condition it",
                         f.as_str(),
                         v.as_str(),
                         f.as_str()
-                    ));
+                    )));
                 }
                 if matches!(f, Factor::Speed | Factor::Size) && matches!(v, Var::Belt | Var::Airbag)
                 {
-                    return Err(format!(
+                    return Err(StatsError::Settings(format!(
                         "stats.conditioning.{}: `{}` cannot condition a fitted PDF",
                         f.as_str(),
                         v.as_str()
-                    ));
+                    )));
                 }
                 if vars[..i].contains(v) {
-                    return Err(format!(
+                    return Err(StatsError::Settings(format!(
                         "stats.conditioning.{}: `{}` is listed twice",
                         f.as_str(),
                         v.as_str()
-                    ));
+                    )));
                 }
             }
         }
@@ -328,7 +329,7 @@ impl Default for StatsSettings {
 }
 
 impl StatsSettings {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StatsError> {
         self.conditioning.validate()?;
         if self.delta_v_families.is_empty()
             || self
@@ -336,7 +337,9 @@ impl StatsSettings {
                 .iter()
                 .any(|f| !matches!(f, Family::Lognormal | Family::Weibull | Family::Gamma))
         {
-            return Err("stats.delta_v_families: one or more of lognormal, weibull, gamma".into());
+            return Err(StatsError::Settings(
+                "stats.delta_v_families: one or more of lognormal, weibull, gamma".into(),
+            ));
         }
         if self.stature_families.is_empty()
             || self.stature_families.iter().any(|f| {
@@ -346,28 +349,36 @@ impl StatsSettings {
                 )
             })
         {
-            return Err(
+            return Err(StatsError::Settings(
                 "stats.stature_families: one or more of normal, sex_mixture, normal_mixture".into(),
-            );
+            ));
         }
         if !(self.confidence > 0.0 && self.confidence < 1.0) {
-            return Err(format!(
+            return Err(StatsError::Settings(format!(
                 "stats.confidence = {} is not in (0, 1)",
                 self.confidence
-            ));
+            )));
         }
         let [lo, hi] = self.stature_range_cm;
         if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
-            return Err("stats.stature_range_cm must be [low, high] with low < high".into());
+            return Err(StatsError::Settings(
+                "stats.stature_range_cm must be [low, high] with low < high".into(),
+            ));
         }
         if self.min_cell_rows == 0 || self.min_fit_rows < 3 {
-            return Err("stats.min_cell_rows must be ≥ 1 and stats.min_fit_rows ≥ 3".into());
+            return Err(StatsError::Settings(
+                "stats.min_cell_rows must be ≥ 1 and stats.min_fit_rows ≥ 3".into(),
+            ));
         }
         if !(self.histogram_bin_kph > 0.0 && self.histogram_bin_cm > 0.0) {
-            return Err("stats.histogram_bin_kph and histogram_bin_cm must be positive".into());
+            return Err(StatsError::Settings(
+                "stats.histogram_bin_kph and histogram_bin_cm must be positive".into(),
+            ));
         }
         if self.quadrature_check.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-            return Err("stats.quadrature_check must be positive".into());
+            return Err(StatsError::Settings(
+                "stats.quadrature_check must be positive".into(),
+            ));
         }
         Ok(())
     }
@@ -386,7 +397,7 @@ mod tests {
         };
         assert!(c.validate().is_ok());
         c.seat = vec![Var::Belt];
-        let e = c.validate().unwrap_err();
+        let e = c.validate().unwrap_err().to_string();
         assert!(
             e.contains("stats.conditioning.seat") && e.contains("`belt`"),
             "{e}"
@@ -395,7 +406,7 @@ mod tests {
             airbag: vec![Var::Seat, Var::Seat],
             ..Default::default()
         };
-        assert!(c.validate().unwrap_err().contains("twice"));
+        assert!(c.validate().unwrap_err().to_string().contains("twice"));
         let s: StatsSettings =
             toml::from_str("[conditioning]\nbelt = [\"seat\", \"vehicle\"]\n").unwrap();
         assert_eq!(s.conditioning.belt, vec![Var::Seat, Var::Vehicle]);

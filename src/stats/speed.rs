@@ -13,6 +13,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::settings::Severity;
+use super::{DataTableError, StatsError};
 use crate::domain::{CrashKey, GridLevels, Mode, Partner, VehicleClass};
 use crate::table::{Columns, TableError};
 
@@ -65,24 +66,29 @@ impl Standin {
             .expect("embedded delta_v_standin.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<Standin, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Standin, DataTableError> {
+        let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Standin, String> {
-        let t: Standin = toml::from_str(text).map_err(|e| format!("{path}: {e}"))?;
+    pub fn parse(text: &str, path: &str) -> Result<Standin, DataTableError> {
+        let invalid = |message: String| DataTableError::Invalid {
+            path: path.to_string(),
+            message,
+        };
+        let t: Standin = toml::from_str(text).map_err(|source| DataTableError::Toml {
+            path: path.to_string(),
+            source,
+        })?;
         let ok_e = |e: f64| (0.0..=1.0).contains(&e);
         if !(ok_e(t.restitution_barrier) && ok_e(t.restitution_headon)) {
-            return Err(format!(
-                "{path}: restitution coefficients must be in [0, 1]"
-            ));
+            return Err(invalid("restitution coefficients must be in [0, 1]".into()));
         }
         if !(t.mass_kg.car > 0.0 && t.mass_kg.ltv > 0.0) {
-            return Err(format!("{path}: masses must be positive"));
+            return Err(invalid("masses must be positive".into()));
         }
         if let Some(sp) = &t.impact_speed_kph {
-            check_speeds(sp).map_err(|m| format!("{path}: {m}"))?;
+            check_speeds(sp).map_err(|m| invalid(m.into()))?;
         }
         Ok(t)
     }
@@ -102,19 +108,19 @@ impl Standin {
         grid: &GridLevels,
         severity: Severity,
         speeds: &Speeds,
-    ) -> Result<Vec<SubjectDv>, String> {
+    ) -> Result<Vec<SubjectDv>, DataTableError> {
         let speeds = self.impact_speed_kph.as_ref().unwrap_or(speeds);
-        check_speeds(speeds)?;
+        check_speeds(speeds).map_err(|m| DataTableError::Standin(m.into()))?;
         for (m, v) in [
             (Mode::Single, &speeds.single),
             (Mode::HeadOn, &speeds.headon),
         ] {
             if grid.modes.contains(&m) && v.len() != grid.n_speeds {
-                return Err(format!(
+                return Err(DataTableError::Standin(format!(
                     "delta-V stand-in: impact_speed_kph.{m} has {} speeds, the grid has {}",
                     v.len(),
                     grid.n_speeds
-                ));
+                )));
             }
         }
         let rebound = |e: f64| match severity {
@@ -149,10 +155,19 @@ impl Standin {
     }
 }
 
-fn check_speeds(sp: &Speeds) -> Result<(), String> {
-    for (m, v) in [("single", &sp.single), ("headon", &sp.headon)] {
+fn check_speeds(sp: &Speeds) -> Result<(), &'static str> {
+    for (v, message) in [
+        (
+            &sp.single,
+            "impact_speed_kph.single must be positive speeds",
+        ),
+        (
+            &sp.headon,
+            "impact_speed_kph.headon must be positive speeds",
+        ),
+    ] {
         if v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(format!("impact_speed_kph.{m} must be positive speeds"));
+            return Err(message);
         }
     }
     Ok(())
@@ -195,42 +210,49 @@ impl Corrections {
         .expect("embedded delta_v_corrections.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<Corrections, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Corrections, DataTableError> {
+        let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Corrections, String> {
-        let t: Corrections = toml::from_str(text).map_err(|e| format!("{path}: {e}"))?;
+    pub fn parse(text: &str, path: &str) -> Result<Corrections, DataTableError> {
+        let invalid = |message: String| DataTableError::Invalid {
+            path: path.to_string(),
+            message,
+        };
+        let t: Corrections = toml::from_str(text).map_err(|source| DataTableError::Toml {
+            path: path.to_string(),
+            source,
+        })?;
         for (i, c) in t.correction.iter().enumerate() {
             if !(c.factor.is_finite() && c.factor > 0.0) {
-                return Err(format!(
-                    "{path}: correction `{}`: factor {} must be positive",
+                return Err(invalid(format!(
+                    "correction `{}`: factor {} must be positive",
                     c.name, c.factor
-                ));
+                )));
             }
             if t.correction[..i].iter().any(|d| d.name == c.name) {
-                return Err(format!("{path}: correction `{}` is listed twice", c.name));
+                return Err(invalid(format!("correction `{}` is listed twice", c.name)));
             }
         }
         Ok(t)
     }
 
     /// The factor of the named correction, checked against the severity it is applied to.
-    pub fn factor(&self, name: &str, severity: Severity) -> Result<f64, String> {
+    pub fn factor(&self, name: &str, severity: Severity) -> Result<f64, StatsError> {
         let c = self
             .correction
             .iter()
             .find(|c| c.name == name)
             .ok_or_else(|| {
-                format!(
+                StatsError::Settings(format!(
                     "stats.delta_v_correction = `{name}` is not in the correction table (known: {})",
                     self.correction
                         .iter()
                         .map(|c| c.name.as_str())
                         .collect::<Vec<_>>()
                         .join(", ")
-                )
+                ))
             })?;
         let fits = matches!(
             (c.applies_to, severity),
@@ -239,11 +261,11 @@ impl Corrections {
                 | (AppliesTo::WithRebound, Severity::WithRebound)
         );
         if !fits {
-            return Err(format!(
+            return Err(StatsError::Settings(format!(
                 "stats.delta_v_correction = `{name}` corrects the {:?} velocity change, but stats.severity is `{}`",
                 c.applies_to,
                 severity.as_str()
-            ));
+            )));
         }
         Ok(c.factor)
     }
@@ -326,9 +348,14 @@ pub fn from_pulse_features(
         .collect()
 }
 
+/// Two simulated speeds of one crash configuration with the same delta-V (km/h): no bin between.
+#[derive(Debug, thiserror::Error)]
+#[error("two simulated speeds give the same delta-V {0} km/h")]
+pub struct SameDeltaV(pub f64);
+
 /// Bins around delta-Vs: edges at the midpoints between consecutive (sorted) values, the first
 /// from 0 and the last to ∞. Returned in the input order; equal delta-Vs are an error.
-pub fn bins_around(dvs: &[f64]) -> Result<Vec<(f64, f64)>, String> {
+pub fn bins_around(dvs: &[f64]) -> Result<Vec<(f64, f64)>, SameDeltaV> {
     let mut order: Vec<usize> = (0..dvs.len()).collect();
     order.sort_by(|&a, &b| dvs[a].total_cmp(&dvs[b]));
     let mut out = vec![(0.0, 0.0); dvs.len()];
@@ -338,10 +365,7 @@ pub fn bins_around(dvs: &[f64]) -> Result<Vec<(f64, f64)>, String> {
         } else {
             let j = order[rank - 1];
             if dvs[j] >= dvs[i] {
-                return Err(format!(
-                    "two simulated speeds give the same delta-V {} km/h",
-                    dvs[i]
-                ));
+                return Err(SameDeltaV(dvs[i]));
             }
             0.5 * (dvs[j] + dvs[i])
         };
@@ -393,7 +417,10 @@ mod tests {
         assert!((car.delta_v_kph / ltv.delta_v_kph - 1900.0 / 1600.0).abs() < 1e-12);
         let mut g5 = g.clone();
         g5.n_speeds = 5;
-        let e = s.delta_vs(&g5, Severity::WithRebound, &paper).unwrap_err();
+        let e = s
+            .delta_vs(&g5, Severity::WithRebound, &paper)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("has 7 speeds"), "{e}");
         // Crash-phase severity: the barrier impact speed, and the change to the common
         // velocity in a head-on (2v · m_p / (m_s + m_p)), no restitution.
@@ -421,9 +448,15 @@ mod tests {
             c.factor("ng2006_total", Severity::WithRebound).unwrap(),
             0.77
         );
-        let e = c.factor("ng2006_total", Severity::CrashPhase).unwrap_err();
+        let e = c
+            .factor("ng2006_total", Severity::CrashPhase)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("crash_phase"), "{e}");
-        let e = c.factor("nope", Severity::CrashPhase).unwrap_err();
+        let e = c
+            .factor("nope", Severity::CrashPhase)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("nope") && e.contains("none"), "{e}");
         assert!(Corrections::parse(
             "[[correction]]\nname = \"a\"\nfactor = -1\napplies_to = \"any\"\nsource = \"\"\n",

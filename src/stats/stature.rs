@@ -4,7 +4,7 @@
 //! known stature, whether or not sex is known) so their AICs compare; the lowest AIC is used.
 
 use super::family::{Dist, Family};
-use super::fit::{choose, GroupFit};
+use super::fit::{choose, GroupFit, GroupFitError};
 use super::gof::decile_edges;
 use super::input::{Occ, Sex};
 use super::mle::{Fit, Obs, Sample, Value};
@@ -105,7 +105,7 @@ pub fn fit_stature(
     rows: &[&Occ],
     families: &[Family],
     range: [f64; 2],
-) -> Result<GroupFit, String> {
+) -> Result<GroupFit, GroupFitError> {
     let in_range = |h: f64| h >= range[0] && h <= range[1];
     let known: Vec<&Occ> = rows
         .iter()
@@ -155,9 +155,7 @@ pub fn fit_stature(
         .collect();
     let normal = weighted_normal(&all)
         .and_then(|(m, s)| Dist::new(Family::Normal, &[m, s]))
-        .ok_or_else(|| {
-            format!("stature group `{group}`: fewer than 2 rows with a known stature")
-        })?;
+        .ok_or_else(|| GroupFitError::TooFewStatures(group.clone()))?;
 
     let mut fits = Vec::new();
     for &f in families {
@@ -186,10 +184,10 @@ pub fn fit_stature(
                 }
             }
             other => {
-                return Err(format!(
-                    "stature group `{group}`: `{}` is not a stature model",
-                    other.as_str()
-                ))
+                return Err(GroupFitError::NotStature {
+                    group,
+                    model: other.as_str(),
+                })
             }
         }
     }

@@ -8,6 +8,7 @@ use super::binned::Fitted;
 use super::cpt::FactorTable;
 use super::dose::{DoseBands, Sample};
 use super::speed::SubjectDv;
+use super::StatsError;
 use crate::domain::{Case, CrashKey, Label};
 
 /// The largest |Σ p − 1| accepted.
@@ -27,26 +28,29 @@ pub fn case_weights(
     cases: &[Case],
     tables: &[&FactorTable],
     dvs: &[SubjectDv],
-) -> Result<Vec<CaseWeight>, String> {
+) -> Result<Vec<CaseWeight>, StatsError> {
     let dv: HashMap<CrashKey, &SubjectDv> = dvs.iter().map(|d| (d.key, d)).collect();
     let mut out = Vec::with_capacity(cases.len());
     for c in cases {
         let mut p = 1.0;
         for t in tables {
             p *= t.prob(c).ok_or_else(|| {
-                format!(
+                StatsError::Weights(format!(
                     "case {}: factor `{}` has no probability for level `{}`",
                     c.case_id,
                     t.factor.as_str(),
                     t.factor.level_of_case(c)
-                )
+                ))
             })?;
         }
-        let d = dv
-            .get(&c.crash)
-            .ok_or_else(|| format!("case {}: no subject delta-V", c.case_id))?;
+        let d = dv.get(&c.crash).ok_or_else(|| {
+            StatsError::Weights(format!("case {}: no subject delta-V", c.case_id))
+        })?;
         if !(p.is_finite() && p >= 0.0) {
-            return Err(format!("case {}: p = {p} is not a probability", c.case_id));
+            return Err(StatsError::Weights(format!(
+                "case {}: p = {p} is not a probability",
+                c.case_id
+            )));
         }
         out.push(CaseWeight {
             case: *c,
@@ -68,9 +72,9 @@ pub fn case_weights(
     }
     let total = sum + comp;
     if (total - 1.0).abs() > SUM_TOLERANCE {
-        return Err(format!(
+        return Err(StatsError::Weights(format!(
             "case weights sum to {total}, not 1 within {SUM_TOLERANCE:e}"
-        ));
+        )));
     }
     Ok(out)
 }

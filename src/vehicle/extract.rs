@@ -87,7 +87,10 @@ impl MeasuredPulse {
                 force.push(get(i, "barrier_force_kn")?);
             }
         }
-        uniform_step(&t_s).map_err(|e| bad(e.to_string()))?;
+        uniform_step(&t_s).map_err(|e| VehicleError::PulseFile {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
         if !(speed_kph.is_finite() && speed_kph > 0.0) {
             return Err(bad(format!("test speed {speed_kph} km/h must be positive")));
         }
@@ -337,11 +340,11 @@ pub fn extract(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-10)
-            .map_err(|e| VehicleError::Extract(e.to_string()))?;
+            .map_err(|e| VehicleError::Solver(e.into()))?;
         let res = Executor::new(problem, solver)
             .configure(|s| s.max_iters(opts.max_iters))
             .run()
-            .map_err(|e| VehicleError::Extract(e.to_string()))?;
+            .map_err(|e| VehicleError::Solver(e.into()))?;
         let state = res.state();
         if state.get_best_cost() < cost {
             cost = state.get_best_cost();

@@ -28,6 +28,11 @@ pub use sweep::{model_files, run_sweep, SubjectPulse, SweepTables};
 /// Standard acceleration of gravity (exact by definition, 3rd CGPM 1901), m/s² per g.
 pub const G0: f64 = 9.806_65;
 
+/// A spring curve, magnifier or simulation option that cannot describe a crash.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidSpec(pub String);
+
 /// Errors of the vehicle stage.
 #[derive(Debug, thiserror::Error)]
 pub enum VehicleError {
@@ -48,8 +53,42 @@ pub enum VehicleError {
     Pulse(String),
     #[error("simulation of {model}: {message}")]
     Simulation { model: String, message: String },
+    #[error("simulation of {model}: {source}")]
+    Speed {
+        model: String,
+        #[source]
+        source: simulate::SpeedOutOfRange,
+    },
+    #[error("[vehicle] settings: {0}")]
+    SpeedSetting(#[source] simulate::SpeedOutOfRange),
+    #[error("[vehicle] settings: {0}")]
+    Options(#[source] InvalidSpec),
+    #[error("simulation of {model}: {source}")]
+    SimOptions {
+        model: String,
+        #[source]
+        source: InvalidSpec,
+    },
+    /// A model file's spring or `[magnifier]` (`at`) that cannot be.
+    #[error("{path}: {at}: {source}")]
+    Spec {
+        path: PathBuf,
+        at: String,
+        #[source]
+        source: InvalidSpec,
+    },
     #[error("extraction: {0}")]
     Extract(String),
+    /// The optimiser's own failure.
+    #[error("extraction: {0}")]
+    Solver(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// A measured pulse file whose time column is unusable.
+    #[error("{path}: {source}")]
+    PulseFile {
+        path: PathBuf,
+        #[source]
+        source: Box<VehicleError>,
+    },
     #[error(transparent)]
     Table(#[from] crate::table::TableError),
     #[error(transparent)]

@@ -143,7 +143,11 @@ impl VehicleModel {
         })?;
         spec.magnifier
             .validate()
-            .map_err(|m| fail(format!("[magnifier]: {m}")))?;
+            .map_err(|source| VehicleError::Spec {
+                path: origin.clone(),
+                at: "[magnifier]".into(),
+                source,
+            })?;
         let mut links = Vec::with_capacity(spec.springs.len());
         for (i, s) in spec.springs.iter().enumerate() {
             let at = format!("spring #{} `{}`", i + 1, s.name);
@@ -171,8 +175,13 @@ impl VehicleModel {
             if front == Node::Mass(rear) {
                 return Err(fail(format!("{at}: connects `{}` to itself", s.rear)));
             }
-            let spring = Spring::compile(s, &spec.magnifier, stiffness)
-                .map_err(|m| fail(format!("{at}: {m}")))?;
+            let spring = Spring::compile(s, &spec.magnifier, stiffness).map_err(|source| {
+                VehicleError::Spec {
+                    path: origin.clone(),
+                    at: at.clone(),
+                    source,
+                }
+            })?;
             links.push(Link {
                 rear,
                 front,

@@ -115,11 +115,11 @@ impl VehicleSettings {
             ("figure_headon_kph", self.figure_headon_kph),
         ] {
             super::simulate::check_speed_kph(&format!("`{key}` ="), v)
-                .map_err(VehicleError::Settings)?;
+                .map_err(VehicleError::SpeedSetting)?;
         }
         self.sim_options()
             .validate()
             .map(|_| ())
-            .map_err(VehicleError::Settings)
+            .map_err(VehicleError::Options)
     }
 }

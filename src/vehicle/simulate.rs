@@ -10,7 +10,7 @@
 
 use super::model::{Node, VehicleModel};
 use super::spring::SpringState;
-use super::{VehicleError, G0};
+use super::{InvalidSpec, VehicleError, G0};
 
 /// Integrator settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,26 +36,29 @@ impl Default for SimOptions {
 
 impl SimOptions {
     /// Steps per output sample, or why the options are unusable.
-    pub fn validate(&self) -> Result<usize, String> {
+    pub fn validate(&self) -> Result<usize, InvalidSpec> {
         if !(self.step_s.is_finite() && self.step_s > 0.0 && self.step_s <= 1e-3) {
-            return Err(format!("step_s = {} must be in (0, 1e-3] s", self.step_s));
+            return Err(InvalidSpec(format!(
+                "step_s = {} must be in (0, 1e-3] s",
+                self.step_s
+            )));
         }
         let ratio = self.output_step_s / self.step_s;
         let r = ratio.round();
         if !(r >= 1.0 && (ratio - r).abs() < 1e-6 * r) {
-            return Err(format!(
+            return Err(InvalidSpec(format!(
                 "output_step_s = {} must be a whole multiple of step_s = {}",
                 self.output_step_s, self.step_s
-            ));
+            )));
         }
         if !(self.end_time_s.is_finite() && self.end_time_s >= 2.0 * self.output_step_s) {
-            return Err(format!(
+            return Err(InvalidSpec(format!(
                 "end_time_s = {} must cover at least two output samples",
                 self.end_time_s
-            ));
+            )));
         }
         if self.end_time_s / self.step_s > 1e8 {
-            return Err("end_time_s / step_s exceeds 1e8 steps".into());
+            return Err(InvalidSpec("end_time_s / step_s exceeds 1e8 steps".into()));
         }
         Ok(r as usize)
     }
@@ -348,24 +351,31 @@ enum Setup {
 /// (the integrator itself stays energy-consistent far beyond).
 pub const SPEED_RANGE_KPH: std::ops::RangeInclusive<f64> = 0.0..=200.0;
 
+/// An impact speed outside [`SPEED_RANGE_KPH`]; `what` names it (a flag, a setting).
+#[derive(Debug, thiserror::Error)]
+#[error("{what} {kph} km/h is outside the model's range {lo}–{hi} km/h", lo = SPEED_RANGE_KPH.start(), hi = SPEED_RANGE_KPH.end())]
+pub struct SpeedOutOfRange {
+    pub what: String,
+    pub kph: f64,
+}
+
 /// A vehicle's impact speed in km/h is in [`SPEED_RANGE_KPH`] (`what` names it in the error).
-pub fn check_speed_kph(what: &str, kph: f64) -> Result<(), String> {
+pub fn check_speed_kph(what: &str, kph: f64) -> Result<(), SpeedOutOfRange> {
     if kph.is_finite() && SPEED_RANGE_KPH.contains(&kph) {
         Ok(())
     } else {
-        Err(format!(
-            "{what} {kph} km/h is outside the model's range {}–{} km/h",
-            SPEED_RANGE_KPH.start(),
-            SPEED_RANGE_KPH.end()
-        ))
+        Err(SpeedOutOfRange {
+            what: what.to_string(),
+            kph,
+        })
     }
 }
 
 fn check_speeds(models: &[&VehicleModel], kph: &[f64]) -> Result<(), VehicleError> {
     for (m, v) in models.iter().zip(kph) {
-        check_speed_kph("impact speed", *v).map_err(|message| VehicleError::Simulation {
+        check_speed_kph("impact speed", *v).map_err(|source| VehicleError::Speed {
             model: m.name().to_string(),
-            message,
+            source,
         })?;
     }
     Ok(())
@@ -414,7 +424,10 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
         model: name.clone(),
         message,
     };
-    let per_sample = opts.validate().map_err(&fail)?;
+    let per_sample = opts.validate().map_err(|source| VehicleError::SimOptions {
+        model: name.clone(),
+        source,
+    })?;
     for b in &bodies {
         if !(b.v0.is_finite() && b.v0 >= 0.0) {
             return Err(fail(format!("impact speed {} m/s must be ≥ 0", b.v0)));

@@ -11,6 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::InvalidSpec;
+
 /// The dynamic magnifier: the static force is multiplied by a factor of the deflection rate.
 /// SISAME's exact form is not public, so the form and its constants are model data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -47,36 +49,36 @@ impl Magnifier {
         }
     }
 
-    pub(crate) fn validate(&self) -> Result<(), String> {
+    pub(crate) fn validate(&self) -> Result<(), InvalidSpec> {
         match self {
             Magnifier::None => Ok(()),
             Magnifier::Linear { c_s_per_m } => {
                 if c_s_per_m.is_finite() && *c_s_per_m >= 0.0 {
                     Ok(())
                 } else {
-                    Err(format!(
+                    Err(InvalidSpec(format!(
                         "magnifier c_s_per_m = {c_s_per_m} must be ≥ 0 and finite"
-                    ))
+                    )))
                 }
             }
             Magnifier::Table { rate_mps, factor } => {
                 if rate_mps.len() != factor.len() || rate_mps.is_empty() {
-                    return Err(format!(
+                    return Err(InvalidSpec(format!(
                         "magnifier table has {} rates and {} factors (need equal, ≥ 1)",
                         rate_mps.len(),
                         factor.len()
-                    ));
+                    )));
                 }
                 if rate_mps
                     .windows(2)
                     .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
                 {
-                    return Err("magnifier table rates must increase".into());
+                    return Err(InvalidSpec("magnifier table rates must increase".into()));
                 }
                 if let Some(f) = factor.iter().find(|f| !(f.is_finite() && **f >= 1.0)) {
-                    return Err(format!(
+                    return Err(InvalidSpec(format!(
                         "magnifier table factor {f} must be ≥ 1 (the rate term dissipates)"
-                    ));
+                    )));
                 }
                 Ok(())
             }
@@ -156,37 +158,40 @@ impl Spring {
         spec: &SpringSpec,
         magnifier: &Magnifier,
         stiffness: f64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, InvalidSpec> {
         let c = &spec.curve;
         if c.len() < 2 {
-            return Err(format!("curve has {} points; need at least 2", c.len()));
+            return Err(InvalidSpec(format!(
+                "curve has {} points; need at least 2",
+                c.len()
+            )));
         }
         if c[0] != [0.0, 0.0] {
-            return Err(format!(
+            return Err(InvalidSpec(format!(
                 "curve must start at [0, 0], found [{}, {}]",
                 c[0][0], c[0][1]
-            ));
+            )));
         }
         for (i, p) in c.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite() && p[1] >= 0.0) {
-                return Err(format!(
+                return Err(InvalidSpec(format!(
                     "curve point {} = [{}, {}]: forces must be finite and ≥ 0",
                     i + 1,
                     p[0],
                     p[1]
-                ));
+                )));
             }
             if i > 0 && p[0].partial_cmp(&c[i - 1][0]) != Some(std::cmp::Ordering::Greater) {
-                return Err(format!(
+                return Err(InvalidSpec(format!(
                     "curve point {}: crush {} m does not increase on {} m",
                     i + 1,
                     p[0],
                     c[i - 1][0]
-                ));
+                )));
             }
         }
         if !(spec.gap_m.is_finite() && spec.gap_m >= 0.0) {
-            return Err(format!("gap_m = {} must be ≥ 0", spec.gap_m));
+            return Err(InvalidSpec(format!("gap_m = {} must be ≥ 0", spec.gap_m)));
         }
         let slopes: Vec<f64> = c
             .windows(2)
@@ -197,7 +202,7 @@ impl Spring {
         // a falling last segment is extrapolated to zero force.
         let last = slopes[slopes.len() - 1];
         if last < 0.0 {
-            return Err(format!(
+            return Err(InvalidSpec(format!(
                 "curve's last segment falls ({last:.1} kN/m, from [{}, {}] to [{}, {}]): the curve is \
                  extended beyond its last point with that slope, so the force would fall to zero and \
                  the structure crush without limit; end it with a flat or rising segment (a falling \
@@ -206,18 +211,20 @@ impl Spring {
                 c[c.len() - 2][1],
                 c[c.len() - 1][0],
                 c[c.len() - 1][1]
-            ));
+            )));
         }
         let steepest = slopes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if !(spec.unload_kn_per_m.is_finite() && spec.unload_kn_per_m >= steepest) {
-            return Err(format!(
+            return Err(InvalidSpec(format!(
                 "unload_kn_per_m = {} must be at least the steepest loading segment ({steepest:.1} kN/m), \
                  so that unloading never crosses the loading curve",
                 spec.unload_kn_per_m
-            ));
+            )));
         }
         if !(stiffness.is_finite() && stiffness > 0.0) {
-            return Err(format!("stiffness factor {stiffness} must be positive"));
+            return Err(InvalidSpec(format!(
+                "stiffness factor {stiffness} must be positive"
+            )));
         }
         let mag = spec.magnifier.as_ref().unwrap_or(magnifier).clone();
         mag.validate()?;
@@ -384,17 +391,20 @@ mod tests {
     fn invalid_curves_are_rejected_with_reasons() {
         let m = Magnifier::None;
         let e = Spring::compile(&spec(vec![[0.0, 0.0], [0.1, 100.0]], 500.0, 0.0), &m, 1.0)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("steepest loading segment"), "{e}");
         let e = Spring::compile(
             &spec(vec![[0.0, 0.0], [0.1, 10.0], [0.1, 20.0]], 1e4, 0.0),
             &m,
             1.0,
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("point 3"), "{e}");
-        let e =
-            Spring::compile(&spec(vec![[0.0, 5.0], [0.1, 10.0]], 1e4, 0.0), &m, 1.0).unwrap_err();
+        let e = Spring::compile(&spec(vec![[0.0, 5.0], [0.1, 10.0]], 1e4, 0.0), &m, 1.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("start at [0, 0]"), "{e}");
     }
 
@@ -447,7 +457,8 @@ mod tests {
             &Magnifier::None,
             1.0,
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("last segment falls"), "{e}");
     }
 }

@@ -370,15 +370,13 @@ pub fn synthesize_sample(dir: &Path, years: &[u16], s: &SynthSettings) -> Result
         let [gv, ve, oa] = generate_year(&t, year, s);
         for (name, text) in [("gv", gv), ("ve", ve), ("oa", oa)] {
             let path = dir.join(format!("{name}{year}.csv"));
-            set.bytes(&path, text.as_bytes())
-                .map_err(|e| CdsError::Internal(e.to_string()))?;
+            set.bytes(&path, text.as_bytes()).map_err(CdsError::Write)?;
         }
     }
     // Runs on this folder say so in their report and summary.
     set.bytes(dir.join(SYNTHETIC_MARKER), SYNTHETIC_NOTE.as_bytes())
-        .map_err(|e| CdsError::Internal(e.to_string()))?;
-    set.commit()
-        .map_err(|e| CdsError::Internal(e.to_string()))?;
+        .map_err(CdsError::Write)?;
+    set.commit().map_err(CdsError::Write)?;
     Ok(())
 }
 
