@@ -12,7 +12,7 @@
 //! args = ["ingest", "p.toml"]            # default; run in the case folder
 //! expect = ["gv2005.csv", "line 3"]      # all in stderr
 //! once = ["os error 2"]                  # in stderr exactly once (optional)
-//! exit = 1                               # default
+//! exit = 4                               # default: bad input (docs/exit-codes.md)
 //! [[edit]]                               # applied in order, each on one `file`
 //! file = "raw/gv2005.csv"
 //! keep_lines = 1                         # or: content, append, replace = [old, new],
@@ -44,7 +44,7 @@ fn default_args() -> Vec<String> {
 }
 
 fn default_exit() -> i32 {
-    1
+    4
 }
 
 #[derive(Debug, Deserialize)]

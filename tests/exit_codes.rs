@@ -1,0 +1,174 @@
+//! The exit statuses of `docs/exit-codes.md`, each from the binary: 0 success, 1 another
+//! failure, 2 a usage error, 3 a failed required criterion under `--check`, 4 a bad input, 5 an
+//! output folder locked by another run; and a closed stdout (`fsm … | head -1`) ends quietly
+//! with 0.
+
+use crate::common;
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+fn fsm(args: &[&str], dir: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fsm"));
+    c.args(args).current_dir(dir).env("RUST_BACKTRACE", "0");
+    c
+}
+
+fn output(args: &[&str], dir: &Path) -> Output {
+    fsm(args, dir).output().unwrap()
+}
+
+fn stderr(r: &Output) -> String {
+    String::from_utf8_lossy(&r.stderr).into_owned()
+}
+
+/// The vehicle model and the pipeline file of the bad-input corpus, copied into `dir`.
+fn car(dir: &Path) {
+    for f in ["car.toml", "p.toml"] {
+        std::fs::copy(
+            common::project_path(&format!("tests/bad_inputs/base/{f}")),
+            dir.join(f),
+        )
+        .unwrap();
+    }
+}
+
+#[test]
+fn success_other_failure_usage_and_bad_input_have_their_own_status() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    car(dir);
+
+    let ok = output(&["simulate", "car.toml", "--speed", "56"], dir);
+    assert_eq!(ok.status.code(), Some(0), "{}", stderr(&ok));
+    assert!(stderr(&ok).is_empty(), "{}", stderr(&ok));
+
+    // Writing an output that cannot be written is a failure, not the input's fault.
+    let write = output(
+        &[
+            "simulate",
+            "car.toml",
+            "--speed",
+            "56",
+            "--out",
+            "car.toml/p.csv",
+        ],
+        dir,
+    );
+    let err = stderr(&write);
+    assert_eq!(write.status.code(), Some(1), "{err}");
+    assert!(
+        err.starts_with("error: ") && err.contains("car.toml/p.csv"),
+        "{err}"
+    );
+
+    let usage = output(&["simulate", "car.toml", "--no-such-flag"], dir);
+    assert_eq!(usage.status.code(), Some(2), "{}", stderr(&usage));
+
+    // Bad inputs: a flag's value, a model file, a pipeline file, a raw data folder.
+    for (args, names) in [
+        (
+            &["simulate", "car.toml", "--speed=-5"][..],
+            "--speed -5 km/h",
+        ),
+        (
+            &["simulate", "nope.toml", "--speed", "56"],
+            "cannot read nope.toml",
+        ),
+        (&["run", "missing.toml"], "missing.toml"),
+        (
+            &["ingest", "p.toml", "--raw", "no-raw"],
+            "no-raw does not exist",
+        ),
+    ] {
+        let r = output(args, dir);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
+        assert!(err.contains(names), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_failed_required_criterion_under_check_exits_3() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = common::small_pipeline(dir, 150);
+    // A required criterion on the check years, which this run (no fit_years) cannot judge.
+    let t = std::fs::read_to_string(&p).unwrap();
+    let base = t.split("\n[verdict]").next().unwrap().to_string();
+    std::fs::write(
+        &p,
+        format!(
+            "{base}\n[verdict]\n[[verdict.criteria]]\nname = \"held-out\"\ntitle = \"AIS 3+ on \
+             the check years\"\ntable = \"validation\"\nsample = \"check\"\ngroups = [\"all\"]\n\
+             levels = [\"3+\"]\nrequired = true\n"
+        ),
+    )
+    .unwrap();
+    let r = output(&["run", "small.toml", "--check", "--quiet"], dir);
+    let err = stderr(&r);
+    assert_eq!(r.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("required validation criteria failed (held-out)"),
+        "{err}"
+    );
+    let r = output(&["run", "small.toml", "--quiet"], dir);
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+}
+
+#[test]
+fn an_output_folder_locked_by_another_run_exits_5_under_no_wait() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    common::small_pipeline(dir, 150);
+    // This process holds the folder's run lock, as a running `fsm run` would.
+    let lock = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(dir.join(".out.fsm-lock"))
+        .unwrap();
+    lock.try_lock().unwrap();
+    let r = output(&["ingest", "small.toml", "--no-wait"], dir);
+    let err = stderr(&r);
+    assert_eq!(r.status.code(), Some(5), "{err}");
+    assert!(err.contains("is being written by another fsm run"), "{err}");
+    lock.unlock().unwrap();
+    let r = output(&["ingest", "small.toml", "--no-wait", "--quiet"], dir);
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+}
+
+/// `args` with stdout a pipe whose read end is closed before the command starts, so its first
+/// write fails with EPIPE (as under `fsm … | head -1` once `head` has exited).
+fn into_closed_pipe(args: &[&str], dir: &Path) -> Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    fsm(args, dir)
+        .stdout(Stdio::from(writer))
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_closed_stdout_ends_the_command_quietly_with_status_0() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    car(dir);
+    // The JSON of a simulation, a subcommand's help and clap's: each printed into a pipe
+    // nobody reads.
+    for args in [
+        &["simulate", "car.toml", "--speed", "56"][..],
+        &["fit-occupant", "--help"],
+        &["--help"],
+    ] {
+        let r = into_closed_pipe(args, dir);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(0), "{args:?}: {err}");
+        assert!(err.is_empty(), "{args:?} printed on stderr: {err}");
+    }
+    // The same commands into an open pipe print their output.
+    let r = output(&["simulate", "car.toml", "--speed", "56"], dir);
+    assert!(String::from_utf8_lossy(&r.stdout).contains("\"delta_v_kph\""));
+}
