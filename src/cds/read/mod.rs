@@ -5,9 +5,11 @@
 //! validation happen once, downstream, for every format ([`super::typing`]).
 //!
 //! A format is a [`RawReader`]; [`READERS`] lists them. Another format (SAS7BDAT, XPT) plugs in
-//! by implementing the trait and adding itself to the list.
+//! by implementing the trait and adding itself to the list. [`layout`] finds the tables in
+//! NHTSA's per-year folders.
 
 mod csv;
+pub mod layout;
 mod parquet;
 
 pub use self::csv::CsvReader;
@@ -154,7 +156,7 @@ pub fn find_files(dir: &Path, years: &[u16]) -> Result<Vec<SourceFile>, CdsError
         }
     }
     // NHTSA's per-year folders (`2005/GV.SAS7BDAT`, …).
-    for f in crate::cds::sas::layout::year_folder_files(dir, years)? {
+    for f in layout::year_folder_files(dir, years)? {
         let ext = f.extension.as_str();
         if let Some(reader) = READERS.iter().position(|r| r.extensions().contains(&ext)) {
             found.push(SourceFile {

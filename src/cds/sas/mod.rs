@@ -4,12 +4,10 @@
 //!
 //! - [`read`]: one SAS7BDAT / XPT file → raw frame (`polars-readstat-rs`), the ingest's
 //!   [`SasReader`],
-//! - [`layout`]: NHTSA's per-year folders (`2005/GV.SAS7BDAT`),
 //! - [`missing`]: SAS missing codes and their meaning per NASS variable,
 //! - [`fixture`]: SAS files built from CSV exports for tests and benchmarks (`readstat`).
 
 pub mod fixture;
-pub mod layout;
 pub mod missing;
 pub mod read;
 

@@ -2,11 +2,12 @@
 //! the year (`2005`, `CDS2005`, `NASS CDS 2005`, …), with the tables as `GV.SAS7BDAT`,
 //! `oa.xpt`, `gv2005.csv`, … directly in it or in subfolders (e.g. `2005/Unformatted/`).
 //! Names are matched case-insensitively; the flat `gvYYYY.ext` files beside the year folders
-//! are found by [`crate::cds::read::find_files`] itself.
+//! are found by [`super::find_files`] itself, which also keeps those of this folder walk that a
+//! reader handles.
 
 use std::path::{Path, PathBuf};
 
-use crate::cds::read::TableKind;
+use super::TableKind;
 use crate::cds::CdsError;
 
 /// How deep below a year folder tables are looked for (the folder itself is depth 0).
