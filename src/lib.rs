@@ -11,6 +11,7 @@
 pub mod cds;
 pub mod cli;
 pub mod cmd;
+pub mod delimited;
 pub mod dictionary;
 pub mod domain;
 pub mod dummy;

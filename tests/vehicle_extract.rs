@@ -89,16 +89,32 @@ fn extraction_recovers_peak_force_and_crush_from_two_tests() {
 }
 
 #[test]
-fn measured_pulse_csv_errors_name_row_and_column() {
+fn measured_pulse_csv_errors_name_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.csv");
     std::fs::write(&p, "t_s,accel_g\n0,0\n0.0001,x\n").unwrap();
     let e = MeasuredPulse::from_csv(&p, 56.0).unwrap_err().to_string();
     assert!(
-        e.contains("bad.csv") && e.contains("row 3") && e.contains("`accel_g`"),
+        e.contains("bad.csv") && e.contains("line 3") && e.contains("`accel_g`"),
         "{e}"
     );
     std::fs::write(&p, "time,accel_g\n0,0\n").unwrap();
     let e = MeasuredPulse::from_csv(&p, 56.0).unwrap_err().to_string();
     assert!(e.contains("no column `t_s`"), "{e}");
+    // A short row names the missing column; a non-finite value and an empty file are named too.
+    std::fs::write(&p, "t_s,accel_g\n0,0\n0.0001\n").unwrap();
+    let e = MeasuredPulse::from_csv(&p, 56.0).unwrap_err().to_string();
+    assert!(
+        e.contains("bad.csv: line 3, column `accel_g`: missing"),
+        "{e}"
+    );
+    std::fs::write(&p, "t_s,accel_g\n0,0\n0.0001,inf\n").unwrap();
+    let e = MeasuredPulse::from_csv(&p, 56.0).unwrap_err().to_string();
+    assert!(
+        e.contains("bad.csv: line 3, column `accel_g`: `inf` is not a finite number"),
+        "{e}"
+    );
+    std::fs::write(&p, "\n\n").unwrap();
+    let e = MeasuredPulse::from_csv(&p, 56.0).unwrap_err().to_string();
+    assert!(e.contains("bad.csv: the file is empty"), "{e}");
 }

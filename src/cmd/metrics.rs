@@ -7,9 +7,10 @@
 //! crash signal (a unit mistake, say) and an error naming its line, and every metric printed is
 //! a finite number: a result that is not is an error, never a `null`.
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use std::path::{Path, PathBuf};
 
+use crate::delimited::Records;
 use crate::injury::{signal_metrics, SignalError};
 
 #[derive(Debug, clap::Args)]
@@ -72,69 +73,110 @@ struct SignalFile {
 }
 
 fn read_signal(path: &Path) -> anyhow::Result<SignalFile> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines().enumerate().peekable();
-    let Some((_, first)) = lines.peek().copied() else {
+    let file = Records::read(path)?;
+    let Some((first, rest)) = file.records().split_first() else {
         bail!(
             "{}: empty file (expected two columns: time s, resultant acceleration g)",
             path.display()
         );
     };
-    let first: Vec<&str> = first.split(',').map(str::trim).collect();
     if first.len() != 2 {
         bail!(
-            "{}: line 1: expected two columns (time s, resultant acceleration g), found {}",
+            "{}: line {}: expected two columns (time s, resultant acceleration g), found {}",
             path.display(),
+            first.line,
             first.len()
         );
     }
     // A first line of two numbers is data: the file has no header.
-    let headerless = first.iter().all(|f| f.parse::<f64>().is_ok());
-    let names: Vec<String> = if headerless {
-        vec!["time".into(), "acceleration".into()]
+    let headerless = (0..2).all(|i| file.number(first, i, "").is_ok());
+    let (names, samples) = if headerless {
+        (
+            vec!["time".to_string(), "acceleration".to_string()],
+            file.records(),
+        )
     } else {
-        lines.next();
-        first.iter().map(|s| s.to_string()).collect()
+        (first.texts(), rest)
     };
     let (mut t, mut a, mut at) = (Vec::new(), Vec::new(), Vec::new());
-    for (k, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != 2 {
+    for record in samples {
+        if record.len() > 2 {
             bail!(
                 "{}: line {}: expected 2 fields, found {}",
                 path.display(),
-                k + 1,
-                fields.len()
+                record.line,
+                record.len()
             );
         }
-        for (col, (field, out)) in [(fields[0], &mut t), (fields[1], &mut a)]
-            .into_iter()
-            .enumerate()
-        {
-            let v: f64 = field.parse().map_err(|_| {
-                anyhow::anyhow!(
-                    "{}: line {}, column `{}`: `{field}` is not a number",
-                    path.display(),
-                    k + 1,
-                    names[col]
-                )
-            })?;
-            out.push(v);
-        }
-        let g = a[a.len() - 1];
+        t.push(file.number(record, 0, &names[0])?);
+        let g = file.number(record, 1, &names[1])?;
         if g.abs() > MAX_ACCEL_G {
             bail!(
                 "{}: line {}, column `{}`: {g:e} g is beyond any crash signal (|a| ≤ {MAX_ACCEL_G:e} g); is it in g?",
                 path.display(),
-                k + 1,
+                record.line,
                 names[1]
             );
         }
-        at.push(k + 1);
+        a.push(g);
+        at.push(record.line as usize);
     }
     Ok(SignalFile { t, a, lines: at })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn error_of(text: &[u8]) -> String {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("signal.csv");
+        std::fs::write(&p, text).unwrap();
+        match read_signal(&p) {
+            Ok(_) => panic!("{} was read", String::from_utf8_lossy(text)),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn malformed_signal_files_are_named_by_line_and_column() {
+        let e = error_of(b"time_s,accel_g\n0,1\n0.001,fast\n");
+        assert!(
+            e.contains("signal.csv: line 3, column `accel_g`: `fast` is not a number"),
+            "{e}"
+        );
+        let e = error_of(b"time_s,accel_g\n0,1\n0.001\n");
+        assert!(
+            e.contains("signal.csv: line 3, column `accel_g`: missing"),
+            "{e}"
+        );
+        let e = error_of(b"0,1\n0.001,2,3\n");
+        assert!(
+            e.contains("signal.csv: line 2: expected 2 fields, found 3"),
+            "{e}"
+        );
+        let e = error_of(b"0,1\nx,2\n");
+        assert!(
+            e.contains("line 2, column `time`: `x` is not a number"),
+            "{e}"
+        );
+        let e = error_of(b"");
+        assert!(e.contains("signal.csv: empty file"), "{e}");
+        let e = error_of(b"\n \n");
+        assert!(e.contains("signal.csv: empty file"), "{e}");
+    }
+
+    #[test]
+    fn samples_keep_their_lines_with_or_without_a_header() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("signal.csv");
+        std::fs::write(&p, "t,a\r\n0,1\r\n\r\n0.001,2\r\n").unwrap();
+        let s = read_signal(&p).unwrap();
+        assert_eq!(
+            (s.t, s.a, s.lines),
+            (vec![0.0, 0.001], vec![1.0, 2.0], vec![2, 4])
+        );
+        std::fs::write(&p, "0,1\n0.001,2\n").unwrap();
+        assert_eq!(read_signal(&p).unwrap().lines, vec![1, 2]);
+    }
 }

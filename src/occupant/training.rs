@@ -9,23 +9,18 @@
 //! `femur_kn` (peak axial femur load of one leg, kN); without it no femur function is fitted and
 //! the knee–thigh–hip region carries only its curves' zero-load risk.
 
-use polars::prelude::*;
 use std::path::Path;
 
 use super::approx::{Observation, FEATURES};
 use super::surrogate::OccupantConfig;
 use super::OccupantError;
+use crate::delimited::read_frame;
 use crate::domain::{Airbag, Belt, Seat, Size, VehicleClass};
 use crate::table::{Columns, TableError};
 
 /// Read a training CSV; every bad cell is an error naming the file, row and column.
 pub fn read_training_csv(path: &Path) -> Result<Vec<Observation>, OccupantError> {
-    let df = CsvReadOptions::default()
-        .with_has_header(true)
-        .with_infer_schema_length(None)
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .and_then(|r| r.finish())
-        .map_err(|e| TableError::polars(path, e))?;
+    let df = read_frame(path, &[]).map_err(|e| TableError::polars(path, e))?;
     let c = Columns::new(&df, path);
     let vehicle: Vec<VehicleClass> = c.label("vehicle")?;
     let size: Vec<Size> = c.label("size")?;

@@ -18,6 +18,7 @@ use super::filter::cfc_filter;
 use super::model::{ModelSpec, VehicleModel};
 use super::simulate::{simulate_barrier, SimOptions};
 use super::{VehicleError, G0};
+use crate::delimited::{DelimitedError, FieldProblem, Records};
 
 /// A measured (or reference) barrier pulse: compartment deceleration, t = 0 at first contact.
 #[derive(Debug, Clone)]
@@ -37,25 +38,16 @@ impl MeasuredPulse {
     /// Read a CSV with a header naming columns `t_s` and `accel_g` (deceleration positive), and
     /// optionally `barrier_force_kn`.
     pub fn from_csv(path: &Path, speed_kph: f64) -> Result<Self, VehicleError> {
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
         let bad = |message: String| VehicleError::Parse {
             path: path.to_path_buf(),
             message,
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        let (_, header) = lines
-            .next()
+        let file = Records::read(path).map_err(read_error)?;
+        let (header, records) = file
+            .records()
+            .split_first()
             .ok_or_else(|| bad("the file is empty".into()))?;
-        let names: Vec<&str> = header
-            .split(',')
-            .map(|s| s.trim().trim_matches('"'))
-            .collect();
+        let names = header.texts();
         let col = |want: &str| {
             names.iter().position(|n| *n == want).ok_or_else(|| {
                 bad(format!(
@@ -67,19 +59,18 @@ impl MeasuredPulse {
         let (it, ia) = (col("t_s")?, col("accel_g")?);
         let iforce = names.iter().position(|n| *n == "barrier_force_kn");
         let (mut t_s, mut accel_g, mut force) = (Vec::new(), Vec::new(), Vec::new());
-        for (n, line) in lines {
-            let cells: Vec<&str> = line.split(',').collect();
+        for record in records {
             let get = |i: usize, name: &str| -> Result<f64, VehicleError> {
-                let cell = cells.get(i).map(|c| c.trim()).unwrap_or("");
-                cell.parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| {
-                        bad(format!(
-                            "row {}, column `{name}`: `{cell}` is not a finite number",
-                            n + 1
-                        ))
-                    })
+                let v = file.number(record, i, name).map_err(read_error)?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(read_error(file.field_error(
+                        record,
+                        name,
+                        FieldProblem::NotFinite(v),
+                    )))
+                }
             };
             t_s.push(get(it, "t_s")?);
             accel_g.push(get(ia, "accel_g")?);
@@ -98,6 +89,21 @@ impl MeasuredPulse {
             accel_g,
             barrier_force_kn: iforce.map(|_| force),
         })
+    }
+}
+
+/// A pulse file's reading error as the vehicle stage's.
+fn read_error(e: DelimitedError) -> VehicleError {
+    match e {
+        DelimitedError::Io { path, source } => VehicleError::Read { path, source },
+        DelimitedError::Field { path, field } => VehicleError::Parse {
+            path,
+            message: field.to_string(),
+        },
+        DelimitedError::Csv { path, source } => VehicleError::Parse {
+            path,
+            message: source.to_string(),
+        },
     }
 }
 

@@ -14,6 +14,7 @@ mod parquet;
 
 pub use self::csv::CsvReader;
 pub use self::parquet::ParquetReader;
+pub use crate::delimited::LineCounts;
 
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
@@ -44,28 +45,6 @@ impl TableKind {
             TableKind::Ve => "ve",
             TableKind::Oa => "oa",
         }
-    }
-}
-
-/// Where the physical lines of a text file went (header = 1 + its quoted line breaks).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct LineCounts {
-    /// Lines of the file: its newlines, plus one for a last line without a newline.
-    pub physical: u64,
-    /// Lines of the header row.
-    pub header: u64,
-    /// Records, each counted on its first line (= rows read).
-    pub records: u64,
-    /// Further lines of records whose quoted fields hold line breaks.
-    pub continuation: u64,
-    /// Blank lines after the last record.
-    pub blank: u64,
-}
-
-impl LineCounts {
-    /// Every line is one of the kinds.
-    pub fn balances(&self) -> bool {
-        self.physical == self.header + self.records + self.continuation + self.blank
     }
 }
 

@@ -43,17 +43,7 @@ pub fn readstat_tool() -> Option<PathBuf> {
 /// A CSV export as the NHTSA exporter wrote it, typed by inference (`NA` and empty are null),
 /// without the exporter's unnamed row-index column.
 pub fn read_export_csv(path: &Path) -> Result<DataFrame, FixtureError> {
-    let nulls = NullValues::AllColumns(vec!["NA".into(), "".into()]);
-    let df = CsvReadOptions::default()
-        .with_has_header(true)
-        .with_infer_schema_length(None)
-        .map_parse_options(|o| {
-            o.with_null_values(Some(nulls.clone()))
-                .with_missing_is_null(true)
-        })
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .and_then(|r| r.finish())
-        .map_err(|e| err(path, e))?;
+    let df = crate::delimited::read_frame(path, &["NA", ""]).map_err(|e| err(path, e))?;
     let keep: Vec<PlSmallStr> = df
         .get_column_names()
         .into_iter()
