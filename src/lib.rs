@@ -12,6 +12,7 @@ pub mod cds;
 pub mod chart;
 pub mod cli;
 pub mod cmd;
+pub mod delimited;
 pub mod dictionary;
 pub mod domain;
 pub mod dummy;

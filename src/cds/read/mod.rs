@@ -5,13 +5,16 @@
 //! validation happen once, downstream, for every format ([`super::typing`]).
 //!
 //! A format is a [`RawReader`]; [`READERS`] lists them. Another format (SAS7BDAT, XPT) plugs in
-//! by implementing the trait and adding itself to the list.
+//! by implementing the trait and adding itself to the list. [`layout`] finds the tables in
+//! NHTSA's per-year folders.
 
 mod csv;
+pub mod layout;
 mod parquet;
 
 pub use self::csv::CsvReader;
 pub use self::parquet::ParquetReader;
+pub use crate::delimited::LineCounts;
 
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
@@ -42,28 +45,6 @@ impl TableKind {
             TableKind::Ve => "ve",
             TableKind::Oa => "oa",
         }
-    }
-}
-
-/// Where the physical lines of a text file went (header = 1 + its quoted line breaks).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct LineCounts {
-    /// Lines of the file: its newlines, plus one for a last line without a newline.
-    pub physical: u64,
-    /// Lines of the header row.
-    pub header: u64,
-    /// Records, each counted on its first line (= rows read).
-    pub records: u64,
-    /// Further lines of records whose quoted fields hold line breaks.
-    pub continuation: u64,
-    /// Blank lines after the last record.
-    pub blank: u64,
-}
-
-impl LineCounts {
-    /// Every line is one of the kinds.
-    pub fn balances(&self) -> bool {
-        self.physical == self.header + self.records + self.continuation + self.blank
     }
 }
 
@@ -154,7 +135,7 @@ pub fn find_files(dir: &Path, years: &[u16]) -> Result<Vec<SourceFile>, CdsError
         }
     }
     // NHTSA's per-year folders (`2005/GV.SAS7BDAT`, …).
-    for f in crate::cds::sas::layout::year_folder_files(dir, years)? {
+    for f in layout::year_folder_files(dir, years)? {
         let ext = f.extension.as_str();
         if let Some(reader) = READERS.iter().position(|r| r.extensions().contains(&ext)) {
             found.push(SourceFile {
