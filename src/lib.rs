@@ -18,6 +18,7 @@ pub mod field_fit;
 pub mod harm;
 pub mod injury;
 pub mod occupant;
+pub mod optim;
 pub mod pipeline;
 pub mod report;
 pub mod stats;

@@ -1,13 +1,11 @@
 //! Weighted maximum likelihood for the two-parameter families, with exact and interval-censored
-//! observations: Nelder–Mead (argmin, `Vec<f64>` backend) from moment starting values, then
+//! observations: Nelder–Mead ([`crate::optim`]) from moment starting values, then
 //! Newton steps on a finite-difference Hessian to polish the optimum.
 //!
 //! The log-likelihood is Σ wᵢ ln f(xᵢ) over exact rows plus Σ wᵢ ln P(aᵢ < X ≤ bᵢ) over censored
 //! rows, with the weights rescaled to sum to the Kish effective sample size (Σw)²/Σw², so that
 //! AIC penalties and fit statistics are on the scale of the information the sample carries.
 
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use nalgebra::{Matrix2, Vector2};
 
 use super::family::{Dist, Family};
@@ -187,14 +185,6 @@ impl Cost<'_> {
     }
 }
 
-impl CostFunction for Cost<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Self::Param) -> Result<f64, argmin::core::Error> {
-        Ok(self.eval(x))
-    }
-}
-
 /// Central-difference gradient and Hessian of `c` at x (2 coordinates).
 fn derivatives(c: &Cost, x: &[f64]) -> (Vector2<f64>, Matrix2<f64>) {
     let h = 1e-4;
@@ -222,40 +212,19 @@ pub fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
         sample: s,
         scale: 1.0 / s.effective_n.max(1e-300),
     };
-    let simplex = vec![
-        x0.clone(),
-        vec![x0[0] + 0.1 * x0[0].abs().max(0.1), x0[1]],
-        vec![x0[0], x0[1] + 0.1],
-    ];
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-13)
-        .map_err(|e| MleError::Optimiser {
+    let setup = crate::optim::NelderMeadSetup {
+        steps: vec![0.1 * x0[0].abs().max(0.1), 0.1],
+        start: x0,
+        sd_tolerance: 1e-13,
+        max_iters: 5000,
+    };
+    let best =
+        crate::optim::nelder_mead(|x| cost.eval(x), &setup).map_err(|e| MleError::Optimiser {
             family: name,
             message: e.to_string(),
         })?;
-    let res = Executor::new(
-        Cost {
-            family,
-            sample: s,
-            scale: cost.scale,
-        },
-        solver,
-    )
-    .configure(|st| st.max_iters(5000))
-    .run()
-    .map_err(|e| MleError::Optimiser {
-        family: name,
-        message: e.to_string(),
-    })?;
-    let iterations = res.state().get_iter();
-    let mut x = res
-        .state()
-        .get_best_param()
-        .cloned()
-        .ok_or(MleError::Optimiser {
-            family: name,
-            message: "no best parameter".into(),
-        })?;
+    let iterations = best.iterations;
+    let mut x = best.point;
     let mut fx = cost.eval(&x);
     // Newton polish: accept a (possibly halved) step only if it lowers the cost.
     for _ in 0..30 {

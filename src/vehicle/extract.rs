@@ -7,10 +7,8 @@
 //! log masses normalised to the start model's total. The cost is, per pulse, the mean squared
 //! difference of the CFC 60 compartment decelerations relative to the measured peak², plus the
 //! same for the velocity change relative to the measured delta-V² (which pins the energy);
-//! Nelder–Mead (argmin) minimises the sum over pulses.
+//! Nelder–Mead ([`crate::optim`]) minimises the sum over pulses.
 
-use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use std::path::{Path, PathBuf};
 
 use super::features::uniform_step;
@@ -290,15 +288,14 @@ impl Problem<'_> {
     }
 }
 
-impl CostFunction for Problem<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, p: &Vec<f64>) -> Result<f64, ArgminError> {
+impl Problem<'_> {
+    /// The summed pulse cost at log-parameters `p`.
+    fn cost(&self, p: &[f64]) -> f64 {
         // A trial outside the valid model space is simply a bad point for the simplex.
-        Ok(match self.model(p).and_then(|m| self.evaluate(&m)) {
+        match self.model(p).and_then(|m| self.evaluate(&m)) {
             Ok(rows) => rows.iter().map(|r| r.0).sum(),
             Err(_) => f64::MAX / 4.0,
-        })
+        }
     }
 }
 
@@ -325,35 +322,22 @@ pub fn extract(
     if opts.fit_mass {
         best.extend(start.spec.masses.iter().map(|m| m.kg.ln()));
     }
-    let mut problem = problem;
     let mut cost = f64::INFINITY;
     let mut iterations = 0;
     for round in 0..=opts.restarts {
-        let mut simplex = vec![best.clone()];
-        for i in 0..best.len() {
-            let mut v = best.clone();
-            v[i] += opts.initial_step / (1 + round) as f64;
-            simplex.push(v);
-        }
-        let solver = NelderMead::new(simplex)
-            .with_sd_tolerance(1e-10)
+        let setup = crate::optim::NelderMeadSetup {
+            steps: vec![opts.initial_step / (1 + round) as f64; best.len()],
+            start: best.clone(),
+            sd_tolerance: 1e-10,
+            max_iters: opts.max_iters,
+        };
+        let found = crate::optim::nelder_mead(|p| problem.cost(p), &setup)
             .map_err(|e| VehicleError::Extract(e.to_string()))?;
-        let res = Executor::new(problem, solver)
-            .configure(|s| s.max_iters(opts.max_iters))
-            .run()
-            .map_err(|e| VehicleError::Extract(e.to_string()))?;
-        let state = res.state();
-        if state.get_best_cost() < cost {
-            cost = state.get_best_cost();
-            best = state.get_best_param().cloned().ok_or_else(|| {
-                VehicleError::Extract("the optimiser returned no parameters".into())
-            })?;
+        if found.cost < cost {
+            cost = found.cost;
+            best = found.point;
         }
-        iterations += state.get_iter();
-        problem = res
-            .problem
-            .problem
-            .ok_or_else(|| VehicleError::Extract("the optimiser lost its problem".into()))?;
+        iterations += found.iterations;
     }
     let mut model = VehicleModel::from_spec(problem.spec(&best), &PathBuf::from("<extracted>"))?;
     model.spec.source = format!(
