@@ -87,6 +87,7 @@ fn status_select(table: TableKind, extra: &[&str]) -> Vec<Expr> {
     v
 }
 
+/// Classify and give every row of the three tables a status (see the module doc).
 pub fn run(
     gv: DataFrame,
     ve: DataFrame,
@@ -95,18 +96,69 @@ pub fn run(
 ) -> Result<Statuses, CdsError> {
     let missing = super::sas::MissingTable::load(s.sas_missing_file.as_deref())
         .map_err(|e| CdsError::Settings(e.to_string()))?;
+    let (gv, ve, oa) = quarantine_and_link(gv, ve, oa)?;
+    let vehicles = classify_vehicles(vehicle_frame(&gv, &ve, s)?, s)?;
+    let with_vehicle = |df: &DataFrame| {
+        df.clone().lazy().join(
+            vehicles.clone().lazy(),
+            cols(&VEHICLE),
+            cols(&VEHICLE),
+            JoinArgs::new(JoinType::Left),
+        )
+    };
+    let gv_status = with_vehicle(&gv)
+        .with_columns(status_columns(col("veh_rule")))
+        .select(status_select(TableKind::Gv, &[]))
+        .collect()?;
+    let ve_status = with_vehicle(&ve)
+        .with_columns(status_columns(col("veh_rule")))
+        .select(status_select(TableKind::Ve, &[]))
+        .collect()?;
+    let oa_rule = when(col("veh_rule").is_not_null())
+        .then(col("veh_rule"))
+        .when(subset::seat_expr(col("SEATPOS"), s).is_null())
+        .then(lit("seat"))
+        .when(col("AGE").lt(lit(s.min_age)).fill_null(lit(false)))
+        .then(lit("age"))
+        .otherwise(null_str());
+    let oa_all = with_vehicle(&oa)
+        .with_columns(status_columns(oa_rule))
+        .collect()?;
+    let oa_status = oa_all
+        .clone()
+        .lazy()
+        .select(status_select(TableKind::Oa, &["OCCNO"]))
+        .collect()?;
+    Ok(Statuses {
+        gv: gv_status,
+        ve: ve_status,
+        oa: oa_status,
+        occupants: occupant_frame(oa_all, s, &missing)?,
+    })
+}
+
+fn usable() -> Expr {
+    col(Q_REASON).is_null()
+}
+
+fn keys_present(names: &[&str]) -> Expr {
+    names
+        .iter()
+        .fold(lit(true), |a, n| a.and(col(*n).is_not_null()))
+}
+
+/// The three tables with their quarantine marks: GV's own, and VE's and OA's own plus their
+/// link to a usable GV row.
+fn quarantine_and_link(
+    gv: DataFrame,
+    ve: DataFrame,
+    oa: DataFrame,
+) -> Result<(DataFrame, DataFrame, DataFrame), CdsError> {
     let gv = apply(
         quarantine::mark_values(gv.lazy(), TableKind::Gv),
         quarantine::row_checks(TableKind::Gv)?,
     )
     .collect()?;
-    let usable = || col(Q_REASON).is_null();
-    let keys_present = |names: &[&str]| {
-        names
-            .iter()
-            .fold(lit(true), |a, n| a.and(col(*n).is_not_null()))
-    };
-
     // One row per GV vehicle key: does a usable GV row exist for it?
     let gv_keys = gv
         .clone()
@@ -129,7 +181,16 @@ pub fn run(
     };
     let ve = link(ve.lazy(), TableKind::Ve)?;
     let oa = link(oa.lazy(), TableKind::Oa)?;
+    Ok((gv, ve, oa))
+}
 
+/// One row per usable GV vehicle: its delta-V, class, exterior (from its usable VE row) and the
+/// number of vehicles of its case.
+fn vehicle_frame(
+    gv: &DataFrame,
+    ve: &DataFrame,
+    s: &SubsetSettings,
+) -> Result<DataFrame, CdsError> {
     // Vehicles per case count every GV row with a key, usable or not: a quarantined vehicle
     // was still in the crash.
     let n_veh = gv
@@ -149,7 +210,7 @@ pub fn run(
         col("EXTENT1"),
         lit(true).alias("has_ve"),
     ]);
-    let veh = gv
+    Ok(gv
         .clone()
         .lazy()
         .filter(usable())
@@ -182,8 +243,12 @@ pub fn run(
             col("has_ve").fill_null(lit(false)),
             subset::frontal_expr(col("GAD1"), col("DOF1"), s).alias("frontal"),
         ])
-        .collect()?;
+        .collect()?)
+}
 
+/// The vehicle rule each vehicle fails first (`veh_rule`, null when it passes all), with its
+/// mode, class and partner's class.
+fn classify_vehicles(veh: DataFrame, s: &SubsetSettings) -> Result<DataFrame, CdsError> {
     // The other vehicle of a two-vehicle case.
     let other = veh.clone().lazy().select([
         col("year"),
@@ -241,7 +306,7 @@ pub fn run(
         .when(headon.and(partner_frontal.not()))
         .then(lit("partner_not_frontal"))
         .otherwise(null_str());
-    let vehicles = veh
+    Ok(veh
         .lazy()
         .join(
             pairs,
@@ -273,41 +338,16 @@ pub fn run(
             col(fault_column("DVTOTAL").as_str()).alias(VEH_FAULT_DVTOTAL),
             col(fault_column("DVEST").as_str()).alias(VEH_FAULT_DVEST),
         ])
-        .collect()?;
+        .collect()?)
+}
 
-    let with_vehicle = |df: &DataFrame| {
-        df.clone().lazy().join(
-            vehicles.clone().lazy(),
-            cols(&VEHICLE),
-            cols(&VEHICLE),
-            JoinArgs::new(JoinType::Left),
-        )
-    };
-    let gv_status = with_vehicle(&gv)
-        .with_columns(status_columns(col("veh_rule")))
-        .select(status_select(TableKind::Gv, &[]))
-        .collect()?;
-    let ve_status = with_vehicle(&ve)
-        .with_columns(status_columns(col("veh_rule")))
-        .select(status_select(TableKind::Ve, &[]))
-        .collect()?;
-    let oa_rule = when(col("veh_rule").is_not_null())
-        .then(col("veh_rule"))
-        .when(subset::seat_expr(col("SEATPOS"), s).is_null())
-        .then(lit("seat"))
-        .when(col("AGE").lt(lit(s.min_age)).fill_null(lit(false)))
-        .then(lit("age"))
-        .otherwise(null_str());
-    let oa_all = with_vehicle(&oa)
-        .with_columns(status_columns(oa_rule))
-        .collect()?;
-    let oa_status = oa_all
-        .clone()
-        .lazy()
-        .select(status_select(TableKind::Oa, &["OCCNO"]))
-        .collect()?;
-
-    let occupants = oa_all
+/// The in-scope occupants (OA rows kept) in the subset's columns, sorted by key.
+fn occupant_frame(
+    oa_all: DataFrame,
+    s: &SubsetSettings,
+    missing: &super::sas::MissingTable,
+) -> Result<DataFrame, CdsError> {
+    Ok(oa_all
         .lazy()
         .filter(col("status").eq(lit(super::ledger::KEPT)))
         .select(
@@ -335,7 +375,7 @@ pub fn run(
             ]
             .into_iter()
             .chain(super::sas::missing::occupant_missing_exprs(
-                &missing,
+                missing,
                 &|var: &str| match var {
                     "DVTOTAL" => VEH_FAULT_DVTOTAL.to_string(),
                     "DVEST" => VEH_FAULT_DVEST.to_string(),
@@ -348,11 +388,5 @@ pub fn run(
             ["year", "psu", "caseno", "vehno", "occno"],
             SortMultipleOptions::default(),
         )
-        .collect()?;
-    Ok(Statuses {
-        gv: gv_status,
-        ve: ve_status,
-        oa: oa_status,
-        occupants,
-    })
+        .collect()?)
 }

@@ -179,69 +179,68 @@ fn frontal(gad: Option<&str>, dof: Option<i32>) -> bool {
 
 type Veh = (i32, i32, i32, i32);
 
-/// Measure the targets on real tables.
-pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> {
-    let files = find_files(raw_dir, years)?;
-    let mut frames: HashMap<TableKind, Vec<DataFrame>> = HashMap::new();
-    for f in &files {
-        frames
-            .entry(f.table)
-            .or_default()
-            .push(crate::cds::load(f)?);
-    }
-    let stack = |t: TableKind| -> Result<DataFrame, CdsError> {
-        let parts: Vec<LazyFrame> = frames[&t].iter().map(|d| d.clone().lazy()).collect();
-        Ok(concat(parts, UnionArgs::default())?.collect()?)
-    };
-    let (gv, ve, oa) = (
-        stack(TableKind::Gv)?,
-        stack(TableKind::Ve)?,
-        stack(TableKind::Oa)?,
+/// The vehicle key of every row of `df` (a missing part reads 0).
+fn vehicle_keys(df: &DataFrame) -> Result<Vec<Veh>, CdsError> {
+    let (y, p, c, n) = (
+        ints(df, "year")?,
+        ints(df, "PSU")?,
+        ints(df, "CASENO")?,
+        ints(df, "VEHNO")?,
     );
+    Ok((0..y.len())
+        .map(|i| {
+            (
+                y[i].unwrap_or(0),
+                p[i].unwrap_or(0),
+                c[i].unwrap_or(0),
+                n[i].unwrap_or(0),
+            )
+        })
+        .collect())
+}
 
-    // Vehicles.
-    let (gy, gp, gc, gn) = (
-        ints(&gv, "year")?,
-        ints(&gv, "PSU")?,
-        ints(&gv, "CASENO")?,
-        ints(&gv, "VEHNO")?,
-    );
+/// The GV and VE counts: exteriors, delta-V, weights, and each vehicle's delta-V band.
+struct VehicleCounts {
+    /// Each VE vehicle's frontal flag and OBJCONT1.
+    exterior: HashMap<Veh, (bool, Option<i32>)>,
+    /// The VEHNOs of each case.
+    cases: HashMap<(i32, i32, i32), Vec<i32>>,
+    band_of: HashMap<Veh, &'static str>,
+    dof_f: Counter,
+    gad_o: Counter,
+    dof_o: Counter,
+    body: Counter,
+    psu: Counter,
+    dvest: Counter,
+    extent_by_band: BTreeMap<String, Counter>,
+    no_ext: f64,
+    dv_present: f64,
+    ln_dv: Vec<f64>,
+    ln_w: Vec<f64>,
+    n_gv: f64,
+}
+
+fn count_vehicles(gv: &DataFrame, ve: &DataFrame) -> Result<VehicleCounts, CdsError> {
+    let gk = vehicle_keys(gv)?;
+    let gp = ints(gv, "PSU")?;
     let (gb, gdv, gde, gw) = (
-        ints(&gv, "BODYTYPE")?,
-        floats(&gv, "DVTOTAL")?,
-        ints(&gv, "DVEST")?,
-        floats(&gv, "RATWGT")?,
+        ints(gv, "BODYTYPE")?,
+        floats(gv, "DVTOTAL")?,
+        ints(gv, "DVEST")?,
+        floats(gv, "RATWGT")?,
     );
-    let key = |y: &[Option<i32>],
-               p: &[Option<i32>],
-               c: &[Option<i32>],
-               n: &[Option<i32>],
-               i: usize|
-     -> Veh {
-        (
-            y[i].unwrap_or(0),
-            p[i].unwrap_or(0),
-            c[i].unwrap_or(0),
-            n[i].unwrap_or(0),
-        )
-    };
-    let (vy, vp, vc, vn) = (
-        ints(&ve, "year")?,
-        ints(&ve, "PSU")?,
-        ints(&ve, "CASENO")?,
-        ints(&ve, "VEHNO")?,
-    );
+    let vk = vehicle_keys(ve)?;
     let gad: Vec<Option<String>> = ve
         .column("GAD1")?
         .str()?
         .iter()
         .map(|v| v.map(str::to_string))
         .collect();
-    let (dof, obj) = (ints(&ve, "DOF1")?, ints(&ve, "OBJCONT1")?);
-    let extent = ints(&ve, "EXTENT1")?;
+    let (dof, obj) = (ints(ve, "DOF1")?, ints(ve, "OBJCONT1")?);
+    let extent = ints(ve, "EXTENT1")?;
     let mut exterior: HashMap<Veh, (bool, Option<i32>)> = HashMap::new();
     let (mut dof_f, mut gad_o, mut dof_o) = (Counter::new(), Counter::new(), Counter::new());
-    for i in 0..vy.len() {
+    for (i, k) in vk.iter().enumerate() {
         let f = frontal(gad[i].as_deref(), dof[i]);
         if f {
             dof_f.add(token(dof[i]));
@@ -249,14 +248,13 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             gad_o.add(gad[i].clone().unwrap_or_else(|| "NA".into()));
             dof_o.add(token(dof[i]));
         }
-        exterior.insert(key(&vy, &vp, &vc, &vn, i), (f, obj[i]));
+        exterior.insert(*k, (f, obj[i]));
     }
     let mut cases: HashMap<(i32, i32, i32), Vec<i32>> = HashMap::new();
     let (mut body, mut psu, mut dvest) = (Counter::new(), Counter::new(), Counter::new());
     let (mut no_ext, mut dv_present, mut ln_dv, mut ln_w) = (0.0, 0.0, Vec::new(), Vec::new());
     let mut band_of: HashMap<Veh, &'static str> = HashMap::new();
-    for i in 0..gy.len() {
-        let k = key(&gy, &gp, &gc, &gn, i);
+    for (i, &k) in gk.iter().enumerate() {
         cases.entry((k.0, k.1, k.2)).or_default().push(k.3);
         body.add(token(gb[i]));
         if !exterior.contains_key(&k) {
@@ -274,18 +272,15 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         band_of.insert(k, dv_band(gdv[i]));
     }
     let mut extent_by_band: BTreeMap<String, Counter> = BTreeMap::new();
-    for (i, e) in extent.iter().enumerate().take(vy.len()) {
-        let k = key(&vy, &vp, &vc, &vn, i);
-        let band = band_of.get(&k).copied().unwrap_or("unknown");
+    for (k, e) in vk.iter().zip(&extent) {
+        let band = band_of.get(k).copied().unwrap_or("unknown");
         extent_by_band
             .entry(band.to_string())
             .or_insert_with(Counter::new)
             .add(token(*e));
     }
-    let n_gv = gy.len().max(1) as f64;
     let mut seen_case = std::collections::HashSet::new();
-    for i in 0..gy.len() {
-        let k = key(&gy, &gp, &gc, &gn, i);
+    for (i, k) in gk.iter().enumerate() {
         if seen_case.insert((k.0, k.1, k.2)) {
             psu.add(token(gp[i]));
             if let Some(w) = gw[i].filter(|w| *w > 0.0) {
@@ -293,14 +288,46 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             }
         }
     }
+    Ok(VehicleCounts {
+        exterior,
+        cases,
+        band_of,
+        dof_f,
+        gad_o,
+        dof_o,
+        body,
+        psu,
+        dvest,
+        extent_by_band,
+        no_ext,
+        dv_present,
+        ln_dv,
+        ln_w,
+        n_gv: gk.len().max(1) as f64,
+    })
+}
 
-    // Case types.
+/// The case-type counts.
+struct CaseCounts {
+    ctype: Counter,
+    multi: Counter,
+    fixed: Counter,
+    single_other: Counter,
+    multi_nonveh: Counter,
+    two_frontal: f64,
+    two_n: f64,
+    is_veh: f64,
+    multi_n: f64,
+}
+
+fn count_cases(v: &VehicleCounts) -> CaseCounts {
+    let exterior = &v.exterior;
     let (mut ctype, mut multi) = (Counter::new(), Counter::new());
     let (mut fixed, mut single_other, mut multi_nonveh) =
         (Counter::new(), Counter::new(), Counter::new());
     let (mut two_frontal, mut two_n, mut is_veh, mut multi_n) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let fixed_range = cb::OBJCONT_FIXED;
-    for (c, vehs) in &cases {
+    for (c, vehs) in &v.cases {
         let ext = |v: i32| exterior.get(&(c.0, c.1, c.2, v)).copied();
         match vehs.as_slice() {
             [v] => match ext(*v) {
@@ -351,56 +378,104 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             }
         }
     }
+    CaseCounts {
+        ctype,
+        multi,
+        fixed,
+        single_other,
+        multi_nonveh,
+        two_frontal,
+        two_n,
+        is_veh,
+        multi_n,
+    }
+}
 
-    // Occupants.
-    let (oy, op, oc, on) = (
-        ints(&oa, "year")?,
-        ints(&oa, "PSU")?,
-        ints(&oa, "CASENO")?,
-        ints(&oa, "VEHNO")?,
-    );
+/// The occupant counts of one period.
+struct Acc {
+    first: Counter,
+    other: Counter,
+    age: Counter,
+    sex: Counter,
+    h_missing: f64,
+    n: f64,
+    manuse: Counter,
+    bag: Counter,
+    mais: BTreeMap<String, Counter>,
+    death: BTreeMap<String, Counter>,
+}
+
+impl Acc {
+    fn new() -> Self {
+        Acc {
+            first: Counter::new(),
+            other: Counter::new(),
+            age: Counter::new(),
+            sex: Counter::new(),
+            h_missing: 0.0,
+            n: 0.0,
+            manuse: Counter::new(),
+            bag: Counter::new(),
+            mais: BTreeMap::new(),
+            death: BTreeMap::new(),
+        }
+    }
+
+    fn finish(&self) -> OccupantShares {
+        OccupantShares {
+            seatpos_first: self.first.shares(),
+            seatpos_other: self.other.shares(),
+            age: self.age.shares(),
+            sex: self.sex.shares(),
+            height_missing: round(self.h_missing / self.n.max(1.0)),
+            manuse: self.manuse.shares(),
+            bagavail: self.bag.shares(),
+            mais_by_dv_band: self
+                .mais
+                .iter()
+                .map(|(k, c)| (k.clone(), c.shares()))
+                .collect(),
+            death_by_mais: self
+                .death
+                .iter()
+                .map(|(k, c)| (k.clone(), c.shares()))
+                .collect(),
+        }
+    }
+}
+
+/// The OA counts: both periods, statures (13 and older) by sex, occupants per GV vehicle.
+struct OccupantCounts {
+    early: Acc,
+    late: Acc,
+    hm: Vec<f64>,
+    hf: Vec<f64>,
+    occ_per: Counter,
+}
+
+fn count_occupants(
+    oa: &DataFrame,
+    gv: &DataFrame,
+    band_of: &HashMap<Veh, &'static str>,
+) -> Result<OccupantCounts, CdsError> {
+    let ok = vehicle_keys(oa)?;
     let (occno, seat, age, sex) = (
-        ints(&oa, "OCCNO")?,
-        ints(&oa, "SEATPOS")?,
-        ints(&oa, "AGE")?,
-        ints(&oa, "SEX")?,
+        ints(oa, "OCCNO")?,
+        ints(oa, "SEATPOS")?,
+        ints(oa, "AGE")?,
+        ints(oa, "SEX")?,
     );
     let (height, manuse, bag, mais) = (
-        ints(&oa, "HEIGHT")?,
-        ints(&oa, "MANUSE")?,
-        ints(&oa, "BAGAVAIL")?,
-        ints(&oa, "MAIS")?,
+        ints(oa, "HEIGHT")?,
+        ints(oa, "MANUSE")?,
+        ints(oa, "BAGAVAIL")?,
+        ints(oa, "MAIS")?,
     );
-    let death = ints(&oa, "DEATH")?;
+    let death = ints(oa, "DEATH")?;
     let mut per_vehicle: HashMap<Veh, usize> = HashMap::new();
-    struct Acc {
-        first: Counter,
-        other: Counter,
-        age: Counter,
-        sex: Counter,
-        h_missing: f64,
-        n: f64,
-        manuse: Counter,
-        bag: Counter,
-        mais: BTreeMap<String, Counter>,
-        death: BTreeMap<String, Counter>,
-    }
-    let new_acc = || Acc {
-        first: Counter::new(),
-        other: Counter::new(),
-        age: Counter::new(),
-        sex: Counter::new(),
-        h_missing: 0.0,
-        n: 0.0,
-        manuse: Counter::new(),
-        bag: Counter::new(),
-        mais: BTreeMap::new(),
-        death: BTreeMap::new(),
-    };
-    let (mut early, mut late) = (new_acc(), new_acc());
+    let (mut early, mut late) = (Acc::new(), Acc::new());
     let (mut hm, mut hf) = (Vec::new(), Vec::new());
-    for i in 0..oy.len() {
-        let k = key(&oy, &op, &oc, &on, i);
+    for (i, &k) in ok.iter().enumerate() {
         *per_vehicle.entry(k).or_default() += 1;
         let a = if k.0 >= LATE_FROM {
             &mut late
@@ -438,8 +513,7 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             .add(death_token(death[i]));
     }
     let mut occ_per = Counter::new();
-    for i in 0..gy.len() {
-        let kk = key(&gy, &gp, &gc, &gn, i);
+    for kk in vehicle_keys(gv)? {
         let n = per_vehicle.get(&kk).copied().unwrap_or(0);
         occ_per.add(if n >= 6 {
             "6+".to_string()
@@ -447,29 +521,41 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
             n.to_string()
         });
     }
-    let finish = |a: Acc| OccupantShares {
-        seatpos_first: a.first.shares(),
-        seatpos_other: a.other.shares(),
-        age: a.age.shares(),
-        sex: a.sex.shares(),
-        height_missing: round(a.h_missing / a.n.max(1.0)),
-        manuse: a.manuse.shares(),
-        bagavail: a.bag.shares(),
-        mais_by_dv_band: a
-            .mais
-            .iter()
-            .map(|(k, c)| (k.clone(), c.shares()))
-            .collect(),
-        death_by_mais: a
-            .death
-            .iter()
-            .map(|(k, c)| (k.clone(), c.shares()))
-            .collect(),
+    Ok(OccupantCounts {
+        early,
+        late,
+        hm,
+        hf,
+        occ_per,
+    })
+}
+
+/// Measure the targets on real tables.
+pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> {
+    let files = find_files(raw_dir, years)?;
+    let mut frames: HashMap<TableKind, Vec<DataFrame>> = HashMap::new();
+    for f in &files {
+        frames
+            .entry(f.table)
+            .or_default()
+            .push(crate::cds::load(f)?);
+    }
+    let stack = |t: TableKind| -> Result<DataFrame, CdsError> {
+        let parts: Vec<LazyFrame> = frames[&t].iter().map(|d| d.clone().lazy()).collect();
+        Ok(concat(parts, UnionArgs::default())?.collect()?)
     };
-    let (dm, ds) = mean_sd(&ln_dv);
-    let (wm, ws) = mean_sd(&ln_w);
-    let (hmm, hms) = mean_sd(&hm);
-    let (hfm, hfs) = mean_sd(&hf);
+    let (gv, ve, oa) = (
+        stack(TableKind::Gv)?,
+        stack(TableKind::Ve)?,
+        stack(TableKind::Oa)?,
+    );
+    let v = count_vehicles(&gv, &ve)?;
+    let c = count_cases(&v);
+    let o = count_occupants(&oa, &gv, &v.band_of)?;
+    let (dm, ds) = mean_sd(&v.ln_dv);
+    let (wm, ws) = mean_sd(&v.ln_w);
+    let (hmm, hms) = mean_sd(&o.hm);
+    let (hfm, hfs) = mean_sd(&o.hf);
     Ok(SynthTargets {
         source: format!(
             "NASS CDS GV/VE/OA tables (NHTSA; CSV exports of the SAS files, folder `{}`), \
@@ -482,35 +568,36 @@ pub fn measure(raw_dir: &Path, years: &[u16]) -> Result<SynthTargets, CdsError> 
         years: crate::years::Years::new(years.to_vec())
             .map(|y| y.to_string())
             .unwrap_or_default(),
-        case_type: ctype.shares(),
-        multi_vehicles: multi.shares(),
-        psu: psu.shares(),
-        bodytype: body.shares(),
-        no_exterior: round(no_ext / n_gv),
-        dof1_frontal: dof_f.shares(),
-        gad1_other: gad_o.shares(),
-        dof1_other: dof_o.shares(),
-        two_other_frontal: round(two_frontal / two_n.max(1.0)),
-        objcont1_is_vehicle: round(is_veh / multi_n.max(1.0)),
-        objcont1_fixed: fixed.shares(),
-        objcont1_single_other: single_other.shares(),
-        objcont1_multi_nonvehicle: multi_nonveh.shares(),
-        dvtotal_present: round(dv_present / n_gv),
+        case_type: c.ctype.shares(),
+        multi_vehicles: c.multi.shares(),
+        psu: v.psu.shares(),
+        bodytype: v.body.shares(),
+        no_exterior: round(v.no_ext / v.n_gv),
+        dof1_frontal: v.dof_f.shares(),
+        gad1_other: v.gad_o.shares(),
+        dof1_other: v.dof_o.shares(),
+        two_other_frontal: round(c.two_frontal / c.two_n.max(1.0)),
+        objcont1_is_vehicle: round(c.is_veh / c.multi_n.max(1.0)),
+        objcont1_fixed: c.fixed.shares(),
+        objcont1_single_other: c.single_other.shares(),
+        objcont1_multi_nonvehicle: c.multi_nonveh.shares(),
+        dvtotal_present: round(v.dv_present / v.n_gv),
         dvtotal_ln_mean: dm,
         dvtotal_ln_sd: ds,
-        dvest_without_dvtotal: dvest.shares(),
-        extent_by_dv_band: extent_by_band
+        dvest_without_dvtotal: v.dvest.shares(),
+        extent_by_dv_band: v
+            .extent_by_band
             .iter()
             .map(|(k, c)| (k.clone(), c.shares()))
             .collect(),
         ratwgt_ln_mean: wm,
         ratwgt_ln_sd: ws,
-        occupants_per_vehicle: occ_per.shares(),
+        occupants_per_vehicle: o.occ_per.shares(),
         height_male_mean: hmm,
         height_male_sd: hms,
         height_female_mean: hfm,
         height_female_sd: hfs,
-        early: finish(early),
-        late: finish(late),
+        early: o.early.finish(),
+        late: o.late.finish(),
     })
 }
