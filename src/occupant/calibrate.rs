@@ -19,8 +19,6 @@
 //! Nelder–Mead on logit coordinates, minimising the squared log distance of each point check
 //! from its band (zero well inside it) and a penalty for every failed ordering check.
 
-use argmin::core::{CostFunction, Error as ArgminError, Executor};
-use argmin::solver::neldermead::NelderMead;
 use serde::Serialize;
 
 use super::params::SurrogateParams;
@@ -81,14 +79,6 @@ fn sim(
     Model::new(p, d.get(c.size), &c).run(pulse)
 }
 
-/// One occupant's runs on one pulse, in the four restraint states.
-struct Restraints {
-    belted_bag: Response,
-    belted_nobag: Response,
-    unbelted_bag: Response,
-    unbelted_nobag: Response,
-}
-
 /// Every plausibility check with the given parameters, against the shipped bands.
 pub fn checks(
     p: &SurrogateParams,
@@ -98,6 +88,160 @@ pub fn checks(
     checks_against(p, d, pulses, CalibrationTable::embedded())
 }
 
+/// One occupant's runs (or any per-run value) on one pulse, in the four restraint states.
+struct Restraints<T> {
+    belted_bag: T,
+    belted_nobag: T,
+    unbelted_bag: T,
+    unbelted_nobag: T,
+}
+
+impl<T> Restraints<T> {
+    /// Each state's value, built in the order belted/bag, belted/no bag, unbelted/bag,
+    /// unbelted/no bag.
+    fn try_new<E>(mut f: impl FnMut(Belt, Airbag) -> Result<T, E>) -> Result<Self, E> {
+        Ok(Restraints {
+            belted_bag: f(Belt::Belted, Airbag::Available)?,
+            belted_nobag: f(Belt::Belted, Airbag::Unavailable)?,
+            unbelted_bag: f(Belt::Unbelted, Airbag::Available)?,
+            unbelted_nobag: f(Belt::Unbelted, Airbag::Unavailable)?,
+        })
+    }
+
+    fn get(&self, belt: Belt, bag: Airbag) -> &T {
+        match (belt, bag) {
+            (Belt::Belted, Airbag::Available) => &self.belted_bag,
+            (Belt::Belted, Airbag::Unavailable) => &self.belted_nobag,
+            (Belt::Unbelted, Airbag::Available) => &self.unbelted_bag,
+            (Belt::Unbelted, Airbag::Unavailable) => &self.unbelted_nobag,
+        }
+    }
+}
+
+/// The run a check reads.
+#[derive(Debug, Clone, Copy)]
+enum Run {
+    /// The 50th male driver on the 56 km/h barrier pulse.
+    Driver56(Belt, Airbag),
+    /// The 50th male driver on the 48 km/h barrier pulse.
+    Driver48(Belt, Airbag),
+    /// The belted 50th male right-front passenger on the 56 km/h barrier pulse.
+    Passenger56(Airbag),
+    /// The belted 5th female driver with air bag on the 48 km/h barrier pulse.
+    F05Driver48,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Quantity {
+    Hic36,
+    ChestG,
+    /// Chest deflection (mm); a 50th male's point check grades it uncapped (see [`Check`]).
+    ChestD,
+}
+
+/// What a check row reports.
+#[derive(Debug, Clone, Copy)]
+enum Measure {
+    Value(Run, Quantity),
+    /// The first run's quantity over the second's.
+    Ratio(Run, Run, Quantity),
+    /// The largest over the severity ladder of the 50th male driver's P(AIS 3+) in the first
+    /// restraint state over that in the second.
+    LargestRiskRatio((Belt, Airbag), (Belt, Airbag)),
+    /// 1 when every response of the belted, bagged 50th male driver rises from each pulse of
+    /// the ladder to the next.
+    Rising,
+}
+
+/// Where a check row's band comes from.
+#[derive(Debug, Clone, Copy)]
+enum Target {
+    /// A point check's band and source in the calibration table, by id.
+    Table(&'static str),
+    /// An ordering check's ratio, which field effectiveness puts below 1.
+    BelowOne,
+    /// A yes/no check of issue 7 (1 = yes).
+    Yes,
+}
+
+/// A check row's condition.
+#[derive(Debug, Clone, Copy)]
+enum Condition {
+    Fixed(&'static str),
+    /// The severity ladder's pulses (which say whether they follow pre-crash braking), then
+    /// this restraint state.
+    Ladder(&'static str),
+}
+
+/// One row of the plausibility table.
+struct CheckSpec {
+    check: &'static str,
+    condition: Condition,
+    measure: Measure,
+    target: Target,
+}
+
+const fn spec(
+    check: &'static str,
+    condition: Condition,
+    measure: Measure,
+    target: Target,
+) -> CheckSpec {
+    CheckSpec {
+        check,
+        condition,
+        measure,
+        target,
+    }
+}
+
+/// The plausibility table's rows, in order: the point checks of the calibration table, the
+/// ordering checks at 56 km/h, then the severity-wide checks. The severity-wide risk checks
+/// are only the 50th male driver's, the NCAP dummy: other sizes and the right front seat do
+/// not keep the order at low speeds (README, models-occupant-injury: the unbelted passenger
+/// without air bag strikes nothing at 24 km/h, the belted chest reads high there).
+#[rustfmt::skip]
+const CHECK_SPECS: &[CheckSpec] = {
+    use Airbag::{Available as Bag, Unavailable as NoBag};
+    use Belt::{Belted, Unbelted};
+    use Condition::{Fixed, Ladder};
+    use Measure::{LargestRiskRatio, Ratio, Value};
+    use Quantity::{ChestD, ChestG, Hic36};
+    use Run::{Driver48, Driver56, F05Driver48, Passenger56};
+    use Target::{BelowOne, Table};
+    &[
+    spec("hic36", Fixed("car barrier 56 km/h, m50 driver, belted, air bag"), Value(Driver56(Belted, Bag), Hic36), Table("driver_bag_hic36")),
+    spec("chest_g", Fixed("car barrier 56 km/h, m50 driver, belted, air bag"), Value(Driver56(Belted, Bag), ChestG), Table("driver_bag_chest_g")),
+    spec("chest_d_mm", Fixed("car barrier 56 km/h, m50 driver, belted, air bag"), Value(Driver56(Belted, Bag), ChestD), Table("driver_bag_chest_d_mm")),
+    spec("hic36", Fixed("car barrier 56 km/h, m50 driver, belted, no air bag"), Value(Driver56(Belted, NoBag), Hic36), Table("driver_nobag_hic36")),
+    spec("chest_g", Fixed("car barrier 56 km/h, m50 driver, belted, no air bag"), Value(Driver56(Belted, NoBag), ChestG), Table("driver_nobag_chest_g")),
+    spec("hic36", Fixed("car barrier 56 km/h, m50 right front, belted, air bag"), Value(Passenger56(Bag), Hic36), Table("passenger_bag_hic36")),
+    spec("chest_g", Fixed("car barrier 56 km/h, m50 right front, belted, air bag"), Value(Passenger56(Bag), ChestG), Table("passenger_bag_chest_g")),
+    spec("hic36", Fixed("car barrier 56 km/h, m50 right front, belted, no air bag"), Value(Passenger56(NoBag), Hic36), Table("passenger_nobag_hic36")),
+    spec("chest_g", Fixed("car barrier 56 km/h, m50 right front, belted, no air bag"), Value(Passenger56(NoBag), ChestG), Table("passenger_nobag_chest_g")),
+    spec("chest_g ratio f05/m50", Fixed("car barrier 48 km/h, driver, belted, air bag"), Ratio(F05Driver48, Driver48(Belted, Bag), ChestG), Table("f05_m50_chest_g_ratio")),
+    spec("hic36", Fixed("car barrier 48 km/h, m50 driver, unbelted, no air bag"), Value(Driver48(Unbelted, NoBag), Hic36), Table("unbelted_48_hic36")),
+    spec("hic36", Fixed("car barrier 48 km/h, m50 driver, unbelted, air bag"), Value(Driver48(Unbelted, Bag), Hic36), Table("fmvss208_unbelted_bag_hic36")),
+    spec("chest_g", Fixed("car barrier 48 km/h, m50 driver, unbelted, air bag"), Value(Driver48(Unbelted, Bag), ChestG), Table("fmvss208_unbelted_bag_chest_g")),
+    spec("chest_d_mm", Fixed("car barrier 48 km/h, m50 driver, unbelted, air bag"), Value(Driver48(Unbelted, Bag), ChestD), Table("fmvss208_unbelted_bag_chest_d_mm")),
+    spec("air bag lowers hic36 (ratio)", Fixed("car barrier 56 km/h, m50 driver, belted"), Ratio(Driver56(Belted, Bag), Driver56(Belted, NoBag), Hic36), BelowOne),
+    spec("air bag lowers chest_g (ratio)", Fixed("car barrier 56 km/h, m50 driver, belted"), Ratio(Driver56(Belted, Bag), Driver56(Belted, NoBag), ChestG), BelowOne),
+    spec("air bag lowers hic36 (ratio)", Fixed("car barrier 56 km/h, m50 driver, unbelted"), Ratio(Driver56(Unbelted, Bag), Driver56(Unbelted, NoBag), Hic36), BelowOne),
+    spec("air bag lowers hic36 (ratio)", Fixed("car barrier 56 km/h, m50 right front, belted"), Ratio(Passenger56(Bag), Passenger56(NoBag), Hic36), BelowOne),
+    spec("belt lowers hic36 (ratio)", Fixed("car barrier 56 km/h, m50 driver, no air bag"), Ratio(Driver56(Belted, NoBag), Driver56(Unbelted, NoBag), Hic36), BelowOne),
+    spec("belt lowers hic36 (ratio)", Fixed("car barrier 56 km/h, m50 driver, air bag"), Ratio(Driver56(Belted, Bag), Driver56(Unbelted, Bag), Hic36), BelowOne),
+    spec("belt lowers chest_g (ratio)", Fixed("car barrier 56 km/h, m50 driver, no air bag"), Ratio(Driver56(Belted, NoBag), Driver56(Unbelted, NoBag), ChestG), BelowOne),
+    spec("belt lowers chest_g (ratio)", Fixed("car barrier 56 km/h, m50 driver, air bag"), Ratio(Driver56(Belted, Bag), Driver56(Unbelted, Bag), ChestG), BelowOne),
+    spec("belt lowers P(AIS 3+) at every speed (largest ratio)", Ladder("air bag"), LargestRiskRatio((Belted, Bag), (Unbelted, Bag)), BelowOne),
+    spec("belt lowers P(AIS 3+) at every speed (largest ratio)", Ladder("no air bag"), LargestRiskRatio((Belted, NoBag), (Unbelted, NoBag)), BelowOne),
+    spec("air bag lowers P(AIS 3+) at every speed (largest ratio)", Ladder("unbelted"), LargestRiskRatio((Unbelted, Bag), (Unbelted, NoBag)), BelowOne),
+    spec("responses rise with speed (1 = yes)", Fixed("car barrier, m50 driver, belted, air bag"), Measure::Rising, Target::Yes),
+    ]
+};
+
+/// The source an ordering check cites.
+const FIELD_EFFECTIVENESS: &str = "field effectiveness [V]";
+
 /// Every plausibility check with the given parameters, against the bands of `table`.
 pub fn checks_against(
     p: &SurrogateParams,
@@ -105,335 +249,206 @@ pub fn checks_against(
     pulses: &CalibrationPulses,
     table: &CalibrationTable,
 ) -> Result<Vec<Check>, OccupantError> {
-    use Airbag::{Available as Bag, Unavailable as NoBag};
-    use Belt::{Belted, Unbelted};
-    // The 50th male driver in all four restraint states on every pulse of the severity ladder
-    // (24, 32, 40, 48, 56 km/h): the 48 and 56 km/h point checks and the ordering checks read
-    // these runs, so each is simulated once.
-    let ladder: Vec<&CompartmentPulse> = pulses
-        .severity
-        .iter()
-        .map(|(_, pulse)| pulse)
-        .chain([&pulses.barrier_48, &pulses.barrier_56])
-        .collect();
-    let mut runs = Vec::with_capacity(ladder.len());
-    for pulse in &ladder {
-        let run = |belt, bag| sim(p, d, cfg(Size::M50, belt, bag), pulse);
-        runs.push(Restraints {
-            belted_bag: run(Belted, Bag)?,
-            belted_nobag: run(Belted, NoBag)?,
-            unbelted_bag: run(Unbelted, Bag)?,
-            unbelted_nobag: run(Unbelted, NoBag)?,
-        });
-    }
-    // The every-speed ordering checks stand for the field, whose crashes start after the
-    // parameter table's pre-crash braking: with one, the ladder is run again from there (the
-    // point checks are barrier tests and keep the runs from rest).
-    let field_runs = match &p.precrash {
-        None => None,
-        Some(braking) => {
-            let models: Vec<Model> = [
-                (Belted, Bag),
-                (Belted, NoBag),
-                (Unbelted, Bag),
-                (Unbelted, NoBag),
-            ]
-            .iter()
-            .map(|&(belt, bag)| {
-                let c = cfg(Size::M50, belt, bag);
-                Model::new(p, d.get(c.size), &c).after_precrash(braking)
-            })
-            .collect();
-            let mut out = Vec::with_capacity(ladder.len());
-            for pulse in &ladder {
-                out.push(Restraints {
-                    belted_bag: models[0].run(pulse)?,
-                    belted_nobag: models[1].run(pulse)?,
-                    unbelted_bag: models[2].run(pulse)?,
-                    unbelted_nobag: models[3].run(pulse)?,
-                });
-            }
-            Some(out)
-        }
-    };
-    let (at48, at56) = (&runs[runs.len() - 2], &runs[runs.len() - 1]);
-    let (bb, bn, ub, un) = (
-        &at56.belted_bag,
-        &at56.belted_nobag,
-        &at56.unbelted_bag,
-        &at56.unbelted_nobag,
-    );
-    let (m48, ub48, un48) = (&at48.belted_bag, &at48.unbelted_bag, &at48.unbelted_nobag);
-    let f48 = sim(p, d, cfg(Size::F05, Belted, Bag), &pulses.barrier_48)?;
-    let pb = sim(
-        p,
-        d,
-        seat_cfg(Seat::RightFront, Size::M50, Belted, Bag),
-        &pulses.barrier_56,
-    )?;
-    let pn = sim(
-        p,
-        d,
-        seat_cfg(Seat::RightFront, Size::M50, Belted, NoBag),
-        &pulses.barrier_56,
-    )?;
-
-    let row = |check: &str, condition: &str, v: f64, lo: f64, hi: f64, source: &str| Check {
-        check: check.into(),
-        condition: condition.into(),
-        surrogate: v,
-        target_low: lo,
-        target_high: hi,
-        source: source.into(),
-        pass: v >= lo && v <= hi,
-        known_miss: None,
-        graded: v,
-    };
-    // a point check: its band and source from the calibration table
-    let point = |check: &str, condition: &str, v: f64, id: &str| {
-        let b = table.target(id)?;
-        Ok::<_, OccupantError>(Check {
-            known_miss: b.known_miss.clone(),
-            ..row(check, condition, v, b.low, b.high, &b.source)
-        })
-    };
-    let c56 = "car barrier 56 km/h, m50 driver";
-    let p56 = "car barrier 56 km/h, m50 right front";
-    let mut out = vec![
-        point(
-            "hic36",
-            &format!("{c56}, belted, air bag"),
-            bb.hic36.value,
-            "driver_bag_hic36",
-        )?,
-        point(
-            "chest_g",
-            &format!("{c56}, belted, air bag"),
-            bb.chest_g,
-            "driver_bag_chest_g",
-        )?,
-        graded(
-            point(
-                "chest_d_mm",
-                &format!("{c56}, belted, air bag"),
-                bb.chest_d_mm,
-                "driver_bag_chest_d_mm",
-            )?,
-            bb,
-            p,
-        ),
-        point(
-            "hic36",
-            &format!("{c56}, belted, no air bag"),
-            bn.hic36.value,
-            "driver_nobag_hic36",
-        )?,
-        point(
-            "chest_g",
-            &format!("{c56}, belted, no air bag"),
-            bn.chest_g,
-            "driver_nobag_chest_g",
-        )?,
-        point(
-            "hic36",
-            &format!("{p56}, belted, air bag"),
-            pb.hic36.value,
-            "passenger_bag_hic36",
-        )?,
-        point(
-            "chest_g",
-            &format!("{p56}, belted, air bag"),
-            pb.chest_g,
-            "passenger_bag_chest_g",
-        )?,
-        point(
-            "hic36",
-            &format!("{p56}, belted, no air bag"),
-            pn.hic36.value,
-            "passenger_nobag_hic36",
-        )?,
-        point(
-            "chest_g",
-            &format!("{p56}, belted, no air bag"),
-            pn.chest_g,
-            "passenger_nobag_chest_g",
-        )?,
-        point(
-            "chest_g ratio f05/m50",
-            "car barrier 48 km/h, driver, belted, air bag",
-            f48.chest_g / m48.chest_g,
-            "f05_m50_chest_g_ratio",
-        )?,
-        point(
-            "hic36",
-            "car barrier 48 km/h, m50 driver, unbelted, no air bag",
-            un48.hic36.value,
-            "unbelted_48_hic36",
-        )?,
-        point(
-            "hic36",
-            "car barrier 48 km/h, m50 driver, unbelted, air bag",
-            ub48.hic36.value,
-            "fmvss208_unbelted_bag_hic36",
-        )?,
-        point(
-            "chest_g",
-            "car barrier 48 km/h, m50 driver, unbelted, air bag",
-            ub48.chest_g,
-            "fmvss208_unbelted_bag_chest_g",
-        )?,
-        graded(
-            point(
-                "chest_d_mm",
-                "car barrier 48 km/h, m50 driver, unbelted, air bag",
-                ub48.chest_d_mm,
-                "fmvss208_unbelted_bag_chest_d_mm",
-            )?,
-            ub48,
-            p,
-        ),
-        row(
-            "air bag lowers hic36 (ratio)",
-            &format!("{c56}, belted"),
-            bb.hic36.value / bn.hic36.value,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "air bag lowers chest_g (ratio)",
-            &format!("{c56}, belted"),
-            bb.chest_g / bn.chest_g,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "air bag lowers hic36 (ratio)",
-            &format!("{c56}, unbelted"),
-            ub.hic36.value / un.hic36.value,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "air bag lowers hic36 (ratio)",
-            &format!("{p56}, belted"),
-            pb.hic36.value / pn.hic36.value,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "belt lowers hic36 (ratio)",
-            &format!("{c56}, no air bag"),
-            bn.hic36.value / un.hic36.value,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "belt lowers hic36 (ratio)",
-            &format!("{c56}, air bag"),
-            bb.hic36.value / ub.hic36.value,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "belt lowers chest_g (ratio)",
-            &format!("{c56}, no air bag"),
-            bn.chest_g / un.chest_g,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "belt lowers chest_g (ratio)",
-            &format!("{c56}, air bag"),
-            bb.chest_g / ub.chest_g,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-    ];
-    // Severity: every response of the belted, bagged m50 driver rises from pulse to pulse; and
-    // at every speed the belt, and for the unbelted the air bag, lowers the risk of AIS 3+ (the
-    // larger of head and chest, through the shipped risk curves): field effectiveness holds over
-    // the whole crash population, not only at the NCAP speed, and most field exposure lies
-    // well below it.
-    let risk = injury_model()?;
-    let p3 = |r: &Response| -> Result<f64, OccupantError> {
-        let h = risk
-            .case(
-                Size::M50,
-                None,
-                r.hic15.value,
-                r.hic36.value,
-                r.chest_g,
-                r.chest_d_mm,
-                r.femur_kn,
-            )
-            .map_err(|e| OccupantError::Calibration(e.to_string()))?;
-        let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
-        Ok(at_least_3(&h.head).max(at_least_3(&h.chest)))
-    };
-    // the largest ratio over the speeds: belted/unbelted with and without bag, bag/no bag
-    // unbelted. Only the 50th male driver, the NCAP dummy: other sizes and the right front seat
-    // do not keep the order at low speeds (README, models-occupant-injury: the unbelted
-    // passenger without air bag strikes nothing at 24 km/h, the belted chest reads high there).
-    let (mut belt_bag, mut belt_nobag, mut bag_unbelted) = (0.0f64, 0.0f64, 0.0f64);
-    for r in field_runs.as_ref().unwrap_or(&runs) {
-        let (pr, prn) = (p3(&r.belted_bag)?, p3(&r.belted_nobag)?);
-        let (pu, pun) = (p3(&r.unbelted_bag)?, p3(&r.unbelted_nobag)?);
-        belt_bag = belt_bag.max(pr / pu.max(1e-12));
-        belt_nobag = belt_nobag.max(prn / pun.max(1e-12));
-        bag_unbelted = bag_unbelted.max(pu / pun.max(1e-12));
-    }
-    let rising = runs.windows(2).all(|w| {
-        let (q, r) = (&w[0].belted_bag, &w[1].belted_bag);
-        r.hic36.value > q.hic36.value && r.chest_g > q.chest_g && r.chest_d_mm > q.chest_d_mm
-    });
+    let runs = CheckRuns::simulate(p, d, pulses)?;
     let speeds = if p.precrash.is_some() {
         "car barrier 24-56 km/h after pre-crash braking, m50 driver"
     } else {
         "car barrier 24-56 km/h, m50 driver"
     };
-    out.extend([
-        row(
-            "belt lowers P(AIS 3+) at every speed (largest ratio)",
-            &format!("{speeds}, air bag"),
-            belt_bag,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "belt lowers P(AIS 3+) at every speed (largest ratio)",
-            &format!("{speeds}, no air bag"),
-            belt_nobag,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "air bag lowers P(AIS 3+) at every speed (largest ratio)",
-            &format!("{speeds}, unbelted"),
-            bag_unbelted,
-            0.0,
-            1.0,
-            "field effectiveness [V]",
-        ),
-        row(
-            "responses rise with speed (1 = yes)",
-            "car barrier, m50 driver, belted, air bag",
-            if rising { 1.0 } else { 0.0 },
-            1.0,
-            1.0,
-            "issue 7 plausibility",
-        ),
-    ]);
+    // Read through the risk curves only once a row needs them.
+    let mut risks: Option<Vec<Restraints<f64>>> = None;
+    let mut out = Vec::with_capacity(CHECK_SPECS.len());
+    for s in CHECK_SPECS {
+        let v = match s.measure {
+            Measure::Value(run, q) => runs.value(run, q),
+            Measure::Ratio(a, b, q) => runs.value(a, q) / runs.value(b, q),
+            Measure::LargestRiskRatio((a_belt, a_bag), (b_belt, b_bag)) => {
+                let risks = match &mut risks {
+                    Some(r) => r,
+                    none => none.insert(runs.ladder_risks()?),
+                };
+                risks.iter().fold(0.0f64, |m, r| {
+                    m.max(r.get(a_belt, a_bag) / r.get(b_belt, b_bag).max(1e-12))
+                })
+            }
+            Measure::Rising => {
+                if runs.rising() {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        };
+        let (lo, hi, source, known_miss) = match s.target {
+            Target::Table(id) => {
+                let b = table.target(id)?;
+                (b.low, b.high, b.source.as_str(), b.known_miss.clone())
+            }
+            Target::BelowOne => (0.0, 1.0, FIELD_EFFECTIVENESS, None),
+            Target::Yes => (1.0, 1.0, "issue 7 plausibility", None),
+        };
+        let graded = match (s.target, s.measure) {
+            (Target::Table(_), Measure::Value(run, Quantity::ChestD))
+                if run.size() == Size::M50 =>
+            {
+                1000.0 * runs.response(run).chest_load_n / p.chest.stiffness.m50
+            }
+            _ => v,
+        };
+        out.push(Check {
+            check: s.check.into(),
+            condition: match s.condition {
+                Condition::Fixed(c) => c.into(),
+                Condition::Ladder(state) => format!("{speeds}, {state}"),
+            },
+            surrogate: v,
+            target_low: lo,
+            target_high: hi,
+            source: source.into(),
+            pass: v >= lo && v <= hi,
+            known_miss,
+            graded,
+        });
+    }
     Ok(out)
+}
+
+impl Run {
+    fn size(self) -> Size {
+        match self {
+            Run::F05Driver48 => Size::F05,
+            _ => Size::M50,
+        }
+    }
+}
+
+/// The runs the checks read, each simulated once.
+struct CheckRuns {
+    /// The 50th male driver in all four restraint states on every pulse of the severity ladder
+    /// (24, 32, 40, 48, 56 km/h): the 48 and 56 km/h point checks and the ordering checks
+    /// read these.
+    ladder: Vec<Restraints<Response>>,
+    /// The ladder again after the parameter table's pre-crash braking, when it has one: the
+    /// every-speed ordering checks stand for the field, whose crashes start after it (the
+    /// point checks are barrier tests and keep the runs from rest).
+    field: Option<Vec<Restraints<Response>>>,
+    f05_48: Response,
+    passenger_bag: Response,
+    passenger_nobag: Response,
+}
+
+impl CheckRuns {
+    fn simulate(
+        p: &SurrogateParams,
+        d: &DummyTable,
+        pulses: &CalibrationPulses,
+    ) -> Result<Self, OccupantError> {
+        let pulses_up: Vec<&CompartmentPulse> = pulses
+            .severity
+            .iter()
+            .map(|(_, pulse)| pulse)
+            .chain([&pulses.barrier_48, &pulses.barrier_56])
+            .collect();
+        let mut ladder = Vec::with_capacity(pulses_up.len());
+        for pulse in &pulses_up {
+            ladder.push(Restraints::try_new(|belt, bag| {
+                sim(p, d, cfg(Size::M50, belt, bag), pulse)
+            })?);
+        }
+        let field = match &p.precrash {
+            None => None,
+            Some(braking) => {
+                let models = Restraints::try_new(|belt, bag| {
+                    let c = cfg(Size::M50, belt, bag);
+                    Ok::<_, OccupantError>(Model::new(p, d.get(c.size), &c).after_precrash(braking))
+                })?;
+                let mut out = Vec::with_capacity(pulses_up.len());
+                for pulse in &pulses_up {
+                    out.push(Restraints::try_new(|belt, bag| {
+                        models.get(belt, bag).run(pulse)
+                    })?);
+                }
+                Some(out)
+            }
+        };
+        let right_front = |bag| {
+            sim(
+                p,
+                d,
+                seat_cfg(Seat::RightFront, Size::M50, Belt::Belted, bag),
+                &pulses.barrier_56,
+            )
+        };
+        Ok(CheckRuns {
+            f05_48: sim(
+                p,
+                d,
+                cfg(Size::F05, Belt::Belted, Airbag::Available),
+                &pulses.barrier_48,
+            )?,
+            passenger_bag: right_front(Airbag::Available)?,
+            passenger_nobag: right_front(Airbag::Unavailable)?,
+            ladder,
+            field,
+        })
+    }
+
+    fn response(&self, run: Run) -> &Response {
+        let n = self.ladder.len();
+        match run {
+            Run::Driver56(belt, bag) => self.ladder[n - 1].get(belt, bag),
+            Run::Driver48(belt, bag) => self.ladder[n - 2].get(belt, bag),
+            Run::Passenger56(Airbag::Available) => &self.passenger_bag,
+            Run::Passenger56(Airbag::Unavailable) => &self.passenger_nobag,
+            Run::F05Driver48 => &self.f05_48,
+        }
+    }
+
+    fn value(&self, run: Run, q: Quantity) -> f64 {
+        let r = self.response(run);
+        match q {
+            Quantity::Hic36 => r.hic36.value,
+            Quantity::ChestG => r.chest_g,
+            Quantity::ChestD => r.chest_d_mm,
+        }
+    }
+
+    /// P(AIS 3+) (the larger of head and chest, through the shipped risk curves) of each
+    /// restraint state at every speed of the ladder, after pre-crash braking where the
+    /// parameters have it: field effectiveness holds over the whole crash population, not only
+    /// at the NCAP speed, and most field exposure lies well below it.
+    fn ladder_risks(&self) -> Result<Vec<Restraints<f64>>, OccupantError> {
+        let risk = injury_model()?;
+        let p3 = |r: &Response| -> Result<f64, OccupantError> {
+            let h = risk
+                .case(
+                    Size::M50,
+                    None,
+                    r.hic15.value,
+                    r.hic36.value,
+                    r.chest_g,
+                    r.chest_d_mm,
+                    r.femur_kn,
+                )
+                .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+            let at_least_3 = |v: &[f64]| v[3..].iter().sum::<f64>();
+            Ok(at_least_3(&h.head).max(at_least_3(&h.chest)))
+        };
+        self.field
+            .as_ref()
+            .unwrap_or(&self.ladder)
+            .iter()
+            .map(|r| Restraints::try_new(|belt, bag| p3(r.get(belt, bag))))
+            .collect()
+    }
+
+    /// Every response of the belted, bagged driver rises from pulse to pulse of the ladder.
+    fn rising(&self) -> bool {
+        self.ladder.windows(2).all(|w| {
+            let (q, r) = (&w[0].belted_bag, &w[1].belted_bag);
+            r.hic36.value > q.hic36.value && r.chest_g > q.chest_g && r.chest_d_mm > q.chest_d_mm
+        })
+    }
 }
 
 /// The shipped risk curves and harm weights (the pipeline's defaults), loaded once: the
@@ -448,12 +463,6 @@ fn injury_model() -> Result<&'static crate::injury::HarmModel, OccupantError> {
         })
         .as_ref()
         .map_err(|e| OccupantError::Calibration(format!("risk curves: {e}")))
-}
-
-/// A 50th male's deflection check, graded on the uncapped deflection.
-fn graded(mut c: Check, r: &Response, p: &SurrogateParams) -> Check {
-    c.graded = 1000.0 * r.chest_load_n / p.chest.stiffness.m50;
-    c
 }
 
 /// A parameter calibration may move: its dotted path in the parameter file and its accessor.
@@ -685,24 +694,21 @@ fn check_cost(r: &Check) -> f64 {
     e * e
 }
 
-struct Objective<'a> {
-    knobs: &'a [Knob],
-    table: &'a CalibrationTable,
-    base: &'a SurrogateParams,
-    dummies: &'a DummyTable,
-    pulses: &'a CalibrationPulses,
-}
-
-impl CostFunction for Objective<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
-        let p = with_coordinates(self.knobs, self.base, x);
-        let Ok(c) = checks_against(&p, self.dummies, self.pulses, self.table) else {
-            return Ok(1e6);
-        };
-        Ok(c.iter().map(check_cost).sum())
-    }
+/// The calibration cost at logit coordinates `x`; a parameter set the checks cannot run is a
+/// bad point for the simplex.
+fn objective(
+    knobs: &[Knob],
+    table: &CalibrationTable,
+    base: &SurrogateParams,
+    dummies: &DummyTable,
+    pulses: &CalibrationPulses,
+    x: &[f64],
+) -> f64 {
+    let p = with_coordinates(knobs, base, x);
+    let Ok(c) = checks_against(&p, dummies, pulses, table) else {
+        return 1e6;
+    };
+    c.iter().map(check_cost).sum()
 }
 
 /// Tune the knobs `table` gives a range (see [`knobs`]) inside those ranges from `base` by
@@ -717,82 +723,75 @@ pub fn calibrate(
     let knobs = knobs(table)?;
     let mut q = base.clone();
     let x0: Vec<f64> = knobs.iter().map(|k| logit(k, *(k.get)(&mut q))).collect();
-    let mut simplex = vec![x0.clone()];
-    for i in 0..x0.len() {
-        let mut v = x0.clone();
-        v[i] += if v[i] > 0.0 { -0.6 } else { 0.6 };
-        simplex.push(v);
-    }
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-7)
-        .map_err(|e| OccupantError::Calibration(e.to_string()))?;
-    let problem = Objective {
-        knobs: &knobs,
-        table,
-        base,
-        dummies,
-        pulses,
+    let setup = crate::optim::NelderMeadSetup {
+        steps: x0
+            .iter()
+            .map(|&v| if v > 0.0 { -0.6 } else { 0.6 })
+            .collect(),
+        start: x0,
+        sd_tolerance: 1e-7,
+        max_iters,
     };
-    let res = Executor::new(problem, solver)
-        .configure(|s| s.max_iters(max_iters))
-        .run()
-        .map_err(|e| OccupantError::Calibration(e.to_string()))?;
-    let best = res
-        .state
-        .best_param
-        .clone()
-        .ok_or_else(|| OccupantError::Calibration("no best parameter".into()))?;
-    Ok((with_coordinates(&knobs, base, &best), res.state.best_cost))
+    let best = crate::optim::nelder_mead(
+        |x| objective(&knobs, table, base, dummies, pulses, x),
+        &setup,
+    )
+    .map_err(|e| OccupantError::Calibration(e.to_string()))?;
+    Ok((with_coordinates(&knobs, base, &best.point), best.cost))
 }
 
-/// `text` (a parameter file) with the value of each `section.key` replaced, comments and
-/// layout kept. Errors when a key is not found once.
+/// `text` (a parameter file) with the value of each `section.key` replaced (written `{:.4e}`),
+/// comments and layout kept: a trailing comment stays at the table's comment column (26) or one
+/// space after the new value. Errors when a key is not in the file.
 pub fn rewrite_values(text: &str, values: &[(&str, f64)]) -> Result<String, OccupantError> {
-    let mut found = vec![0usize; values.len()];
-    let mut section = String::new();
-    let mut out = String::with_capacity(text.len());
-    for line in text.split_inclusive('\n') {
-        let trimmed = line.trim_start();
-        if let Some(rest) = trimmed.strip_prefix('[') {
-            section = rest.split(']').next().unwrap_or("").trim().to_string();
-            out.push_str(line);
-            continue;
-        }
-        let key = trimmed.split('=').next().unwrap_or("").trim();
-        let hit = values.iter().position(|(path, _)| {
-            path.rsplit_once('.')
-                .is_some_and(|(s, k)| s == section && k == key)
-        });
-        match (hit, line.find('=')) {
-            (Some(i), Some(eq)) => {
-                found[i] += 1;
-                let after = &line[eq + 1..];
-                let comment = after.find('#').map(|c| &after[c..]).unwrap_or("");
-                let newline = if line.ends_with('\n') { "\n" } else { "" };
-                let value = format!("{:.4e}", values[i].1);
-                let body = format!("{} {value}", &line[..=eq]);
-                if comment.is_empty() {
-                    out.push_str(&body);
-                    out.push_str(newline);
-                } else {
-                    let pad = 26usize.saturating_sub(body.chars().count()).max(1);
-                    out.push_str(&format!(
-                        "{body}{}{}{newline}",
-                        " ".repeat(pad),
-                        comment.trim_end()
-                    ));
-                }
+    let bad = |message: String| OccupantError::Calibration(message);
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e| bad(format!("the parameter table: {e}")))?;
+    for &(path, v) in values {
+        let missing = || bad(format!("parameter {path} not found in the table"));
+        let (section, key) = path.rsplit_once('.').ok_or_else(missing)?;
+        let table = section
+            .split('.')
+            .try_fold(doc.as_table_mut(), |t, part| {
+                t.get_mut(part)?.as_table_mut()
+            })
+            .ok_or_else(missing)?;
+        // the width of the key's line up to and including `=` (the key's prefix holds the
+        // comment lines above it too)
+        let lead = table.key(key).map_or(0, |k| {
+            let d = k.leaf_decor();
+            fn raw(r: Option<&toml_edit::RawString>) -> &str {
+                r.and_then(|r| r.as_str()).unwrap_or("")
             }
-            _ => out.push_str(line),
-        }
+            let indent = raw(d.prefix()).rsplit('\n').next().unwrap_or("");
+            indent.chars().count()
+                + k.display_repr().chars().count()
+                + raw(d.suffix()).chars().count()
+                + 1
+        });
+        let old = table
+            .get_mut(key)
+            .and_then(toml_edit::Item::as_value_mut)
+            .ok_or_else(missing)?;
+        let repr = format!("{v:.4e}");
+        let mut new: toml_edit::Value = repr
+            .parse()
+            .map_err(|e| bad(format!("parameter {path} = {repr}: {e}")))?;
+        let comment = old
+            .decor()
+            .suffix()
+            .and_then(|s| s.as_str())
+            .and_then(|s| s.find('#').map(|c| s[c..].trim_end().to_string()));
+        let body = lead + 1 + repr.chars().count();
+        new.decor_mut().set_prefix(" ");
+        new.decor_mut().set_suffix(match comment {
+            Some(c) => format!("{}{c}", " ".repeat(26usize.saturating_sub(body).max(1))),
+            None => String::new(),
+        });
+        *old = new;
     }
-    if let Some(i) = found.iter().position(|n| *n != 1) {
-        return Err(OccupantError::Calibration(format!(
-            "parameter {} found {} times in the table",
-            values[i].0, found[i]
-        )));
-    }
-    Ok(out)
+    Ok(doc.to_string())
 }
 
 #[cfg(test)]
@@ -814,6 +813,28 @@ mod tests {
         assert_eq!(p["seat"]["driver"]["slack_m"].as_float(), Some(2.0));
         assert!(out.contains("# [R]"));
         assert!(rewrite_values(text, &[("belt.none", 1.0)]).is_err());
+        assert!(rewrite_values(text, &[("nowhere.slack_m", 1.0)]).is_err());
+    }
+
+    #[test]
+    fn rewrite_keeps_comment_lines_untouched_values_and_the_comment_column() {
+        let text = "# a file comment\n[belt]\n# why the slack\nslack_m = 0.05            # [R, calibrated]\n\
+                    stiffness = 8e4 # [V]\n\n[neck]\ntravel_m = 0.02\n";
+        let out = rewrite_values(text, &[("belt.slack_m", 0.031234567)]).unwrap();
+        assert_eq!(
+            out,
+            "# a file comment\n[belt]\n# why the slack\nslack_m = 3.1235e-2       # [R, calibrated]\n\
+             stiffness = 8e4 # [V]\n\n[neck]\ntravel_m = 0.02\n"
+        );
+        // a comment moves to the comment column, or one space past a value that reaches it
+        let out = rewrite_values(text, &[("belt.stiffness", 1.0)]).unwrap();
+        assert!(out.contains("\nstiffness = 1.0000e0      # [V]\n"), "{out}");
+        let long = "[seat.driver]\nbag_torso_plateau_n = 1e3 # [R]\n";
+        let out = rewrite_values(long, &[("seat.driver.bag_torso_plateau_n", 2.5e3)]).unwrap();
+        assert_eq!(out, "[seat.driver]\nbag_torso_plateau_n = 2.5000e3 # [R]\n");
+        // a value without a comment gets none
+        let out = rewrite_values(text, &[("neck.travel_m", 0.5)]).unwrap();
+        assert!(out.ends_with("[neck]\ntravel_m = 5.0000e-1\n"), "{out}");
     }
 
     #[test]
