@@ -130,6 +130,35 @@ mod tests {
     }
 
     #[test]
+    fn runs_exactly_as_argmin_run_directly_on_the_same_simplex() {
+        // Rosenbrock from (-1.2, 1): many steps of every kind, so any change in the simplex or
+        // the settings shows in the last bits.
+        let f = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
+        let setup = NelderMeadSetup {
+            start: vec![-1.2, 1.0],
+            steps: vec![0.12, -0.1],
+            sd_tolerance: 1e-13,
+            max_iters: 400,
+        };
+        let ours = nelder_mead(f, &setup).unwrap();
+        let simplex = vec![
+            vec![-1.2, 1.0],
+            vec![-1.2 + 0.12, 1.0],
+            vec![-1.2, 1.0 - 0.1],
+        ];
+        let solver = NelderMead::new(simplex).with_sd_tolerance(1e-13).unwrap();
+        let res = Executor::new(Cost(f), solver)
+            .configure(|s| s.max_iters(400))
+            .run()
+            .unwrap();
+        let st = res.state();
+        assert_eq!(ours.point, st.get_best_param().cloned().unwrap());
+        assert_eq!(ours.cost.to_bits(), st.get_best_cost().to_bits());
+        assert_eq!(ours.iterations, st.get_iter());
+        assert!(ours.cost < 1e-6, "{}", ours.cost);
+    }
+
+    #[test]
     fn stops_at_the_iteration_cap_and_checks_the_steps() {
         let setup = NelderMeadSetup {
             start: vec![3.0],

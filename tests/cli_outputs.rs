@@ -200,7 +200,9 @@ fn export_writes_every_table_as_csv_and_runs_keep_it_current() {
     common::check_consistent(&out).unwrap();
 
     // A rerun on other years re-exports with the new tables; the manifest lists the CSVs.
-    let r = fsm(&["run", "small.toml", "--years", "2006"], dir);
+    // (2005: the fleet-mix scenarios need every head-on pairing in the year run, and of this
+    // 150-case sample only 2005 alone has an LTV-LTV head-on.)
+    let r = fsm(&["run", "small.toml", "--years", "2005"], dir);
     assert!(r.status.success(), "{}", text(&r.stderr));
     assert!(
         text(&r.stderr).contains("export  ran"),
