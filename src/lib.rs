@@ -21,6 +21,7 @@ pub mod harm;
 pub mod injury;
 pub mod layout;
 pub mod occupant;
+pub mod optim;
 pub mod pipeline;
 pub mod report;
 pub mod stats;
