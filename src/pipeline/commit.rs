@@ -21,8 +21,8 @@ use std::path::{Path, PathBuf};
 
 use crate::layout;
 
+use super::error::PipelineError;
 use super::lock::{RunLock, Wait};
-use super::runner::PipelineError;
 
 /// Marker of a staging folder whose run has finished (written last, before the swap).
 pub const READY: &str = ".fsm-ready";

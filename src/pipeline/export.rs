@@ -5,7 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::runner::{Output, PipelineError, Run, StageReport};
+use super::error::PipelineError;
+use super::runner::{Output, Run, StageReport};
 use crate::layout;
 use crate::table::{csv_bytes, read_parquet};
 

@@ -9,7 +9,7 @@ use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
-use super::runner::PipelineError;
+use super::error::PipelineError;
 
 /// A held run lock; dropping it releases the lock and removes the file.
 #[derive(Debug)]

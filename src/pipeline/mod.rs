@@ -5,6 +5,7 @@
 pub mod calibration;
 pub mod commit;
 pub mod convergence;
+pub mod error;
 pub mod export;
 pub mod lock;
 pub mod outputs;
@@ -14,7 +15,8 @@ pub mod settings;
 pub mod whatif;
 
 pub use crate::years::Years;
-pub use runner::{Output, PipelineError, Run, RunOptions, StageReport};
+pub use error::PipelineError;
+pub use runner::{Output, Run, RunOptions, StageReport};
 pub use settings::{Pipeline, SettingsError};
 
 use polars::prelude::DataFrame;

@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use super::runner::{Output, PipelineError};
+use super::error::PipelineError;
+use super::runner::Output;
 use super::settings::Pipeline;
 use crate::harm::outputs::{with_fatal_equivalents, with_scenario};
 use crate::harm::HarmTables;

@@ -17,7 +17,8 @@ use polars::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 
-use super::runner::{Output, PipelineError, Run, RunOptions, StageReport};
+use super::error::PipelineError;
+use super::runner::{Output, Run, RunOptions, StageReport};
 use super::settings::Pipeline;
 use super::{harm_inputs_in, HarmInputs};
 use crate::harm;

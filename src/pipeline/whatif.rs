@@ -6,7 +6,8 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::runner::{Output, PipelineError, Run, StageReport};
+use super::error::PipelineError;
+use super::runner::{Output, Run, StageReport};
 use super::settings::Pipeline;
 use crate::layout;
 use crate::report::whatif::{Cases, FieldBand, Variant, WhatIfData};

@@ -7,6 +7,12 @@ use polars::prelude::*;
 
 use super::document::Table;
 
+/// A `[[verdict.criteria]]` entry that cannot be judged as written (the verdict's; here so that
+/// [`Unavailable`] can carry it).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidCriterion(pub String);
+
 /// Why a part of the report cannot be shown: the report prints it as a note in its place.
 #[derive(Debug, thiserror::Error)]
 pub enum Unavailable {
@@ -50,7 +56,7 @@ pub enum Unavailable {
     #[error(transparent)]
     Occupant(#[from] crate::occupant::OccupantError),
     #[error(transparent)]
-    Criterion(#[from] super::verdict::InvalidCriterion),
+    Criterion(#[from] InvalidCriterion),
     /// What the report found wrong in a table it could read.
     #[error("{0}")]
     Note(String),

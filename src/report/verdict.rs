@@ -212,10 +212,7 @@ fn default_criteria() -> Vec<Criterion> {
     ]
 }
 
-/// A `[[verdict.criteria]]` entry that cannot be judged as written.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InvalidCriterion(pub String);
+pub use super::frame::InvalidCriterion;
 
 /// A validation group: mode, vehicle, partner (`all` for a marginalised column).
 type Group = (String, String, String);

@@ -199,8 +199,8 @@ impl GroupFit {
 /// Why a group's distribution could not be fitted.
 #[derive(Debug, thiserror::Error)]
 pub enum GroupFitError {
-    #[error("observation {value:?} falls in no goodness-of-fit bin of {edges:?}")]
-    NoBin { value: Value, edges: Vec<f64> },
+    #[error(transparent)]
+    NoBin(#[from] super::gof::NoBin),
     #[error("group `{0}`: no family could be fitted")]
     NoFamily(String),
     #[error("delta-V group `{group}`: {source}")]

@@ -41,6 +41,14 @@ pub struct ChiSquare {
     pub p_value: Option<f64>,
 }
 
+/// An observation outside every goodness-of-fit bin.
+#[derive(Debug, thiserror::Error)]
+#[error("observation {value:?} falls in no goodness-of-fit bin of {edges:?}")]
+pub struct NoBin {
+    pub value: Value,
+    pub edges: Vec<f64>,
+}
+
 /// Pearson X² = n_eff Σ (ô_k − e_k)² / e_k over bins [edges_k, edges_k+1). Interval rows must
 /// lie inside one bin (as the GV.DVEST bands do); others are an error naming the interval.
 pub fn binned_chi_square(
@@ -48,7 +56,7 @@ pub fn binned_chi_square(
     d: &Dist,
     edges: &[f64],
     n_params: usize,
-) -> Result<ChiSquare, super::fit::GroupFitError> {
+) -> Result<ChiSquare, NoBin> {
     let k = edges.len().saturating_sub(1);
     let mut obs = vec![0.0; k];
     for o in &s.obs {
@@ -62,7 +70,7 @@ pub fn binned_chi_square(
         match bin {
             Some(i) => obs[i] += o.weight,
             None => {
-                return Err(super::fit::GroupFitError::NoBin {
+                return Err(NoBin {
                     value: o.value,
                     edges: edges.to_vec(),
                 })
