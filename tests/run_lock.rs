@@ -58,7 +58,7 @@ fn two_runs_into_one_folder_run_one_after_the_other() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&busy.stderr);
-    assert_eq!(busy.status.code(), Some(1), "{err}");
+    assert_eq!(busy.status.code(), Some(5), "{err}");
     assert!(
         err.contains("is being written by another fsm run")
             && err.contains(&format!("PID {}", first.id())),
