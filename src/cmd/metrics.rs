@@ -34,7 +34,7 @@ pub fn run(args: MetricsArgs) -> anyhow::Result<()> {
             args.signal.display()
         );
     }
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    outln!("{}", serde_json::to_string_pretty(&json)?)?;
     Ok(())
 }
 
