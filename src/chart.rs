@@ -10,13 +10,13 @@ use plotters::prelude::*;
 #[derive(Debug, thiserror::Error)]
 #[error("chart `{title}`: {message}")]
 pub struct ChartError {
-    pub title: String,
-    pub message: String,
+    pub(crate) title: String,
+    pub(crate) message: String,
 }
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SeriesKind {
+pub(crate) enum SeriesKind {
     Line,
     /// Dashed line.
     Dashed,
@@ -27,16 +27,16 @@ pub enum SeriesKind {
 }
 
 #[derive(Debug, Clone)]
-pub struct Series {
-    pub label: String,
-    pub kind: SeriesKind,
-    pub points: Vec<(f64, f64)>,
+pub(crate) struct Series {
+    pub(crate) label: String,
+    pub(crate) kind: SeriesKind,
+    pub(crate) points: Vec<(f64, f64)>,
     /// Index into the palette; series with the same colour read as one family.
-    pub color: usize,
+    pub(crate) color: usize,
 }
 
 impl Series {
-    pub fn new(
+    pub(crate) fn new(
         label: impl Into<String>,
         kind: SeriesKind,
         points: Vec<(f64, f64)>,
@@ -53,33 +53,33 @@ impl Series {
 
 /// An x–y chart.
 #[derive(Debug, Clone, Default)]
-pub struct LineChart {
-    pub title: String,
-    pub x_label: String,
-    pub y_label: String,
-    pub series: Vec<Series>,
+pub(crate) struct LineChart {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) y_label: String,
+    pub(crate) series: Vec<Series>,
     /// Vertical reference lines with a caption (e.g. the baseline fleet share).
-    pub markers: Vec<(f64, String)>,
-    pub x_range: Option<(f64, f64)>,
-    pub y_range: Option<(f64, f64)>,
+    pub(crate) markers: Vec<(f64, String)>,
+    pub(crate) x_range: Option<(f64, f64)>,
+    pub(crate) y_range: Option<(f64, f64)>,
 }
 
 /// One group of bars (e.g. "field" or "model") over the chart's categories.
 #[derive(Debug, Clone)]
-pub struct BarGroup {
-    pub label: String,
-    pub values: Vec<f64>,
+pub(crate) struct BarGroup {
+    pub(crate) label: String,
+    pub(crate) values: Vec<f64>,
     /// Optional (low, high) whisker per category.
-    pub intervals: Option<Vec<(f64, f64)>>,
+    pub(crate) intervals: Option<Vec<(f64, f64)>>,
 }
 
 /// Grouped bars over named categories.
 #[derive(Debug, Clone, Default)]
-pub struct BarChart {
-    pub title: String,
-    pub y_label: String,
-    pub categories: Vec<String>,
-    pub groups: Vec<BarGroup>,
+pub(crate) struct BarChart {
+    pub(crate) title: String,
+    pub(crate) y_label: String,
+    pub(crate) categories: Vec<String>,
+    pub(crate) groups: Vec<BarGroup>,
 }
 
 const PALETTE: [RGBColor; 6] = [
@@ -126,18 +126,18 @@ fn padded(lo: f64, hi: f64, from_zero: bool) -> (f64, f64) {
 /// the plot (n, years, what the whiskers are), and the x axis cut where every series has gone
 /// quiet (a pulse ends long before its record does).
 #[derive(Debug, Clone, Default)]
-pub struct Style {
+pub(crate) struct Style {
     /// The y values are fractions; label the axis in percent.
-    pub y_percent: bool,
+    pub(crate) y_percent: bool,
     /// A line under the plot, so a standalone SVG says what it shows.
-    pub note: Option<String>,
+    pub(crate) note: Option<String>,
     /// End the x axis shortly after the last point where any series exceeds 2% of its peak.
-    pub trim_quiet_tail: bool,
+    pub(crate) trim_quiet_tail: bool,
 }
 
 /// A tick label: decimals from the axis span (no `20000.0`), thousands separated, `%` for
 /// percent axes (`value` then a fraction).
-pub fn tick_label(value: f64, span: f64, percent: bool) -> String {
+pub(crate) fn tick_label(value: f64, span: f64, percent: bool) -> String {
     let (v, span) = if percent {
         (100.0 * value, 100.0 * span)
     } else {
@@ -167,7 +167,7 @@ pub fn tick_label(value: f64, span: f64, percent: bool) -> String {
 }
 
 /// `1,234,567` (rounded to a whole number).
-pub fn count(x: f64) -> String {
+pub(crate) fn count(x: f64) -> String {
     if !x.is_finite() {
         return x.to_string();
     }
@@ -310,12 +310,12 @@ fn layout<'a>(
 
 impl LineChart {
     /// Render as an SVG document.
-    pub fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
+    pub(crate) fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
         self.to_svg_styled(width, height, &Style::default())
     }
 
     /// Render as an SVG document with a [`Style`].
-    pub fn to_svg_styled(
+    pub(crate) fn to_svg_styled(
         &self,
         width: u32,
         height: u32,
@@ -439,13 +439,14 @@ impl LineChart {
 }
 
 impl BarChart {
-    /// Render as an SVG document.
-    pub fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
+    /// Render as an SVG document (the tests' default style).
+    #[cfg(test)]
+    fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
         self.to_svg_styled(width, height, &Style::default())
     }
 
     /// Render as an SVG document with a [`Style`].
-    pub fn to_svg_styled(
+    pub(crate) fn to_svg_styled(
         &self,
         width: u32,
         height: u32,

@@ -19,11 +19,11 @@ use crate::cmd;
 )]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run a pipeline: every stage from raw CDS files to the report.
     Run(cmd::run::RunArgs),
     /// Run only the ingest stage of a pipeline (occupants, ledger, quarantine).

@@ -25,9 +25,9 @@ pub trait Label: Copy + Eq + Sized + 'static {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("`{value}` is not a level of `{variable}`: expected one of {expected}")]
 pub struct UnknownLevel {
-    pub variable: &'static str,
-    pub value: String,
-    pub expected: String,
+    pub(crate) variable: &'static str,
+    pub(crate) value: String,
+    pub(crate) expected: String,
 }
 
 macro_rules! label_enum {
@@ -131,7 +131,7 @@ label_enum!(
 
 impl AgeBand {
     /// Lower ages of the bands after the first, years: a band runs to the next one's start.
-    pub const STARTS: [u8; 2] = [35, 60];
+    pub(crate) const STARTS: [u8; 2] = [35, 60];
 
     /// The band of an age in years.
     pub fn of_years(age: u8) -> AgeBand {
@@ -147,7 +147,7 @@ impl AgeBand {
 
 impl Partner {
     /// The partner as a vehicle class, `None` for single-vehicle crashes.
-    pub fn class(self) -> Option<VehicleClass> {
+    pub(crate) fn class(self) -> Option<VehicleClass> {
         match self {
             Partner::None => None,
             Partner::Car => Some(VehicleClass::Car),
@@ -205,13 +205,13 @@ pub struct Case {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GridLevels {
-    pub modes: Vec<Mode>,
-    pub vehicles: Vec<VehicleClass>,
-    pub seats: Vec<Seat>,
-    pub sizes: Vec<Size>,
-    pub belts: Vec<Belt>,
-    pub airbags: Vec<Airbag>,
-    pub ages: Vec<AgeBand>,
+    pub(crate) modes: Vec<Mode>,
+    pub(crate) vehicles: Vec<VehicleClass>,
+    pub(crate) seats: Vec<Seat>,
+    pub(crate) sizes: Vec<Size>,
+    pub(crate) belts: Vec<Belt>,
+    pub(crate) airbags: Vec<Airbag>,
+    pub(crate) ages: Vec<AgeBand>,
     /// Number of simulated impact speeds per mode (the speed lists live in the vehicle settings).
     pub n_speeds: usize,
 }
@@ -234,7 +234,7 @@ impl Default for GridLevels {
 impl GridLevels {
     /// (mode, vehicle, partner) combinations: single-vehicle crashes have partner `none`,
     /// head-on crashes pair every vehicle class with every vehicle class.
-    pub fn crash_configs(&self) -> Vec<(Mode, VehicleClass, Partner)> {
+    pub(crate) fn crash_configs(&self) -> Vec<(Mode, VehicleClass, Partner)> {
         let mut out = Vec::new();
         for &mode in &self.modes {
             for &vehicle in &self.vehicles {

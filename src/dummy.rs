@@ -9,21 +9,21 @@ use crate::domain::{Label, Size};
 /// One dummy's anthropometry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Dummy {
-    pub size: Size,
-    pub name: String,
-    pub stature_cm: f64,
-    pub mass_kg: f64,
-    pub sitting_height_mm: f64,
-    pub head_kg: f64,
-    pub upper_body_kg: f64,
+pub(crate) struct Dummy {
+    pub(crate) size: Size,
+    pub(crate) name: String,
+    pub(crate) stature_cm: f64,
+    pub(crate) mass_kg: f64,
+    pub(crate) sitting_height_mm: f64,
+    pub(crate) head_kg: f64,
+    pub(crate) upper_body_kg: f64,
 }
 
 /// The dummy table: one row per occupant size.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DummyTable {
-    pub dummy: Vec<Dummy>,
+    pub(crate) dummy: Vec<Dummy>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +44,7 @@ impl DummyTable {
             .expect("embedded dummies.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<Self, DummyError> {
+    pub(crate) fn load(path: &Path) -> Result<Self, DummyError> {
         let text = std::fs::read_to_string(path).map_err(|e| DummyError::Parse {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -52,7 +52,7 @@ impl DummyTable {
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Self, DummyError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Self, DummyError> {
         let t: DummyTable = toml::from_str(text).map_err(|e| DummyError::Parse {
             path: path.to_string(),
             message: e.to_string(),
@@ -78,7 +78,7 @@ impl DummyTable {
         Ok(t)
     }
 
-    pub fn get(&self, size: Size) -> &Dummy {
+    pub(crate) fn get(&self, size: Size) -> &Dummy {
         // `parse` guarantees one dummy per size.
         self.dummy
             .iter()
@@ -87,7 +87,7 @@ impl DummyTable {
     }
 
     /// Sizes in order of stature with the stature bin edges between them (midpoints).
-    pub fn stature_bins(&self) -> Vec<(Size, f64, f64)> {
+    pub(crate) fn stature_bins(&self) -> Vec<(Size, f64, f64)> {
         let mut d: Vec<&Dummy> = self.dummy.iter().collect();
         d.sort_by(|a, b| a.stature_cm.total_cmp(&b.stature_cm));
         (0..d.len())

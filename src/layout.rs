@@ -7,14 +7,14 @@ use serde::{Deserialize, Serialize};
 
 // ---- ingest ----
 pub const OCCUPANTS: &str = "occupants.parquet";
-pub const LEDGER: &str = "ledger.parquet";
-pub const QUARANTINE: &str = "quarantine.parquet";
+pub(crate) const LEDGER: &str = "ledger.parquet";
+pub(crate) const QUARANTINE: &str = "quarantine.parquet";
 /// The ledger's CSV copy beside the report (for readers without Parquet).
-pub const LEDGER_CSV: &str = "ledger.csv";
+pub(crate) const LEDGER_CSV: &str = "ledger.csv";
 
 // ---- statistics ----
-pub const CPT: &str = "cpt.parquet";
-pub const PDF_FITS: &str = "pdf_fits.parquet";
+pub(crate) const CPT: &str = "cpt.parquet";
+pub(crate) const PDF_FITS: &str = "pdf_fits.parquet";
 pub const CASE_WEIGHTS: &str = "case_weights.parquet";
 pub const FIELD_MAIS: &str = "field_mais.parquet";
 pub const FIELD_DOSE: &str = "field_dose.parquet";
@@ -22,74 +22,74 @@ pub const CASE_BANDS: &str = "case_bands.parquet";
 pub const FIELD_BELT_RATIO: &str = "field_belt_ratio.parquet";
 
 // ---- vehicle, occupant, injury ----
-pub const PULSES: &str = "pulses.parquet";
+pub(crate) const PULSES: &str = "pulses.parquet";
 pub const PULSE_FEATURES: &str = "pulse_features.parquet";
 pub const APPROX_FITS: &str = "approx_fits.parquet";
-pub const OCCUPANT_RESPONSE: &str = "occupant_response.parquet";
+pub(crate) const OCCUPANT_RESPONSE: &str = "occupant_response.parquet";
 pub const OCCUPANT_CHECKS: &str = "occupant_checks.parquet";
-pub const APPROX_QUALITY: &str = "approx_quality.md";
+pub(crate) const APPROX_QUALITY: &str = "approx_quality.md";
 pub const HARM_VECTORS: &str = "harm_vectors.parquet";
 
 // ---- harm ----
 pub const HARM: &str = "harm.parquet";
-pub const VALIDATION: &str = "validation.parquet";
-pub const DOSE_RESPONSE: &str = "dose_response.parquet";
-pub const REGION_COVERAGE: &str = "region_coverage.parquet";
+pub(crate) const VALIDATION: &str = "validation.parquet";
+pub(crate) const DOSE_RESPONSE: &str = "dose_response.parquet";
+pub(crate) const REGION_COVERAGE: &str = "region_coverage.parquet";
 /// The field-fitted parameters a run applied (harm stage).
 pub const FIELD_TERMS: &str = "field_terms.parquet";
 /// Harm stage: the unbelted/belted ratios, model against field.
-pub const BELT_RATIO: &str = "belt_ratio.parquet";
+pub(crate) const BELT_RATIO: &str = "belt_ratio.parquet";
 pub const FLEET_MIX: &str = "fleet_mix.parquet";
 /// Weights after a scenario's `[harm.weights]` changes (harm stage).
-pub const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
+pub(crate) const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
 /// Every case as the harm stage sums it (weights, harm vector, P(death | MAIS)).
-pub const HARM_CASES: &str = "harm_cases.parquet";
+pub(crate) const HARM_CASES: &str = "harm_cases.parquet";
 
 // ---- commands that add to a run ----
 /// Harm totals on other speed grids (`fsm converge`).
-pub const CONVERGENCE: &str = "convergence.parquet";
+pub(crate) const CONVERGENCE: &str = "convergence.parquet";
 /// Leave-one-year-out fits of the field calibration, each judged on its held-out year
 /// (`fsm loyo`).
-pub const LOYO: &str = "loyo.parquet";
+pub(crate) const LOYO: &str = "loyo.parquet";
 /// The chest risk-curve sets judged in and out of sample (`fsm curves`).
-pub const CURVE_SETS: &str = "curve_sets.parquet";
+pub(crate) const CURVE_SETS: &str = "curve_sets.parquet";
 /// The data dictionary as CSV (`fsm export`).
-pub const DICTIONARY_CSV: &str = "dictionary.csv";
+pub(crate) const DICTIONARY_CSV: &str = "dictionary.csv";
 
 // ---- scenarios ----
 /// Folder of scenario outputs inside a run's output folder, one sub-folder per scenario.
-pub const SCENARIOS_DIR: &str = "scenarios";
+pub(crate) const SCENARIOS_DIR: &str = "scenarios";
 /// Where a weights-only scenario moves occupants, by MAIS level.
-pub const SHIFT: &str = "shift.parquet";
+pub(crate) const SHIFT: &str = "shift.parquet";
 /// A scenario's change against its reference (Table 2 layout, long).
-pub const CHANGE: &str = "change.parquet";
+pub(crate) const CHANGE: &str = "change.parquet";
 /// What a scenario is and what it re-ran ([`ScenarioInfo`]).
-pub const SCENARIO: &str = "scenario.json";
+pub(crate) const SCENARIO: &str = "scenario.json";
 
 // ---- the run as a whole ----
 pub const REPORT_HTML: &str = "report.html";
 pub const REPORT_MD: &str = "report.md";
 /// The verdicts and headline figures for CI.
-pub const SUMMARY_JSON: &str = "summary.json";
+pub(crate) const SUMMARY_JSON: &str = "summary.json";
 /// The what-if page (written by the what-if stage).
-pub const WHATIF_HTML: &str = "whatif.html";
+pub(crate) const WHATIF_HTML: &str = "whatif.html";
 /// What the run was: settings, inputs, each stage's outputs with their hashes.
-pub const MANIFEST: &str = "manifest.json";
+pub(crate) const MANIFEST: &str = "manifest.json";
 /// The stage cache kept between runs (fingerprints of inputs and settings).
-pub const STATE: &str = ".fsm-state.json";
+pub(crate) const STATE: &str = ".fsm-state.json";
 
 /// `scenario.json`, written by the scenario runner beside a scenario's tables.
 #[derive(Debug, Clone, Deserialize, Serialize, Default)]
-pub struct ScenarioInfo {
-    pub name: String,
+pub(crate) struct ScenarioInfo {
+    pub(crate) name: String,
     #[serde(default)]
-    pub description: String,
+    pub(crate) description: String,
     #[serde(default)]
-    pub file: String,
+    pub(crate) file: String,
     /// Whether vehicle → occupant → injury were re-run (a vehicle, occupant or injury change).
     #[serde(default)]
-    pub resimulated: bool,
+    pub(crate) resimulated: bool,
     /// Whether the statistics side (ingest, stats) was re-run.
     #[serde(default)]
-    pub reweighted_field: bool,
+    pub(crate) reweighted_field: bool,
 }

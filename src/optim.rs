@@ -9,17 +9,17 @@ use argmin::solver::neldermead::NelderMead;
 /// What a Nelder–Mead run is asked to do. The simplex is `start` and, for each coordinate `i`,
 /// `start` with `steps[i]` added to coordinate `i`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NelderMeadSetup {
-    pub start: Vec<f64>,
-    pub steps: Vec<f64>,
+pub(crate) struct NelderMeadSetup {
+    pub(crate) start: Vec<f64>,
+    pub(crate) steps: Vec<f64>,
     /// The run stops when the standard deviation of the simplex's costs falls below this.
-    pub sd_tolerance: f64,
-    pub max_iters: u64,
+    pub(crate) sd_tolerance: f64,
+    pub(crate) max_iters: u64,
 }
 
 /// Why a run stopped.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Termination {
+pub(crate) enum Termination {
     /// The simplex's costs met the tolerance.
     Converged,
     MaxIters,
@@ -29,15 +29,15 @@ pub enum Termination {
 
 /// The best point a run found.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Minimum {
-    pub point: Vec<f64>,
-    pub cost: f64,
-    pub iterations: u64,
-    pub termination: Termination,
+pub(crate) struct Minimum {
+    pub(crate) point: Vec<f64>,
+    pub(crate) cost: f64,
+    pub(crate) iterations: u64,
+    pub(crate) termination: Termination,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum OptimError {
+pub(crate) enum OptimError {
     #[error("{steps} simplex steps for a start point of {dims} coordinates")]
     Steps { dims: usize, steps: usize },
     /// argmin's own error (an invalid simplex or tolerance, a failed run), as its text.
@@ -60,7 +60,7 @@ impl<F: Fn(&[f64]) -> f64> CostFunction for Cost<F> {
 
 /// Minimise `cost` by Nelder–Mead as `setup` says. A point the cost cannot evaluate should
 /// return a large finite value: the simplex then moves away from it.
-pub fn nelder_mead(
+pub(crate) fn nelder_mead(
     cost: impl Fn(&[f64]) -> f64,
     setup: &NelderMeadSetup,
 ) -> Result<Minimum, OptimError> {

@@ -35,13 +35,13 @@ pub enum TableError {
 }
 
 impl TableError {
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         TableError::Io {
             path: path.into(),
             source,
         }
     }
-    pub fn polars(path: impl Into<PathBuf>, source: PolarsError) -> Self {
+    pub(crate) fn polars(path: impl Into<PathBuf>, source: PolarsError) -> Self {
         TableError::Polars {
             path: path.into(),
             source,
@@ -51,17 +51,17 @@ impl TableError {
 
 /// A set of outputs that land together: all files or none.
 #[derive(Default)]
-pub struct OutputSet {
+pub(crate) struct OutputSet {
     staged: Vec<(PathBuf, PathBuf)>,
 }
 
 impl OutputSet {
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self::default()
     }
 
     /// Stage a DataFrame as Parquet at `path`.
-    pub fn parquet(
+    pub(crate) fn parquet(
         &mut self,
         path: impl AsRef<Path>,
         df: &mut DataFrame,
@@ -71,7 +71,7 @@ impl OutputSet {
 
     /// Stage a DataFrame as Parquet at `path` with file-level key-value metadata (the data
     /// dictionary's column descriptions, say).
-    pub fn parquet_with_metadata(
+    pub(crate) fn parquet_with_metadata(
         &mut self,
         path: impl AsRef<Path>,
         df: &mut DataFrame,
@@ -92,7 +92,11 @@ impl OutputSet {
     }
 
     /// Stage a text or binary file (JSON, SVG, HTML, TOML…) at `path`.
-    pub fn bytes(&mut self, path: impl AsRef<Path>, contents: &[u8]) -> Result<(), TableError> {
+    pub(crate) fn bytes(
+        &mut self,
+        path: impl AsRef<Path>,
+        contents: &[u8],
+    ) -> Result<(), TableError> {
         let path = path.as_ref();
         let tmp = self.temp_for(path)?;
         let mut file = File::create(&tmp).map_err(|e| TableError::io(&tmp, e))?;
@@ -103,13 +107,8 @@ impl OutputSet {
         Ok(())
     }
 
-    /// Paths that will exist once the set is committed.
-    pub fn paths(&self) -> impl Iterator<Item = &Path> {
-        self.staged.iter().map(|(_, p)| p.as_path())
-    }
-
     /// Move every staged file into place.
-    pub fn commit(mut self) -> Result<Vec<PathBuf>, TableError> {
+    pub(crate) fn commit(mut self) -> Result<Vec<PathBuf>, TableError> {
         let staged = std::mem::take(&mut self.staged);
         let mut done = Vec::with_capacity(staged.len());
         for (tmp, dest) in staged {
@@ -148,7 +147,7 @@ pub fn write_parquet(path: impl AsRef<Path>, df: &mut DataFrame) -> Result<(), T
 }
 
 /// Write one text file atomically.
-pub fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> {
+pub(crate) fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> {
     let mut set = OutputSet::new();
     set.bytes(path, text.as_bytes())?;
     set.commit().map(|_| ())
@@ -157,7 +156,7 @@ pub fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> 
 /// Σ `values` in the order given, with Neumaier's compensated summation: the result depends only
 /// on the values and their order, never on how a column is chunked or how many threads a query
 /// ran on, and the rounding error does not grow with the number of terms.
-pub fn stable_sum(values: impl IntoIterator<Item = f64>) -> f64 {
+pub(crate) fn stable_sum(values: impl IntoIterator<Item = f64>) -> f64 {
     let (mut sum, mut comp) = (0.0f64, 0.0f64);
     for v in values {
         let t = sum + v;
@@ -177,18 +176,18 @@ pub fn stable_sum(values: impl IntoIterator<Item = f64>) -> f64 {
 #[derive(Debug, Clone)]
 pub struct GroupSums {
     /// Group of each row (index into `keys` / `sums`).
-    pub row_group: Vec<usize>,
+    pub(crate) row_group: Vec<usize>,
     /// The key values of each group (as text; null keys as `None`), groups in sorted key order.
-    pub keys: Vec<Vec<Option<String>>>,
+    pub(crate) keys: Vec<Vec<Option<String>>>,
     /// Per group, one sum per value column (nulls add nothing).
-    pub sums: Vec<Vec<f64>>,
+    pub(crate) sums: Vec<Vec<f64>>,
     /// Rows of each group.
     pub rows: Vec<usize>,
 }
 
 impl GroupSums {
     /// Group `df` by `keys` (any types, compared as text) and sum `values` (cast to f64).
-    pub fn new(df: &DataFrame, keys: &[&str], values: &[&str]) -> PolarsResult<Self> {
+    pub(crate) fn new(df: &DataFrame, keys: &[&str], values: &[&str]) -> PolarsResult<Self> {
         let key_cols: Vec<Vec<Option<String>>> = keys
             .iter()
             .map(|k| {
@@ -234,7 +233,7 @@ impl GroupSums {
     }
 
     /// Per row, its group's sum of value column `v` (the `sum().over(keys)` column).
-    pub fn per_row(&self, v: usize) -> Vec<f64> {
+    pub(crate) fn per_row(&self, v: usize) -> Vec<f64> {
         self.row_group.iter().map(|&g| self.sums[g][v]).collect()
     }
 }
@@ -256,7 +255,7 @@ pub fn parquet_metadata(path: impl AsRef<Path>) -> Result<Vec<(String, String)>,
 }
 
 /// A DataFrame as CSV text: header row, nulls as empty fields, floats at full precision.
-pub fn csv_bytes(df: &mut DataFrame) -> PolarsResult<Vec<u8>> {
+pub(crate) fn csv_bytes(df: &mut DataFrame) -> PolarsResult<Vec<u8>> {
     let mut buf = Vec::new();
     CsvWriter::new(&mut buf).include_header(true).finish(df)?;
     Ok(buf)
@@ -273,8 +272,8 @@ pub fn read_parquet(path: impl AsRef<Path>) -> Result<DataFrame, TableError> {
 
 /// Column access for a table read from `path`, with errors that name the file and column.
 pub struct Columns<'a> {
-    pub df: &'a DataFrame,
-    pub path: &'a Path,
+    pub(crate) df: &'a DataFrame,
+    pub(crate) path: &'a Path,
 }
 
 impl<'a> Columns<'a> {
@@ -299,7 +298,7 @@ impl<'a> Columns<'a> {
     }
 
     /// A float column (integer columns are widened), nulls as `None`.
-    pub fn f64(&self, name: &str) -> Result<Vec<Option<f64>>, TableError> {
+    pub(crate) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>, TableError> {
         let col = self.column(name)?;
         let cast = col
             .cast(&DataType::Float64)
@@ -341,7 +340,7 @@ impl<'a> Columns<'a> {
     }
 
     /// A boolean column, nulls as `None`.
-    pub fn bool(&self, name: &str) -> Result<Vec<Option<bool>>, TableError> {
+    pub(crate) fn bool(&self, name: &str) -> Result<Vec<Option<bool>>, TableError> {
         let col = self.column(name)?;
         let ca = col
             .bool()

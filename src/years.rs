@@ -11,8 +11,8 @@ pub struct Years(Vec<u16>);
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("`{text}` is not a year selection ({why}); write e.g. `2005-2011` or `2004,2006-2008`")]
 pub struct YearsError {
-    pub text: String,
-    pub why: String,
+    pub(crate) text: String,
+    pub(crate) why: String,
 }
 
 impl Years {
@@ -30,10 +30,10 @@ impl Years {
     pub fn as_slice(&self) -> &[u16] {
         &self.0
     }
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.0.len()
     }
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
 }

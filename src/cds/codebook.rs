@@ -16,11 +16,11 @@ pub const CHECKED_YEARS: RangeInclusive<u16> = 2004..=2011;
 /// From this accident year on, OA injury and occupant data (SEATPOS, HEIGHT, MAIS, …) were
 /// collected only for vehicles up to 9 model years old; for the others they arrive as NA, so
 /// unknown shares jump (e.g. OA.SEATPOS NA: under 1% in 2004–2008, 35–42% in 2009–2011).
-pub const OA_DATA_LIMITED_FROM: u16 = 2009;
+pub(crate) const OA_DATA_LIMITED_FROM: u16 = 2009;
 
 /// Tokens that mean "missing" in the CSV exports (SAS missing values are written as `NA`;
 /// an empty field is also missing, e.g. GAD1 in a few rows).
-pub const MISSING_TOKENS: &[&str] = &["NA", ""];
+pub(crate) const MISSING_TOKENS: &[&str] = &["NA", ""];
 
 /// GV.BODYTYPE: passenger cars (format BODYTYPE 01–13 and 17 "3-door coupe").
 pub const BODYTYPE_CAR: &[i32] = &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 17];
@@ -52,63 +52,63 @@ pub const BAGAVAIL_UNAVAILABLE: &[i32] = &[0, 2, 3];
 /// OA.MAIS (format AIS): 0–6 severity, 7 and 9 "injured, unknown severity".
 pub const MAIS_CODES: &[i32] = &[0, 1, 2, 3, 4, 5, 6, 7, 9];
 /// The value written for "injured, severity unknown" in `occupants.mais`.
-pub const MAIS_INJURED_UNKNOWN: i32 = 7;
+pub(crate) const MAIS_INJURED_UNKNOWN: i32 = 7;
 
 /// OA.DEATH (format DEATH): 0 not fatal; 1–95 fatal, coded by the time from crash to death;
 /// 96 death ruled disease; 99 unknown. A death ruled disease is not a crash death and 99 is not
 /// known, so both leave `occupants.fatal` null (out of a death share's denominator).
-pub const DEATH_NOT_FATAL: i32 = 0;
-pub const DEATH_FATAL: RangeInclusive<i32> = 1..=95;
+pub(crate) const DEATH_NOT_FATAL: i32 = 0;
+pub(crate) const DEATH_FATAL: RangeInclusive<i32> = 1..=95;
 
 /// VE.EXTENT1 (format EXTENT): the CDC extent zone of the highest-severity impact, 1–9 (the
 /// crush's depth in zones); `.` no CDC, `.U` unknown.
-pub const EXTENT_ZONES: RangeInclusive<i32> = 1..=9;
+pub(crate) const EXTENT_ZONES: RangeInclusive<i32> = 1..=9;
 
 /// OA.SEX: 1 male, 2 female (not pregnant), 3–6 female pregnant (trimester 1, 2, 3, unknown).
 pub const SEX_CODES: &[i32] = &[1, 2, 3, 4, 5, 6];
-pub const SEX_MALE: i32 = 1;
+pub(crate) const SEX_MALE: i32 = 1;
 
 /// VE.DOF1 is a clock direction 1–12, 0 non-horizontal, with offsets 20/40/60/80 (format DOF);
 /// 998 is also non-horizontal. `DOF1 mod 20` recovers the clock.
-pub const DOF_OFFSET_MODULUS: i32 = 20;
-pub const DOF_NON_HORIZONTAL: i32 = 998;
+pub(crate) const DOF_OFFSET_MODULUS: i32 = 20;
+pub(crate) const DOF_NON_HORIZONTAL: i32 = 998;
 
 /// VE.OBJCONT1 (format OBJCONT) ranges: vehicle numbers, non-collision events, fixed objects,
 /// non-fixed objects. 70 and 71 occur in 2004–2011 but not in the 2015 format: decoded as
 /// non-fixed objects (not fixed, not a vehicle number), so the mode rules treat them correctly.
-pub const OBJCONT_VEHICLE: RangeInclusive<i32> = 1..=30;
-pub const OBJCONT_NONCOLLISION: RangeInclusive<i32> = 31..=39;
-pub const OBJCONT_FIXED: RangeInclusive<i32> = 41..=69;
-pub const OBJCONT_NONFIXED: RangeInclusive<i32> = 70..=89;
+pub(crate) const OBJCONT_VEHICLE: RangeInclusive<i32> = 1..=30;
+pub(crate) const OBJCONT_NONCOLLISION: RangeInclusive<i32> = 31..=39;
+pub(crate) const OBJCONT_FIXED: RangeInclusive<i32> = 41..=69;
+pub(crate) const OBJCONT_NONFIXED: RangeInclusive<i32> = 70..=89;
 
 /// GV.DVEST (format DVEST): 0 delta-V coded (see DVTOTAL), 1–5 km/h bands, 6–8 damage words.
-pub const DVEST_CODED: i32 = 0;
+pub(crate) const DVEST_CODED: i32 = 0;
 /// Every DVEST code.
 pub const DVEST_CODES: &[i32] = &[0, 1, 2, 3, 4, 5, 6, 7, 8];
 /// Lower bound (km/h) of DVEST bands 1–5: <10, 10–24, 25–39, 40–54, ≥55.
 pub const DVEST_BAND_LOWER_KPH: [f64; 5] = [0.0, 10.0, 25.0, 40.0, 55.0];
 
 /// Valid ranges of the numeric OA/GV variables (formats FAGE, FHEIGHT, FDVTOT).
-pub const AGE_RANGE: RangeInclusive<i32> = 0..=97;
+pub(crate) const AGE_RANGE: RangeInclusive<i32> = 0..=97;
 /// OA.HEIGHT in cm; 220 means 219.5 cm or taller and is kept as 220.
-pub const HEIGHT_RANGE_CM: RangeInclusive<i32> = 30..=220;
+pub(crate) const HEIGHT_RANGE_CM: RangeInclusive<i32> = 30..=220;
 /// GV.DVTOTAL in km/h; 160 means 160 km/h or more.
-pub const DVTOTAL_RANGE_KPH: RangeInclusive<f64> = 0.0..=160.0;
+pub(crate) const DVTOTAL_RANGE_KPH: RangeInclusive<f64> = 0.0..=160.0;
 
 /// A code the format does not define.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("{variable} code {code} is not defined in the NASS CDS codebook")]
 pub struct UndefinedCode {
-    pub variable: &'static str,
-    pub code: i32,
+    pub(crate) variable: &'static str,
+    pub(crate) code: i32,
 }
 
 /// A letter code the format does not define (GV.GAD1).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{variable} code `{code}` is not defined")]
 pub struct UndefinedLetter {
-    pub variable: &'static str,
-    pub code: String,
+    pub(crate) variable: &'static str,
+    pub(crate) code: String,
 }
 
 /// Class of GV.BODYTYPE under the subset's code lists.

@@ -23,18 +23,18 @@ use super::typing::{fault_column, value_columns};
 use super::CdsError;
 use crate::table::stable_sum;
 
-pub const READ: &str = "read";
-pub const KEPT: &str = "kept";
-pub const EXCLUDED: &str = "excluded";
-pub const QUARANTINED: &str = "quarantined";
-pub const SET_UNKNOWN: &str = "set_unknown";
-pub const LINES: &str = "lines";
-pub const LINE: &str = "line";
+pub(crate) const READ: &str = "read";
+pub(crate) const KEPT: &str = "kept";
+pub(crate) const EXCLUDED: &str = "excluded";
+pub(crate) const QUARANTINED: &str = "quarantined";
+pub(crate) const SET_UNKNOWN: &str = "set_unknown";
+pub(crate) const LINES: &str = "lines";
+pub(crate) const LINE: &str = "line";
 /// The kinds of `line` rows, in order.
-pub const LINE_KINDS: [&str; 4] = ["header", "record", "continuation", "blank"];
+pub(crate) const LINE_KINDS: [&str; 4] = ["header", "record", "continuation", "blank"];
 
 /// Rules that can exclude a row of `table`.
-pub fn rules(table: TableKind) -> Vec<&'static str> {
+pub(crate) fn rules(table: TableKind) -> Vec<&'static str> {
     let mut r: Vec<&str> = VEHICLE_RULES.iter().map(|(n, _)| *n).collect();
     if table == TableKind::Oa {
         r.extend(OA_RULES.iter().map(|(n, _)| *n));
@@ -44,12 +44,12 @@ pub fn rules(table: TableKind) -> Vec<&'static str> {
 
 /// One file the ingest read.
 #[derive(Debug, Clone)]
-pub struct FileRead {
-    pub table: TableKind,
-    pub year: u16,
+pub(crate) struct FileRead {
+    pub(crate) table: TableKind,
+    pub(crate) year: u16,
     /// As in the frames' `file` column.
-    pub file: String,
-    pub lines: Option<LineCounts>,
+    pub(crate) file: String,
+    pub(crate) lines: Option<LineCounts>,
 }
 
 /// Row count and the weights of those rows, in row order.
@@ -137,7 +137,7 @@ fn buckets(t: TableKind, df: &DataFrame) -> Result<Buckets, CdsError> {
 }
 
 /// Build the ledger of the files read from their row-status frames.
-pub fn table(
+pub(crate) fn table(
     files: &[FileRead],
     statuses: &[(TableKind, &DataFrame)],
 ) -> Result<DataFrame, CdsError> {

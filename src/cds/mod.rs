@@ -13,11 +13,11 @@
 pub mod codebook;
 mod error;
 pub mod ledger;
-pub mod quarantine;
+pub(crate) mod quarantine;
 pub mod read;
 pub mod sas;
-pub mod stage;
-pub mod subset;
+pub(crate) mod stage;
+pub(crate) mod subset;
 pub mod synth;
 pub mod typing;
 
@@ -44,10 +44,10 @@ pub struct IngestTables {
 
 /// How strict the ingest is about missing data.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct IngestOptions {
+pub(crate) struct IngestOptions {
     /// Accident years that may have no data: a table with a header but no rows, or no in-scope
     /// occupant. Any other such year is an error naming its file.
-    pub allow_empty_years: Vec<u16>,
+    pub(crate) allow_empty_years: Vec<u16>,
 }
 
 /// The raw files a run over `years` reads (hashed by the pipeline to decide reruns).
@@ -94,7 +94,7 @@ pub fn ingest(
 }
 
 /// [`ingest`] with options.
-pub fn ingest_with(
+pub(crate) fn ingest_with(
     raw_dir: &Path,
     years: &[u16],
     subset: &SubsetSettings,
@@ -123,6 +123,11 @@ pub fn ingest_with(
             progress.inc(1);
             Ok((with_source(f, raw.frame)?, raw.lines))
         })
+        // Every file's result first, then the first error in file order: rayon's own
+        // `collect::<Result<..>>` returns whichever error a thread met first, and the message
+        // must not depend on timing.
+        .collect::<Vec<Result<_, CdsError>>>()
+        .into_iter()
         .collect::<Result<_, CdsError>>()?;
     let read_files: Vec<ledger::FileRead> = files
         .iter()

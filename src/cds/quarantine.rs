@@ -22,7 +22,7 @@ use super::typing::{
 use super::CdsError;
 
 /// Quarantine reasons (the row is out), in precedence order, with their meaning (README).
-pub const REASONS: &[(&str, &str)] = &[
+pub(crate) const REASONS: &[(&str, &str)] = &[
     (
         "unparseable",
         "a key (PSU, CASENO, VEHNO, OCCNO) or RATWGT value does not convert to a number",
@@ -45,7 +45,7 @@ pub const REASONS: &[(&str, &str)] = &[
 ];
 
 /// Reasons a value is set unknown (the row stays), in precedence order.
-pub const VALUE_REASONS: &[(&str, &str)] = &[
+pub(crate) const VALUE_REASONS: &[(&str, &str)] = &[
     (
         UNPARSEABLE,
         "the value does not convert to the column's type (text in a number column, a fraction in a code column)",
@@ -61,16 +61,16 @@ pub const VALUE_REASONS: &[(&str, &str)] = &[
 ];
 
 /// Action of a `quarantine.parquet` row: the row is out.
-pub const QUARANTINED: &str = "quarantined";
+pub(crate) const QUARANTINED: &str = "quarantined";
 /// Action of a `quarantine.parquet` row: only this value is unknown; the row is kept.
-pub const SET_UNKNOWN: &str = "set_unknown";
+pub(crate) const SET_UNKNOWN: &str = "set_unknown";
 
 /// One row check: rows where `when` holds are quarantined for `reason`.
-pub struct Check {
-    pub when: Expr,
-    pub reason: &'static str,
-    pub column: &'static str,
-    pub value: Expr,
+pub(crate) struct Check {
+    pub(crate) when: Expr,
+    pub(crate) reason: &'static str,
+    pub(crate) column: &'static str,
+    pub(crate) value: Expr,
 }
 
 fn text(e: Expr) -> Expr {
@@ -78,7 +78,7 @@ fn text(e: Expr) -> Expr {
 }
 
 /// The checks of a table's own rows (before linking to GV).
-pub fn row_checks(table: TableKind) -> Result<Vec<Check>, CdsError> {
+pub(crate) fn row_checks(table: TableKind) -> Result<Vec<Check>, CdsError> {
     let mut out = Vec::new();
     let k = keys(table);
     for &key in k {
@@ -116,14 +116,14 @@ pub fn row_checks(table: TableKind) -> Result<Vec<Check>, CdsError> {
 }
 
 /// A value check: values of `column` where `when` holds are set unknown for `reason`.
-pub struct ValueCheck {
-    pub column: &'static str,
-    pub reason: &'static str,
-    pub when: Expr,
+pub(crate) struct ValueCheck {
+    pub(crate) column: &'static str,
+    pub(crate) reason: &'static str,
+    pub(crate) when: Expr,
 }
 
 /// The code and range checks of a table's value columns (conversion is checked in typing).
-pub fn value_checks(table: TableKind) -> Vec<ValueCheck> {
+pub(crate) fn value_checks(table: TableKind) -> Vec<ValueCheck> {
     let undefined = |name: &'static str, codes: &[i32]| ValueCheck {
         column: name,
         reason: "undefined_code",
@@ -169,7 +169,7 @@ pub fn value_checks(table: TableKind) -> Vec<ValueCheck> {
 }
 
 /// The (reason, column) pairs of value faults a table can have, in ledger order.
-pub fn value_fault_kinds(table: TableKind) -> Vec<(&'static str, &'static str)> {
+pub(crate) fn value_fault_kinds(table: TableKind) -> Vec<(&'static str, &'static str)> {
     let mut out: Vec<(&str, &str)> = value_columns(table)
         .into_iter()
         .filter(|(_, k)| *k != Kind::Text)
@@ -188,7 +188,7 @@ pub fn value_fault_kinds(table: TableKind) -> Vec<(&'static str, &'static str)> 
 
 /// Set values failing [`value_checks`] unknown, recording the reason and the value as read in
 /// the column's fault columns (a value already faulted, i.e. unparseable, keeps that reason).
-pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
+pub(crate) fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
     let checks = value_checks(table);
     let mut exprs = Vec::new();
     for (name, kind) in value_columns(table) {
@@ -234,7 +234,7 @@ pub fn mark_values(lf: LazyFrame, table: TableKind) -> LazyFrame {
 }
 
 /// The fault columns of a table's value columns, for carrying them through the stage.
-pub fn fault_columns(table: TableKind) -> Vec<String> {
+pub(crate) fn fault_columns(table: TableKind) -> Vec<String> {
     value_columns(table)
         .into_iter()
         .flat_map(|(n, _)| [fault_column(n), fault_value_column(n)])
@@ -243,7 +243,7 @@ pub fn fault_columns(table: TableKind) -> Vec<String> {
 
 /// Checks of a VE/OA row against the GV vehicle table, after a left join that added
 /// `gv_usable` (null: no GV row; false: the GV row is quarantined).
-pub fn link_checks() -> Vec<Check> {
+pub(crate) fn link_checks() -> Vec<Check> {
     vec![
         Check {
             when: col("gv_usable").is_null(),
@@ -261,7 +261,7 @@ pub fn link_checks() -> Vec<Check> {
 }
 
 /// Mark rows failing `checks` (a row already marked keeps its earlier reason).
-pub fn apply(lf: LazyFrame, checks: Vec<Check>) -> LazyFrame {
+pub(crate) fn apply(lf: LazyFrame, checks: Vec<Check>) -> LazyFrame {
     let null_s = || lit(NULL).cast(DataType::String);
     let (mut reason, mut column, mut value) = (null_s(), null_s(), null_s());
     for c in checks.into_iter().rev() {
@@ -290,7 +290,7 @@ pub fn apply(lf: LazyFrame, checks: Vec<Check>) -> LazyFrame {
 /// `quarantine.parquet` from the row-status frames of the three tables: one row per quarantined
 /// row (action `quarantined`) and one per value set unknown (action `set_unknown`), in file and
 /// line order.
-pub fn table(statuses: &[(TableKind, &DataFrame)]) -> Result<DataFrame, CdsError> {
+pub(crate) fn table(statuses: &[(TableKind, &DataFrame)]) -> Result<DataFrame, CdsError> {
     let mut parts = Vec::new();
     for (t, df) in statuses {
         let occno = || {

@@ -29,11 +29,11 @@ fn null_str() -> Expr {
 }
 
 /// Row statuses of the three tables and the in-scope occupants.
-pub struct Statuses {
-    pub gv: DataFrame,
-    pub ve: DataFrame,
-    pub oa: DataFrame,
-    pub occupants: DataFrame,
+pub(crate) struct Statuses {
+    pub(crate) gv: DataFrame,
+    pub(crate) ve: DataFrame,
+    pub(crate) oa: DataFrame,
+    pub(crate) occupants: DataFrame,
 }
 
 /// `status` / `rule` columns from the quarantine mark and an exclusion rule expression.

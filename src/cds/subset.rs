@@ -15,7 +15,7 @@ use crate::domain::{Label, Mode};
 
 /// Vehicle rules of the subset environment (each a ledger row), in the order they are tried (the first that fails names the exclusion).
 /// They exclude the GV row, its VE row and its OA rows.
-pub const VEHICLE_RULES: &[(&str, &str)] = &[
+pub(crate) const VEHICLE_RULES: &[(&str, &str)] = &[
     ("body_type", "GV.BODYTYPE is in neither `car_body_types` nor `ltv_body_types` (or unknown)"),
     ("no_exterior", "the vehicle has no VE row, so its impact is unknown"),
     ("not_frontal", "VE.GAD1 not in `frontal_gad1` or VE.DOF1 mod 20 not in `frontal_clock`"),
@@ -28,7 +28,7 @@ pub const VEHICLE_RULES: &[(&str, &str)] = &[
 ];
 
 /// Occupant rules, tried after the vehicle rules.
-pub const OA_RULES: &[(&str, &str)] = &[
+pub(crate) const OA_RULES: &[(&str, &str)] = &[
     (
         "seat",
         "OA.SEATPOS is neither `seat_driver` nor `seat_right_front` (or unknown)",
@@ -103,7 +103,7 @@ fn overlap(a: &[i32], b: &[i32]) -> Vec<i32> {
 
 impl SubsetSettings {
     /// Reject settings that cannot mean what they say.
-    pub fn validate(&self) -> Result<(), CdsError> {
+    pub(crate) fn validate(&self) -> Result<(), CdsError> {
         let err = |m: String| Err(CdsError::Settings(m));
         if self.modes.is_empty() {
             return err("`modes` is empty: no crash is in scope".into());
@@ -156,13 +156,13 @@ impl SubsetSettings {
         Ok(())
     }
 
-    pub fn has_mode(&self, m: Mode) -> bool {
+    pub(crate) fn has_mode(&self, m: Mode) -> bool {
         self.modes.contains(&m)
     }
 }
 
 /// `e ∈ codes` (false for null).
-pub fn in_codes(e: Expr, codes: &[i32]) -> Expr {
+pub(crate) fn in_codes(e: Expr, codes: &[i32]) -> Expr {
     e.is_in(lit(Series::new("".into(), codes)).implode(true), false)
         .fill_null(lit(false))
 }
@@ -174,7 +174,7 @@ fn in_text(e: Expr, codes: &[String]) -> Expr {
 }
 
 /// Vehicle class label (`car` / `ltv`) from BODYTYPE, null when out of scope or unknown.
-pub fn class_expr(bodytype: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn class_expr(bodytype: Expr, s: &SubsetSettings) -> Expr {
     when(in_codes(bodytype.clone(), &s.car_body_types))
         .then(lit("car"))
         .when(in_codes(bodytype, &s.ltv_body_types))
@@ -183,7 +183,7 @@ pub fn class_expr(bodytype: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Frontal impact: GAD1 in the frontal set and DOF1 mod 20 in the clock set.
-pub fn frontal_expr(gad1: Expr, dof1: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn frontal_expr(gad1: Expr, dof1: Expr, s: &SubsetSettings) -> Expr {
     let clock = dof1.clone() % lit(cb::DOF_OFFSET_MODULUS);
     let clock_ok = in_codes(clock, &s.frontal_clock)
         .and(dof1.clone().lt(lit(100)))
@@ -193,7 +193,7 @@ pub fn frontal_expr(gad1: Expr, dof1: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Fixed object struck (single-vehicle mode).
-pub fn fixed_object_expr(objcont1: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn fixed_object_expr(objcont1: Expr, s: &SubsetSettings) -> Expr {
     objcont1
         .clone()
         .gt_eq(lit(s.fixed_object_min))
@@ -202,7 +202,7 @@ pub fn fixed_object_expr(objcont1: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Seat label from SEATPOS, null for any other seat.
-pub fn seat_expr(seatpos: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn seat_expr(seatpos: Expr, s: &SubsetSettings) -> Expr {
     when(seatpos.clone().eq(lit(s.seat_driver)).fill_null(lit(false)))
         .then(lit("driver"))
         .when(seatpos.eq(lit(s.seat_right_front)).fill_null(lit(false)))
@@ -211,7 +211,7 @@ pub fn seat_expr(seatpos: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Belt label from MANUSE, null for unknown.
-pub fn belt_expr(manuse: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn belt_expr(manuse: Expr, s: &SubsetSettings) -> Expr {
     when(in_codes(manuse.clone(), &s.belted_manuse))
         .then(lit("belted"))
         .when(in_codes(manuse, &s.unbelted_manuse))
@@ -220,7 +220,7 @@ pub fn belt_expr(manuse: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Air bag label from BAGAVAIL, null for unknown.
-pub fn airbag_expr(bagavail: Expr, s: &SubsetSettings) -> Expr {
+pub(crate) fn airbag_expr(bagavail: Expr, s: &SubsetSettings) -> Expr {
     when(in_codes(bagavail.clone(), &s.airbag_available))
         .then(lit("available"))
         .when(in_codes(bagavail, &s.airbag_unavailable))
@@ -229,7 +229,7 @@ pub fn airbag_expr(bagavail: Expr, s: &SubsetSettings) -> Expr {
 }
 
 /// Sex label from SEX.
-pub fn sex_expr(sex: Expr) -> Expr {
+pub(crate) fn sex_expr(sex: Expr) -> Expr {
     let female: Vec<i32> = cb::SEX_CODES
         .iter()
         .copied()
@@ -243,7 +243,7 @@ pub fn sex_expr(sex: Expr) -> Expr {
 }
 
 /// `occupants.mais`: 0–6, 7 for injured-unknown-severity (codes 7 and 9), null unknown.
-pub fn mais_expr(mais: Expr) -> Expr {
+pub(crate) fn mais_expr(mais: Expr) -> Expr {
     when(mais.clone().lt_eq(lit(6)).and(mais.clone().gt_eq(lit(0))))
         .then(mais.clone())
         .when(in_codes(mais, &[7, 9]))
@@ -253,7 +253,7 @@ pub fn mais_expr(mais: Expr) -> Expr {
 
 /// `occupants.fatal`: OA.DEATH 1–95 true, 0 false, null otherwise (96 ruled disease, 99
 /// unknown, not collected).
-pub fn fatal_expr(death: Expr) -> Expr {
+pub(crate) fn fatal_expr(death: Expr) -> Expr {
     when(death.clone().eq(lit(cb::DEATH_NOT_FATAL)))
         .then(lit(false))
         .when(
@@ -268,7 +268,7 @@ pub fn fatal_expr(death: Expr) -> Expr {
 
 /// `occupants.crush_extent`: VE.EXTENT1, the CDC extent zone 1–9 of the highest-severity impact
 /// (how deep the crush reaches), null otherwise (no CDC, unknown).
-pub fn extent_expr(extent: Expr) -> Expr {
+pub(crate) fn extent_expr(extent: Expr) -> Expr {
     when(
         extent
             .clone()
@@ -280,7 +280,7 @@ pub fn extent_expr(extent: Expr) -> Expr {
 }
 
 /// `occupants.dv_est_band`: DVEST 1–5, null otherwise.
-pub fn dv_band_expr(dvest: Expr) -> Expr {
+pub(crate) fn dv_band_expr(dvest: Expr) -> Expr {
     when(dvest.clone().gt_eq(lit(1)).and(dvest.clone().lt_eq(lit(5))))
         .then(dvest)
         .otherwise(lit(NULL).cast(DataType::Int32))

@@ -19,12 +19,12 @@ use super::sas::missing_column;
 use super::CdsError;
 
 /// The reason of a value that does not convert to its column's type.
-pub const UNPARSEABLE: &str = "unparseable";
+pub(crate) const UNPARSEABLE: &str = "unparseable";
 
 /// Quarantine columns carried through the pipeline (null while a row is usable).
-pub const Q_REASON: &str = "__q_reason";
-pub const Q_COLUMN: &str = "__q_column";
-pub const Q_VALUE: &str = "__q_value";
+pub(crate) const Q_REASON: &str = "__q_reason";
+pub(crate) const Q_COLUMN: &str = "__q_column";
+pub(crate) const Q_VALUE: &str = "__q_value";
 
 /// How a column is stored once typed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,7 +96,7 @@ pub fn columns(table: TableKind) -> &'static [(&'static str, Kind)] {
 }
 
 /// Key columns of a table's rows (within a year).
-pub fn keys(table: TableKind) -> &'static [&'static str] {
+pub(crate) fn keys(table: TableKind) -> &'static [&'static str] {
     match table {
         TableKind::Gv | TableKind::Ve => &["PSU", "CASENO", "VEHNO"],
         TableKind::Oa => &["PSU", "CASENO", "VEHNO", "OCCNO"],
@@ -105,14 +105,14 @@ pub fn keys(table: TableKind) -> &'static [&'static str] {
 
 /// Columns whose unusable value makes the whole row unusable: the keys and the weight. Every
 /// other column of [`columns`] is a value column: a bad value there is only unknown.
-pub fn row_columns(table: TableKind) -> Vec<&'static str> {
+pub(crate) fn row_columns(table: TableKind) -> Vec<&'static str> {
     let mut v = keys(table).to_vec();
     v.push("RATWGT");
     v
 }
 
 /// The value columns of `table` (see [`row_columns`]), with their kind.
-pub fn value_columns(table: TableKind) -> Vec<(&'static str, Kind)> {
+pub(crate) fn value_columns(table: TableKind) -> Vec<(&'static str, Kind)> {
     let rows = row_columns(table);
     columns(table)
         .iter()
@@ -122,12 +122,12 @@ pub fn value_columns(table: TableKind) -> Vec<(&'static str, Kind)> {
 }
 
 /// Why a value column's value was set unknown (null while the value is usable or missing).
-pub fn fault_column(name: &str) -> String {
+pub(crate) fn fault_column(name: &str) -> String {
     format!("__vf_{name}")
 }
 
 /// The value as read, where [`fault_column`] is set.
-pub fn fault_value_column(name: &str) -> String {
+pub(crate) fn fault_value_column(name: &str) -> String {
     format!("__vv_{name}")
 }
 
@@ -195,11 +195,15 @@ fn convertible(kind: Kind, dtype: &DataType) -> bool {
 }
 
 /// Index of a row's source file in the slice given to [`type_frames`].
-pub const SRC: &str = "__src";
+pub(crate) const SRC: &str = "__src";
 
 /// Convert a raw frame of `table` read from `path` to typed columns, marking rows whose values
 /// do not convert. Errors when a column is of the wrong type as a whole.
-pub fn type_frame(path: &Path, table: TableKind, raw: DataFrame) -> Result<DataFrame, CdsError> {
+pub(crate) fn type_frame(
+    path: &Path,
+    table: TableKind,
+    raw: DataFrame,
+) -> Result<DataFrame, CdsError> {
     let mut raw = raw;
     let n = raw.height();
     raw.with_column(Column::new_scalar(SRC.into(), Scalar::from(0u32), n))
@@ -213,7 +217,7 @@ pub fn type_frame(path: &Path, table: TableKind, raw: DataFrame) -> Result<DataF
 /// [`type_frame`] for the raw frames of several files of one table stacked together (one Polars
 /// query instead of one per file); `raw` has [`SRC`], the row's index into `paths`. Columns
 /// other than the table's own pass through.
-pub fn type_frames(
+pub(crate) fn type_frames(
     paths: &[std::path::PathBuf],
     table: TableKind,
     raw: DataFrame,

@@ -13,19 +13,19 @@ use std::io::IsTerminal;
 use crate::pipeline::{calibration, Pipeline, Years};
 
 #[derive(Debug, clap::Args)]
-pub struct CalibrateArgs {
+pub(crate) struct CalibrateArgs {
     /// Pipeline file (TOML): its subset rules, [validation] split and bands are used.
-    pub pipeline: PathBuf,
+    pub(crate) pipeline: PathBuf,
     /// Folder of raw CDS tables (overrides `[input] raw`).
     #[arg(long, value_name = "DIR")]
-    pub raw: Option<PathBuf>,
+    pub(crate) raw: Option<PathBuf>,
     /// The accident years to fit on (default: the pipeline's [validation] fit_years).
     #[arg(long, value_name = "YEARS")]
-    pub fit_years: Option<Years>,
+    pub(crate) fit_years: Option<Years>,
     /// Where to write the table (default: the pipeline's [harm] field_calibration, else
     /// tables/field_calibration.toml beside the pipeline file).
     #[arg(long, value_name = "FILE")]
-    pub out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
 }
 
 pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {

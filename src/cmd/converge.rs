@@ -8,12 +8,12 @@ use crate::layout;
 use crate::pipeline::{self, convergence, Output};
 
 #[derive(Debug, clap::Args)]
-pub struct ConvergeArgs {
+pub(crate) struct ConvergeArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
     /// Numbers of speeds of the evenly spaced grids.
     #[arg(long, value_delimiter = ',', default_value = "7,10,14,20")]
-    pub speeds: Vec<usize>,
+    pub(crate) speeds: Vec<usize>,
 }
 
 pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {

@@ -10,9 +10,9 @@ use crate::layout;
 use crate::pipeline::{self, calibration, Output};
 
 #[derive(Debug, clap::Args)]
-pub struct CurvesArgs {
+pub(crate) struct CurvesArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
 }
 
 pub fn run(args: CurvesArgs) -> anyhow::Result<()> {

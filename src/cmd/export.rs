@@ -8,15 +8,15 @@ use crate::layout;
 use crate::pipeline::{export, Run};
 
 #[derive(Debug, clap::Args)]
-pub struct ExportArgs {
+pub(crate) struct ExportArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
     /// Write CSV (the one export format): one file per Parquet table, and dictionary.csv.
     #[arg(long, required = true)]
-    pub csv: bool,
+    pub(crate) csv: bool,
     /// Write the CSV files into this folder instead of the run folder's csv/.
     #[arg(long, value_name = "DIR")]
-    pub to: Option<std::path::PathBuf>,
+    pub(crate) to: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: ExportArgs) -> anyhow::Result<()> {

@@ -9,24 +9,24 @@ use crate::vehicle::extract::{extract, ExtractOptions, MeasuredPulse};
 use crate::vehicle::VehicleModel;
 
 #[derive(Debug, clap::Args)]
-pub struct ExtractArgs {
+pub(crate) struct ExtractArgs {
     /// A measured barrier pulse as FILE@KPH: a CSV with columns `t_s` and `accel_g`
     /// (compartment deceleration positive, t = 0 at first contact) and its test speed.
     /// Give several for a multi-event extraction.
     #[arg(long = "pulse", value_name = "FILE@KPH", required = true)]
-    pub pulses: Vec<String>,
+    pub(crate) pulses: Vec<String>,
     /// The start model (TOML).
     #[arg(long)]
-    pub model: PathBuf,
+    pub(crate) model: PathBuf,
     /// Where to write the fitted model.
     #[arg(long)]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Also fit the mass split (total mass kept).
     #[arg(long)]
-    pub fit_mass: bool,
+    pub(crate) fit_mass: bool,
     /// Optimiser iterations (Nelder–Mead).
     #[arg(long, default_value_t = ExtractOptions::default().max_iters)]
-    pub iters: u64,
+    pub(crate) iters: u64,
 }
 
 fn parse_pulse(arg: &str) -> anyhow::Result<MeasuredPulse> {

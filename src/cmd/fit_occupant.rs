@@ -20,32 +20,32 @@ use crate::vehicle::VehicleSettings;
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("mode").required(true).args(["training", "calibrate", "check"])))]
-pub struct FitOccupantArgs {
+pub(crate) struct FitOccupantArgs {
     /// CSV of test results: configuration, five pulse features, hic15, hic36, chest_g, chest_d_mm.
     #[arg(long)]
-    pub training: Option<PathBuf>,
+    pub(crate) training: Option<PathBuf>,
     /// Where to write the fitted coefficients (Parquet).
     #[arg(long, default_value = "approx_fits.parquet")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Calibrate the surrogate parameter table instead of fitting.
     #[arg(long)]
-    pub calibrate: bool,
+    pub(crate) calibrate: bool,
     /// Print the surrogate-vs-target table of `--table` and change nothing.
     #[arg(long)]
-    pub check: bool,
+    pub(crate) check: bool,
     /// The parameter table calibration starts from and rewrites (or `--check` reads).
     #[arg(long, default_value = "pipelines/tables/occupant_surrogate.toml")]
-    pub table: PathBuf,
+    pub(crate) table: PathBuf,
     /// Calibration table (target bands and the knobs to move, with their ranges); the shipped
     /// `pipelines/tables/occupant_calibration.toml` by default.
     #[arg(long)]
-    pub calibration: Option<PathBuf>,
+    pub(crate) calibration: Option<PathBuf>,
     /// Nelder–Mead iterations of the calibration.
     #[arg(long, default_value_t = 1500)]
-    pub iters: u64,
+    pub(crate) iters: u64,
     /// Folder the default vehicle models are resolved against.
     #[arg(long, default_value = "pipelines")]
-    pub pipelines: PathBuf,
+    pub(crate) pipelines: PathBuf,
 }
 
 pub fn run(args: FitOccupantArgs) -> anyhow::Result<()> {
@@ -78,7 +78,7 @@ fn fit(csv: &Path, out: &Path) -> anyhow::Result<()> {
 }
 
 /// The surrogate-vs-target table as Markdown.
-pub fn checks_markdown(checks: &[Check]) -> String {
+pub(crate) fn checks_markdown(checks: &[Check]) -> String {
     let mut s = String::from(
         "| check | condition | surrogate | target | source | pass |\n|---|---|---|---|---|---|\n",
     );

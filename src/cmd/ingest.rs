@@ -4,12 +4,12 @@ use super::pipeline_args::PipelineArgs;
 use crate::pipeline::{self, Run};
 
 #[derive(Debug, clap::Args)]
-pub struct IngestArgs {
+pub(crate) struct IngestArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
     /// Rerun even if the inputs are unchanged.
     #[arg(long)]
-    pub force: bool,
+    pub(crate) force: bool,
 }
 
 pub fn run(args: IngestArgs) -> anyhow::Result<()> {

@@ -9,9 +9,9 @@ use crate::layout;
 use crate::pipeline::{self, calibration, Output};
 
 #[derive(Debug, clap::Args)]
-pub struct LoyoArgs {
+pub(crate) struct LoyoArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
 }
 
 pub fn run(args: LoyoArgs) -> anyhow::Result<()> {

@@ -14,14 +14,14 @@ use crate::delimited::Records;
 use crate::injury::{signal_metrics, SignalError};
 
 #[derive(Debug, clap::Args)]
-pub struct MetricsArgs {
+pub(crate) struct MetricsArgs {
     /// CSV with a header row and two columns: time (s), resultant acceleration (g).
-    pub signal: PathBuf,
+    pub(crate) signal: PathBuf,
 }
 
 /// Largest acceleration magnitude accepted, g. Head accelerations of crash tests peak in the
 /// hundreds of g and a hammer blow in the thousands; 10⁵ g is no crash signal.
-pub const MAX_ACCEL_G: f64 = 1.0e5;
+pub(crate) const MAX_ACCEL_G: f64 = 1.0e5;
 
 pub fn run(args: MetricsArgs) -> anyhow::Result<()> {
     let signal = read_signal(&args.signal)?;

@@ -31,29 +31,29 @@ macro_rules! out {
     }};
 }
 
-pub mod calibrate;
-pub mod converge;
-pub mod curves;
-pub mod export;
-pub mod extract;
-pub mod fit_occupant;
-pub mod ingest;
-pub mod loyo;
-pub mod metrics;
-pub mod pipeline_args;
-pub mod report;
+pub(crate) mod calibrate;
+pub(crate) mod converge;
+pub(crate) mod curves;
+pub(crate) mod export;
+pub(crate) mod extract;
+pub(crate) mod fit_occupant;
+pub(crate) mod ingest;
+pub(crate) mod loyo;
+pub(crate) mod metrics;
+pub(crate) mod pipeline_args;
+pub(crate) mod report;
 pub mod run;
-pub mod simulate;
-pub mod synth;
+pub(crate) mod simulate;
+pub(crate) mod synth;
 
 use crate::layout;
 
 /// Exit status of any failure without a status of its own.
-pub const EXIT_FAILURE: u8 = 1;
+pub(crate) const EXIT_FAILURE: u8 = 1;
 /// Exit status of a bad input: a file, setting or argument value that cannot be used.
-pub const EXIT_BAD_INPUT: u8 = 4;
+pub(crate) const EXIT_BAD_INPUT: u8 = 4;
 /// Exit status of a run whose output folder another run holds (`--no-wait`).
-pub const EXIT_LOCKED: u8 = 5;
+pub(crate) const EXIT_LOCKED: u8 = 5;
 
 /// How a command ends: its error, if any, on stderr as `error: …` with its causes, and the
 /// exit status of the table in the module doc. A closed stdout (`fsm … | head -1`) is not an
@@ -79,7 +79,7 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
 
 /// The exit status of an error: the first of its causes that has one of its own, else
 /// [`EXIT_FAILURE`].
-pub fn exit_code(err: &anyhow::Error) -> u8 {
+pub(crate) fn exit_code(err: &anyhow::Error) -> u8 {
     use crate::pipeline::PipelineError as P;
     for cause in err.chain() {
         if cause.is::<CheckFailed>() {
@@ -142,7 +142,7 @@ fn cds_bad_input(e: &crate::cds::CdsError) -> bool {
 /// An error and its causes on one line, `error: context: cause: …`, each cause once: library
 /// errors often show their source in their own message too (`{path}: {source}`), so a cause
 /// already part of the text before it is not repeated.
-pub fn render_error(err: &anyhow::Error) -> String {
+pub(crate) fn render_error(err: &anyhow::Error) -> String {
     let mut text = String::new();
     for cause in err.chain() {
         let msg = cause.to_string();
@@ -158,22 +158,22 @@ pub fn render_error(err: &anyhow::Error) -> String {
 }
 
 /// How a command that ran a pipeline ends: the closing summary, the JSON, the gate.
-pub struct Finish {
-    pub quiet: bool,
-    pub json: bool,
-    pub check: bool,
+pub(crate) struct Finish {
+    pub(crate) quiet: bool,
+    pub(crate) json: bool,
+    pub(crate) check: bool,
 }
 
 /// A required validation criterion failed and the run was asked to gate on them (exit 3).
 #[derive(Debug, thiserror::Error)]
 #[error("{n} required validation criteria failed ({names}); see {summary}", n = .failed.len(), names = .failed.join(", "))]
-pub struct CheckFailed {
-    pub failed: Vec<String>,
-    pub summary: std::path::PathBuf,
+pub(crate) struct CheckFailed {
+    pub(crate) failed: Vec<String>,
+    pub(crate) summary: std::path::PathBuf,
 }
 
 /// Exit status of a run whose required criteria failed under `--check`.
-pub const EXIT_CHECK_FAILED: u8 = 3;
+pub(crate) const EXIT_CHECK_FAILED: u8 = 3;
 
 /// The closing summary of a finished run (verdicts, outputs, time), `summary.json` on stdout with
 /// `json`, and the check: an error when a required criterion failed and `check` is set.
@@ -226,7 +226,7 @@ pub(crate) fn say_nothing_changed(p: &crate::pipeline::Pipeline, quiet: bool) {
 }
 
 /// `verdict: FAIL …`, one line per criterion, the report's files, the stages and the time.
-pub fn closing_summary(
+pub(crate) fn closing_summary(
     s: &crate::report::summary::Summary,
     reports: &[crate::pipeline::StageReport],
     dir: &std::path::Path,

@@ -8,29 +8,29 @@ use crate::pipeline::settings::Overrides;
 use crate::pipeline::{Pipeline, Run, Years};
 
 #[derive(Debug, Clone, clap::Args)]
-pub struct PipelineArgs {
+pub(crate) struct PipelineArgs {
     /// Pipeline file (TOML), e.g. pipelines/baseline.toml.
-    pub pipeline: PathBuf,
+    pub(crate) pipeline: PathBuf,
     /// Folder of raw CDS tables (overrides `[input] raw`).
     #[arg(long, value_name = "DIR")]
-    pub raw: Option<PathBuf>,
+    pub(crate) raw: Option<PathBuf>,
     /// Accident years, e.g. 2005-2011 or 2004,2006-2008 (overrides `years`).
     #[arg(long, value_name = "YEARS")]
-    pub years: Option<Years>,
+    pub(crate) years: Option<Years>,
     /// Output folder (default derived/<pipeline name>/).
     #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Fail at once if another run is writing the output folder (default: wait for it).
     #[arg(long)]
-    pub no_wait: bool,
+    pub(crate) no_wait: bool,
     /// Print nothing but errors (no stage lines, no closing summary).
     #[arg(long, short = 'q')]
-    pub quiet: bool,
+    pub(crate) quiet: bool,
 }
 
 impl PipelineArgs {
     /// Run options of these flags: progress bars on a terminal, stage lines unless quiet.
-    pub fn run_options(&self, force: bool) -> crate::pipeline::RunOptions {
+    pub(crate) fn run_options(&self, force: bool) -> crate::pipeline::RunOptions {
         use std::io::IsTerminal;
         crate::pipeline::RunOptions {
             force,
@@ -42,7 +42,7 @@ impl PipelineArgs {
 
     /// Load the pipeline file and apply the overrides. Paths given on the command line are
     /// relative to the working directory, not to the pipeline file.
-    pub fn load(&self) -> anyhow::Result<Pipeline> {
+    pub(crate) fn load(&self) -> anyhow::Result<Pipeline> {
         let mut p = Pipeline::load(&self.pipeline)?;
         let cwd = std::env::current_dir().context("cannot read the working directory")?;
         p.apply_overrides(&Overrides {
@@ -58,7 +58,7 @@ impl PipelineArgs {
     /// For a command that adds a stage to a finished run (`converge`, `loyo`, `curves`): the
     /// pipeline, with `needed` files required in its output folder (else an error saying to run
     /// `fsm run` first), and the run opened on that folder.
-    pub fn open_after_run(&self, needed: &[&str]) -> anyhow::Result<(Pipeline, Run)> {
+    pub(crate) fn open_after_run(&self, needed: &[&str]) -> anyhow::Result<(Pipeline, Run)> {
         let p = self.load()?;
         let out = p.output_dir();
         for f in needed {

@@ -5,9 +5,9 @@ use super::pipeline_args::PipelineArgs;
 use crate::pipeline::{self, Run};
 
 #[derive(Debug, clap::Args)]
-pub struct ReportArgs {
+pub(crate) struct ReportArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
 }
 
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {

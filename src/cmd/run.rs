@@ -9,16 +9,16 @@ use crate::pipeline;
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     #[command(flatten)]
-    pub pipeline: PipelineArgs,
+    pub(crate) pipeline: PipelineArgs,
     /// Rerun every stage, even those whose inputs and settings are unchanged.
     #[arg(long)]
-    pub force: bool,
+    pub(crate) force: bool,
     /// Exit with status 3 when a required validation criterion fails (also `[verdict] check`).
     #[arg(long)]
-    pub check: bool,
+    pub(crate) check: bool,
     /// Print `summary.json` (verdicts and headline figures) on stdout.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {

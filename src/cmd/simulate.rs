@@ -14,33 +14,33 @@ use crate::vehicle::{
 };
 
 #[derive(Debug, clap::Args)]
-pub struct SimulateArgs {
+pub(crate) struct SimulateArgs {
     /// The subject vehicle's model file (TOML).
-    pub vehicle: PathBuf,
+    pub(crate) vehicle: PathBuf,
     /// A second vehicle for a head-on crash (otherwise: rigid barrier).
     #[arg(long, value_name = "TOML")]
-    pub partner: Option<PathBuf>,
+    pub(crate) partner: Option<PathBuf>,
     /// Impact speed of the subject, km/h (0–200: the model's range).
     #[arg(long, allow_negative_numbers = true)]
-    pub speed: f64,
+    pub(crate) speed: f64,
     /// Impact speed of the partner, km/h, 0–200 (default: the subject's).
     #[arg(long, value_name = "KPH", allow_negative_numbers = true)]
-    pub partner_speed: Option<f64>,
+    pub(crate) partner_speed: Option<f64>,
     /// Factor on every spring force of the subject model.
     #[arg(long, default_value_t = 1.0)]
-    pub stiffness: f64,
+    pub(crate) stiffness: f64,
     /// Factor on every spring force of the partner model.
     #[arg(long, default_value_t = 1.0)]
-    pub partner_stiffness: f64,
+    pub(crate) partner_stiffness: f64,
     /// Integrator step, s.
     #[arg(long, default_value_t = SimOptions::default().step_s)]
-    pub step: f64,
+    pub(crate) step: f64,
     /// Record length, s.
     #[arg(long, default_value_t = SimOptions::default().end_time_s)]
-    pub end_time: f64,
+    pub(crate) end_time: f64,
     /// Write the pulses here (`.csv` or `.parquet`).
     #[arg(long, value_name = "FILE")]
-    pub out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
 }
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {

@@ -8,26 +8,26 @@ use crate::cds::{self, synth::SynthTargets, SynthSettings};
 use crate::pipeline::Years;
 
 #[derive(Debug, clap::Args)]
-pub struct SynthArgs {
+pub(crate) struct SynthArgs {
     /// Output folder.
     #[arg(long, default_value = "raw/sample", value_name = "DIR")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Random seed (the same seed writes the same files).
     #[arg(long, default_value_t = SynthSettings::default().seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
     /// Accident years.
     #[arg(long, default_value = "2005-2011", value_name = "YEARS")]
-    pub years: Years,
+    pub(crate) years: Years,
     /// Cases per accident year.
     #[arg(long, default_value_t = SynthSettings::default().cases_per_year)]
-    pub cases: usize,
+    pub(crate) cases: usize,
     /// Target shares (TOML); default: the embedded pipelines/tables/synth-targets.toml.
     #[arg(long, value_name = "FILE")]
-    pub targets: Option<PathBuf>,
+    pub(crate) targets: Option<PathBuf>,
     /// Instead of writing a sample, measure the target shares on the real tables in DIR and
     /// print them as TOML.
     #[arg(long, value_name = "DIR")]
-    pub measure: Option<PathBuf>,
+    pub(crate) measure: Option<PathBuf>,
 }
 
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {

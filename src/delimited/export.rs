@@ -29,7 +29,7 @@ use super::LineCounts;
 /// A file that is not a well-formed export; every variant names the file and, where it can,
 /// the line and column.
 #[derive(Debug, thiserror::Error)]
-pub enum ExportError {
+pub(crate) enum ExportError {
     #[error("{path}, line {line}, column {column}: not valid UTF-8 (byte offset {offset})")]
     NotUtf8 {
         path: PathBuf,
@@ -59,12 +59,10 @@ pub enum ExportError {
 /// A scanned export: the header, each record's first line, and the picked columns.
 #[derive(Debug)]
 pub struct Export<'a> {
-    /// Header names, quotes removed (the exporter's row index has an empty name).
-    pub header: Vec<String>,
     /// First line (1-based) of each data record.
-    pub record_lines: Vec<i64>,
+    pub(crate) record_lines: Vec<i64>,
     /// Where every physical line went.
-    pub lines: LineCounts,
+    pub(crate) lines: LineCounts,
     text: &'a str,
     /// Byte spans of the picked fields, per picked column, one per record.
     fields: Vec<Vec<(usize, usize)>>,
@@ -72,7 +70,7 @@ pub struct Export<'a> {
 
 impl<'a> Export<'a> {
     /// The `k`-th picked column's fields as written (quotes still on: see [`unquote`]).
-    pub fn raw_column(&self, k: usize) -> impl Iterator<Item = &'a str> + '_ {
+    pub(crate) fn raw_column(&self, k: usize) -> impl Iterator<Item = &'a str> + '_ {
         let text = self.text;
         self.fields
             .get(k)
@@ -85,7 +83,7 @@ impl<'a> Export<'a> {
 /// Scan `bytes` (the file at `path`) and cut out the columns `pick` chooses from the header, in
 /// `pick`'s order. A file that is not a well-formed export is an error naming the line (and
 /// column, where there is one).
-pub fn read_export<'a, E: From<ExportError>>(
+pub(crate) fn read_export<'a, E: From<ExportError>>(
     path: &Path,
     bytes: &'a [u8],
     pick: impl FnOnce(&[String]) -> Result<Vec<usize>, E>,
@@ -109,7 +107,6 @@ pub fn read_export<'a, E: From<ExportError>>(
         }
     };
     Ok(Export {
-        header: layout.header,
         record_lines: layout.record_lines,
         lines: layout.lines,
         text,
@@ -118,7 +115,7 @@ pub fn read_export<'a, E: From<ExportError>>(
 }
 
 /// A field's text: quotes removed (`""` inside is `"`).
-pub fn unquote(field: &str) -> Cow<'_, str> {
+pub(crate) fn unquote(field: &str) -> Cow<'_, str> {
     match field.strip_prefix('"').and_then(|f| f.strip_suffix('"')) {
         Some(inner) if inner.contains("\"\"") => inner.replace("\"\"", "\"").into(),
         Some(inner) => inner.into(),

@@ -8,14 +8,14 @@
 //!   `csv` crate, each record with its line, so a bad value is named by file, line and column.
 //! - [`read_frame`]: tables with a header row into a Polars frame (training data, fixtures).
 
-pub mod export;
-pub mod records;
+pub(crate) mod export;
+pub(crate) mod records;
 
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
-pub use export::{read_export, unquote, Export, ExportError};
-pub use records::{Record, Records};
+pub(crate) use export::{read_export, unquote, ExportError};
+pub(crate) use records::Records;
 
 /// Where the physical lines of a text file went (header = 1 + its quoted line breaks).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -23,11 +23,11 @@ pub struct LineCounts {
     /// Lines of the file: its newlines, plus one for a last line without a newline.
     pub physical: u64,
     /// Lines of the header row.
-    pub header: u64,
+    pub(crate) header: u64,
     /// Records, each counted on its first line (= rows read).
     pub records: u64,
     /// Further lines of records whose quoted fields hold line breaks.
-    pub continuation: u64,
+    pub(crate) continuation: u64,
     /// Blank lines after the last record.
     pub blank: u64,
 }
@@ -41,7 +41,7 @@ impl LineCounts {
 
 /// A small file ([`records`]) that cannot be read as asked; every variant names the file.
 #[derive(Debug, thiserror::Error)]
-pub enum DelimitedError {
+pub(crate) enum DelimitedError {
     #[error("cannot read {path}: {source}")]
     Io {
         path: PathBuf,
@@ -62,14 +62,14 @@ pub enum DelimitedError {
 /// A field of a small file that is not what the reader asked for, by line and column.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("line {line}, column `{column}`: {problem}")]
-pub struct FieldError {
-    pub line: u64,
-    pub column: String,
-    pub problem: FieldProblem,
+pub(crate) struct FieldError {
+    pub(crate) line: u64,
+    pub(crate) column: String,
+    pub(crate) problem: FieldProblem,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FieldProblem {
+pub(crate) enum FieldProblem {
     #[error("`{0}` is not a number")]
     NotANumber(String),
     #[error("missing (the row has {found} fields)")]
@@ -82,7 +82,7 @@ pub enum FieldProblem {
 
 /// A table with a header row, typed by Polars' inference over all rows; `null_tokens` (when
 /// not empty) are read as null in every column.
-pub fn read_frame(path: &Path, null_tokens: &[&str]) -> PolarsResult<DataFrame> {
+pub(crate) fn read_frame(path: &Path, null_tokens: &[&str]) -> PolarsResult<DataFrame> {
     let mut options = CsvReadOptions::default()
         .with_has_header(true)
         .with_infer_schema_length(None);

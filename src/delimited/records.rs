@@ -12,23 +12,19 @@ use super::{DelimitedError, FieldError, FieldProblem};
 
 /// One record: its fields and the (1-based) line it starts on.
 #[derive(Debug, Clone)]
-pub struct Record {
-    pub line: u64,
+pub(crate) struct Record {
+    pub(crate) line: u64,
     fields: ByteRecord,
 }
 
 impl Record {
     /// Number of fields.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.fields.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.fields.is_empty()
-    }
-
     /// The record's fields as text (invalid UTF-8 replaced): for header names.
-    pub fn texts(&self) -> Vec<String> {
+    pub(crate) fn texts(&self) -> Vec<String> {
         self.fields
             .iter()
             .map(|f| String::from_utf8_lossy(f).into_owned())
@@ -38,14 +34,14 @@ impl Record {
 
 /// The records of a file, in order.
 #[derive(Debug, Clone)]
-pub struct Records {
+pub(crate) struct Records {
     path: PathBuf,
     records: Vec<Record>,
 }
 
 impl Records {
     /// Read every record of `path` (any number of fields each; the caller says what it wants).
-    pub fn read(path: &Path) -> Result<Records, DelimitedError> {
+    pub(crate) fn read(path: &Path) -> Result<Records, DelimitedError> {
         let bytes = std::fs::read(path).map_err(|source| DelimitedError::Io {
             path: path.to_path_buf(),
             source,
@@ -88,16 +84,12 @@ impl Records {
         })
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    pub fn records(&self) -> &[Record] {
+    pub(crate) fn records(&self) -> &[Record] {
         &self.records
     }
 
     /// Field `i` of `record` as text; `column` names it in the error of a short row.
-    pub fn text<'r>(
+    pub(crate) fn text<'r>(
         &self,
         record: &'r Record,
         i: usize,
@@ -119,7 +111,12 @@ impl Records {
 
     /// Field `i` of `record` as a number (`inf` and `NaN` included: finiteness is the
     /// caller's rule); `column` names it in the error.
-    pub fn number(&self, record: &Record, i: usize, column: &str) -> Result<f64, DelimitedError> {
+    pub(crate) fn number(
+        &self,
+        record: &Record,
+        i: usize,
+        column: &str,
+    ) -> Result<f64, DelimitedError> {
         let text = self.text(record, i, column)?;
         text.parse().map_err(|_| {
             self.field_error(record, column, FieldProblem::NotANumber(text.into_owned()))
@@ -127,7 +124,7 @@ impl Records {
     }
 
     /// An error of `record`'s field `column`.
-    pub fn field_error(
+    pub(crate) fn field_error(
         &self,
         record: &Record,
         column: &str,

@@ -74,7 +74,7 @@ impl ColumnType {
         .into_iter()
         .find(|t| t.name() == s)
     }
-    pub fn dtype(self) -> DataType {
+    pub(crate) fn dtype(self) -> DataType {
         match self {
             ColumnType::String => DataType::String,
             ColumnType::Int32 => DataType::Int32,
@@ -91,16 +91,16 @@ impl ColumnType {
 
 #[derive(Debug, Clone)]
 pub struct ColumnDoc {
-    pub name: String,
+    pub(crate) name: String,
     pub dtype: ColumnType,
     /// Empty when the value has no unit.
-    pub unit: String,
-    pub description: String,
+    pub(crate) unit: String,
+    pub(crate) description: String,
 }
 
 /// How a table's roll-up rows are recognised (the `grouping` and `is_rollup` columns).
 #[derive(Debug, Clone, PartialEq)]
-pub enum Rollup {
+pub(crate) enum Rollup {
     /// mode, vehicle, partner with `all` for a marginalised column; the finest groups are
     /// single × vehicle (partner `all` by convention) and head-on × vehicle × partner.
     CrashGroup,
@@ -113,7 +113,7 @@ pub struct TableDoc {
     pub file: String,
     pub stage: String,
     pub description: String,
-    pub rollup: Option<Rollup>,
+    pub(crate) rollup: Option<Rollup>,
     pub columns: Vec<ColumnDoc>,
 }
 
@@ -125,7 +125,7 @@ impl TableDoc {
 
 #[derive(Debug, Clone)]
 pub struct Dictionary {
-    pub schema_version: u32,
+    pub(crate) schema_version: u32,
     pub tables: Vec<TableDoc>,
 }
 
@@ -155,8 +155,8 @@ struct RawTable {
 }
 
 /// Roll-up flag columns the dictionary's `rollup` tables carry.
-pub const GROUPING: &str = "grouping";
-pub const IS_ROLLUP: &str = "is_rollup";
+pub(crate) const GROUPING: &str = "grouping";
+pub(crate) const IS_ROLLUP: &str = "is_rollup";
 const ALL: &str = "all";
 
 impl Dictionary {
@@ -232,14 +232,18 @@ pub fn dictionary() -> Option<&'static Dictionary> {
 /// `df` in its documented form for output file `path`: documented columns cast to their
 /// types, ±inf and NaN of float columns as null, and for roll-up tables the `grouping` and
 /// `is_rollup` columns (recomputed if present). Undocumented columns pass unchanged.
-pub fn conform(path: &str, df: DataFrame) -> Result<DataFrame, DictionaryError> {
+pub(crate) fn conform(path: &str, df: DataFrame) -> Result<DataFrame, DictionaryError> {
     let Some(doc) = dictionary().and_then(|d| d.table(path)) else {
         return Ok(df);
     };
     conform_to(doc, path, df)
 }
 
-pub fn conform_to(doc: &TableDoc, path: &str, df: DataFrame) -> Result<DataFrame, DictionaryError> {
+pub(crate) fn conform_to(
+    doc: &TableDoc,
+    path: &str,
+    df: DataFrame,
+) -> Result<DataFrame, DictionaryError> {
     let pe = |source: PolarsError| DictionaryError::Polars {
         file: path.to_string(),
         source,
@@ -363,7 +367,7 @@ pub fn column_key(name: &str) -> String {
 /// The key-value metadata of output file `path` holding `df`: the table's name, description and
 /// dictionary version, and for each documented column of `df` a JSON object {type, unit,
 /// description} under `fsm:column:<name>`.
-pub fn metadata(path: &str, df: &DataFrame) -> Vec<(String, String)> {
+pub(crate) fn metadata(path: &str, df: &DataFrame) -> Vec<(String, String)> {
     let Some(d) = dictionary() else {
         return Vec::new();
     };

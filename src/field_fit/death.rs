@@ -18,38 +18,38 @@ use crate::stats::input::{Occ, Occupants};
 /// One cell of the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct DeathCell {
-    pub mais: u8,
+pub(crate) struct DeathCell {
+    pub(crate) mais: u8,
     /// Band label ("0-24", …).
-    pub band: String,
-    pub p: f64,
-    pub se: Option<f64>,
-    pub rows: usize,
-    pub deaths: usize,
-    pub pooled: bool,
+    pub(crate) band: String,
+    pub(crate) p: f64,
+    pub(crate) se: Option<f64>,
+    pub(crate) rows: usize,
+    pub(crate) deaths: usize,
+    pub(crate) pooled: bool,
 }
 
 /// The table: every MAIS 0..6 × band.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DeathTable {
-    pub delta_v_bands_kph: Vec<f64>,
-    pub min_rows: usize,
-    pub cell: Vec<DeathCell>,
+    pub(crate) delta_v_bands_kph: Vec<f64>,
+    pub(crate) min_rows: usize,
+    pub(crate) cell: Vec<DeathCell>,
 }
 
 /// Fewer rows than this in a cell: use the MAIS level's share over every band.
-pub const DEFAULT_MIN_ROWS: usize = 30;
+pub(crate) const DEFAULT_MIN_ROWS: usize = 30;
 
 impl DeathTable {
-    pub fn bands(&self) -> DoseBands {
+    pub(crate) fn bands(&self) -> DoseBands {
         DoseBands {
             lower: self.delta_v_bands_kph.clone(),
         }
     }
 
     /// Every cell present once, probabilities in [0, 1].
-    pub fn check(&self) -> Result<(), InvalidTable> {
+    pub(crate) fn check(&self) -> Result<(), InvalidTable> {
         let bands = self.bands();
         for k in 0..=6u8 {
             for b in 0..bands.len() {
@@ -89,7 +89,7 @@ impl DeathTable {
     }
 
     /// The table's bands must be the run's.
-    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
+    pub(crate) fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
         if self.delta_v_bands_kph != bands.lower {
             return Err(InvalidTable(format!(
                 "the death table was fitted on delta-V bands {:?} km/h, the run uses {:?} \
@@ -102,7 +102,7 @@ impl DeathTable {
 }
 
 /// Fit the table on the occupants of the fit years.
-pub fn fit(
+pub(crate) fn fit(
     occ: &Occupants,
     dvest: &DvBands,
     validation: &ValidationSettings,

@@ -8,7 +8,7 @@
 //! The table holds P(death | MAIS, delta-V band) ([`death`]) and the injuries of the body
 //! regions the model does not simulate ([`regions`]).
 
-pub mod death;
+pub(crate) mod death;
 pub mod regions;
 
 use serde::{Deserialize, Serialize};
@@ -16,12 +16,12 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 use crate::years::Years;
-pub use death::{DeathCell, DeathTable};
-pub use regions::OtherRegions;
+pub(crate) use death::DeathTable;
+pub(crate) use regions::OtherRegions;
 
 /// The embedded table (the default of `[harm] field_calibration`).
-pub const EMBEDDED: &str = include_str!("../../pipelines/tables/field_calibration.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/field_calibration.toml";
+pub(crate) const EMBEDDED: &str = include_str!("../../pipelines/tables/field_calibration.toml");
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/field_calibration.toml";
 
 /// A cell, probability or band of a calibration table that cannot be right.
 #[derive(Debug, thiserror::Error)]
@@ -102,8 +102,8 @@ pub struct UnknownDeltaV {
     pub field_share: f64,
     /// The model's share with the fitted scale, and with the scale 1 (and the term as fitted at
     /// scale 1: the model without this part of the table).
-    pub model_share: f64,
-    pub model_share_unscaled: f64,
+    pub(crate) model_share: f64,
+    pub(crate) model_share_unscaled: f64,
     /// Weighted share of the fit years' rows without a delta-V, and their field MAIS 3+ share
     /// against that of the rows with one (the evidence the scale stands for).
     pub unknown_share: f64,
@@ -116,7 +116,7 @@ pub struct UnknownDeltaV {
 /// The fit years' evidence for the scale: the weighted share of rows without a delta-V
 /// (neither GV.DVTOTAL nor a DVEST band), and the MAIS 3+ share (MAIS 0–6 known) of the rows
 /// without and with one. `occupants` has the ingest schema.
-pub fn unknown_delta_v_evidence(
+pub(crate) fn unknown_delta_v_evidence(
     occupants: &polars::prelude::DataFrame,
 ) -> polars::prelude::PolarsResult<(f64, f64, f64)> {
     use polars::prelude::*;
@@ -168,7 +168,7 @@ pub fn unknown_delta_v_evidence(
 
 /// Range of the fitted scale: a crash without a delta-V is taken as between a fifth and twice
 /// as severe as one with it; a fit at either end says the assumption does not hold.
-pub const UNKNOWN_DELTA_V_SCALE_RANGE: [f64; 2] = [0.2, 2.0];
+pub(crate) const UNKNOWN_DELTA_V_SCALE_RANGE: [f64; 2] = [0.2, 2.0];
 
 impl FieldCalibration {
     pub fn embedded() -> Self {
@@ -190,7 +190,7 @@ impl FieldCalibration {
         }
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Self, FieldFitError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Self, FieldFitError> {
         let t: FieldCalibration = toml::from_str(text).map_err(|source| FieldFitError::Toml {
             path: path.into(),
             source,
@@ -226,7 +226,7 @@ impl FieldCalibration {
     }
 
     /// The table as TOML with a header saying what it is.
-    pub fn to_toml(&self) -> Result<String, FieldFitError> {
+    pub(crate) fn to_toml(&self) -> Result<String, FieldFitError> {
         let body = toml::to_string(self).map_err(|e| FieldFitError::Table {
             path: "field calibration".into(),
             message: e.to_string(),
@@ -258,7 +258,7 @@ impl FieldCalibration {
     }
 
     /// How a sample's years stand to the fit: `in_sample`, `out_of_sample` or `mixed`.
-    pub fn relation(&self, years: &Years) -> &'static str {
+    pub(crate) fn relation(&self, years: &Years) -> &'static str {
         let fit = self.fit_years.as_slice();
         let inside = years.as_slice().iter().filter(|y| fit.contains(y)).count();
         if inside == years.len() {
@@ -290,7 +290,7 @@ impl FieldCalibration {
     /// P(serious injury | band, belt) (`other_regions_q`) and P(AIS ≥ k | serious)
     /// (`other_regions_given_serious`, k in `mais`); when `with_unknown_delta_v`, the severity
     /// scale of the crashes without a delta-V (`unknown_delta_v_scale`).
-    pub fn parameters(
+    pub(crate) fn parameters(
         &self,
         with_regions: bool,
         with_unknown_delta_v: bool,
@@ -362,7 +362,7 @@ impl FieldCalibration {
 
 /// Fit every field-fitted quantity on the in-scope occupants of the fit years (`occupants`,
 /// the ingest schema) and record the raw files read.
-pub fn fit(
+pub(crate) fn fit(
     occupants: &polars::prelude::DataFrame,
     fit_years: &Years,
     raw_files: &[PathBuf],
@@ -412,7 +412,7 @@ pub fn fit(
 }
 
 /// SHA-256 of a file, hex.
-pub fn sha256_file(path: &Path) -> Result<String, FieldFitError> {
+pub(crate) fn sha256_file(path: &Path) -> Result<String, FieldFitError> {
     let bytes = std::fs::read(path).map_err(|source| FieldFitError::Io {
         path: path.to_path_buf(),
         source,

@@ -22,7 +22,7 @@ use super::InvalidTable;
 use crate::stats::dose::DoseBands;
 
 /// Fewer field rows than this in a band × belt cell: the band's value, belts pooled.
-pub const DEFAULT_MIN_ROWS: usize = 100;
+pub(crate) const DEFAULT_MIN_ROWS: usize = 100;
 
 /// One band × belt cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,9 +35,9 @@ pub struct RegionCell {
     /// P(serious injury to an unsimulated region).
     pub q: f64,
     /// The fit years' field MAIS 3+ share of the cell and the physics' share beside it.
-    pub field_share: f64,
+    pub(crate) field_share: f64,
     pub physics_share: f64,
-    pub field_rows: usize,
+    pub(crate) field_rows: usize,
     pub pooled: bool,
 }
 
@@ -45,25 +45,25 @@ pub struct RegionCell {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OtherRegions {
-    pub delta_v_bands_kph: Vec<f64>,
+    pub(crate) delta_v_bands_kph: Vec<f64>,
     pub min_rows: usize,
     /// P(AIS ≥ k | AIS ≥ 3) of the unsimulated regions, k = 4, 5, 6.
-    pub given_serious: [f64; 3],
+    pub(crate) given_serious: [f64; 3],
     pub cell: Vec<RegionCell>,
 }
 
 /// The belt states of a cell.
-pub const BELTS: [&str; 2] = ["belted", "unbelted"];
+pub(crate) const BELTS: [&str; 2] = ["belted", "unbelted"];
 
 impl OtherRegions {
-    pub fn bands(&self) -> DoseBands {
+    pub(crate) fn bands(&self) -> DoseBands {
         DoseBands {
             lower: self.delta_v_bands_kph.clone(),
         }
     }
 
     /// Every band × belt cell once, probabilities in [0, 1], level shares non-increasing.
-    pub fn check(&self) -> Result<(), InvalidTable> {
+    pub(crate) fn check(&self) -> Result<(), InvalidTable> {
         let bands = self.bands();
         for b in 0..bands.len() {
             let label = bands.label(b);
@@ -97,7 +97,7 @@ impl OtherRegions {
     }
 
     /// The table's bands must be the run's.
-    pub fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
+    pub(crate) fn check_bands(&self, bands: &DoseBands) -> Result<(), InvalidTable> {
         if self.delta_v_bands_kph != bands.lower {
             return Err(InvalidTable(format!(
                 "the other-regions term was fitted on delta-V bands {:?} km/h, the run uses {:?} \
@@ -146,20 +146,20 @@ pub fn combine(s: &[f64; 7], at_least: &[f64; 6]) -> [f64; 7] {
 
 /// One cell of a physics-only dose-response table, as the fit reads it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CellShares {
+pub(crate) struct CellShares {
     /// The cell's share of the case weight (Σ p_iB).
-    pub weight: f64,
+    pub(crate) weight: f64,
     /// The model's MAIS k+ share, k = 1..6.
-    pub model: [f64; 6],
+    pub(crate) model: [f64; 6],
     /// The field's MAIS 3+ share and rows.
-    pub field_3plus: f64,
-    pub field_rows: usize,
+    pub(crate) field_3plus: f64,
+    pub(crate) field_rows: usize,
 }
 
 /// Fit the term. `cells[band][belt]` are the physics-only shares of the fit years' sample by
 /// band and belt (in [`BELTS`] order), `pooled[band]` the band's with both belts together,
 /// `field_all` the field's all-occupant MAIS k+ shares, k = 4, 5, 6.
-pub fn fit(
+pub(crate) fn fit(
     bands: &DoseBands,
     cells: &[[CellShares; 2]],
     pooled: &[CellShares],

@@ -40,7 +40,7 @@ const GROUPINGS: [Grouping; 5] = [
 const GROUP_COLUMNS: [&str; 3] = ["mode", "vehicle", "partner"];
 
 /// Columns of `harm.parquet`, in order.
-pub const HARM_COLUMNS: [&str; 8] = [
+pub(crate) const HARM_COLUMNS: [&str; 8] = [
     "mode",
     "vehicle",
     "partner",
@@ -60,7 +60,7 @@ pub const HARM_COLUMNS: [&str; 8] = [
 /// The sums run in Rust over the cases in `case_id` order with compensated summation
 /// ([`crate::table::stable_sum`]), so identical inputs give identical bits whatever the thread
 /// count (a Polars group-by sum may add in a different order from run to run).
-pub fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
+pub(crate) fn harm_table(cases: &DataFrame) -> Result<DataFrame, HarmError> {
     let cases = cases.sort(["case_id"], Default::default())?;
     let n = cases.height();
     let annual: Vec<f64> = f64_values(&cases, "annual_occupants")?;

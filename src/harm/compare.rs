@@ -19,7 +19,7 @@ pub const TABLE2_COLUMNS: [(&str, &str, &str, &str); 7] = [
 ];
 
 /// Columns of a change table, in order.
-pub const CHANGE_COLUMNS: [&str; 10] = [
+pub(crate) const CHANGE_COLUMNS: [&str; 10] = [
     "column",
     "mode",
     "vehicle",
@@ -77,15 +77,6 @@ pub fn change_table(scenario: &DataFrame, reference: &DataFrame) -> Result<DataF
         .collect()?;
     Ok(out)
 }
-
-/// Columns of `shift.parquet`, in order.
-pub const SHIFT_COLUMNS: [&str; 5] = [
-    "mais",
-    "moved_occupants",
-    "share_before",
-    "share_after",
-    "change",
-];
 
 /// Where a weights-only scenario moves occupants: of the annual occupants whose case weight it
 /// moves (N Σ max(Δp, 0), equal to N Σ max(−Δp, 0) since Σ Δp = 0), the share at each MAIS level

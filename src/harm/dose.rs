@@ -24,19 +24,19 @@ use super::validation::INTERVAL_TOLERANCE;
 
 /// One sample's case weights and band fractions, by case id.
 #[derive(Debug, Clone)]
-pub struct SampleCases {
-    pub sample: String,
-    pub years: String,
+pub(crate) struct SampleCases {
+    pub(crate) sample: String,
+    pub(crate) years: String,
     /// N: the sample's weighted occupants a year.
-    pub environment_occupants: f64,
+    pub(crate) environment_occupants: f64,
     /// case_id → (p, fraction in each band).
-    pub cases: BTreeMap<i64, (f64, Vec<f64>)>,
+    pub(crate) cases: BTreeMap<i64, (f64, Vec<f64>)>,
     /// Band labels, in order.
-    pub bands: Vec<String>,
+    pub(crate) bands: Vec<String>,
 }
 
 /// Read `case_bands.parquet` into one [`SampleCases`] per sample, in table order.
-pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
+pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
     let path = Path::new(layout::CASE_BANDS);
     let c = Columns::new(df, path);
     let sample = c.str("sample")?;
@@ -99,7 +99,7 @@ pub fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
 impl SampleCases {
     /// Checked case weights `cw` (any sample's: the keys are the same) with this sample's p
     /// and annual occupants.
-    pub fn case_weights(&self, cw: &DataFrame) -> Result<DataFrame, HarmError> {
+    pub(crate) fn case_weights(&self, cw: &DataFrame) -> Result<DataFrame, HarmError> {
         let ids = cw.column("case_id")?.i64()?;
         let mut p = Vec::with_capacity(cw.height());
         for id in ids.iter() {
@@ -121,7 +121,7 @@ impl SampleCases {
 
     /// Per case, P(death | MAIS k) for k = 0..6: P(death | k, band) averaged over the bands
     /// with the case's band fractions.
-    pub fn death_given_level(&self, table: &DeathTable) -> HashMap<i64, [f64; 7]> {
+    pub(crate) fn death_given_level(&self, table: &DeathTable) -> HashMap<i64, [f64; 7]> {
         self.cases
             .iter()
             .map(|(id, (_, f))| {
@@ -142,7 +142,7 @@ impl SampleCases {
     /// with the simulated regions' `s0..s6` as one more independent region. The simulated regions'
     /// vector stays beside it as `simulated_p0..6` and the term's own as `other_p0..6`, so the
     /// region-coverage table can tell them apart.
-    pub fn with_other_regions(
+    pub(crate) fn with_other_regions(
         &self,
         hv: &DataFrame,
         term: &regions::OtherRegions,
@@ -200,7 +200,7 @@ impl SampleCases {
 }
 
 /// Add `d0`..`d6` (P(death | MAIS k) of each case) to joined cases.
-pub fn with_death_columns(
+pub(crate) fn with_death_columns(
     cases: &DataFrame,
     death: &HashMap<i64, [f64; 7]>,
 ) -> Result<DataFrame, HarmError> {
@@ -318,7 +318,7 @@ fn model_cells(
 }
 
 /// Columns of `dose_response.parquet`, in order.
-pub const DOSE_RESPONSE_COLUMNS: [&str; 23] = [
+pub(crate) const DOSE_RESPONSE_COLUMNS: [&str; 23] = [
     "sample",
     "years",
     "fit_relation",
@@ -345,13 +345,13 @@ pub const DOSE_RESPONSE_COLUMNS: [&str; 23] = [
 ];
 
 /// One sample's model cells, from its (rated) case weights joined with the harm vectors.
-pub struct SampleModel<'a> {
-    pub cases: &'a SampleCases,
-    pub joined: &'a DataFrame,
+pub(crate) struct SampleModel<'a> {
+    pub(crate) cases: &'a SampleCases,
+    pub(crate) joined: &'a DataFrame,
 }
 
 /// `dose_response.parquet`: every row of `field_dose` with the model's share beside it.
-pub fn dose_response(
+pub(crate) fn dose_response(
     field_dose: &DataFrame,
     models: &[SampleModel],
     calibration: &FieldCalibration,
@@ -482,7 +482,7 @@ pub fn dose_response(
 /// and vehicle): by band and belt, each band pooled over belts, and the field's all-occupant
 /// MAIS 4+, 5+, 6+ shares.
 #[allow(clippy::type_complexity)]
-pub fn region_fit_cells(
+pub(crate) fn region_fit_cells(
     dose: &DataFrame,
     sample: &str,
     bands: &DoseBands,
@@ -585,7 +585,7 @@ pub fn region_fit_cells(
 /// `belt_ratio.parquet`: for each sample, delta-V band (and `all`) and outcome of the field's
 /// unbelted/belted ratio table, the model's ratio of its unbelted to its belted share (the
 /// dose-response cells, air bag and vehicle pooled) beside the field's ratio and interval.
-pub fn belt_ratios(dose: &DataFrame, field: &DataFrame) -> Result<DataFrame, HarmError> {
+pub(crate) fn belt_ratios(dose: &DataFrame, field: &DataFrame) -> Result<DataFrame, HarmError> {
     let keys = || [col("sample"), col("band"), col("outcome")];
     let pooled = dose
         .clone()

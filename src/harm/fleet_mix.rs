@@ -82,7 +82,7 @@ pub fn reweight_fleet_mix(cw: &DataFrame, s: f64, s0: f64) -> Result<DataFrame, 
 }
 
 /// Columns of `fleet_mix.parquet`, in order.
-pub const FLEET_MIX_COLUMNS: [&str; 10] = [
+pub(crate) const FLEET_MIX_COLUMNS: [&str; 10] = [
     "ltv_share",
     "is_baseline",
     "mode",

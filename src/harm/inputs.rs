@@ -14,7 +14,7 @@ use crate::table::Columns;
 pub use crate::domain::CASE_KEY_COLUMNS as CASE_KEYS;
 
 /// Harm-vector columns s0..s6.
-pub fn s_columns() -> Vec<String> {
+pub(crate) fn s_columns() -> Vec<String> {
     super::AIS_LEVELS.map(|k| format!("s{k}")).collect()
 }
 
@@ -121,7 +121,7 @@ pub fn check_case_weights(df: &DataFrame) -> Result<DataFrame, HarmError> {
 
 /// Check `harm_vectors` (unique case ids, s0..s6 in [0, 1] summing to 1) and return case_id,
 /// s0..s6 and whichever case-key columns it carries.
-pub fn check_harm_vectors(df: &DataFrame) -> Result<DataFrame, HarmError> {
+pub(crate) fn check_harm_vectors(df: &DataFrame) -> Result<DataFrame, HarmError> {
     let t = layout::HARM_VECTORS;
     let cols = Columns::new(df, Path::new(t));
     unique_ids(t, &cols.i64("case_id")?)?;
@@ -177,7 +177,7 @@ pub fn check_harm_vectors(df: &DataFrame) -> Result<DataFrame, HarmError> {
 
 /// Inner join of checked case weights and harm vectors on case_id, requiring both to hold the
 /// same cases with the same keys: a case missing on either side is an error, never a silent drop.
-pub fn join_cases(cw: &DataFrame, hv: &DataFrame) -> Result<DataFrame, HarmError> {
+pub(crate) fn join_cases(cw: &DataFrame, hv: &DataFrame) -> Result<DataFrame, HarmError> {
     let missing = |left: &DataFrame, right: &DataFrame| -> PolarsResult<Vec<i64>> {
         let anti = left
             .clone()

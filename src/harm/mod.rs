@@ -4,22 +4,22 @@
 //! rates ([`weights`]) and fleet mix ([`fleet_mix`]); and tabulates scenario changes the way the
 //! paper's Table 2 does ([`compare`]).
 
-pub mod aggregate;
-pub mod compare;
-pub mod dose;
-pub mod fleet_mix;
+pub(crate) mod aggregate;
+pub(crate) mod compare;
+pub(crate) mod dose;
+pub(crate) mod fleet_mix;
 pub mod inputs;
-pub mod outputs;
-pub mod regions;
-pub mod settings;
+pub(crate) mod outputs;
+pub(crate) mod regions;
+pub(crate) mod settings;
 pub mod validation;
-pub mod weights;
+pub(crate) mod weights;
 
 use polars::prelude::*;
 
 use crate::layout;
 
-pub use aggregate::harm_table;
+pub(crate) use aggregate::harm_table;
 pub use compare::{change_table, shift_table, TABLE2_COLUMNS};
 pub use fleet_mix::{baseline_ltv_share, fleet_mix_sweep, reweight_fleet_mix};
 pub use settings::{FleetMixSettings, HarmSettings, WeightSettings};
@@ -29,9 +29,9 @@ pub use weights::{apply_rates, set_level_rate};
 /// AIS levels of a harm vector (s0..s6) and of the field tables.
 pub const AIS_LEVELS: std::ops::RangeInclusive<i32> = 0..=6;
 /// "Serious" injury in the paper's figures 5–11 and Table 2: AIS 3 and above.
-pub const SERIOUS_MIN_AIS: i32 = 3;
+pub(crate) const SERIOUS_MIN_AIS: i32 = 3;
 /// Value of a marginalised group column (the field tables' convention).
-pub const ALL: &str = "all";
+pub(crate) const ALL: &str = "all";
 
 /// Errors of the harm stage: each names the table, and the row or column, at fault.
 #[derive(Debug, thiserror::Error)]
@@ -71,7 +71,7 @@ pub struct HarmTables {
     /// `dose_response.parquet`: model against field by delta-V band, belt, air bag and vehicle.
     pub dose_response: DataFrame,
     /// `region_coverage.parquet`: the share of the field's MAIS k+ each simulated region explains.
-    pub region_coverage: DataFrame,
+    pub(crate) region_coverage: DataFrame,
     /// `fleet_mix.parquet`: the harm table at each LTV fleet share of the sweep (empty sweep: `None`).
     pub fleet_mix: Option<DataFrame>,
     /// The case weights after the `[harm.weights]` adjustments (equal to the input without any).
@@ -79,7 +79,7 @@ pub struct HarmTables {
     /// `field_terms.parquet`: every field-fitted parameter the run applied, with its fit years.
     pub field_terms: DataFrame,
     /// Every case as summed (`harm_cases.parquet`): adjusted weight, s0..s6, d0..d6.
-    pub cases: DataFrame,
+    pub(crate) cases: DataFrame,
 }
 
 /// What the harm stage reads.

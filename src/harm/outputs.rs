@@ -7,12 +7,12 @@ use super::inputs::{s_columns, CASE_KEYS};
 use super::HarmError;
 
 /// Name of the column that says which pipeline (the run's, or a scenario's) a row belongs to.
-pub const SCENARIO: &str = "scenario";
+pub(crate) const SCENARIO: &str = "scenario";
 /// Harm in fatal equivalents: expected occupants × the level's harm weight.
-pub const FATAL_EQUIVALENTS: &str = "harm_fatal_equivalents";
+pub(crate) const FATAL_EQUIVALENTS: &str = "harm_fatal_equivalents";
 
 /// `df` with a first column `scenario` = `name` (replaced if present).
-pub fn with_scenario(df: DataFrame, name: &str) -> Result<DataFrame, HarmError> {
+pub(crate) fn with_scenario(df: DataFrame, name: &str) -> Result<DataFrame, HarmError> {
     let mut df = df.drop_many([SCENARIO]);
     let n = df.height();
     df.insert_column(0, Column::new(SCENARIO.into(), vec![name; n]))?;
@@ -21,7 +21,10 @@ pub fn with_scenario(df: DataFrame, name: &str) -> Result<DataFrame, HarmError> 
 
 /// A harm-shaped table (`mais`, `expected_occupants`) with `harm_fatal_equivalents` =
 /// expected_occupants × `weights[mais]` after `expected_deaths` (or at the end).
-pub fn with_fatal_equivalents(df: DataFrame, weights: &[f64]) -> Result<DataFrame, HarmError> {
+pub(crate) fn with_fatal_equivalents(
+    df: DataFrame,
+    weights: &[f64],
+) -> Result<DataFrame, HarmError> {
     let cols = crate::table::Columns::new(&df, std::path::Path::new("harm.parquet"));
     let mais = cols.i64("mais")?;
     let occ = cols.f64("expected_occupants")?;
@@ -43,7 +46,7 @@ pub fn with_fatal_equivalents(df: DataFrame, weights: &[f64]) -> Result<DataFram
 
 /// The per-case table of joined cases (`harm_cases.parquet`): case id and keys, the adjusted
 /// weight and annual occupants, s0..s6 and (when present) d0..d6, in case order.
-pub fn cases_table(joined: &DataFrame) -> Result<DataFrame, HarmError> {
+pub(crate) fn cases_table(joined: &DataFrame) -> Result<DataFrame, HarmError> {
     let mut names: Vec<String> = vec!["case_id".into()];
     names.extend(CASE_KEYS.iter().map(|k| k.to_string()));
     names.extend(["p".to_string(), "annual_occupants".to_string()]);

@@ -13,16 +13,6 @@ use super::{HarmError, ALL};
 use crate::layout;
 use crate::table::Columns;
 
-/// Columns of `region_coverage.parquet`, in order.
-pub const REGION_COVERAGE_COLUMNS: [&str; 6] = [
-    "region",
-    "mais",
-    "model_share",
-    "model_occupants",
-    "field_share",
-    "coverage",
-];
-
 /// The regions of `harm_vectors` (every `<region>_p0..6` column family) and their combination
 /// `s0..6`, named `mais`.
 fn regions(harm_vectors: &DataFrame) -> Vec<(String, String)> {
@@ -38,7 +28,7 @@ fn regions(harm_vectors: &DataFrame) -> Vec<(String, String)> {
 
 /// The coverage table from the run's (adjusted) case weights, its raw harm vectors and the
 /// field's all-occupant MAIS shares.
-pub fn region_coverage(
+pub(crate) fn region_coverage(
     cw: &DataFrame,
     harm_vectors: &DataFrame,
     field_mais: &DataFrame,

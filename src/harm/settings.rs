@@ -16,13 +16,13 @@ pub struct HarmSettings {
     pub fleet_mix: FleetMixSettings,
     /// Scenario pipeline files (relative to this pipeline file) evaluated after the baseline;
     /// each says `base = "<this file>"` and overrides what it changes.
-    pub scenarios: Vec<PathBuf>,
+    pub(crate) scenarios: Vec<PathBuf>,
     /// Table of field-fitted quantities (`fsm calibrate`); default: the embedded
     /// `pipelines/tables/field_calibration.toml`.
-    pub field_calibration: Option<PathBuf>,
+    pub(crate) field_calibration: Option<PathBuf>,
     /// MAIS from the simulated body regions alone: the field calibration's other-regions term
     /// (`[other_regions]`) is not combined in (the fit of that term runs this way).
-    pub simulated_regions_only: bool,
+    pub(crate) simulated_regions_only: bool,
 }
 
 /// `[harm.weights]`: replace one factor of the case weights by a rate.
@@ -34,7 +34,7 @@ pub struct WeightSettings {
     /// Air bag availability: P(available | every other case variable) set to this rate.
     pub airbag_rate: Option<f64>,
     /// LTV share of the fleet, by the fleet-mix odds rule (see [`crate::harm::fleet_mix`]).
-    pub ltv_share: Option<f64>,
+    pub(crate) ltv_share: Option<f64>,
 }
 
 /// `[harm.fleet_mix]`: the sweep over LTV fleet shares.
@@ -45,7 +45,7 @@ pub struct FleetMixSettings {
     pub ltv_shares: Vec<f64>,
     /// The baseline environment's LTV fleet share, the reference of the odds rule. Default: the
     /// case-weighted LTV share of subject vehicles in the baseline case weights.
-    pub baseline_ltv_share: Option<f64>,
+    pub(crate) baseline_ltv_share: Option<f64>,
 }
 
 impl Default for FleetMixSettings {
@@ -69,7 +69,7 @@ fn check_rate(name: &str, v: Option<f64>) -> Result<(), HarmError> {
 
 impl HarmSettings {
     /// Rates must be rates; the baseline share must lie strictly inside (0, 1).
-    pub fn validate(&self) -> Result<(), HarmError> {
+    pub(crate) fn validate(&self) -> Result<(), HarmError> {
         check_rate("weights.belt_rate", self.weights.belt_rate)?;
         check_rate("weights.airbag_rate", self.weights.airbag_rate)?;
         check_rate("weights.ltv_share", self.weights.ltv_share)?;
@@ -87,7 +87,7 @@ impl HarmSettings {
     }
 
     /// The settings the harm stage's outputs depend on (the scenario list does not change them).
-    pub fn stage_fingerprint(
+    pub(crate) fn stage_fingerprint(
         &self,
     ) -> (&WeightSettings, &FleetMixSettings, &Option<PathBuf>, bool) {
         (

@@ -30,7 +30,7 @@ const FIELD_COLUMNS: [&str; 17] = [
 ];
 
 /// Columns of `validation.parquet`, in order.
-pub const VALIDATION_COLUMNS: [&str; 25] = [
+pub(crate) const VALIDATION_COLUMNS: [&str; 25] = [
     "sample",
     "years",
     "fit_relation",

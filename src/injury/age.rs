@@ -10,24 +10,24 @@ use crate::domain::{AgeBand, Label};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct BandAge {
-    pub band: AgeBand,
-    pub age: f64,
+pub(crate) struct BandAge {
+    pub(crate) band: AgeBand,
+    pub(crate) age: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct AgeTolerance {
+pub(crate) struct AgeTolerance {
     /// The age the chest curves stand for (their subjects').
-    pub reference_age: f64,
+    pub(crate) reference_age: f64,
     /// 50 % risk chest deflection (share of chest depth) at 30 and at 70 years.
-    pub d50_at_30: f64,
-    pub d50_at_70: f64,
-    pub band: Vec<BandAge>,
+    pub(crate) d50_at_30: f64,
+    pub(crate) d50_at_70: f64,
+    pub(crate) band: Vec<BandAge>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/age_tolerance.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/age_tolerance.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/age_tolerance.toml";
 
 impl super::DataTable for AgeTolerance {
     const EMBEDDED: &'static str = EMBEDDED;
@@ -67,12 +67,12 @@ impl super::DataTable for AgeTolerance {
 
 impl AgeTolerance {
     /// D50 at age `a`: linear through the two published points.
-    pub fn d50(&self, a: f64) -> f64 {
+    pub(crate) fn d50(&self, a: f64) -> f64 {
         self.d50_at_30 + (a - 30.0) * (self.d50_at_70 - self.d50_at_30) / 40.0
     }
 
     /// The representative age of a band.
-    pub fn age(&self, band: AgeBand) -> f64 {
+    pub(crate) fn age(&self, band: AgeBand) -> f64 {
         self.band
             .iter()
             .find(|b| b.band == band)
@@ -81,7 +81,7 @@ impl AgeTolerance {
     }
 
     /// The factor on a chest metric of an occupant of `band`.
-    pub fn chest_factor(&self, band: AgeBand) -> f64 {
+    pub(crate) fn chest_factor(&self, band: AgeBand) -> f64 {
         self.d50(self.reference_age) / self.d50(self.age(band))
     }
 }

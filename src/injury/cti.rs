@@ -10,21 +10,21 @@ use crate::domain::{Label, Size};
 /// One dummy's CTI intercepts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CtiIntercept {
-    pub size: Size,
-    pub a_int_g: f64,
-    pub d_int_mm: f64,
-    pub tag: String,
+pub(crate) struct CtiIntercept {
+    pub(crate) size: Size,
+    pub(crate) a_int_g: f64,
+    pub(crate) d_int_mm: f64,
+    pub(crate) tag: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CtiTable {
-    pub dummy: Vec<CtiIntercept>,
+pub(crate) struct CtiTable {
+    pub(crate) dummy: Vec<CtiIntercept>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/cti_intercepts.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/cti_intercepts.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/cti_intercepts.toml";
 
 impl super::DataTable for CtiTable {
     const EMBEDDED: &'static str = EMBEDDED;
@@ -53,7 +53,7 @@ impl super::DataTable for CtiTable {
 }
 
 impl CtiTable {
-    pub fn get(&self, size: Size) -> &CtiIntercept {
+    pub(crate) fn get(&self, size: Size) -> &CtiIntercept {
         self.dummy
             .iter()
             .find(|d| d.size == size)
@@ -61,7 +61,7 @@ impl CtiTable {
     }
 
     /// CTI of a 3 ms chest acceleration (g) and a chest deflection (mm).
-    pub fn cti(&self, size: Size, chest_g: f64, chest_d_mm: f64) -> f64 {
+    pub(crate) fn cti(&self, size: Size, chest_g: f64, chest_d_mm: f64) -> f64 {
         let d = self.get(size);
         chest_g / d.a_int_g + chest_d_mm / d.d_int_mm
     }

@@ -6,9 +6,9 @@ use super::{HarmModel, InjuryError};
 use crate::chart::{LineChart, Series, SeriesKind};
 
 /// File name of the HIC risk-curve figure.
-pub const HIC_FIGURE: &str = "risk_curves_hic.svg";
+pub(crate) const HIC_FIGURE: &str = "risk_curves_hic.svg";
 /// File name of the CTI risk-curve figure.
-pub const CTI_FIGURE: &str = "risk_curves_cti.svg";
+pub(crate) const CTI_FIGURE: &str = "risk_curves_cti.svg";
 
 fn curve_chart(set: &CurveSet, metric: &str, x_max: f64) -> Result<LineChart, InjuryError> {
     const N: usize = 200;
@@ -39,7 +39,7 @@ fn curve_chart(set: &CurveSet, metric: &str, x_max: f64) -> Result<LineChart, In
 }
 
 /// The two risk-curve figures as (file name, SVG).
-pub fn risk_figures(model: &HarmModel) -> Result<Vec<(String, String)>, InjuryError> {
+pub(crate) fn risk_figures(model: &HarmModel) -> Result<Vec<(String, String)>, InjuryError> {
     let hic_label = match model.hic_metric {
         super::HicMetric::Hic15 => "HIC15",
         super::HicMetric::Hic36 => "HIC36",

@@ -8,14 +8,14 @@ use super::InjuryError;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HarmWeights {
-    pub name: String,
-    pub tag: String,
-    pub weights: Vec<f64>,
+pub(crate) struct HarmWeights {
+    pub(crate) name: String,
+    pub(crate) tag: String,
+    pub(crate) weights: Vec<f64>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/harm_weights.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/harm_weights.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/harm_weights.toml";
 
 impl super::DataTable for HarmWeights {
     const EMBEDDED: &'static str = EMBEDDED;
@@ -50,7 +50,7 @@ impl super::DataTable for HarmWeights {
 
 impl HarmWeights {
     /// Σ w_n p_n of an AIS probability vector.
-    pub fn score(&self, p: &[f64; AIS_LEVELS]) -> f64 {
+    pub(crate) fn score(&self, p: &[f64; AIS_LEVELS]) -> f64 {
         self.weights.iter().zip(p).map(|(w, p)| w * p).sum()
     }
 }

@@ -9,20 +9,20 @@ use crate::domain::{Label, Size};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct KthSize {
-    pub size: Size,
+pub(crate) struct KthSize {
+    pub(crate) size: Size,
     /// Femur load at 50 % risk of hip fracture, kN.
-    pub f50_kn: f64,
+    pub(crate) f50_kn: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct KthTolerance {
-    pub size: Vec<KthSize>,
+pub(crate) struct KthTolerance {
+    pub(crate) size: Vec<KthSize>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/kth_tolerance.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/kth_tolerance.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/kth_tolerance.toml";
 
 impl super::DataTable for KthTolerance {
     const EMBEDDED: &'static str = EMBEDDED;
@@ -63,7 +63,7 @@ impl KthTolerance {
     }
 
     /// The femur load of `size` on the mid-size male's scale, kN.
-    pub fn metric(&self, size: Size, femur_kn: f64) -> f64 {
+    pub(crate) fn metric(&self, size: Size, femur_kn: f64) -> f64 {
         femur_kn * self.f50(Size::M50) / self.f50(size)
     }
 }

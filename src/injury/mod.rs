@@ -6,23 +6,23 @@
 //! `pipelines/tables/` with its provenance; the tables are embedded and a pipeline may point at
 //! its own copies.
 
-pub mod age;
-pub mod chest;
-pub mod cti;
-pub mod figures;
-pub mod harm_weights;
+pub(crate) mod age;
+pub(crate) mod chest;
+pub(crate) mod cti;
+pub(crate) mod figures;
+pub(crate) mod harm_weights;
 pub mod hic;
-pub mod kth;
+pub(crate) mod kth;
 pub mod risk;
-pub mod signal;
-pub mod vectors;
+pub(crate) mod signal;
+pub(crate) mod vectors;
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 pub use chest::{clip, clip_continuous, clip_cumulative, ClipKind, CLIP_WINDOW_S};
-pub use cti::CtiTable;
-pub use harm_weights::HarmWeights;
+pub(crate) use cti::CtiTable;
+pub(crate) use harm_weights::HarmWeights;
 pub use hic::{hic, hic_reference, Hic};
 pub use risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 pub use signal::{Signal, SignalError};
@@ -35,7 +35,7 @@ pub const HIC36_WINDOW_S: f64 = 0.036;
 /// Which HIC the head risk curves take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
-pub enum HicMetric {
+pub(crate) enum HicMetric {
     Hic15,
     /// The Prasad/Mertz and NHTSA log-normal curves were built on HIC36-era data (default).
     #[default]
@@ -45,7 +45,7 @@ pub enum HicMetric {
 /// How the body regions' AIS vectors make a case's MAIS distribution (its harm vector).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
-pub enum Combine {
+pub(crate) enum Combine {
     /// MAIS is the maximum over regions, the regions independent given the case:
     /// P(MAIS ≤ k) = Π_r P(AIS_r ≤ k) (default).
     #[default]
@@ -59,28 +59,28 @@ pub enum Combine {
 #[serde(default, deny_unknown_fields)]
 pub struct InjurySettings {
     /// Name of the HIC curve set in the risk-curve table.
-    pub hic_curves: String,
+    pub(crate) hic_curves: String,
     /// Name of the CTI curve set in the risk-curve table.
-    pub cti_curves: String,
+    pub(crate) cti_curves: String,
     /// Name of the femur-load (knee–thigh–hip) curve set in the risk-curve table.
-    pub kth_curves: String,
+    pub(crate) kth_curves: String,
     /// Which HIC the head curves take.
-    pub hic_metric: HicMetric,
+    pub(crate) hic_metric: HicMetric,
     /// How the regions' vectors combine into the case's MAIS distribution.
-    pub combine: Combine,
+    pub(crate) combine: Combine,
     /// Scale the chest metric by the occupant's age band (Kent et al. 2003 tolerance, the
     /// age-tolerance table): the cadaver-based curves stand for old subjects.
-    pub chest_age: bool,
+    pub(crate) chest_age: bool,
     /// Risk-curve table (TOML); the embedded `pipelines/tables/risk_curves.toml` when absent.
-    pub risk_curves: Option<PathBuf>,
+    pub(crate) risk_curves: Option<PathBuf>,
     /// Harm-weight table (TOML); the embedded `pipelines/tables/harm_weights.toml` when absent.
-    pub harm_weights: Option<PathBuf>,
+    pub(crate) harm_weights: Option<PathBuf>,
     /// CTI intercept table (TOML); the embedded `pipelines/tables/cti_intercepts.toml` when absent.
-    pub cti_intercepts: Option<PathBuf>,
+    pub(crate) cti_intercepts: Option<PathBuf>,
     /// Knee–thigh–hip tolerance by size (TOML); the embedded `pipelines/tables/kth_tolerance.toml`.
-    pub kth_tolerance: Option<PathBuf>,
+    pub(crate) kth_tolerance: Option<PathBuf>,
     /// Chest tolerance by age (TOML); the embedded `pipelines/tables/age_tolerance.toml`.
-    pub age_tolerance: Option<PathBuf>,
+    pub(crate) age_tolerance: Option<PathBuf>,
 }
 
 impl Default for InjurySettings {
@@ -103,7 +103,7 @@ impl Default for InjurySettings {
 
 impl InjurySettings {
     /// The settings with relative table paths resolved against `base` (the pipeline's folder).
-    pub fn resolved(&self, base: &Path) -> Self {
+    pub(crate) fn resolved(&self, base: &Path) -> Self {
         let r = |p: &Option<PathBuf>| {
             p.as_ref().map(|p| {
                 if p.is_absolute() {
@@ -124,7 +124,7 @@ impl InjurySettings {
     }
 
     /// Table files these settings read (for the stage's cache fingerprint).
-    pub fn table_files(&self) -> Vec<PathBuf> {
+    pub(crate) fn table_files(&self) -> Vec<PathBuf> {
         [
             &self.risk_curves,
             &self.harm_weights,
@@ -225,16 +225,16 @@ pub(crate) fn read_table(p: &Path) -> Result<String, InjuryError> {
 
 /// Every metric `fsm metrics` reports for one resultant signal.
 #[derive(Debug, Clone, Serialize)]
-pub struct SignalMetrics {
-    pub hic15: Hic,
-    pub hic36: Hic,
-    pub clip3ms_continuous: f64,
-    pub clip3ms_cumulative: f64,
-    pub peak_g: f64,
+pub(crate) struct SignalMetrics {
+    pub(crate) hic15: Hic,
+    pub(crate) hic36: Hic,
+    pub(crate) clip3ms_continuous: f64,
+    pub(crate) clip3ms_cumulative: f64,
+    pub(crate) peak_g: f64,
 }
 
 /// HIC15, HIC36, both 3 ms clips and the peak of a resultant acceleration signal.
-pub fn signal_metrics(t_s: &[f64], a_g: &[f64]) -> Result<SignalMetrics, SignalError> {
+pub(crate) fn signal_metrics(t_s: &[f64], a_g: &[f64]) -> Result<SignalMetrics, SignalError> {
     let s = Signal::resultant(t_s, a_g)?;
     Ok(SignalMetrics {
         hic15: hic(&s, HIC15_WINDOW_S)?,

@@ -28,7 +28,7 @@ pub enum Metric {
 /// A curve's functional form and parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "form", rename_all = "snake_case")]
-pub enum Form {
+pub(crate) enum Form {
     /// P = 1 / (1 + exp(a + c/x − b·x)).
     Logistic { a: f64, b: f64, c: f64 },
     /// P = Φ((ln x − μ) / σ).
@@ -52,12 +52,12 @@ pub enum Form {
 
 /// One curve P(AIS ≥ n).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Curve {
-    pub n: u8,
+pub(crate) struct Curve {
+    pub(crate) n: u8,
     #[serde(flatten)]
-    pub form: Form,
+    pub(crate) form: Form,
     /// Provenance tag: primary | secondary | fitted | assumed.
-    pub tag: String,
+    pub(crate) tag: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,12 +65,12 @@ pub struct Curve {
 pub struct CurveSet {
     pub name: String,
     pub metric: Metric,
-    pub description: String,
-    pub source: String,
+    pub(crate) description: String,
+    pub(crate) source: String,
     /// The age a curve with an age term is read at when the occupant's age is not given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reference_age: Option<f64>,
-    pub curve: Vec<Curve>,
+    pub(crate) reference_age: Option<f64>,
+    pub(crate) curve: Vec<Curve>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,7 +80,7 @@ pub struct RiskCurveFile {
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/risk_curves.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/risk_curves.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/risk_curves.toml";
 
 /// Number of AIS levels in a probability vector (0..6).
 pub const AIS_LEVELS: usize = 7;
@@ -104,7 +104,7 @@ impl super::DataTable for RiskCurveFile {
 
 impl RiskCurveFile {
     /// The set called `name`, which must take `metric`.
-    pub fn get(&self, name: &str, metric: Metric) -> Result<&CurveSet, InjuryError> {
+    pub(crate) fn get(&self, name: &str, metric: Metric) -> Result<&CurveSet, InjuryError> {
         let s = self.set.iter().find(|s| s.name == name).ok_or_else(|| {
             InjuryError::UnknownCurveSet {
                 name: name.to_string(),
@@ -193,7 +193,7 @@ impl CurveSet {
     }
 
     /// [`raw`](Self::raw) for an occupant of `age` years (`None`: the set's reference age).
-    pub fn raw_at(&self, n: u8, x: f64, age: Option<f64>) -> f64 {
+    pub(crate) fn raw_at(&self, n: u8, x: f64, age: Option<f64>) -> f64 {
         let age = age.or(self.reference_age).unwrap_or(0.0);
         match self.curve(n).form {
             Form::Shifted { base, dx } => eval(&self.curve(base).form, (x - dx).max(0.0), age),
@@ -202,19 +202,20 @@ impl CurveSet {
     }
 
     /// Whether any curve of the set reads the occupant's age.
-    pub fn has_age_term(&self) -> bool {
+    #[cfg(test)]
+    fn has_age_term(&self) -> bool {
         self.curve.iter().any(
             |c| matches!(c.form, Form::PowerLogistic { age_per_year, .. } if age_per_year != 0.0),
         )
     }
 
     /// Clamped exceedance curve: `[P(≥0) = 1, P(≥1), …, P(≥6), P(≥7) = 0]`, non-increasing.
-    pub fn exceedance(&self, x: f64) -> Result<[f64; AIS_LEVELS + 1], InjuryError> {
+    pub(crate) fn exceedance(&self, x: f64) -> Result<[f64; AIS_LEVELS + 1], InjuryError> {
         self.exceedance_at(x, None)
     }
 
     /// [`exceedance`](Self::exceedance) for an occupant of `age` years.
-    pub fn exceedance_at(
+    pub(crate) fn exceedance_at(
         &self,
         x: f64,
         age: Option<f64>,
@@ -235,7 +236,7 @@ impl CurveSet {
     }
 
     /// P(AIS = n), n = 0..6: non-negative and summing to one.
-    pub fn ais_vector(&self, x: f64) -> Result<[f64; AIS_LEVELS], InjuryError> {
+    pub(crate) fn ais_vector(&self, x: f64) -> Result<[f64; AIS_LEVELS], InjuryError> {
         self.ais_vector_at(x, None)
     }
 

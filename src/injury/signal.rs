@@ -83,11 +83,11 @@ impl<'a> Signal<'a> {
         Ok(Signal { t, a })
     }
 
-    pub fn t(&self) -> &'a [f64] {
+    pub(crate) fn t(&self) -> &'a [f64] {
         self.t
     }
 
-    pub fn a(&self) -> &'a [f64] {
+    pub(crate) fn a(&self) -> &'a [f64] {
         self.a
     }
 
@@ -109,7 +109,7 @@ impl<'a> Signal<'a> {
     }
 
     /// Cumulative trapezoidal integral ∫ a dt from the first sample (g·s).
-    pub fn cumulative_integral(&self) -> Vec<f64> {
+    pub(crate) fn cumulative_integral(&self) -> Vec<f64> {
         let mut v = Vec::with_capacity(self.t.len());
         v.push(0.0);
         for k in 1..self.t.len() {

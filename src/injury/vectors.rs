@@ -19,39 +19,39 @@ use crate::table::Columns;
 /// The loaded tables of one injury setting.
 #[derive(Debug, Clone)]
 pub struct HarmModel {
-    pub hic_curves: CurveSet,
-    pub cti_curves: CurveSet,
-    pub weights: HarmWeights,
-    pub kth_curves: CurveSet,
-    pub cti: CtiTable,
-    pub kth: KthTolerance,
+    pub(crate) hic_curves: CurveSet,
+    pub(crate) cti_curves: CurveSet,
+    pub(crate) weights: HarmWeights,
+    pub(crate) kth_curves: CurveSet,
+    pub(crate) cti: CtiTable,
+    pub(crate) kth: KthTolerance,
     /// The chest's tolerance by age band; `None` leaves the chest curves unscaled (a CTI set)
     /// or read at their reference age (a set with an age term).
-    pub age: Option<AgeTolerance>,
-    pub hic_metric: HicMetric,
-    pub combine: Combine,
+    pub(crate) age: Option<AgeTolerance>,
+    pub(crate) hic_metric: HicMetric,
+    pub(crate) combine: Combine,
 }
 
 /// One case's injury outcome.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CaseHarm {
-    pub cti: f64,
-    pub head: [f64; AIS_LEVELS],
-    pub chest: [f64; AIS_LEVELS],
+pub(crate) struct CaseHarm {
+    pub(crate) cti: f64,
+    pub(crate) head: [f64; AIS_LEVELS],
+    pub(crate) chest: [f64; AIS_LEVELS],
     /// Knee–thigh–hip, from the femur load.
-    pub kth: [f64; AIS_LEVELS],
-    pub head_score: f64,
-    pub chest_score: f64,
-    pub kth_score: f64,
+    pub(crate) kth: [f64; AIS_LEVELS],
+    pub(crate) head_score: f64,
+    pub(crate) chest_score: f64,
+    pub(crate) kth_score: f64,
     /// The region whose vector scores the higher harm.
-    pub governing: &'static str,
+    pub(crate) governing: &'static str,
     /// The harm vector s_i: the case's MAIS distribution.
-    pub s: [f64; AIS_LEVELS],
+    pub(crate) s: [f64; AIS_LEVELS],
 }
 
 impl CaseHarm {
     /// The harm vector s_i.
-    pub fn s(&self) -> &[f64; AIS_LEVELS] {
+    pub(crate) fn s(&self) -> &[f64; AIS_LEVELS] {
         &self.s
     }
 }
@@ -90,7 +90,7 @@ pub fn combine_max(vectors: &[[f64; AIS_LEVELS]]) -> [f64; AIS_LEVELS] {
 
 impl HarmModel {
     /// The names of the chest curve sets (CTI or deflection) of the settings' risk-curve table.
-    pub fn cti_set_names(settings: &InjurySettings) -> Result<Vec<String>, InjuryError> {
+    pub(crate) fn cti_set_names(settings: &InjurySettings) -> Result<Vec<String>, InjuryError> {
         let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;
         Ok(curves
             .set
@@ -101,7 +101,7 @@ impl HarmModel {
     }
 
     /// Load the tables named by (resolved) settings.
-    pub fn load(settings: &InjurySettings) -> Result<Self, InjuryError> {
+    pub(crate) fn load(settings: &InjurySettings) -> Result<Self, InjuryError> {
         let curves = RiskCurveFile::load_or_embedded(settings.risk_curves.as_deref())?;
         Ok(HarmModel {
             hic_curves: curves.get(&settings.hic_curves, Metric::Hic)?.clone(),
@@ -126,7 +126,7 @@ impl HarmModel {
     /// peak femur load of one leg); `age` scales the chest metric when the model has an age
     /// table (`None`: the curves' own reference age).
     #[allow(clippy::too_many_arguments)]
-    pub fn case(
+    pub(crate) fn case(
         &self,
         size: Size,
         age: Option<AgeBand>,
@@ -203,7 +203,10 @@ pub fn run(
 }
 
 /// `harm_vectors` from loaded tables.
-pub fn harm_vectors(model: &HarmModel, response: &DataFrame) -> Result<DataFrame, InjuryError> {
+pub(crate) fn harm_vectors(
+    model: &HarmModel,
+    response: &DataFrame,
+) -> Result<DataFrame, InjuryError> {
     let path = Path::new("occupant_response.parquet");
     let cols = Columns::new(response, path);
     let sizes: Vec<Size> = cols.label("size")?;

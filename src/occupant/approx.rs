@@ -20,7 +20,7 @@ use crate::domain::{Airbag, Belt, Label, Seat, Size, VehicleClass};
 use crate::table::Columns;
 
 /// The five pulse features, in coefficient order (columns of `pulse_features`).
-pub const FEATURES: [&str; 5] = [
+pub(crate) const FEATURES: [&str; 5] = [
     "delta_v_kph",
     "peak_g",
     "t_peak_ms",
@@ -30,7 +30,7 @@ pub const FEATURES: [&str; 5] = [
 
 /// What a regression predicts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Target {
+pub(crate) enum Target {
     LnHic15,
     LnHic36,
     ChestG,
@@ -41,10 +41,10 @@ pub enum Target {
 
 /// A femur load below this carries no risk; the floor keeps ln finite where the knees never
 /// reach the bolster.
-pub const FEMUR_FLOOR_KN: f64 = 0.05;
+pub(crate) const FEMUR_FLOOR_KN: f64 = 0.05;
 
 impl Target {
-    pub const ALL: [Target; 5] = [
+    pub(crate) const ALL: [Target; 5] = [
         Target::LnHic15,
         Target::LnHic36,
         Target::ChestG,
@@ -67,16 +67,16 @@ impl Target {
 
 /// One training observation: a configuration, its pulse features and the responses.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Observation {
-    pub cfg: OccupantConfig,
-    pub x: [f64; 5],
-    pub hic15: f64,
-    pub hic36: f64,
-    pub chest_g: f64,
-    pub chest_d_mm: f64,
+pub(crate) struct Observation {
+    pub(crate) cfg: OccupantConfig,
+    pub(crate) x: [f64; 5],
+    pub(crate) hic15: f64,
+    pub(crate) hic36: f64,
+    pub(crate) chest_g: f64,
+    pub(crate) chest_d_mm: f64,
     /// Peak femur load of one leg, kN; `None` where the training source has none (then no
     /// femur function is fitted for the configuration).
-    pub femur_kn: Option<f64>,
+    pub(crate) femur_kn: Option<f64>,
 }
 
 impl Observation {
@@ -94,20 +94,20 @@ impl Observation {
 
 /// One fitted regression and its quality.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Fit {
-    pub cfg: OccupantConfig,
-    pub target: Target,
+pub(crate) struct Fit {
+    pub(crate) cfg: OccupantConfig,
+    pub(crate) target: Target,
     /// Intercept, then one coefficient per feature of [`FEATURES`].
-    pub coef: [f64; 6],
-    pub n: usize,
-    pub rank: usize,
-    pub r2: f64,
-    pub rmse: f64,
-    pub loo_rmse: f64,
+    pub(crate) coef: [f64; 6],
+    pub(crate) n: usize,
+    pub(crate) rank: usize,
+    pub(crate) r2: f64,
+    pub(crate) rmse: f64,
+    pub(crate) loo_rmse: f64,
 }
 
 /// Fewest observations a fit accepts: six coefficients plus one for leave-one-out.
-pub const MIN_OBSERVATIONS: usize = 7;
+pub(crate) const MIN_OBSERVATIONS: usize = 7;
 
 /// Why a least-squares fit has no solution.
 #[derive(Debug, thiserror::Error)]
@@ -120,7 +120,10 @@ pub enum FitError {
 }
 
 /// Least-squares fit of y on [1, x].
-pub fn fit_one(xs: &[[f64; 5]], ys: &[f64]) -> Result<([f64; 6], usize, f64, f64, f64), FitError> {
+pub(crate) fn fit_one(
+    xs: &[[f64; 5]],
+    ys: &[f64],
+) -> Result<([f64; 6], usize, f64, f64, f64), FitError> {
     let n = xs.len();
     if n < MIN_OBSERVATIONS || ys.len() != n {
         return Err(FitError::TooFew(n));
@@ -183,7 +186,7 @@ pub fn fit_one(xs: &[[f64; 5]], ys: &[f64]) -> Result<([f64; 6], usize, f64, f64
 }
 
 /// Fit every configuration present in `obs`, four targets each.
-pub fn fit_all(obs: &[Observation]) -> Result<Vec<Fit>, OccupantError> {
+pub(crate) fn fit_all(obs: &[Observation]) -> Result<Vec<Fit>, OccupantError> {
     let mut by_cfg: BTreeMap<OccupantConfig, Vec<&Observation>> = BTreeMap::new();
     for o in obs {
         by_cfg.entry(o.cfg).or_default().push(o);
@@ -219,7 +222,7 @@ pub fn fit_all(obs: &[Observation]) -> Result<Vec<Fit>, OccupantError> {
 }
 
 /// `approx_fits`: one row per configuration and target.
-pub fn fits_table(fits: &[Fit]) -> Result<DataFrame, OccupantError> {
+pub(crate) fn fits_table(fits: &[Fit]) -> Result<DataFrame, OccupantError> {
     let s = |f: fn(&Fit) -> &'static str| fits.iter().map(f).collect::<Vec<_>>();
     let v = |f: &dyn Fn(&Fit) -> f64| fits.iter().map(f).collect::<Vec<f64>>();
     let mut df = df!(
@@ -248,7 +251,7 @@ pub fn fits_table(fits: &[Fit]) -> Result<DataFrame, OccupantError> {
 /// A Markdown summary of an `approx_fits` table: per target, the spread of R², RMSE and
 /// leave-one-out RMSE over the configurations, and the worst configuration by R².
 /// Header of the regression-quality summary ([`quality_table`]).
-pub const QUALITY_HEADER: [&str; 9] = [
+pub(crate) const QUALITY_HEADER: [&str; 9] = [
     "target",
     "fits",
     "n per fit",
@@ -261,7 +264,7 @@ pub const QUALITY_HEADER: [&str; 9] = [
 ];
 
 /// The regression-quality summary of a fit table, one row per target ([`QUALITY_HEADER`]).
-pub fn quality_table(fits: &DataFrame) -> Result<Vec<Vec<String>>, OccupantError> {
+pub(crate) fn quality_table(fits: &DataFrame) -> Result<Vec<Vec<String>>, OccupantError> {
     let path = Path::new("approx_fits.parquet");
     let c = Columns::new(fits, path);
     let target = c.str("target")?;
@@ -346,12 +349,12 @@ pub fn quality_markdown(fits: &DataFrame) -> Result<String, OccupantError> {
 /// Predicted responses of one configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prediction {
-    pub hic15: f64,
-    pub hic36: f64,
-    pub chest_g: f64,
-    pub chest_d_mm: f64,
+    pub(crate) hic15: f64,
+    pub(crate) hic36: f64,
+    pub(crate) chest_g: f64,
+    pub(crate) chest_d_mm: f64,
     /// 0 where no femur function was fitted (a training source without femur loads).
-    pub femur_kn: f64,
+    pub(crate) femur_kn: f64,
 }
 
 /// Fitted coefficients by configuration and target.
@@ -361,7 +364,7 @@ pub struct ApproxFunctions {
 }
 
 impl ApproxFunctions {
-    pub fn from_fits(fits: &[Fit]) -> Self {
+    pub(crate) fn from_fits(fits: &[Fit]) -> Self {
         ApproxFunctions {
             coef: fits.iter().map(|f| ((f.cfg, f.target), f.coef)).collect(),
         }
@@ -410,7 +413,11 @@ impl ApproxFunctions {
 
     /// Apply the fitted functions of `cfg` to pulse features `x` (in [`FEATURES`] order).
     /// Chest g and deflection are floored at 0 (a linear fit can dip below at mild pulses).
-    pub fn predict(&self, cfg: &OccupantConfig, x: &[f64; 5]) -> Result<Prediction, OccupantError> {
+    pub(crate) fn predict(
+        &self,
+        cfg: &OccupantConfig,
+        x: &[f64; 5],
+    ) -> Result<Prediction, OccupantError> {
         let eval = |t: Target| {
             let c = self
                 .coef

@@ -30,10 +30,10 @@ use crate::dummy::DummyTable;
 /// The compartment pulses the checks run on (car rigid barrier).
 #[derive(Debug, Clone)]
 pub struct CalibrationPulses {
-    pub barrier_56: CompartmentPulse,
-    pub barrier_48: CompartmentPulse,
+    pub(crate) barrier_56: CompartmentPulse,
+    pub(crate) barrier_48: CompartmentPulse,
     /// Lower-severity pulses for the rising-with-severity check, mildest first.
-    pub severity: Vec<(f64, CompartmentPulse)>,
+    pub(crate) severity: Vec<(f64, CompartmentPulse)>,
 }
 
 /// One row of the surrogate-vs-target table.
@@ -44,7 +44,7 @@ pub struct Check {
     pub surrogate: f64,
     pub target_low: f64,
     pub target_high: f64,
-    pub source: String,
+    pub(crate) source: String,
     pub pass: bool,
     /// A miss the calibration table declares it cannot close, with the reason (`known_miss` of
     /// the target's band): reported as such, never counted as met.
@@ -53,7 +53,7 @@ pub struct Check {
     /// the chest's depth, where it is the uncapped load over the stiffness, so the search
     /// still sees which way is down.
     #[serde(skip)]
-    pub graded: f64,
+    pub(crate) graded: f64,
 }
 
 fn cfg(size: Size, belt: Belt, airbag: Airbag) -> OccupantConfig {
@@ -243,7 +243,7 @@ const CHECK_SPECS: &[CheckSpec] = {
 const FIELD_EFFECTIVENESS: &str = "field effectiveness [V]";
 
 /// Every plausibility check with the given parameters, against the bands of `table`.
-pub fn checks_against(
+pub(crate) fn checks_against(
     p: &SurrogateParams,
     d: &DummyTable,
     pulses: &CalibrationPulses,
@@ -468,17 +468,17 @@ fn injury_model() -> Result<&'static crate::injury::HarmModel, OccupantError> {
 /// A parameter calibration may move: its dotted path in the parameter file and its accessor.
 /// Its range (the reference range of occupant-surrogate.md where there is one) is data, in the
 /// calibration table's `[knobs]`.
-pub struct KnobAccess {
-    pub path: &'static str,
-    pub get: fn(&mut SurrogateParams) -> &mut f64,
+pub(crate) struct KnobAccess {
+    pub(crate) path: &'static str,
+    pub(crate) get: fn(&mut SurrogateParams) -> &mut f64,
 }
 
 /// A knob with the range calibration holds it to.
-pub struct Knob {
-    pub path: &'static str,
-    pub get: fn(&mut SurrogateParams) -> &mut f64,
-    pub low: f64,
-    pub high: f64,
+pub(crate) struct Knob {
+    pub(crate) path: &'static str,
+    pub(crate) get: fn(&mut SurrogateParams) -> &mut f64,
+    pub(crate) low: f64,
+    pub(crate) high: f64,
 }
 
 /// A knob from its field path: the dotted path in the parameter file is the same path, so it is
@@ -493,7 +493,7 @@ macro_rules! knob {
 }
 
 /// The knobs, in calibration order.
-pub const KNOBS: &[KnobAccess] = &[
+pub(crate) const KNOBS: &[KnobAccess] = &[
     knob!(belt.stiffness),
     knob!(belt.slack_m),
     knob!(belt.damping),
@@ -540,7 +540,7 @@ pub const KNOBS: &[KnobAccess] = &[
 /// The knobs `table` gives a range, in [`KNOBS`] order: calibration moves those and leaves
 /// every other parameter at its value in the parameter table. A range for a parameter that is
 /// not in [`KNOBS`] is an error.
-pub fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
+pub(crate) fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
     if let Some(extra) = table
         .knobs
         .keys()
@@ -564,28 +564,28 @@ pub fn knobs(table: &CalibrationTable) -> Result<Vec<Knob>, OccupantError> {
 }
 
 /// Where the calibration table is embedded from.
-pub const CALIBRATION_PATH: &str = "pipelines/tables/occupant_calibration.toml";
+pub(crate) const CALIBRATION_PATH: &str = "pipelines/tables/occupant_calibration.toml";
 const CALIBRATION: &str = include_str!("../../pipelines/tables/occupant_calibration.toml");
 
 /// A point check's band and its source.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Band {
-    pub low: f64,
-    pub high: f64,
-    pub source: String,
+    pub(crate) low: f64,
+    pub(crate) high: f64,
+    pub(crate) source: String,
     /// Set when the surrogate is known not to meet the band, with the reason.
     #[serde(default)]
-    pub known_miss: Option<String>,
+    pub(crate) known_miss: Option<String>,
 }
 
 /// A knob's range and its basis.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Range {
-    pub low: f64,
-    pub high: f64,
-    pub basis: String,
+pub(crate) struct Range {
+    pub(crate) low: f64,
+    pub(crate) high: f64,
+    pub(crate) basis: String,
 }
 
 /// `occupant_calibration.toml`: point-check bands by id and knob ranges by parameter path.
@@ -593,11 +593,11 @@ pub struct Range {
 #[serde(deny_unknown_fields)]
 pub struct CalibrationTable {
     pub targets: std::collections::BTreeMap<String, Band>,
-    pub knobs: std::collections::BTreeMap<String, Range>,
+    pub(crate) knobs: std::collections::BTreeMap<String, Range>,
 }
 
 impl CalibrationTable {
-    pub fn parse(text: &str, path: &str) -> Result<Self, OccupantError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Self, OccupantError> {
         let t: CalibrationTable = toml::from_str(text).map_err(|e| OccupantError::Table {
             path: path.to_string(),
             message: e.to_string(),
@@ -627,7 +627,7 @@ impl CalibrationTable {
     }
 
     /// The band of point check `id`.
-    pub fn target(&self, id: &str) -> Result<&Band, OccupantError> {
+    pub(crate) fn target(&self, id: &str) -> Result<&Band, OccupantError> {
         self.targets.get(id).ok_or_else(|| {
             OccupantError::Calibration(format!("{CALIBRATION_PATH}: no target `{id}`"))
         })
@@ -653,7 +653,7 @@ fn with_coordinates(knobs: &[Knob], base: &SurrogateParams, x: &[f64]) -> Surrog
 }
 
 /// The value in `p` of each of `knobs`.
-pub fn knob_values(p: &SurrogateParams, knobs: &[Knob]) -> Vec<(&'static str, f64)> {
+pub(crate) fn knob_values(p: &SurrogateParams, knobs: &[Knob]) -> Vec<(&'static str, f64)> {
     let mut q = p.clone();
     knobs.iter().map(|k| (k.path, *(k.get)(&mut q))).collect()
 }
@@ -713,7 +713,7 @@ fn objective(
 
 /// Tune the knobs `table` gives a range (see [`knobs`]) inside those ranges from `base` by
 /// Nelder–Mead on logit coordinates; returns the calibrated parameters and the final cost.
-pub fn calibrate(
+pub(crate) fn calibrate(
     base: &SurrogateParams,
     dummies: &DummyTable,
     pulses: &CalibrationPulses,
@@ -743,7 +743,7 @@ pub fn calibrate(
 /// `text` (a parameter file) with the value of each `section.key` replaced (written `{:.4e}`),
 /// comments and layout kept: a trailing comment stays at the table's comment column (26) or one
 /// space after the new value. Errors when a key is not in the file.
-pub fn rewrite_values(text: &str, values: &[(&str, f64)]) -> Result<String, OccupantError> {
+pub(crate) fn rewrite_values(text: &str, values: &[(&str, f64)]) -> Result<String, OccupantError> {
     let bad = |message: String| OccupantError::Calibration(message);
     let mut doc: toml_edit::DocumentMut = text
         .parse()

@@ -41,14 +41,13 @@ impl Default for DesignSettings {
 /// One designed pulse of a subject vehicle class.
 #[derive(Debug, Clone)]
 pub struct TrainingPulse {
-    pub vehicle: VehicleClass,
-    pub description: String,
-    pub features: [f64; 5],
-    pub pulse: CompartmentPulse,
+    pub(crate) vehicle: VehicleClass,
+    pub(crate) features: [f64; 5],
+    pub(crate) pulse: CompartmentPulse,
 }
 
 /// The five features of the vehicle stage, in the approximating functions' order.
-pub fn feature_vector(f: &vehicle::PulseFeatures) -> [f64; 5] {
+pub(crate) fn feature_vector(f: &vehicle::PulseFeatures) -> [f64; 5] {
     [
         f.delta_v_kph,
         f.peak_g,
@@ -65,7 +64,7 @@ enum Job {
 }
 
 /// Simulate the designed pulses of every class in `classes`.
-pub fn design_pulses(
+pub(crate) fn design_pulses(
     design: &DesignSettings,
     vs: &VehicleSettings,
     classes: &[VehicleClass],
@@ -101,7 +100,7 @@ pub fn design_pulses(
     let opts = vs.sim_options();
     jobs.par_iter()
         .map(|job| {
-            let (v, desc, run, speed, closing, partner) = match *job {
+            let (v, _description, run, speed, closing, partner) = match *job {
                 Job::Barrier(v, f, s) => {
                     let m = models[&v].scaled(f)?;
                     let run = vehicle::simulate_barrier(&m, s, &opts)?;
@@ -135,7 +134,6 @@ pub fn design_pulses(
             progress.inc(1);
             Ok(TrainingPulse {
                 vehicle: v,
-                description: desc,
                 features: feature_vector(&subject.features),
                 pulse: CompartmentPulse::from_subject(&subject),
             })

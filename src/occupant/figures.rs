@@ -8,14 +8,14 @@ use crate::chart::{LineChart, Series, SeriesKind};
 use crate::domain::{Airbag, Belt};
 
 /// File names of the regression-quality figures.
-pub const FIGURES: [&str; 3] = [
+pub(crate) const FIGURES: [&str; 3] = [
     "approx_quality_ln_hic36.svg",
     "approx_quality_chest_g.svg",
     "approx_quality_chest_d_mm.svg",
 ];
 
 /// The three predicted-vs-training figures as (file name, SVG).
-pub fn quality_figures(
+pub(crate) fn quality_figures(
     fns: &ApproxFunctions,
     obs: &[Observation],
 ) -> Result<Vec<(String, String)>, OccupantError> {

@@ -6,23 +6,22 @@
 
 pub mod approx;
 pub mod calibrate;
-pub mod design;
-pub mod figures;
-pub mod params;
-pub mod restraint;
+pub(crate) mod design;
+pub(crate) mod figures;
+pub(crate) mod params;
+pub(crate) mod restraint;
 pub mod stage;
-pub mod surrogate;
-pub mod training;
+pub(crate) mod surrogate;
+pub(crate) mod training;
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 pub use approx::{ApproxFunctions, Prediction};
 pub use design::DesignSettings;
-pub use params::Precrash;
+pub(crate) use params::Precrash;
 pub use params::SurrogateParams;
 pub use stage::{predict_cases, run, OccupantTables};
-pub use surrogate::{CompartmentPulse, Model, OccupantConfig, Response};
 
 /// `[occupant]` settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

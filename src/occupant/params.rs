@@ -12,21 +12,21 @@ use crate::injury::ClipKind;
 #[serde(deny_unknown_fields)]
 pub struct Integration {
     pub step_s: f64,
-    pub output_step_s: f64,
-    pub after_pulse_s: f64,
-    pub max_duration_s: f64,
+    pub(crate) output_step_s: f64,
+    pub(crate) after_pulse_s: f64,
+    pub(crate) max_duration_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PerSize {
-    pub f05: f64,
-    pub m50: f64,
-    pub m95: f64,
+pub(crate) struct PerSize {
+    pub(crate) f05: f64,
+    pub(crate) m50: f64,
+    pub(crate) m95: f64,
 }
 
 impl PerSize {
-    pub fn get(&self, s: Size) -> f64 {
+    pub(crate) fn get(&self, s: Size) -> f64 {
         match s {
             Size::F05 => self.f05,
             Size::M50 => self.m50,
@@ -37,99 +37,99 @@ impl PerSize {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Chest {
-    pub stiffness: PerSize,
-    pub max_deflection_m: PerSize,
-    pub belt_share: f64,
-    pub bag_share: f64,
+pub(crate) struct Chest {
+    pub(crate) stiffness: PerSize,
+    pub(crate) max_deflection_m: PerSize,
+    pub(crate) belt_share: f64,
+    pub(crate) bag_share: f64,
     /// Share of the wheel hub's or instrument panel's load on the sternum.
-    pub structure_share: f64,
-    pub clip: ClipKind,
+    pub(crate) structure_share: f64,
+    pub(crate) clip: ClipKind,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Neck {
-    pub stiffness: f64,
-    pub travel_m: f64,
-    pub stop_stiffness: f64,
-    pub damping: f64,
+pub(crate) struct Neck {
+    pub(crate) stiffness: f64,
+    pub(crate) travel_m: f64,
+    pub(crate) stop_stiffness: f64,
+    pub(crate) damping: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Belt {
-    pub slack_m: f64,
-    pub stiffness: f64,
-    pub lap_slack_m: f64,
-    pub lap_stiffness: f64,
-    pub damping: f64,
+pub(crate) struct Belt {
+    pub(crate) slack_m: f64,
+    pub(crate) stiffness: f64,
+    pub(crate) lap_slack_m: f64,
+    pub(crate) lap_stiffness: f64,
+    pub(crate) damping: f64,
     /// Webbing tightening over which the damping builds up to its full value (m).
-    pub damping_depth_m: f64,
+    pub(crate) damping_depth_m: f64,
     /// 0 = no load limiter.
-    pub load_limit_n: f64,
+    pub(crate) load_limit_n: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Spine {
+pub(crate) struct Spine {
     /// Resistance to forward pitch of the torso over the pelvis (hip flexion), N/m of chest travel.
-    pub flexion_stiffness: f64,
+    pub(crate) flexion_stiffness: f64,
     /// Forward torso travel over the pelvis before the stiff stop (0: the old linear spine).
-    pub flexion_travel_m: f64,
+    pub(crate) flexion_travel_m: f64,
     /// Beyond the flexion travel, and backwards.
-    pub stiffness: f64,
-    pub damping: f64,
+    pub(crate) stiffness: f64,
+    pub(crate) damping: f64,
     /// Coulomb friction coefficient of the seat cushion on the pelvis.
-    pub seat_friction: f64,
+    pub(crate) seat_friction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Airbag {
-    pub free_travel_m: f64,
-    pub lead_s: f64,
-    pub min_fire_s: f64,
-    pub inflate_s: f64,
+pub(crate) struct Airbag {
+    pub(crate) free_travel_m: f64,
+    pub(crate) lead_s: f64,
+    pub(crate) min_fire_s: f64,
+    pub(crate) inflate_s: f64,
     /// No deployment in a crash whose compartment velocity change is below this, km/h.
-    pub threshold_kph: f64,
+    pub(crate) threshold_kph: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Knee {
-    pub gap_m: f64,
-    pub stiffness: f64,
-    pub plateau_n: f64,
+pub(crate) struct Knee {
+    pub(crate) gap_m: f64,
+    pub(crate) stiffness: f64,
+    pub(crate) plateau_n: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SeatGeometry {
-    pub torso_gap_m: f64,
-    pub torso_stiffness: f64,
-    pub torso_plateau_n: f64,
+pub(crate) struct SeatGeometry {
+    pub(crate) torso_gap_m: f64,
+    pub(crate) torso_stiffness: f64,
+    pub(crate) torso_plateau_n: f64,
     /// Stroke of the collapsing column or crushing panel before it bottoms out.
-    pub torso_stroke_m: f64,
-    pub head_gap_m: f64,
-    pub head_stiffness: f64,
-    pub head_plateau_n: f64,
-    pub bag_torso_gap_m: f64,
-    pub bag_torso_stiffness: f64,
-    pub bag_torso_plateau_n: f64,
-    pub bag_head_gap_m: f64,
-    pub bag_head_stiffness: f64,
-    pub bag_head_plateau_n: f64,
+    pub(crate) torso_stroke_m: f64,
+    pub(crate) head_gap_m: f64,
+    pub(crate) head_stiffness: f64,
+    pub(crate) head_plateau_n: f64,
+    pub(crate) bag_torso_gap_m: f64,
+    pub(crate) bag_torso_stiffness: f64,
+    pub(crate) bag_torso_plateau_n: f64,
+    pub(crate) bag_head_gap_m: f64,
+    pub(crate) bag_head_stiffness: f64,
+    pub(crate) bag_head_plateau_n: f64,
     /// Thickness of a deployed air bag left between the occupant and the wheel or panel when
     /// it bottoms out: with the bag, the hard contacts engage this much later.
-    pub bag_residual_m: f64,
+    pub(crate) bag_residual_m: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Seats {
-    pub driver: SeatGeometry,
-    pub right_front: SeatGeometry,
+pub(crate) struct Seats {
+    pub(crate) driver: SeatGeometry,
+    pub(crate) right_front: SeatGeometry,
 }
 
 /// The whole parameter file.
@@ -137,24 +137,24 @@ pub struct Seats {
 #[serde(deny_unknown_fields)]
 pub struct SurrogateParams {
     pub integration: Integration,
-    pub chest: Chest,
-    pub neck: Neck,
-    pub belt: Belt,
-    pub spine: Spine,
-    pub airbag: Airbag,
-    pub knee: Knee,
-    pub seat: Seats,
-    pub size_gap_scale: PerSize,
+    pub(crate) chest: Chest,
+    pub(crate) neck: Neck,
+    pub(crate) belt: Belt,
+    pub(crate) spine: Spine,
+    pub(crate) airbag: Airbag,
+    pub(crate) knee: Knee,
+    pub(crate) seat: Seats,
+    pub(crate) size_gap_scale: PerSize,
     /// Pre-crash braking of the field's crashes: the training runs (and the calibration's
     /// every-speed ordering checks, which stand for the field) start where it leaves the
     /// occupant; the NCAP and FMVSS 208 point checks, barrier tests, have none. Absent: every
     /// run starts at rest in the seat.
     #[serde(default)]
-    pub precrash: Option<Precrash>,
+    pub(crate) precrash: Option<Precrash>,
 }
 
 const EMBEDDED: &str = include_str!("../../pipelines/tables/occupant_surrogate.toml");
-pub const EMBEDDED_PATH: &str = "pipelines/tables/occupant_surrogate.toml";
+pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/occupant_surrogate.toml";
 
 impl SurrogateParams {
     pub fn embedded() -> Self {
@@ -162,7 +162,7 @@ impl SurrogateParams {
         Self::parse(EMBEDDED, EMBEDDED_PATH).expect("embedded occupant_surrogate.toml is valid")
     }
 
-    pub fn load_or_embedded(path: Option<&Path>) -> Result<Self, OccupantError> {
+    pub(crate) fn load_or_embedded(path: Option<&Path>) -> Result<Self, OccupantError> {
         match path {
             None => Ok(Self::embedded()),
             Some(p) => {
@@ -175,7 +175,7 @@ impl SurrogateParams {
         }
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Self, OccupantError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Self, OccupantError> {
         let p: SurrogateParams = toml::from_str(text).map_err(|e| OccupantError::Table {
             path: path.to_string(),
             message: e.to_string(),
@@ -226,7 +226,7 @@ impl SurrogateParams {
         Ok(p)
     }
 
-    pub fn seat(&self, seat: Seat) -> &SeatGeometry {
+    pub(crate) fn seat(&self, seat: Seat) -> &SeatGeometry {
         match seat {
             Seat::Driver => &self.seat.driver,
             Seat::RightFront => &self.seat.right_front,
@@ -247,7 +247,7 @@ mod tests {
 /// air bag not fired, from which the crash starts with the occupant where braking left it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Precrash {
-    pub decel_g: f64,
-    pub duration_s: f64,
+pub(crate) struct Precrash {
+    pub(crate) decel_g: f64,
+    pub(crate) duration_s: f64,
 }

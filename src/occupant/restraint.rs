@@ -4,36 +4,36 @@
 
 /// A compression-only contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Contact {
+pub(crate) struct Contact {
     /// Travel before the element engages (m).
-    pub gap_m: f64,
+    pub(crate) gap_m: f64,
     /// Loading stiffness (N/m).
-    pub stiffness: f64,
+    pub(crate) stiffness: f64,
     /// Force cap (N); infinite for none.
-    pub plateau_n: f64,
+    pub(crate) plateau_n: f64,
     /// Viscous damping while engaged (N·s/m); it never makes the force pull.
-    pub damping: f64,
+    pub(crate) damping: f64,
     /// Deflection over which the damping builds up linearly to its full value (m); 0 = at
     /// once. A damper that acts in full the instant a gap closes makes the force jump by c·v
     /// at contact, a step no belt or chest shows: webbing and chest resist in proportion to
     /// how far they are loaded (the Hunt–Crossley form of contact damping).
-    pub damping_depth_m: f64,
+    pub(crate) damping_depth_m: f64,
     /// Unloading stiffness as a multiple of the loading stiffness (1 = elastic).
-    pub unload_ratio: f64,
+    pub(crate) unload_ratio: f64,
     /// Travel along the plateau before the element bottoms out and stiffens again at its
     /// loading stiffness (a collapsing column's stroke); infinite for none.
-    pub stroke_m: f64,
+    pub(crate) stroke_m: f64,
 }
 
 /// Memory of a contact: the largest deflection and the force reached there.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ContactState {
-    pub max_defl: f64,
-    pub max_force: f64,
+pub(crate) struct ContactState {
+    pub(crate) max_defl: f64,
+    pub(crate) max_force: f64,
 }
 
 impl Contact {
-    pub fn new(gap_m: f64, stiffness: f64) -> Self {
+    pub(crate) fn new(gap_m: f64, stiffness: f64) -> Self {
         Contact {
             gap_m,
             stiffness,
@@ -45,7 +45,7 @@ impl Contact {
         }
     }
 
-    pub fn with_stroke(mut self, stroke_m: f64) -> Self {
+    pub(crate) fn with_stroke(mut self, stroke_m: f64) -> Self {
         self.stroke_m = if stroke_m > 0.0 {
             stroke_m
         } else {
@@ -54,7 +54,7 @@ impl Contact {
         self
     }
 
-    pub fn with_plateau(mut self, plateau_n: f64) -> Self {
+    pub(crate) fn with_plateau(mut self, plateau_n: f64) -> Self {
         self.plateau_n = if plateau_n > 0.0 {
             plateau_n
         } else {
@@ -64,20 +64,20 @@ impl Contact {
     }
 
     /// Damping `c` (N·s/m) reached after `depth_m` of deflection (0: at once).
-    pub fn with_damping(mut self, c: f64, depth_m: f64) -> Self {
+    pub(crate) fn with_damping(mut self, c: f64, depth_m: f64) -> Self {
         self.damping = c;
         self.damping_depth_m = depth_m.max(0.0);
         self
     }
 
-    pub fn with_unload_ratio(mut self, r: f64) -> Self {
+    pub(crate) fn with_unload_ratio(mut self, r: f64) -> Self {
         self.unload_ratio = r.max(1.0);
         self
     }
 
     /// Force pushing back on the occupant (≥ 0) at travel `x` and rate `v`, scaled by
     /// `engagement` ∈ [0, 1] (an air bag still inflating); updates the element's memory.
-    pub fn force(&self, state: &mut ContactState, x: f64, v: f64, engagement: f64) -> f64 {
+    pub(crate) fn force(&self, state: &mut ContactState, x: f64, v: f64, engagement: f64) -> f64 {
         let d = x - self.gap_m;
         if d <= 0.0 || engagement <= 0.0 {
             return 0.0;

@@ -25,11 +25,11 @@ pub struct OccupantTables {
     /// Surrogate vs target for every plausibility check (empty when trained on test results).
     pub plausibility: DataFrame,
     /// Predicted-vs-training figures of the fits, as (file name, SVG).
-    pub figures: Vec<(String, String)>,
+    pub(crate) figures: Vec<(String, String)>,
 }
 
 /// The occupant configurations of a grid.
-pub fn grid_configs(grid: &GridLevels) -> Vec<OccupantConfig> {
+pub(crate) fn grid_configs(grid: &GridLevels) -> Vec<OccupantConfig> {
     OccupantConfig::all()
         .into_iter()
         .filter(|c| {
@@ -44,7 +44,7 @@ pub fn grid_configs(grid: &GridLevels) -> Vec<OccupantConfig> {
 
 /// Run the surrogate of every configuration on every designed pulse of its vehicle class, each
 /// run starting where `precrash` braking leaves the occupant (computed once per configuration).
-pub fn surrogate_observations(
+pub(crate) fn surrogate_observations(
     params: &SurrogateParams,
     dummies: &DummyTable,
     configs: &[OccupantConfig],
@@ -89,7 +89,7 @@ pub fn surrogate_observations(
 }
 
 /// Features of every crash key in a `pulse_features` table.
-pub fn features_by_key(
+pub(crate) fn features_by_key(
     pulse_features: &DataFrame,
 ) -> Result<HashMap<CrashKey, [f64; 5]>, OccupantError> {
     let path = Path::new("pulse_features.parquet");
@@ -201,7 +201,7 @@ pub fn calibration_pulses(
 }
 
 /// The plausibility table as a DataFrame.
-pub fn checks_table(checks: &[Check]) -> Result<DataFrame, OccupantError> {
+pub(crate) fn checks_table(checks: &[Check]) -> Result<DataFrame, OccupantError> {
     Ok(df!(
         "check" => checks.iter().map(|c| c.check.clone()).collect::<Vec<_>>(),
         "condition" => checks.iter().map(|c| c.condition.clone()).collect::<Vec<_>>(),

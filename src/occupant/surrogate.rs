@@ -24,21 +24,21 @@ use crate::dummy::Dummy;
 use crate::injury::{self, ClipKind, Hic, Signal};
 
 /// Standard gravity (m/s²), the g of every acceleration in g.
-pub const G: f64 = 9.80665;
+pub(crate) const G: f64 = 9.80665;
 
 /// One occupant configuration of the approximating functions (the paper's 48).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct OccupantConfig {
-    pub vehicle: VehicleClass,
-    pub size: Size,
-    pub seat: Seat,
-    pub belt: Belt,
-    pub airbag: Airbag,
+pub(crate) struct OccupantConfig {
+    pub(crate) vehicle: VehicleClass,
+    pub(crate) size: Size,
+    pub(crate) seat: Seat,
+    pub(crate) belt: Belt,
+    pub(crate) airbag: Airbag,
 }
 
 impl OccupantConfig {
     /// Every configuration, in a fixed order.
-    pub fn all() -> Vec<OccupantConfig> {
+    pub(crate) fn all() -> Vec<OccupantConfig> {
         let mut out = Vec::new();
         for &vehicle in VehicleClass::ALL {
             for &size in Size::ALL {
@@ -60,7 +60,7 @@ impl OccupantConfig {
         out
     }
 
-    pub fn label(&self) -> String {
+    pub(crate) fn label(&self) -> String {
         format!(
             "{}/{}/{}/{}/{}",
             self.vehicle, self.size, self.seat, self.belt, self.airbag
@@ -70,14 +70,14 @@ impl OccupantConfig {
 
 /// A compartment deceleration history (g, positive while the vehicle slows).
 #[derive(Debug, Clone, PartialEq)]
-pub struct CompartmentPulse {
-    pub t_s: Vec<f64>,
-    pub decel_g: Vec<f64>,
+pub(crate) struct CompartmentPulse {
+    pub(crate) t_s: Vec<f64>,
+    pub(crate) decel_g: Vec<f64>,
 }
 
 impl CompartmentPulse {
     /// A vehicle stage subject pulse (its `accel_g` is deceleration positive, unfiltered).
-    pub fn from_subject(s: &crate::vehicle::SubjectPulse) -> Self {
+    pub(crate) fn from_subject(s: &crate::vehicle::SubjectPulse) -> Self {
         CompartmentPulse {
             t_s: s.t_s.clone(),
             decel_g: s.accel_g.clone(),
@@ -103,7 +103,7 @@ impl CompartmentPulse {
     }
 
     /// The compartment's velocity change over the whole pulse, km/h (rebound included).
-    pub fn delta_v_kph(&self) -> f64 {
+    pub(crate) fn delta_v_kph(&self) -> f64 {
         let mut v = 0.0f64;
         let mut v_max = 0.0f64;
         for k in 1..self.t_s.len() {
@@ -116,7 +116,7 @@ impl CompartmentPulse {
 
     /// Fire time by the free-travel rule: when an unrestrained occupant would have moved
     /// `free_travel` relative to the compartment, minus `lead`, not before `min_fire`.
-    pub fn fire_time(&self, free_travel: f64, lead: f64, min_fire: f64) -> Option<f64> {
+    pub(crate) fn fire_time(&self, free_travel: f64, lead: f64, min_fire: f64) -> Option<f64> {
         let (mut v, mut x) = (0.0, 0.0);
         for k in 1..self.t_s.len() {
             let dt = self.t_s[k] - self.t_s[k - 1];
@@ -137,16 +137,16 @@ impl CompartmentPulse {
 /// torso has pitched `flexion_travel_m` forward, then the stiff `stiffness` (the folded torso,
 /// the thighs); backward travel meets `stiffness` at once (the seat back).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpineLink {
-    pub flexion_stiffness: f64,
-    pub flexion_travel_m: f64,
-    pub stiffness: f64,
-    pub damping: f64,
+pub(crate) struct SpineLink {
+    pub(crate) flexion_stiffness: f64,
+    pub(crate) flexion_travel_m: f64,
+    pub(crate) stiffness: f64,
+    pub(crate) damping: f64,
 }
 
 impl SpineLink {
     /// Tension (N) pulling the torso back and the pelvis forward at relative travel `x` and rate `v`.
-    pub fn force(&self, x: f64, v: f64) -> f64 {
+    pub(crate) fn force(&self, x: f64, v: f64) -> f64 {
         let elastic = if x <= 0.0 {
             self.stiffness * x
         } else if x <= self.flexion_travel_m {
@@ -162,16 +162,16 @@ impl SpineLink {
 /// The surrogate's state: forward travel and velocity of each mass relative to the compartment,
 /// and each contact's memory.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct State {
+pub(crate) struct State {
     /// Upper torso.
-    pub ub: f64,
-    pub vb: f64,
-    pub uh: f64,
-    pub vh: f64,
+    pub(crate) ub: f64,
+    pub(crate) vb: f64,
+    pub(crate) uh: f64,
+    pub(crate) vh: f64,
     /// Lower body.
-    pub ul: f64,
-    pub vl: f64,
-    pub contacts: [ContactState; 7],
+    pub(crate) ul: f64,
+    pub(crate) vl: f64,
+    pub(crate) contacts: [ContactState; 7],
 }
 
 /// The forces of one instant.
@@ -185,7 +185,7 @@ struct Forces {
 
 /// Integration step of the pre-crash phase: its loads are a fraction of a g, so a coarser step
 /// than the crash's is accurate (a test halves it).
-pub const PRECRASH_STEP_S: f64 = 1.0e-4;
+pub(crate) const PRECRASH_STEP_S: f64 = 1.0e-4;
 
 /// Speed over which seat friction builds up to its full value (regularised Coulomb friction).
 const FRICTION_SPEED_MPS: f64 = 0.01;
@@ -193,71 +193,71 @@ const FRICTION_SPEED_MPS: f64 = 0.01;
 /// The assembled model of one occupant in one seat: every element optional, so analytic tests
 /// can switch parts off.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Model {
-    pub head_kg: f64,
+pub(crate) struct Model {
+    pub(crate) head_kg: f64,
     /// Upper torso (with arms), the chest-g mass.
-    pub body_kg: f64,
+    pub(crate) body_kg: f64,
     /// Pelvis and legs.
-    pub lower_kg: f64,
-    pub chest_stiffness: f64,
+    pub(crate) lower_kg: f64,
+    pub(crate) chest_stiffness: f64,
     /// Largest chest deflection: the sternum bottoms out on the spine.
-    pub chest_depth_m: f64,
-    pub belt_share: f64,
-    pub bag_share: f64,
+    pub(crate) chest_depth_m: f64,
+    pub(crate) belt_share: f64,
+    pub(crate) bag_share: f64,
     /// Share of the hub's or panel's load on the sternum.
-    pub structure_share: f64,
-    pub clip: ClipKind,
+    pub(crate) structure_share: f64,
+    pub(crate) clip: ClipKind,
     /// Shoulder belt on the upper torso.
-    pub belt: Option<Contact>,
+    pub(crate) belt: Option<Contact>,
     /// Lap belt on the lower body.
-    pub lap: Option<Contact>,
+    pub(crate) lap: Option<Contact>,
     /// Knee bolster on the lower body (both knees).
-    pub knee: Option<Contact>,
+    pub(crate) knee: Option<Contact>,
     /// Spine between upper torso and lower body; `None` decouples them.
-    pub spine: Option<SpineLink>,
+    pub(crate) spine: Option<SpineLink>,
     /// Coulomb friction coefficient of the seat on the lower body (0 = none).
-    pub seat_friction: f64,
-    pub body_contact: Option<Contact>,
-    pub head_contact: Option<Contact>,
-    pub bag_body: Option<Contact>,
-    pub bag_head: Option<Contact>,
+    pub(crate) seat_friction: f64,
+    pub(crate) body_contact: Option<Contact>,
+    pub(crate) head_contact: Option<Contact>,
+    pub(crate) bag_body: Option<Contact>,
+    pub(crate) bag_head: Option<Contact>,
     /// Neck: (stiffness, free travel, stop stiffness, damping); `None` rigidly couples nothing:
     /// the head then has no link to the body.
-    pub neck: Option<(f64, f64, f64, f64)>,
-    pub fire_rule: Option<(f64, f64, f64, f64)>,
+    pub(crate) neck: Option<(f64, f64, f64, f64)>,
+    pub(crate) fire_rule: Option<(f64, f64, f64, f64)>,
     /// The bag fires only in a crash whose compartment velocity change reaches this, km/h.
-    pub fire_threshold_kph: f64,
-    pub step_s: f64,
-    pub output_step_s: f64,
-    pub after_pulse_s: f64,
-    pub max_duration_s: f64,
+    pub(crate) fire_threshold_kph: f64,
+    pub(crate) step_s: f64,
+    pub(crate) output_step_s: f64,
+    pub(crate) after_pulse_s: f64,
+    pub(crate) max_duration_s: f64,
     /// Where the crash starts (at rest in the seat unless a pre-crash phase moved it).
-    pub initial: State,
+    pub(crate) initial: State,
 }
 
 /// What one surrogate run gives.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Response {
-    pub hic15: Hic,
-    pub hic36: Hic,
-    pub chest_g: f64,
-    pub chest_d_mm: f64,
+pub(crate) struct Response {
+    pub(crate) hic15: Hic,
+    pub(crate) hic36: Hic,
+    pub(crate) chest_g: f64,
+    pub(crate) chest_d_mm: f64,
     /// Peak anterior chest load (N): the deflection before the cap is this over the stiffness.
-    pub chest_load_n: f64,
+    pub(crate) chest_load_n: f64,
     /// Peak axial femur load of one leg: half the knee-bolster force, kN.
-    pub femur_kn: f64,
-    pub peak_body_g: f64,
-    pub fire_time_s: Option<f64>,
-    pub max_body_travel_m: f64,
-    pub max_head_travel_m: f64,
-    pub t_s: Vec<f64>,
-    pub head_g: Vec<f64>,
-    pub body_g: Vec<f64>,
+    pub(crate) femur_kn: f64,
+    pub(crate) peak_body_g: f64,
+    pub(crate) fire_time_s: Option<f64>,
+    pub(crate) max_body_travel_m: f64,
+    pub(crate) max_head_travel_m: f64,
+    pub(crate) t_s: Vec<f64>,
+    pub(crate) head_g: Vec<f64>,
+    pub(crate) body_g: Vec<f64>,
 }
 
 impl Model {
     /// The model of a configuration from the parameter table and its dummy.
-    pub fn new(p: &SurrogateParams, dummy: &Dummy, cfg: &OccupantConfig) -> Self {
+    pub(crate) fn new(p: &SurrogateParams, dummy: &Dummy, cfg: &OccupantConfig) -> Self {
         let geom = p.seat(cfg.seat);
         let s = p.size_gap_scale.get(cfg.size);
         let belted = cfg.belt == Belt::Belted;
@@ -350,14 +350,14 @@ impl Model {
     }
 
     /// The same model starting the crash where `braking` leaves the occupant.
-    pub fn after_precrash(mut self, braking: &Precrash) -> Self {
+    pub(crate) fn after_precrash(mut self, braking: &Precrash) -> Self {
         self.initial = self.precrash_state(braking, PRECRASH_STEP_S);
         self
     }
 
     /// Where a constant compartment deceleration for `braking.duration_s` leaves the occupant,
     /// starting at rest in the seat, the air bag not fired, step `dt`.
-    pub fn precrash_state(&self, braking: &Precrash, dt: f64) -> State {
+    pub(crate) fn precrash_state(&self, braking: &Precrash, dt: f64) -> State {
         let mut st = State::default();
         let d = braking.decel_g * G;
         let n = (braking.duration_s / dt).round() as usize;

@@ -19,7 +19,7 @@ use crate::domain::{Airbag, Belt, Seat, Size, VehicleClass};
 use crate::table::{Columns, TableError};
 
 /// Read a training CSV; every bad cell is an error naming the file, row and column.
-pub fn read_training_csv(path: &Path) -> Result<Vec<Observation>, OccupantError> {
+pub(crate) fn read_training_csv(path: &Path) -> Result<Vec<Observation>, OccupantError> {
     let df = read_frame(path, &[]).map_err(|e| TableError::polars(path, e))?;
     let c = Columns::new(&df, path);
     let vehicle: Vec<VehicleClass> = c.label("vehicle")?;

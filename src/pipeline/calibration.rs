@@ -19,7 +19,7 @@ use crate::table::read_parquet;
 use crate::years::Years;
 
 /// Columns of `loyo.parquet`, in order.
-pub const LOYO_COLUMNS: [&str; 12] = [
+pub(crate) const LOYO_COLUMNS: [&str; 12] = [
     "held_out",
     "table",
     "band",
@@ -73,7 +73,7 @@ impl Physics {
     }
 
     /// The physics of a run already in `dir` (`harm_vectors`, `pulse_features`).
-    pub fn read(dir: &Path) -> Result<Self, PipelineError> {
+    pub(crate) fn read(dir: &Path) -> Result<Self, PipelineError> {
         Ok(Physics {
             harm_vectors: read_parquet(dir.join(layout::HARM_VECTORS))?,
             pulse_features: read_parquet(dir.join(layout::PULSE_FEATURES))?,
@@ -82,7 +82,10 @@ impl Physics {
 }
 
 /// The rows of `occupants` (the ingest table) of `years`.
-pub fn occupants_of(occupants: &DataFrame, years: &Years) -> Result<DataFrame, PipelineError> {
+pub(crate) fn occupants_of(
+    occupants: &DataFrame,
+    years: &Years,
+) -> Result<DataFrame, PipelineError> {
     let y = crate::table::Columns::new(occupants, Path::new(layout::OCCUPANTS)).i64("year")?;
     let keep: BooleanChunked = y
         .iter()
@@ -148,7 +151,7 @@ pub fn harm_on(
 
 /// Fit every field-fitted quantity on `fit_years` of `occupants`; `raw_files` are recorded
 /// with their hashes.
-pub fn fit(
+pub(crate) fn fit(
     p: &Pipeline,
     occupants: &DataFrame,
     physics: &Physics,
@@ -537,7 +540,7 @@ pub const CURVE_SETS_COLUMNS: [&str; 15] = [
 
 /// The chest risk-curve sets compared by [`curve_sets`]: every CTI set of the risk-curve table
 /// with and without the age tolerance.
-pub fn chest_variants(p: &Pipeline) -> Result<Vec<(String, bool)>, PipelineError> {
+pub(crate) fn chest_variants(p: &Pipeline) -> Result<Vec<(String, bool)>, PipelineError> {
     let settings = p.injury.resolved(&p.base_dir);
     let names = crate::injury::HarmModel::cti_set_names(&settings)
         .map_err(PipelineError::stage_fn("curve_sets"))?;
@@ -552,7 +555,7 @@ pub fn chest_variants(p: &Pipeline) -> Result<Vec<(String, bool)>, PipelineError
 /// result on the fit years (in sample) and the check years (out of sample): MAIS 0..6 levels
 /// inside the field's interval, MAIS 3+ band × belt cells (100+ rows) inside, and χ² of the
 /// seven levels against the field's standard errors.
-pub fn curve_sets(
+pub(crate) fn curve_sets(
     p: &Pipeline,
     out_dir: &Path,
     progress: &ProgressBar,

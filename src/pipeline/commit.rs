@@ -25,7 +25,7 @@ use super::error::PipelineError;
 use super::lock::{RunLock, Wait};
 
 /// Marker of a staging folder whose run has finished (written last, before the swap).
-pub const READY: &str = ".fsm-ready";
+pub(crate) const READY: &str = ".fsm-ready";
 /// Files that mark a folder as written by fsm.
 const MARKERS: [&str; 2] = [layout::MANIFEST, layout::STATE];
 
@@ -38,7 +38,7 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> PipelineError + '_ {
 
 /// An output folder being rewritten by one run.
 #[derive(Debug)]
-pub struct Transaction {
+pub(crate) struct Transaction {
     live: PathBuf,
     staging: PathBuf,
     old: PathBuf,
@@ -58,7 +58,7 @@ fn sibling(live: &Path, suffix: &str) -> PathBuf {
 
 /// Check that `dir` can be an output folder: no part of the path is a file. Returns the folder
 /// with its parent made absolute and symbolic links resolved (the swap renames the real folder).
-pub fn output_path(dir: &Path) -> Result<PathBuf, PipelineError> {
+pub(crate) fn output_path(dir: &Path) -> Result<PathBuf, PipelineError> {
     let not_a_folder = |file: &Path| PipelineError::OutputPath {
         dir: dir.to_path_buf(),
         file: file.to_path_buf(),
@@ -94,7 +94,7 @@ pub fn output_path(dir: &Path) -> Result<PathBuf, PipelineError> {
 
 impl Transaction {
     /// Lock `live` and prepare its staging folder.
-    pub fn begin(live: &Path, wait: Wait) -> Result<Transaction, PipelineError> {
+    pub(crate) fn begin(live: &Path, wait: Wait) -> Result<Transaction, PipelineError> {
         let live = output_path(live)?;
         if live.exists() && !live.is_dir() {
             return Err(PipelineError::OutputPath {
@@ -123,13 +123,8 @@ impl Transaction {
     }
 
     /// Where this run writes.
-    pub fn staging(&self) -> &Path {
+    pub(crate) fn staging(&self) -> &Path {
         &self.staging
-    }
-
-    /// The output folder the run replaces when it commits.
-    pub fn live(&self) -> &Path {
-        &self.live
     }
 
     /// Finish an interrupted run's swap or discard its leftovers.
@@ -162,7 +157,7 @@ impl Transaction {
     }
 
     /// Make the staging folder the output folder.
-    pub fn commit(mut self) -> Result<PathBuf, PipelineError> {
+    pub(crate) fn commit(mut self) -> Result<PathBuf, PipelineError> {
         let ready = self.staging.join(READY);
         crate::table::write_text(&ready, "finished\n")?;
         if self.live.exists() {
@@ -252,7 +247,7 @@ fn check_adoptable(live: &Path) -> Result<(), PipelineError> {
 }
 
 /// Whether a file name is a temporary file of an interrupted write (`table::OutputSet`).
-pub fn is_partial(name: &str) -> bool {
+pub(crate) fn is_partial(name: &str) -> bool {
     name.starts_with('.') && name.ends_with(".partial")
 }
 

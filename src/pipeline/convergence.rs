@@ -15,7 +15,7 @@ use crate::layout;
 use crate::table::read_parquet;
 
 /// Columns of `convergence.parquet`, in order.
-pub const CONVERGENCE_COLUMNS: [&str; 8] = [
+pub(crate) const CONVERGENCE_COLUMNS: [&str; 8] = [
     "grid",
     "n_speeds",
     "speeds_kph",
@@ -27,7 +27,7 @@ pub const CONVERGENCE_COLUMNS: [&str; 8] = [
 ];
 
 /// `n` speeds evenly spaced over [lo, hi].
-pub fn even_speeds(n: usize, lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn even_speeds(n: usize, lo: f64, hi: f64) -> Vec<f64> {
     if n == 1 {
         return vec![lo];
     }
@@ -124,7 +124,7 @@ fn totals(
 /// The convergence table of a run already in `out_dir` (its occupants and approximating
 /// functions): the run's own grid, then evenly spaced grids of each size in `sizes` over the
 /// run's barrier speed range.
-pub fn convergence(
+pub(crate) fn convergence(
     p: &Pipeline,
     out_dir: &Path,
     sizes: &[usize],

@@ -79,7 +79,7 @@ pub enum PipelineError {
 
 impl PipelineError {
     /// `e` as an error of the stage `stage`, keeping `e` as its source.
-    pub fn in_stage(stage: &str, e: impl Into<PipelineError>) -> Self {
+    pub(crate) fn in_stage(stage: &str, e: impl Into<PipelineError>) -> Self {
         PipelineError::InStage {
             stage: stage.into(),
             source: Box::new(e.into()),
@@ -87,7 +87,9 @@ impl PipelineError {
     }
 
     /// [`PipelineError::in_stage`] for `map_err`.
-    pub fn stage_fn<E: Into<PipelineError>>(stage: &str) -> impl Fn(E) -> PipelineError + '_ {
+    pub(crate) fn stage_fn<E: Into<PipelineError>>(
+        stage: &str,
+    ) -> impl Fn(E) -> PipelineError + '_ {
         move |e| PipelineError::in_stage(stage, e)
     }
 }

@@ -11,7 +11,7 @@ use crate::layout;
 use crate::table::{csv_bytes, read_parquet};
 
 /// Folder of the CSV copies inside a run folder.
-pub const CSV_DIR: &str = "csv";
+pub(crate) const CSV_DIR: &str = "csv";
 
 /// Parquet tables under `dir` (relative, sorted), the CSV folder and hidden files left out.
 pub fn tables_in(dir: &Path) -> Vec<String> {
@@ -52,7 +52,7 @@ fn field(s: &str) -> String {
 }
 
 /// The dictionary as CSV: table, column, type, unit, description.
-pub fn dictionary_csv() -> Vec<u8> {
+pub(crate) fn dictionary_csv() -> Vec<u8> {
     let mut out = String::from("table,column,type,unit,description\n");
     if let Some(d) = crate::dictionary::dictionary() {
         for t in &d.tables {
@@ -72,7 +72,7 @@ pub fn dictionary_csv() -> Vec<u8> {
 }
 
 /// Every table of `dir` as (CSV name relative to the CSV folder, bytes), and the dictionary.
-pub fn csv_files(dir: &Path) -> Result<Vec<(String, Vec<u8>)>, PipelineError> {
+pub(crate) fn csv_files(dir: &Path) -> Result<Vec<(String, Vec<u8>)>, PipelineError> {
     let mut out = Vec::new();
     for rel in tables_in(dir) {
         let path = dir.join(&rel);
@@ -85,7 +85,7 @@ pub fn csv_files(dir: &Path) -> Result<Vec<(String, Vec<u8>)>, PipelineError> {
 }
 
 /// The export stage in a run folder: `csv/…`.
-pub fn run_export(run: &mut Run) -> Result<StageReport, PipelineError> {
+pub(crate) fn run_export(run: &mut Run) -> Result<StageReport, PipelineError> {
     let dir = run.out_dir().to_path_buf();
     let inputs: Vec<PathBuf> = tables_in(&dir).iter().map(|r| dir.join(r)).collect();
     let version = crate::dictionary::dictionary().map(|d| d.schema_version);
@@ -98,7 +98,7 @@ pub fn run_export(run: &mut Run) -> Result<StageReport, PipelineError> {
 }
 
 /// Write the CSV copies of run folder `dir` into `to` (all files or none).
-pub fn export_to(dir: &Path, to: &Path) -> Result<usize, PipelineError> {
+pub(crate) fn export_to(dir: &Path, to: &Path) -> Result<usize, PipelineError> {
     let files = csv_files(dir)?;
     let mut set = crate::table::OutputSet::new();
     for (rel, bytes) in &files {

@@ -13,17 +13,17 @@ use super::error::PipelineError;
 
 /// A held run lock; dropping it releases the lock and removes the file.
 #[derive(Debug)]
-pub struct RunLock {
+pub(crate) struct RunLock {
     path: PathBuf,
     file: File,
 }
 
 /// What a lock file says about its holder.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Holder {
-    pub pid: Option<u32>,
-    pub started: Option<String>,
-    pub command: Option<String>,
+pub(crate) struct Holder {
+    pub(crate) pid: Option<u32>,
+    pub(crate) started: Option<String>,
+    pub(crate) command: Option<String>,
 }
 
 impl Holder {
@@ -57,7 +57,7 @@ impl Holder {
 
 /// How to behave when another run holds the lock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Wait {
+pub(crate) enum Wait {
     /// Wait for it, saying so once on stderr.
     Wait,
     /// Fail at once with an error naming the holder.
@@ -83,7 +83,7 @@ fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
 }
 
 /// Whether a process with this PID is running (on Unix; elsewhere: unknown, so assumed).
-pub fn process_alive(pid: u32) -> bool {
+pub(crate) fn process_alive(pid: u32) -> bool {
     #[cfg(unix)]
     {
         let Ok(pid) = libc::pid_t::try_from(pid) else {
@@ -101,7 +101,7 @@ pub fn process_alive(pid: u32) -> bool {
 }
 
 /// Seconds since the Unix epoch as an ISO 8601 UTC timestamp, `2025-06-30T14:03:09Z`.
-pub fn iso_utc(unix_s: u64) -> String {
+pub(crate) fn iso_utc(unix_s: u64) -> String {
     let days = (unix_s / 86_400) as i64;
     let secs = unix_s % 86_400;
     // Howard Hinnant's days-to-civil algorithm.
@@ -123,7 +123,7 @@ pub fn iso_utc(unix_s: u64) -> String {
 }
 
 /// Now, as [`iso_utc`].
-pub fn now_iso() -> String {
+pub(crate) fn now_iso() -> String {
     iso_utc(unix_now())
 }
 
@@ -135,8 +135,17 @@ pub(crate) fn unix_now() -> u64 {
 }
 
 impl RunLock {
+    #[cfg(test)]
+    fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Take the lock of the output folder `live` (the lock file is its sibling).
-    pub fn acquire(lock_path: &Path, live: &Path, wait: Wait) -> Result<RunLock, PipelineError> {
+    pub(crate) fn acquire(
+        lock_path: &Path,
+        live: &Path,
+        wait: Wait,
+    ) -> Result<RunLock, PipelineError> {
         let mut said_waiting = false;
         loop {
             let mut file = OpenOptions::new()
@@ -218,10 +227,6 @@ impl RunLock {
                 file,
             });
         }
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 }
 

@@ -3,16 +3,16 @@
 //! shows a progress bar, and records the run in `manifest.json`.
 
 pub mod calibration;
-pub mod commit;
-pub mod convergence;
-pub mod error;
+pub(crate) mod commit;
+pub(crate) mod convergence;
+pub(crate) mod error;
 pub mod export;
-pub mod lock;
-pub mod outputs;
-pub mod runner;
+pub(crate) mod lock;
+pub(crate) mod outputs;
+pub(crate) mod runner;
 pub mod scenarios;
 pub mod settings;
-pub mod whatif;
+pub(crate) mod whatif;
 
 pub use crate::years::Years;
 pub use error::PipelineError;
@@ -28,7 +28,7 @@ use crate::stats;
 use crate::table::read_parquet;
 
 /// Make sure the raw folder exists, writing the synthetic sample if the pipeline asks for it.
-pub fn prepare_raw(p: &Pipeline) -> Result<(), PipelineError> {
+pub(crate) fn prepare_raw(p: &Pipeline) -> Result<(), PipelineError> {
     let raw = p.raw_dir();
     if !raw.exists() && p.input.synthesize_if_missing {
         eprintln!(
@@ -95,7 +95,7 @@ pub fn run_ingest(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
 
 /// Where the harm stage reads its tables.
 #[derive(Debug, Clone)]
-pub struct HarmInputs {
+pub(crate) struct HarmInputs {
     pub case_weights: PathBuf,
     pub harm_vectors: PathBuf,
     pub field_mais: PathBuf,
@@ -104,17 +104,17 @@ pub struct HarmInputs {
 }
 
 /// The tables, read.
-pub struct HarmInputTables {
-    pub case_weights: DataFrame,
-    pub harm_vectors: DataFrame,
-    pub field_mais: DataFrame,
-    pub field_dose: DataFrame,
-    pub case_bands: DataFrame,
+pub(crate) struct HarmInputTables {
+    pub(crate) case_weights: DataFrame,
+    pub(crate) harm_vectors: DataFrame,
+    pub(crate) field_mais: DataFrame,
+    pub(crate) field_dose: DataFrame,
+    pub(crate) case_bands: DataFrame,
 }
 
 impl HarmInputTables {
     /// The harm stage's view, with the field calibration table.
-    pub fn inputs<'a>(
+    pub(crate) fn inputs<'a>(
         &'a self,
         calibration: &'a crate::field_fit::FieldCalibration,
     ) -> crate::harm::HarmInputs<'a> {
@@ -130,7 +130,7 @@ impl HarmInputTables {
 }
 
 impl HarmInputs {
-    pub fn paths(&self) -> Vec<PathBuf> {
+    pub(crate) fn paths(&self) -> Vec<PathBuf> {
         vec![
             self.case_weights.clone(),
             self.harm_vectors.clone(),
@@ -139,7 +139,7 @@ impl HarmInputs {
             self.case_bands.clone(),
         ]
     }
-    pub fn read(&self) -> Result<HarmInputTables, crate::table::TableError> {
+    pub(crate) fn read(&self) -> Result<HarmInputTables, crate::table::TableError> {
         Ok(HarmInputTables {
             case_weights: read_parquet(&self.case_weights)?,
             harm_vectors: read_parquet(&self.harm_vectors)?,
@@ -151,7 +151,7 @@ impl HarmInputs {
 }
 
 /// The harm stage's inputs in one output folder.
-pub fn harm_inputs_in(dir: &Path) -> HarmInputs {
+pub(crate) fn harm_inputs_in(dir: &Path) -> HarmInputs {
     HarmInputs {
         case_weights: dir.join(layout::CASE_WEIGHTS),
         harm_vectors: dir.join(layout::HARM_VECTORS),
@@ -164,7 +164,7 @@ pub fn harm_inputs_in(dir: &Path) -> HarmInputs {
 /// The field calibration table of a pipeline (`[harm] field_calibration`, else the embedded
 /// one), checked against its `[validation]` settings: fitted on the pipeline's fit years and
 /// dose-response bands. The file, when there is one, is returned for the stage fingerprint.
-pub fn field_calibration(
+pub(crate) fn field_calibration(
     p: &Pipeline,
 ) -> Result<(crate::field_fit::FieldCalibration, Option<PathBuf>), PipelineError> {
     let path = p.harm.field_calibration.as_ref().map(|f| p.resolve(f));
@@ -206,7 +206,7 @@ pub fn field_calibration(
 
 /// The severity scale of the crashes without a field delta-V that the stats stage applies:
 /// the calibration's fitted scale under `[stats] unknown_delta_v = "field_scaled"`, else 1.
-pub fn unknown_delta_v_scale(p: &Pipeline, cal: &crate::field_fit::FieldCalibration) -> f64 {
+pub(crate) fn unknown_delta_v_scale(p: &Pipeline, cal: &crate::field_fit::FieldCalibration) -> f64 {
     match (p.stats.unknown_delta_v, &cal.unknown_delta_v) {
         (stats::UnknownDeltaVUse::FieldScaled, Some(u)) => u.scale,
         _ => 1.0,
@@ -365,7 +365,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
 }
 
 /// The pipeline's `[stats]` settings with their table files resolved against the pipeline.
-pub fn stats_settings(p: &Pipeline) -> stats::StatsSettings {
+pub(crate) fn stats_settings(p: &Pipeline) -> stats::StatsSettings {
     let mut settings = p.stats.clone();
     for f in [
         &mut settings.standin_file,
@@ -450,7 +450,10 @@ pub fn run_report(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineEr
 
 /// The last steps of a run: the manifest of its stages, the report (which shows it), and the
 /// final manifest with the report; then the run's folder becomes the output folder.
-pub fn finish_with_report(mut run: Run, p: &Pipeline) -> Result<Vec<StageReport>, PipelineError> {
+pub(crate) fn finish_with_report(
+    mut run: Run,
+    p: &Pipeline,
+) -> Result<Vec<StageReport>, PipelineError> {
     run.write_manifest_before("report")?;
     run_report(&mut run, p)?;
     run.finish()
@@ -458,12 +461,12 @@ pub fn finish_with_report(mut run: Run, p: &Pipeline) -> Result<Vec<StageReport>
 
 /// Whether a pipeline reads the synthetic sample (its raw folder carries the marker `fsm synth`
 /// writes), so the report and summary can say so.
-pub fn is_synthetic(p: &Pipeline) -> bool {
+pub(crate) fn is_synthetic(p: &Pipeline) -> bool {
     p.raw_dir().join(cds::SYNTHETIC_MARKER).is_file()
 }
 
 /// The report's heading for a pipeline.
-pub fn report_title(p: &Pipeline) -> String {
+pub(crate) fn report_title(p: &Pipeline) -> String {
     let years = if is_synthetic(p) {
         format!("synthetic sample, {}", p.years)
     } else {
@@ -480,7 +483,7 @@ pub fn report_title(p: &Pipeline) -> String {
 }
 
 /// What the report of a pipeline's run says about it.
-pub fn report_context(p: &Pipeline) -> crate::report::ReportContext {
+pub(crate) fn report_context(p: &Pipeline) -> crate::report::ReportContext {
     crate::report::ReportContext {
         pipeline: p.name.clone(),
         title: report_title(p),
@@ -557,7 +560,10 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
 /// approximating functions already in the run folder (`approx_fits.parquet`). A scenario that
 /// changes only a vehicle model uses it with the baseline's functions, as the methodology does,
 /// so unchanged vehicles keep exactly their baseline responses.
-pub fn run_occupant_predict(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
+pub(crate) fn run_occupant_predict(
+    run: &mut Run,
+    p: &Pipeline,
+) -> Result<StageReport, PipelineError> {
     let features = run.path(layout::PULSE_FEATURES);
     let fits = run.path(layout::APPROX_FITS);
     let inputs = vec![features.clone(), fits.clone()];
@@ -619,7 +625,7 @@ fn physics_stages_same_fits(
 }
 
 /// Every stage that exists, in order: ingest, vehicle, stats, harm, the scenarios, the report.
-pub fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, PipelineError> {
+pub(crate) fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>, PipelineError> {
     // The output folder first: a bad --out fails before anything is written.
     let mut run = Run::open(p, opts)?;
     prepare_raw(p)?;

@@ -13,7 +13,7 @@ use crate::layout;
 
 /// The harm weights of a pipeline (`[injury] harm_weights`, else the embedded table) and the
 /// file they came from, for the stage fingerprint.
-pub fn harm_weights(p: &Pipeline) -> Result<(Vec<f64>, Option<PathBuf>), PipelineError> {
+pub(crate) fn harm_weights(p: &Pipeline) -> Result<(Vec<f64>, Option<PathBuf>), PipelineError> {
     let file = p.injury.resolved(&p.base_dir).harm_weights;
     let w = crate::injury::HarmWeights::load_or_embedded(file.as_deref())?;
     Ok((w.weights, file))
@@ -21,7 +21,7 @@ pub fn harm_weights(p: &Pipeline) -> Result<(Vec<f64>, Option<PathBuf>), Pipelin
 
 /// The tables of one harm evaluation, named under `prefix` (`""` or `scenarios/<name>/`),
 /// tagged with `scenario` and with fatal equivalents in the harm-shaped tables.
-pub fn harm_outputs(
+pub(crate) fn harm_outputs(
     stage: &str,
     t: crate::harm::HarmTables,
     scenario: &str,

@@ -32,13 +32,13 @@ pub enum Output {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
     /// Rerun every stage even when its inputs are unchanged.
-    pub force: bool,
+    pub(crate) force: bool,
     /// Draw progress bars (on a terminal).
-    pub progress: bool,
+    pub(crate) progress: bool,
     /// Fail at once, instead of waiting, when another run holds the output folder's lock.
-    pub no_wait: bool,
+    pub(crate) no_wait: bool,
     /// Print a line on stderr as each stage ends (ran, reused or failed).
-    pub stage_lines: bool,
+    pub(crate) stage_lines: bool,
 }
 
 /// One stage's entry in the manifest.
@@ -52,8 +52,8 @@ pub struct StageReport {
     pub seconds: f64,
     /// When that run started (ISO 8601 UTC).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub produced_at: Option<String>,
-    pub fingerprint: String,
+    pub(crate) produced_at: Option<String>,
+    pub(crate) fingerprint: String,
     pub inputs: Vec<FileEntry>,
     pub outputs: Vec<FileEntry>,
     /// What the stage wants a reader of its outputs to know (e.g. years without data).
@@ -61,17 +61,17 @@ pub struct StageReport {
     pub notes: Vec<String>,
     /// A kept stage whose inputs have changed since it ran (its outputs may be out of date).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub stale: bool,
+    pub(crate) stale: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FileEntry {
     pub path: String,
-    pub sha256: String,
-    pub bytes: u64,
+    pub(crate) sha256: String,
+    pub(crate) bytes: u64,
     /// Row count, for tables.
     #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub rows: Option<usize>,
+    pub(crate) rows: Option<usize>,
 }
 
 /// Cache state kept in the output folder between runs.
@@ -128,7 +128,12 @@ impl Run {
 
     /// A run of pipeline `p` in the folder `rel` inside this run's folder (a scenario's own
     /// stages): it writes straight there and lands with this run.
-    pub fn sub_run(&self, p: &Pipeline, rel: &str, opts: RunOptions) -> Result<Run, PipelineError> {
+    pub(crate) fn sub_run(
+        &self,
+        p: &Pipeline,
+        rel: &str,
+        opts: RunOptions,
+    ) -> Result<Run, PipelineError> {
         let out = self.out.join(rel);
         std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
             path: out.clone(),
@@ -144,7 +149,7 @@ impl Run {
 
     /// Remove what a [`Run::sub_run`] in `rel` left from an earlier run (its outputs, the copies
     /// it read there, its manifest and state), when this run has no stages there any more.
-    pub fn remove_sub_run(&self, rel: &str) -> Result<(), PipelineError> {
+    pub(crate) fn remove_sub_run(&self, rel: &str) -> Result<(), PipelineError> {
         let dir = self.out.join(rel);
         let Some(state) = std::fs::read(dir.join(layout::STATE))
             .ok()
@@ -211,7 +216,7 @@ impl Run {
     }
 
     /// Whether the folder's state records stage `name` from an earlier run.
-    pub fn recorded(&self, name: &str) -> bool {
+    pub(crate) fn recorded(&self, name: &str) -> bool {
         self.state.stages.contains_key(name)
     }
 
@@ -221,7 +226,7 @@ impl Run {
     }
 
     /// Path of an output of this run.
-    pub fn path(&self, name: &str) -> PathBuf {
+    pub(crate) fn path(&self, name: &str) -> PathBuf {
         self.out.join(name)
     }
 
@@ -370,7 +375,7 @@ impl Run {
     }
 
     /// Set the notes of a stage this run ran or reused (kept with its cached outputs).
-    pub fn annotate(&mut self, stage: &str, notes: Vec<String>) -> StageReport {
+    pub(crate) fn annotate(&mut self, stage: &str, notes: Vec<String>) -> StageReport {
         if let Some(s) = self.state.stages.get_mut(stage) {
             s.notes = notes.clone();
         }
@@ -397,7 +402,7 @@ impl Run {
     /// off the list, say), so the folder holds this run only. A command that runs every stage
     /// calls it; one that runs a few keeps the others (status `kept` in the manifest). Stages
     /// named in `except` are left alone (one still to run, say).
-    pub fn prune(&mut self, except: &[&str]) -> Result<(), PipelineError> {
+    pub(crate) fn prune(&mut self, except: &[&str]) -> Result<(), PipelineError> {
         let ran: Vec<String> = self.reports.iter().map(|r| r.stage.clone()).collect();
         let gone: Vec<StageReport> = self
             .state
@@ -482,7 +487,7 @@ impl Run {
     /// nothing that changes between a run and a cached rerun (no status, no clock of this run),
     /// so an unchanged rerun reuses the report and the report never shows an older run.
     /// `pending` is the stage about to run (the report itself), left out.
-    pub fn manifest_view(&self, pending: &str) -> serde_json::Value {
+    pub(crate) fn manifest_view(&self, pending: &str) -> serde_json::Value {
         let stages: Vec<serde_json::Value> = self
             .folder_stages(Some(pending))
             .iter()
@@ -503,12 +508,12 @@ impl Run {
 
     /// Write `manifest.json` of the stages so far, leaving out `pending`, a stage about to run
     /// that shows the manifest (the report).
-    pub fn write_manifest_before(&self, pending: &str) -> Result<(), PipelineError> {
+    pub(crate) fn write_manifest_before(&self, pending: &str) -> Result<(), PipelineError> {
         self.write_manifest_of(Some(pending))
     }
 
     /// Write `manifest.json` of the folder's stages.
-    pub fn write_manifest(&self) -> Result<(), PipelineError> {
+    pub(crate) fn write_manifest(&self) -> Result<(), PipelineError> {
         self.write_manifest_of(None)
     }
 
@@ -543,7 +548,7 @@ impl Run {
 }
 
 /// One stage's line: `    stats  ran    1.03 s  cpt (102 rows), …; 6 files`.
-pub fn stage_line(r: &StageReport) -> String {
+pub(crate) fn stage_line(r: &StageReport) -> String {
     let tables: Vec<String> = r
         .outputs
         .iter()
@@ -651,7 +656,7 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 /// Hash a file's content.
-pub fn file_entry(path: &Path, rows: Option<usize>) -> Result<FileEntry, PipelineError> {
+pub(crate) fn file_entry(path: &Path, rows: Option<usize>) -> Result<FileEntry, PipelineError> {
     let bytes = std::fs::read(path).map_err(|source| PipelineError::Io {
         path: path.to_path_buf(),
         source,

@@ -93,7 +93,7 @@ pub struct Upstream<'a> {
 }
 
 /// A chain of stages run into a scenario's own folder.
-pub type StagesFn = dyn Fn(&mut Run, &Pipeline) -> Result<Vec<StageReport>, PipelineError>;
+pub(crate) type StagesFn = dyn Fn(&mut Run, &Pipeline) -> Result<Vec<StageReport>, PipelineError>;
 
 /// Evaluate every scenario of `p` after the baseline has run in `run`.
 pub fn run_scenarios(

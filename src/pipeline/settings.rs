@@ -66,15 +66,15 @@ pub enum SettingsError {
 /// Where the raw CDS tables come from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct InputSettings {
+pub(crate) struct InputSettings {
     /// Folder with `gvYYYY`, `veYYYY`, `oaYYYY` tables (relative to the pipeline file).
-    pub raw: PathBuf,
+    pub(crate) raw: PathBuf,
     /// Write the synthetic sample into `raw` when the folder does not exist (the embedded default).
-    pub synthesize_if_missing: bool,
+    pub(crate) synthesize_if_missing: bool,
     /// Accident years that may have no data (tables with a header only, or no in-scope
     /// occupant). Any other empty year is an error; annual figures are then averaged over the
     /// years that have data, and the run says so.
-    pub allow_empty_years: Vec<u16>,
+    pub(crate) allow_empty_years: Vec<u16>,
 }
 
 impl Default for InputSettings {
@@ -94,14 +94,14 @@ pub struct Pipeline {
     /// Run name; the default output folder is `derived/<name>/`.
     pub name: String,
     #[serde(default)]
-    pub description: String,
+    pub(crate) description: String,
     /// The pipeline file this one derives from (same folder); its keys are overridden by this file's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub base: Option<PathBuf>,
+    pub(crate) base: Option<PathBuf>,
     /// Accident years, e.g. "2005-2011".
     pub years: Years,
     #[serde(default)]
-    pub input: InputSettings,
+    pub(crate) input: InputSettings,
     /// Output folder (relative to the pipeline file); default `../derived/<name>`.
     #[serde(default)]
     pub output: Option<PathBuf>,
@@ -114,26 +114,26 @@ pub struct Pipeline {
     #[serde(default)]
     pub vehicle: crate::vehicle::VehicleSettings,
     #[serde(default)]
-    pub occupant: crate::occupant::OccupantSettings,
+    pub(crate) occupant: crate::occupant::OccupantSettings,
     #[serde(default)]
-    pub injury: crate::injury::InjurySettings,
+    pub(crate) injury: crate::injury::InjurySettings,
     #[serde(default)]
     pub harm: crate::harm::HarmSettings,
     /// The fit/check split of field-fitted quantities and the dose-response bands.
     #[serde(default)]
-    pub validation: crate::stats::ValidationSettings,
+    pub(crate) validation: crate::stats::ValidationSettings,
     /// The validation criteria the report's verdicts judge (and `fsm run --check` gates on).
     #[serde(default)]
-    pub verdict: crate::report::verdict::VerdictSettings,
+    pub(crate) verdict: crate::report::verdict::VerdictSettings,
     /// Folder of the pipeline file; relative paths in the file resolve against it.
     #[serde(skip)]
-    pub base_dir: PathBuf,
+    pub(crate) base_dir: PathBuf,
     /// The file this pipeline was read from.
     #[serde(skip)]
-    pub source: PathBuf,
+    pub(crate) source: PathBuf,
     /// Command-line overrides of this run; they apply to its scenarios too.
     #[serde(skip)]
-    pub overrides: Overrides,
+    pub(crate) overrides: Overrides,
 }
 
 /// Input overrides given on the command line (`--raw`, `--years`). A run's scenarios inherit
@@ -177,7 +177,7 @@ impl Pipeline {
 
     /// Check every section's settings, so a bad value is an error naming this file before any
     /// stage runs (not a stage failing late without saying which setting).
-    pub fn validate(&self) -> Result<(), SettingsError> {
+    pub(crate) fn validate(&self) -> Result<(), SettingsError> {
         let section = |source: SectionError| SettingsError::Section {
             path: self.source.clone(),
             source: Box::new(source),
@@ -210,7 +210,7 @@ impl Pipeline {
     /// merged settings. For a scenario of the run's own file this is its plain merged settings;
     /// for a run of a variant of that file (say another surrogate table), the scenario keeps the
     /// variant's settings and changes only what it names, so its comparison isolates its change.
-    pub fn load_onto(path: impl AsRef<Path>, run: &Pipeline) -> Result<Self, SettingsError> {
+    pub(crate) fn load_onto(path: impl AsRef<Path>, run: &Pipeline) -> Result<Self, SettingsError> {
         let path = path.as_ref();
         // validates the scenario file and its chain on their own, with their file names
         let alone = Self::load(path)?;
@@ -253,7 +253,7 @@ impl Pipeline {
     }
 
     /// The pipeline file and its `base` chain, nearest first (for the manifest's hashes).
-    pub fn files(&self) -> Vec<PathBuf> {
+    pub(crate) fn files(&self) -> Vec<PathBuf> {
         match own_tables(&self.source) {
             Ok(chain) if !chain.is_empty() => chain.into_iter().map(|(f, _)| f).collect(),
             _ => vec![self.source.clone()],
@@ -261,7 +261,7 @@ impl Pipeline {
     }
 
     /// Resolve a path written in the pipeline file.
-    pub fn resolve(&self, p: &Path) -> PathBuf {
+    pub(crate) fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() {
             p.to_path_buf()
         } else {

@@ -120,7 +120,7 @@ fn field_bands(path: &Path) -> Vec<FieldBand> {
 }
 
 /// The what-if stage (after the harm stage and the scenarios).
-pub fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
+pub(crate) fn run_whatif(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let out = run.out_dir().to_path_buf();
     let cw_path = out.join(layout::CASE_WEIGHTS);
     let base_cases = out.join(layout::HARM_CASES);

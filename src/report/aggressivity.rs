@@ -8,7 +8,7 @@ use crate::chart::{BarChart, BarGroup};
 use crate::harm::SERIOUS_MIN_AIS;
 
 /// Figure 10 and its table; returns the finding line.
-pub fn section(doc: &mut Document, harm: &[HarmRow]) -> Option<String> {
+pub(crate) fn section(doc: &mut Document, harm: &[HarmRow]) -> Option<String> {
     doc.h(2, "Car and LTV occupants in car–LTV head-on crashes");
     let car = |k| find(harm, "headon", "car", "ltv", k);
     let ltv = |k| find(harm, "headon", "ltv", "car", k);

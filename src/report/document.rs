@@ -4,19 +4,19 @@
 
 /// A table of already formatted cells.
 #[derive(Debug, Clone, Default)]
-pub struct Table {
-    pub caption: String,
-    pub header: Vec<String>,
-    pub rows: Vec<Vec<String>>,
+pub(crate) struct Table {
+    pub(crate) caption: String,
+    pub(crate) header: Vec<String>,
+    pub(crate) rows: Vec<Vec<String>>,
     /// Right-align these columns (numbers).
-    pub numeric: Vec<bool>,
+    pub(crate) numeric: Vec<bool>,
     /// Per row: whether it is outside its interval (or fails its target), for the marking.
-    pub flags: Vec<RowFlag>,
+    pub(crate) flags: Vec<RowFlag>,
 }
 
 /// How a table row compares with its interval or target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum RowFlag {
+pub(crate) enum RowFlag {
     #[default]
     None,
     Inside,
@@ -25,7 +25,7 @@ pub enum RowFlag {
 
 impl RowFlag {
     /// From an inside/outside judgement (none without one).
-    pub fn of(inside: Option<bool>) -> Self {
+    pub(crate) fn of(inside: Option<bool>) -> Self {
         match inside {
             Some(true) => RowFlag::Inside,
             Some(false) => RowFlag::Outside,
@@ -35,7 +35,7 @@ impl RowFlag {
 }
 
 /// The text of an inside/outside cell, the same in every table.
-pub fn inside_text(inside: Option<bool>) -> String {
+pub(crate) fn inside_text(inside: Option<bool>) -> String {
     match inside {
         Some(true) => "✓ inside".into(),
         Some(false) => "✗ OUTSIDE".into(),
@@ -44,7 +44,7 @@ pub fn inside_text(inside: Option<bool>) -> String {
 }
 
 impl Table {
-    pub fn new(caption: impl Into<String>, header: &[&str]) -> Self {
+    pub(crate) fn new(caption: impl Into<String>, header: &[&str]) -> Self {
         Table {
             caption: caption.into(),
             header: header.iter().map(|h| h.to_string()).collect(),
@@ -53,31 +53,31 @@ impl Table {
             flags: Vec::new(),
         }
     }
-    pub fn row(&mut self, cells: Vec<String>) {
+    pub(crate) fn row(&mut self, cells: Vec<String>) {
         self.row_flagged(cells, RowFlag::None);
     }
     /// A row marked inside or outside its interval.
-    pub fn row_flagged(&mut self, cells: Vec<String>, flag: RowFlag) {
+    pub(crate) fn row_flagged(&mut self, cells: Vec<String>, flag: RowFlag) {
         self.flags.resize(self.rows.len(), RowFlag::None);
         self.rows.push(cells);
         self.flags.push(flag);
     }
-    pub fn flag(&self, row: usize) -> RowFlag {
+    pub(crate) fn flag(&self, row: usize) -> RowFlag {
         self.flags.get(row).copied().unwrap_or_default()
     }
 }
 
 /// One line of the verdict panel.
 #[derive(Debug, Clone)]
-pub struct VerdictLine {
-    pub status: Status,
-    pub required: bool,
-    pub title: String,
-    pub detail: String,
+pub(crate) struct VerdictLine {
+    pub(crate) status: Status,
+    pub(crate) required: bool,
+    pub(crate) title: String,
+    pub(crate) detail: String,
 }
 
 #[derive(Debug, Clone)]
-pub enum Block {
+pub(crate) enum Block {
     Heading(u8, String),
     Para(String),
     /// Something the reader must know: a missing table, a caveat.
@@ -104,7 +104,7 @@ pub enum Block {
 
 /// The anchor of each heading, in document order: GitHub's slugs (lowercase, punctuation
 /// dropped, spaces as hyphens, repeats numbered), so Markdown links work on GitHub too.
-pub fn anchors(blocks: &[Block]) -> Vec<Option<String>> {
+pub(crate) fn anchors(blocks: &[Block]) -> Vec<Option<String>> {
     let mut used: std::collections::HashMap<String, usize> = Default::default();
     blocks
         .iter()
@@ -126,7 +126,7 @@ pub fn anchors(blocks: &[Block]) -> Vec<Option<String>> {
 }
 
 /// GitHub's heading slug.
-pub fn slug(text: &str) -> String {
+pub(crate) fn slug(text: &str) -> String {
     text.chars()
         .filter_map(|c| {
             if c.is_alphanumeric() || c == '-' || c == '_' {
@@ -142,21 +142,21 @@ pub fn slug(text: &str) -> String {
 
 /// The report being assembled, with the SVGs its figures refer to.
 #[derive(Debug, Default)]
-pub struct Document {
-    pub title: String,
-    pub blocks: Vec<Block>,
+pub(crate) struct Document {
+    pub(crate) title: String,
+    pub(crate) blocks: Vec<Block>,
     /// (file name, SVG text) of the report's own figures.
-    pub svgs: Vec<(String, String)>,
+    pub(crate) svgs: Vec<(String, String)>,
     /// SVGs already in the output folder that figures refer to (file name, SVG text).
-    pub external_svgs: Vec<(String, String)>,
+    pub(crate) external_svgs: Vec<(String, String)>,
     /// What the data are (`NASS CDS 2005-2011`, `synthetic sample 2005-2011`), for the note
     /// each figure carries, so a standalone SVG says what it shows.
-    pub data_label: String,
+    pub(crate) data_label: String,
 }
 
 impl Document {
     /// A figure's note: the data, then what the figure needs said (n, the whiskers).
-    pub fn figure_note(&self, what: &str) -> String {
+    pub(crate) fn figure_note(&self, what: &str) -> String {
         if self.data_label.is_empty() {
             what.to_string()
         } else if what.is_empty() {
@@ -165,25 +165,25 @@ impl Document {
             format!("{}; {what}", self.data_label)
         }
     }
-    pub fn h(&mut self, level: u8, text: impl Into<String>) {
+    pub(crate) fn h(&mut self, level: u8, text: impl Into<String>) {
         self.blocks.push(Block::Heading(level, text.into()));
     }
-    pub fn p(&mut self, text: impl Into<String>) {
+    pub(crate) fn p(&mut self, text: impl Into<String>) {
         self.blocks.push(Block::Para(text.into()));
     }
-    pub fn note(&mut self, text: impl Into<String>) {
+    pub(crate) fn note(&mut self, text: impl Into<String>) {
         self.blocks.push(Block::Note(text.into()));
     }
-    pub fn list(&mut self, items: Vec<String>) {
+    pub(crate) fn list(&mut self, items: Vec<String>) {
         if !items.is_empty() {
             self.blocks.push(Block::List(items));
         }
     }
-    pub fn table(&mut self, t: Table) {
+    pub(crate) fn table(&mut self, t: Table) {
         self.blocks.push(Block::Table(t));
     }
     /// Add a figure drawn for the report.
-    pub fn figure(&mut self, file: &str, svg: String, caption: impl Into<String>) {
+    pub(crate) fn figure(&mut self, file: &str, svg: String, caption: impl Into<String>) {
         self.svgs.push((file.to_string(), svg));
         self.blocks.push(Block::Figure {
             file: file.to_string(),
@@ -191,7 +191,7 @@ impl Document {
         });
     }
     /// Add a figure a stage wrote beside the report.
-    pub fn external_figure(&mut self, file: &str, svg: String, caption: impl Into<String>) {
+    pub(crate) fn external_figure(&mut self, file: &str, svg: String, caption: impl Into<String>) {
         self.external_svgs.push((file.to_string(), svg));
         self.blocks.push(Block::Figure {
             file: file.to_string(),
@@ -199,7 +199,7 @@ impl Document {
         });
     }
     /// The SVG text of a figure file.
-    pub fn svg(&self, file: &str) -> Option<&str> {
+    pub(crate) fn svg(&self, file: &str) -> Option<&str> {
         self.svgs
             .iter()
             .chain(&self.external_svgs)

@@ -13,31 +13,31 @@ use crate::harm::ALL;
 use crate::layout;
 
 /// Cells with fewer field rows than this are shown but not counted in the verdicts.
-pub const MIN_ROWS: f64 = 100.0;
+pub(crate) const MIN_ROWS: f64 = 100.0;
 
 /// One row of the dose-response table, as the report reads it.
 #[derive(Debug, Clone)]
-pub struct Row {
-    pub sample: String,
-    pub years: String,
-    pub relation: String,
-    pub band: String,
-    pub belt: String,
-    pub airbag: String,
-    pub vehicle: String,
-    pub outcome: String,
-    pub model: Option<f64>,
-    pub model_occupants: Option<f64>,
-    pub field: Option<f64>,
-    pub lo: Option<f64>,
-    pub hi: Option<f64>,
-    pub inside: Option<bool>,
-    pub rows: f64,
-    pub events: f64,
-    pub field_occupants: f64,
+pub(crate) struct Row {
+    pub(crate) sample: String,
+    pub(crate) years: String,
+    pub(crate) relation: String,
+    pub(crate) band: String,
+    pub(crate) belt: String,
+    pub(crate) airbag: String,
+    pub(crate) vehicle: String,
+    pub(crate) outcome: String,
+    pub(crate) model: Option<f64>,
+    pub(crate) model_occupants: Option<f64>,
+    pub(crate) field: Option<f64>,
+    pub(crate) lo: Option<f64>,
+    pub(crate) hi: Option<f64>,
+    pub(crate) inside: Option<bool>,
+    pub(crate) rows: f64,
+    pub(crate) events: f64,
+    pub(crate) field_occupants: f64,
 }
 
-pub fn read(df: &DataFrame) -> Res<Vec<Row>> {
+pub(crate) fn read(df: &DataFrame) -> Res<Vec<Row>> {
     let s = |c: &str| strs(df, c);
     let f = |c: &str| f64s(df, c);
     let (sample, years, rel, band) = (s("sample")?, s("years")?, s("fit_relation")?, s("band")?);
@@ -135,7 +135,7 @@ fn find<'a>(
 
 /// The counts of cells inside their interval: (inside, judged) over the rows `keep` selects
 /// with at least [`MIN_ROWS`] field rows.
-pub fn inside_count(rows: &[Row], keep: impl Fn(&Row) -> bool) -> (usize, usize) {
+pub(crate) fn inside_count(rows: &[Row], keep: impl Fn(&Row) -> bool) -> (usize, usize) {
     let judged: Vec<&Row> = rows
         .iter()
         .filter(|r| keep(r) && r.rows >= MIN_ROWS && r.inside.is_some())
@@ -147,7 +147,7 @@ pub fn inside_count(rows: &[Row], keep: impl Fn(&Row) -> bool) -> (usize, usize)
 }
 
 /// The dose-response section; returns lines for the findings.
-pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     doc.h(2, "Dose-response: injury by crash severity and restraint");
     let rows = match src.table(layout::DOSE_RESPONSE).and_then(|df| read(&df)) {
         Ok(r) => r,
@@ -379,7 +379,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
 
 /// How much of the field's MAIS k+ the simulated regions explain, and how much the
 /// unsimulated regions' field-fitted term adds.
-pub fn regions_section(doc: &mut Document, src: &Sources) {
+pub(crate) fn regions_section(doc: &mut Document, src: &Sources) {
     doc.h(2, "What the simulated body regions account for");
     let df = match src.table(layout::REGION_COVERAGE) {
         Ok(df) => df,
@@ -466,7 +466,7 @@ pub fn regions_section(doc: &mut Document, src: &Sources) {
 }
 
 /// Every parameter fitted to field injury data that the run applied, with its fit years.
-pub fn field_terms_section(doc: &mut Document, src: &Sources) {
+pub(crate) fn field_terms_section(doc: &mut Document, src: &Sources) {
     let Ok(df) = src.table(layout::FIELD_TERMS) else {
         return;
     };
@@ -533,7 +533,7 @@ pub fn field_terms_section(doc: &mut Document, src: &Sources) {
 }
 
 /// The unbelted/belted ratios, model against the field's design-based interval.
-pub fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
     let Ok(df) = src.table(layout::BELT_RATIO) else {
         return Vec::new();
     };
@@ -620,7 +620,7 @@ pub fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<String> {
 }
 
 /// The speed-grid convergence table, when `fsm converge` has written one.
-pub fn convergence_section(doc: &mut Document, src: &Sources) {
+pub(crate) fn convergence_section(doc: &mut Document, src: &Sources) {
     let Ok(df) = src.table(layout::CONVERGENCE) else {
         return;
     };

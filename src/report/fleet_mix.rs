@@ -10,7 +10,7 @@ use crate::chart::{LineChart, Series, SeriesKind};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// Figure 11 and its table; returns the finding line.
-pub fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> {
+pub(crate) fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> {
     doc.h(2, "Fleet mix");
     let fm = match fm {
         Ok(df) => df,

@@ -15,7 +15,7 @@ pub struct InvalidCriterion(pub String);
 
 /// Why a part of the report cannot be shown: the report prints it as a note in its place.
 #[derive(Debug, thiserror::Error)]
-pub enum Unavailable {
+pub(crate) enum Unavailable {
     #[error("`{rel}` is not in {dir}")]
     Missing {
         rel: String,
@@ -74,7 +74,7 @@ impl From<&str> for Unavailable {
     }
 }
 
-pub type Res<T> = Result<T, Unavailable>;
+pub(crate) type Res<T> = Result<T, Unavailable>;
 
 fn column<'a>(df: &'a DataFrame, c: &str) -> Res<&'a Column> {
     df.column(c)
@@ -96,14 +96,14 @@ fn wrong_type(c: &str, expected: &'static str, col: &Column) -> Unavailable {
     }
 }
 
-pub fn strs(df: &DataFrame, c: &str) -> Res<Vec<String>> {
+pub(crate) fn strs(df: &DataFrame, c: &str) -> Res<Vec<String>> {
     let col = column(df, c)?;
     let s = col.cast(&DataType::String).map_err(column_err(c))?;
     let ca = s.str().map_err(column_err(c))?;
     Ok(ca.iter().map(|v| v.unwrap_or("").to_string()).collect())
 }
 
-pub fn f64s(df: &DataFrame, c: &str) -> Res<Vec<Option<f64>>> {
+pub(crate) fn f64s(df: &DataFrame, c: &str) -> Res<Vec<Option<f64>>> {
     let col = column(df, c)?;
     let s = col
         .cast(&DataType::Float64)
@@ -112,17 +112,17 @@ pub fn f64s(df: &DataFrame, c: &str) -> Res<Vec<Option<f64>>> {
     Ok(ca.iter().collect())
 }
 
-pub fn bools(df: &DataFrame, c: &str) -> Res<Vec<Option<bool>>> {
+pub(crate) fn bools(df: &DataFrame, c: &str) -> Res<Vec<Option<bool>>> {
     let col = column(df, c)?;
     let ca = col.bool().map_err(|_| wrong_type(c, "boolean", col))?;
     Ok(ca.iter().collect())
 }
 
 /// Whole numbers as the charts label them (one formatting for figures and tables).
-pub use crate::chart::count;
+pub(crate) use crate::chart::count;
 
 /// A signed whole number: `+1,234`, `−56`, `0`.
-pub fn signed_count(x: f64) -> String {
+pub(crate) fn signed_count(x: f64) -> String {
     let c = count(x);
     if x.round() > 0.0 {
         format!("+{c}")
@@ -132,16 +132,16 @@ pub fn signed_count(x: f64) -> String {
 }
 
 /// A share as a percentage with two decimals.
-pub fn pct(x: f64) -> String {
+pub(crate) fn pct(x: f64) -> String {
     format!("{:.2}%", 100.0 * x)
 }
 
-pub fn opt_pct(x: Option<f64>) -> String {
+pub(crate) fn opt_pct(x: Option<f64>) -> String {
     x.map(pct).unwrap_or_else(|| "—".into())
 }
 
 /// A number of unknown meaning: whole numbers as counts, others with 4 significant digits.
-pub fn number(x: f64) -> String {
+pub(crate) fn number(x: f64) -> String {
     if !x.is_finite() {
         return x.to_string();
     }
@@ -177,7 +177,7 @@ const IDENTIFIERS: [&str; 12] = [
 ];
 
 /// One cell: yes/no for booleans (as every table of the report), counts with separators.
-pub fn cell_text(v: AnyValue, identifier: bool) -> String {
+pub(crate) fn cell_text(v: AnyValue, identifier: bool) -> String {
     match v {
         AnyValue::Null => String::new(),
         AnyValue::Boolean(b) => yes_no(b).into(),
@@ -200,7 +200,7 @@ pub fn cell_text(v: AnyValue, identifier: bool) -> String {
 }
 
 /// `yes` / `no`, the report's one spelling of a boolean.
-pub fn yes_no(b: bool) -> &'static str {
+pub(crate) fn yes_no(b: bool) -> &'static str {
     if b {
         "yes"
     } else {
@@ -209,7 +209,7 @@ pub fn yes_no(b: bool) -> &'static str {
 }
 
 /// Render any DataFrame as a table, at most `max_rows` rows (the caption says when cut).
-pub fn render(df: &DataFrame, caption: &str, max_rows: usize) -> Table {
+pub(crate) fn render(df: &DataFrame, caption: &str, max_rows: usize) -> Table {
     let header: Vec<String> = df
         .get_column_names()
         .iter()

@@ -6,16 +6,15 @@ use super::frame::{f64s, strs, Res};
 
 #[derive(Debug, Clone)]
 pub struct HarmRow {
-    pub mode: String,
-    pub vehicle: String,
-    pub partner: String,
-    pub mais: i32,
-    pub occupants: f64,
-    pub share: Option<f64>,
-    pub group_occupants: f64,
+    pub(crate) mode: String,
+    pub(crate) vehicle: String,
+    pub(crate) partner: String,
+    pub(crate) mais: i32,
+    pub(crate) occupants: f64,
+    pub(crate) group_occupants: f64,
 }
 
-pub fn read(df: &DataFrame) -> Res<Vec<HarmRow>> {
+pub(crate) fn read(df: &DataFrame) -> Res<Vec<HarmRow>> {
     let (m, v, w) = (
         strs(df, "mode")?,
         strs(df, "vehicle")?,
@@ -23,7 +22,6 @@ pub fn read(df: &DataFrame) -> Res<Vec<HarmRow>> {
     );
     let mais = f64s(df, "mais")?;
     let occ = f64s(df, "expected_occupants")?;
-    let share = f64s(df, "share")?;
     let g = f64s(df, "group_occupants")?;
     Ok((0..df.height())
         .map(|i| HarmRow {
@@ -32,20 +30,32 @@ pub fn read(df: &DataFrame) -> Res<Vec<HarmRow>> {
             partner: w[i].clone(),
             mais: mais[i].unwrap_or(-1.0) as i32,
             occupants: occ[i].unwrap_or(f64::NAN),
-            share: share[i],
             group_occupants: g[i].unwrap_or(f64::NAN),
         })
         .collect())
 }
 
 /// The row of a group and level.
-pub fn find<'a>(rows: &'a [HarmRow], m: &str, v: &str, w: &str, k: i32) -> Option<&'a HarmRow> {
+pub(crate) fn find<'a>(
+    rows: &'a [HarmRow],
+    m: &str,
+    v: &str,
+    w: &str,
+    k: i32,
+) -> Option<&'a HarmRow> {
     rows.iter()
         .find(|r| r.mode == m && r.vehicle == v && r.partner == w && r.mais == k)
 }
 
 /// Expected occupants of a group over AIS levels lo..=hi.
-pub fn sum_levels(rows: &[HarmRow], m: &str, v: &str, w: &str, lo: i32, hi: i32) -> Option<f64> {
+pub(crate) fn sum_levels(
+    rows: &[HarmRow],
+    m: &str,
+    v: &str,
+    w: &str,
+    lo: i32,
+    hi: i32,
+) -> Option<f64> {
     (lo..=hi)
         .map(|k| find(rows, m, v, w, k).map(|r| r.occupants))
         .sum()

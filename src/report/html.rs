@@ -5,7 +5,7 @@
 use super::document::{anchors, Block, Document, RowFlag};
 use super::verdict::Status;
 
-pub fn escape(s: &str) -> String {
+pub(crate) fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -21,7 +21,7 @@ pub fn escape(s: &str) -> String {
 
 /// Escape `s` and render its inline markup: `code` spans and **bold** (the Markdown the
 /// document's text uses, so both renderings read alike).
-pub fn inline(s: &str) -> String {
+pub(crate) fn inline(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 16);
     let mut rest = s;
     while !rest.is_empty() {
@@ -81,7 +81,7 @@ fn status_class(s: Status) -> &'static str {
 }
 
 /// The verdict's word as the panel shows it.
-pub fn status_word(s: Status) -> &'static str {
+pub(crate) fn status_word(s: Status) -> &'static str {
     match s {
         Status::Pass => "PASS",
         Status::Fail => "FAIL",
@@ -90,7 +90,7 @@ pub fn status_word(s: Status) -> &'static str {
 }
 
 /// Render the document as a standalone HTML page.
-pub fn render(doc: &Document) -> String {
+pub(crate) fn render(doc: &Document) -> String {
     let ids = anchors(&doc.blocks);
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");

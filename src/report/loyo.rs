@@ -12,21 +12,21 @@ use crate::layout;
 
 /// One fold's verdicts.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FoldSummary {
-    pub held_out: i32,
-    pub fit_years: String,
+pub(crate) struct FoldSummary {
+    pub(crate) held_out: i32,
+    pub(crate) fit_years: String,
     /// MAIS 0..6 levels of all occupants inside the held-out year's interval.
-    pub levels_inside: usize,
-    pub levels: usize,
+    pub(crate) levels_inside: usize,
+    pub(crate) levels: usize,
     /// MAIS 3+ band × belt cells with at least [`MIN_ROWS`] field rows inside.
-    pub cells_inside: usize,
-    pub cells: usize,
+    pub(crate) cells_inside: usize,
+    pub(crate) cells: usize,
     /// Unbelted / belted MAIS 3+, model and field.
-    pub model_ratio: f64,
-    pub field_ratio: f64,
+    pub(crate) model_ratio: f64,
+    pub(crate) field_ratio: f64,
     /// All-occupant MAIS 3+, model and field.
-    pub model_3plus: Option<f64>,
-    pub field_3plus: Option<f64>,
+    pub(crate) model_3plus: Option<f64>,
+    pub(crate) field_3plus: Option<f64>,
 }
 
 /// A model or field share of a cell, picked from the (model, field) pair.
@@ -61,7 +61,7 @@ fn rows(df: &DataFrame) -> Res<Rows> {
 }
 
 /// The verdicts of every fold, in the table's order of held-out years.
-pub fn fold_summaries(df: &DataFrame) -> Res<Vec<FoldSummary>> {
+pub(crate) fn fold_summaries(df: &DataFrame) -> Res<Vec<FoldSummary>> {
     let r = rows(df)?;
     let mut years: Vec<i32> = Vec::new();
     for h in r.held.iter().flatten() {
@@ -137,7 +137,7 @@ pub fn fold_summaries(df: &DataFrame) -> Res<Vec<FoldSummary>> {
 }
 
 /// The leave-one-year-out section, when `fsm loyo` has written its table.
-pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     let Ok(df) = src.table(layout::LOYO) else {
         return Vec::new();
     };
@@ -231,7 +231,7 @@ pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
 }
 
 /// The chest risk-curve sets judged in and out of sample, when `fsm curves` has written them.
-pub fn curve_sets_section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn curve_sets_section(doc: &mut Document, src: &Sources) -> Vec<String> {
     let Ok(df) = src.table(layout::CURVE_SETS) else {
         return Vec::new();
     };

@@ -8,7 +8,7 @@ fn cell(s: &str) -> String {
 }
 
 /// Render the document as Markdown (GitHub-flavoured tables).
-pub fn render(doc: &Document) -> String {
+pub(crate) fn render(doc: &Document) -> String {
     let ids = anchors(&doc.blocks);
     let mut m = format!("# {}\n\n", doc.title);
     for b in &doc.blocks {

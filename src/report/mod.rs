@@ -2,22 +2,22 @@
 //! and `report.md` with its SVG figures beside it, rebuilt from a run's existing outputs. Every
 //! input table is optional: a missing or unreadable one becomes a note in the report.
 
-pub mod aggressivity;
-pub mod document;
-pub mod dose;
-pub mod fleet_mix;
-pub mod frame;
-pub mod harm_view;
-pub mod html;
-pub mod loyo;
-pub mod markdown;
-pub mod provenance;
-pub mod scenarios;
-pub mod sources;
+pub(crate) mod aggressivity;
+pub(crate) mod document;
+pub(crate) mod dose;
+pub(crate) mod fleet_mix;
+pub(crate) mod frame;
+pub(crate) mod harm_view;
+pub(crate) mod html;
+pub(crate) mod loyo;
+pub(crate) mod markdown;
+pub(crate) mod provenance;
+pub(crate) mod scenarios;
+pub(crate) mod sources;
 pub mod summary;
-pub mod validation;
+pub(crate) mod validation;
 pub mod verdict;
-pub mod whatif;
+pub(crate) mod whatif;
 
 use std::path::{Path, PathBuf};
 
@@ -55,35 +55,35 @@ pub enum ReportError {
 
 /// What the report is about, beyond the tables of its folder.
 #[derive(Debug, Clone, Default)]
-pub struct ReportContext {
+pub(crate) struct ReportContext {
     /// The pipeline's name.
-    pub pipeline: String,
+    pub(crate) pipeline: String,
     /// The report's heading.
-    pub title: String,
+    pub(crate) title: String,
     /// The run's accident years.
-    pub years: String,
+    pub(crate) years: String,
     /// The run read the synthetic sample, not NASS CDS data: the report says so at the top.
-    pub synthetic: bool,
+    pub(crate) synthetic: bool,
     /// The validation criteria the verdict panel and `summary.json` judge.
-    pub verdict: verdict::VerdictSettings,
+    pub(crate) verdict: verdict::VerdictSettings,
 }
 
 /// The rendered report.
 #[derive(Debug, Clone)]
 pub struct Report {
-    pub html: String,
+    pub(crate) html: String,
     pub md: String,
     /// (file name, SVG) of the report's own figures, to be written beside `report.md`.
-    pub svgs: Vec<(String, String)>,
+    pub(crate) svgs: Vec<(String, String)>,
     /// The verdicts and headline figures (`summary.json`).
-    pub summary: summary::Summary,
+    pub(crate) summary: summary::Summary,
     /// Other files beside the report (the ledger as CSV).
-    pub extra: Vec<(String, Vec<u8>)>,
+    pub(crate) extra: Vec<(String, Vec<u8>)>,
 }
 
 impl Report {
     /// The files of the report, named relative to the output folder.
-    pub fn files(&self) -> Vec<(String, Vec<u8>)> {
+    pub(crate) fn files(&self) -> Vec<(String, Vec<u8>)> {
         let mut out = vec![
             (
                 layout::REPORT_HTML.to_string(),
@@ -133,7 +133,7 @@ pub fn build(out_dir: &Path, title: &str) -> Result<Report, ReportError> {
 }
 
 /// Build the report, its verdicts and `summary.json` from the tables in `out_dir`.
-pub fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportError> {
+pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, ReportError> {
     if !out_dir.is_dir() {
         return Err(ReportError::MissingDir(out_dir.to_path_buf()));
     }

@@ -14,7 +14,7 @@ const APPROX_FIGURE_PREFIX: &str = "approx_quality";
 
 /// The surrogate-vs-target table of the occupant stage and the regression quality of the
 /// approximating functions, with their predicted-vs-training figures.
-pub fn occupant(doc: &mut Document, src: &Sources) {
+pub(crate) fn occupant(doc: &mut Document, src: &Sources) {
     doc.h(2, "Occupant surrogate and approximating functions");
     match src.table(layout::OCCUPANT_CHECKS) {
         Ok(df) if df.height() > 0 => {
@@ -88,7 +88,7 @@ pub fn occupant(doc: &mut Document, src: &Sources) {
     }
 }
 
-pub fn pdf_fits(doc: &mut Document, src: &Sources) {
+pub(crate) fn pdf_fits(doc: &mut Document, src: &Sources) {
     doc.h(2, "Fitted distributions");
     match src.table(layout::PDF_FITS).and_then(|df| pdf_table(&df)) {
         Ok(t) => {
@@ -178,7 +178,7 @@ fn is_pdf_figure(f: &str) -> bool {
     f.contains("pdf") || f.contains("fit")
 }
 
-pub fn ledger(doc: &mut Document, src: &Sources) {
+pub(crate) fn ledger(doc: &mut Document, src: &Sources) {
     doc.h(2, "Row ledger");
     doc.p(
         "Every input row of every table and year: kept, excluded by a named rule, or quarantined; \
@@ -307,7 +307,7 @@ fn ledger_tables(df: &polars::prelude::DataFrame) -> Res<(Table, Table)> {
     Ok((t, r))
 }
 
-pub fn stage_figures(doc: &mut Document, src: &Sources) {
+pub(crate) fn stage_figures(doc: &mut Document, src: &Sources) {
     let others: Vec<String> = src
         .svg_files()
         .into_iter()
@@ -332,7 +332,7 @@ pub fn stage_figures(doc: &mut Document, src: &Sources) {
 /// other stages, written just before). Only what a cached rerun keeps is shown — each stage's
 /// producing run and duration, not this run's clock or statuses — so a reused report is never
 /// behind the manifest.
-pub fn manifest(doc: &mut Document, src: &Sources) {
+pub(crate) fn manifest(doc: &mut Document, src: &Sources) {
     doc.h(2, "Run");
     let Ok(text) = src.text(layout::MANIFEST) else {
         doc.note("No manifest.json (the report was built outside a run).");

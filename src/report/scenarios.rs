@@ -12,8 +12,8 @@ use crate::layout;
 
 /// Reference of a change table: the baseline as it is, or the baseline's vehicles under the
 /// scenario's own case weights (isolates a design change from its weight changes).
-pub const REF_BASELINE: &str = "baseline";
-pub const REF_UNMODIFIED: &str = "unmodified_vehicles";
+pub(crate) const REF_BASELINE: &str = "baseline";
+pub(crate) const REF_UNMODIFIED: &str = "unmodified_vehicles";
 
 struct Change {
     reference: String,
@@ -51,7 +51,7 @@ const COLUMN_TITLES: [&str; 7] = [
 ];
 
 /// Every scenario under `scenarios/`; returns the finding lines.
-pub fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     doc.h(2, "Scenarios");
     let dirs = src.scenario_dirs();
     if dirs.is_empty() {

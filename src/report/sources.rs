@@ -7,19 +7,19 @@ use std::path::{Path, PathBuf};
 use super::frame::{Res, Unavailable};
 use crate::layout;
 
-pub struct Sources {
-    pub dir: PathBuf,
+pub(crate) struct Sources {
+    pub(crate) dir: PathBuf,
 }
 
 impl Sources {
-    pub fn new(dir: &Path) -> Self {
+    pub(crate) fn new(dir: &Path) -> Self {
         Sources {
             dir: dir.to_path_buf(),
         }
     }
 
     /// A Parquet table relative to the folder, or why it is not available.
-    pub fn table(&self, rel: &str) -> Res<DataFrame> {
+    pub(crate) fn table(&self, rel: &str) -> Res<DataFrame> {
         let path = self.dir.join(rel);
         if !path.exists() {
             return Err(Unavailable::Missing {
@@ -33,7 +33,7 @@ impl Sources {
         })
     }
 
-    pub fn text(&self, rel: &str) -> Res<String> {
+    pub(crate) fn text(&self, rel: &str) -> Res<String> {
         let path = self.dir.join(rel);
         std::fs::read_to_string(&path).map_err(|source| Unavailable::Text {
             rel: rel.to_string(),
@@ -42,7 +42,7 @@ impl Sources {
     }
 
     /// SVG files directly in the folder, sorted by name.
-    pub fn svg_files(&self) -> Vec<String> {
+    pub(crate) fn svg_files(&self) -> Vec<String> {
         let mut out: Vec<String> = std::fs::read_dir(&self.dir)
             .map(|rd| {
                 rd.filter_map(|e| e.ok())
@@ -56,7 +56,7 @@ impl Sources {
     }
 
     /// Scenario folders (`scenarios/<name>/`), sorted.
-    pub fn scenario_dirs(&self) -> Vec<String> {
+    pub(crate) fn scenario_dirs(&self) -> Vec<String> {
         let mut out: Vec<String> = std::fs::read_dir(self.dir.join(layout::SCENARIOS_DIR))
             .map(|rd| {
                 rd.filter_map(|e| e.ok())

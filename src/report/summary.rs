@@ -12,78 +12,78 @@ use crate::harm::{ALL, SERIOUS_MIN_AIS};
 use crate::layout;
 
 /// Identifies the document type.
-pub const SCHEMA: &str = "fsm.summary";
+pub(crate) const SCHEMA: &str = "fsm.summary";
 /// Bumped on any change a reader could notice (a field renamed, removed or retyped).
-pub const SCHEMA_VERSION: u32 = 1;
+pub(crate) const SCHEMA_VERSION: u32 = 1;
 
 /// The whole document.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    pub schema: String,
-    pub schema_version: u32,
+    pub(crate) schema: String,
+    pub(crate) schema_version: u32,
     /// The pipeline's name, its report title and accident years.
-    pub pipeline: String,
-    pub title: String,
-    pub years: String,
+    pub(crate) pipeline: String,
+    pub(crate) title: String,
+    pub(crate) years: String,
     /// The run read the synthetic sample (`fsm synth`), not NASS CDS data.
-    pub synthetic: bool,
+    pub(crate) synthetic: bool,
     /// `pass` when every required criterion passes, else `fail`.
     pub verdict: String,
     /// Names of the required criteria that did not pass.
     pub required_failed: Vec<String>,
     pub criteria: Vec<Verdict>,
     /// Whole-environment figures of the run (null where a table is missing).
-    pub headline: Headline,
+    pub(crate) headline: Headline,
     /// One entry per scenario folder.
-    pub scenarios: Vec<ScenarioHeadline>,
+    pub(crate) scenarios: Vec<ScenarioHeadline>,
     /// Files of the report, relative to the output folder.
-    pub outputs: Vec<String>,
+    pub(crate) outputs: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct Headline {
+pub(crate) struct Headline {
     /// Occupants a year in the subset environment (N).
-    pub annual_occupants: Option<f64>,
+    pub(crate) annual_occupants: Option<f64>,
     /// Expected occupants a year with MAIS 3+ (the model).
-    pub mais3plus_occupants: Option<f64>,
-    pub mais3plus_share: Option<f64>,
+    pub(crate) mais3plus_occupants: Option<f64>,
+    pub(crate) mais3plus_share: Option<f64>,
     /// The field's MAIS 3+ share and its 95% interval (sample `all`).
-    pub field_mais3plus_share: Option<f64>,
-    pub field_mais3plus_interval: Option<[f64; 2]>,
+    pub(crate) field_mais3plus_share: Option<f64>,
+    pub(crate) field_mais3plus_interval: Option<[f64; 2]>,
     /// Expected deaths a year.
-    pub expected_deaths: Option<f64>,
+    pub(crate) expected_deaths: Option<f64>,
     /// Harm in fatal equivalents a year (Σ expected occupants × harm weight).
-    pub harm_fatal_equivalents: Option<f64>,
+    pub(crate) harm_fatal_equivalents: Option<f64>,
     /// The same by Table 2 column (total, single_car, …, ltv_car).
-    pub groups: Vec<GroupHeadline>,
+    pub(crate) groups: Vec<GroupHeadline>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GroupHeadline {
-    pub column: String,
-    pub mode: String,
-    pub vehicle: String,
-    pub partner: String,
-    pub annual_occupants: f64,
-    pub mais3plus_occupants: Option<f64>,
-    pub expected_deaths: Option<f64>,
-    pub harm_fatal_equivalents: Option<f64>,
+pub(crate) struct GroupHeadline {
+    pub(crate) column: String,
+    pub(crate) mode: String,
+    pub(crate) vehicle: String,
+    pub(crate) partner: String,
+    pub(crate) annual_occupants: f64,
+    pub(crate) mais3plus_occupants: Option<f64>,
+    pub(crate) expected_deaths: Option<f64>,
+    pub(crate) harm_fatal_equivalents: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ScenarioHeadline {
-    pub name: String,
-    pub description: String,
-    pub resimulated: bool,
+pub(crate) struct ScenarioHeadline {
+    pub(crate) name: String,
+    pub(crate) description: String,
+    pub(crate) resimulated: bool,
     /// Scenario − baseline, a year, whole environment.
-    pub mais3plus_change: Option<f64>,
-    pub expected_deaths_change: Option<f64>,
-    pub harm_fatal_equivalents_change: Option<f64>,
+    pub(crate) mais3plus_change: Option<f64>,
+    pub(crate) expected_deaths_change: Option<f64>,
+    pub(crate) harm_fatal_equivalents_change: Option<f64>,
 }
 
 impl Summary {
     /// Whether the run fails its check (a required criterion did not pass).
-    pub fn fails_check(&self) -> bool {
+    pub(crate) fn fails_check(&self) -> bool {
         !self.required_failed.is_empty()
     }
 }
@@ -201,7 +201,7 @@ fn scenarios(src: &Sources, base: &Headline) -> Vec<ScenarioHeadline> {
 }
 
 /// The summary of the run folder `src` with its verdicts.
-pub fn build(
+pub(crate) fn build(
     src: &Sources,
     ctx: &super::ReportContext,
     verdicts: Vec<Verdict>,

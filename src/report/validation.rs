@@ -10,37 +10,37 @@ use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// One row of the validation table, as the report reads it.
 #[derive(Debug, Clone)]
-pub struct Row {
-    pub mode: String,
-    pub vehicle: String,
-    pub partner: String,
-    pub mais: i32,
-    pub model: Option<f64>,
-    pub field: f64,
-    pub se: f64,
-    pub lo: f64,
-    pub hi: f64,
-    pub inside: Option<bool>,
-    pub field_occupants: f64,
-    pub rows: f64,
-    pub unknown: f64,
+pub(crate) struct Row {
+    pub(crate) mode: String,
+    pub(crate) vehicle: String,
+    pub(crate) partner: String,
+    pub(crate) mais: i32,
+    pub(crate) model: Option<f64>,
+    pub(crate) field: f64,
+    pub(crate) se: f64,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+    pub(crate) inside: Option<bool>,
+    pub(crate) field_occupants: f64,
+    pub(crate) rows: f64,
+    pub(crate) unknown: f64,
     /// Field share of MAIS ≥ this level and its own interval (NaN in tables written before
     /// these columns existed).
-    pub at_least: f64,
-    pub at_least_lo: f64,
-    pub at_least_hi: f64,
+    pub(crate) at_least: f64,
+    pub(crate) at_least_lo: f64,
+    pub(crate) at_least_hi: f64,
     /// The model's share of MAIS ≥ this level, as the harm stage computed it.
-    pub model_at_least: Option<f64>,
+    pub(crate) model_at_least: Option<f64>,
 }
 
 impl Row {
-    pub fn group(&self) -> String {
+    pub(crate) fn group(&self) -> String {
         group_label(&self.mode, &self.vehicle, &self.partner)
     }
 }
 
 /// "all", "single", "head-on car vs LTV", … for a (mode, vehicle, partner) group.
-pub fn group_label(m: &str, v: &str, w: &str) -> String {
+pub(crate) fn group_label(m: &str, v: &str, w: &str) -> String {
     let mode = match m {
         "single" => "single-vehicle",
         "headon" => "head-on",
@@ -70,7 +70,7 @@ pub fn group_label(m: &str, v: &str, w: &str) -> String {
 
 /// The rows of sample `all` (the run's years) of a validation table; older tables without
 /// samples are all one sample.
-pub fn sample_all(df: DataFrame) -> Res<DataFrame> {
+pub(crate) fn sample_all(df: DataFrame) -> Res<DataFrame> {
     if df.column("sample").is_err() {
         return Ok(df);
     }
@@ -84,7 +84,7 @@ pub fn sample_all(df: DataFrame) -> Res<DataFrame> {
         })
 }
 
-pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
+pub(crate) fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
     let (m, v, w) = (
         strs(df, "mode")?,
         strs(df, "vehicle")?,
@@ -132,7 +132,7 @@ pub fn read_rows(df: &DataFrame) -> Res<Vec<Row>> {
 }
 
 /// The groups of figures 5–9: (mode, vehicle, partner, file, title).
-pub const FIGURE_GROUPS: [(&str, &str, &str, &str, &str); 5] = [
+pub(crate) const FIGURE_GROUPS: [(&str, &str, &str, &str, &str); 5] = [
     (
         ALL,
         ALL,
@@ -174,19 +174,19 @@ fn of_group<'a>(rows: &'a [Row], m: &str, v: &str, w: &str) -> Vec<&'a Row> {
 }
 
 /// AIS 3+ share of a group: model, field, and the field interval.
-pub struct Serious {
-    pub model: Option<f64>,
-    pub field: f64,
-    pub lo: f64,
-    pub hi: f64,
+pub(crate) struct Serious {
+    pub(crate) model: Option<f64>,
+    pub(crate) field: f64,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
     /// The interval is the conservative bound (an older table without `at_least` columns).
-    pub conservative: bool,
+    pub(crate) conservative: bool,
 }
 
 /// The field's AIS 3+ share with its design-based interval, estimated as one indicator
 /// (`at_least` columns). Tables without them get a conservative interval whose half-width
 /// uses Σ SE_k, an upper bound of the SE of the sum, and the levels' own t multiplier.
-pub fn serious(group: &[&Row]) -> Option<Serious> {
+pub(crate) fn serious(group: &[&Row]) -> Option<Serious> {
     let s: Vec<&&Row> = group.iter().filter(|r| r.mais >= SERIOUS_MIN_AIS).collect();
     if s.is_empty() {
         return None;
@@ -224,7 +224,7 @@ pub fn serious(group: &[&Row]) -> Option<Serious> {
 }
 
 /// Figures 5–9 and the tables; returns the AIS 3+ summary lines for the findings.
-pub fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
+pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
     doc.h(2, "Model against field");
     doc.p(format!(
         "Share of occupants at each maximum AIS level, model (Harm = N Σ p_i s_i) against the weighted \
@@ -411,7 +411,7 @@ fn z(r: &Row) -> Option<f64> {
 }
 
 /// "What the model is not yet good at", from the validation rows.
-pub fn limitations(doc: &mut Document, rows: &[Row]) {
+pub(crate) fn limitations(doc: &mut Document, rows: &[Row]) {
     doc.h(2, "What the model is not yet good at");
     let compared: Vec<&Row> = rows.iter().filter(|r| r.model.is_some()).collect();
     let outside: Vec<&Row> = compared
@@ -551,7 +551,7 @@ pub fn limitations(doc: &mut Document, rows: &[Row]) {
 
 /// A group's total of a per-row count: the field table may give each level's count (sum them) or
 /// repeat the group's total on every level (take it once).
-pub fn group_total(g: &[&Row], f: impl Fn(&Row) -> f64) -> f64 {
+pub(crate) fn group_total(g: &[&Row], f: impl Fn(&Row) -> f64) -> f64 {
     let v: Vec<f64> = g.iter().map(|r| f(r)).filter(|x| x.is_finite()).collect();
     let Some(&first) = v.first() else {
         return f64::NAN;

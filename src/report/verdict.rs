@@ -18,11 +18,11 @@ use crate::layout;
 /// `[verdict]` settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct VerdictSettings {
+pub(crate) struct VerdictSettings {
     /// Exit non-zero when a required criterion fails, as `fsm run --check` does.
-    pub check: bool,
+    pub(crate) check: bool,
     /// The criteria, in the order the report shows them.
-    pub criteria: Vec<Criterion>,
+    pub(crate) criteria: Vec<Criterion>,
 }
 
 impl Default for VerdictSettings {
@@ -37,7 +37,7 @@ impl Default for VerdictSettings {
 /// Which table a criterion judges.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum CriterionTable {
+pub(crate) enum CriterionTable {
     /// `validation.parquet`: model share against the field's interval per group and level.
     Validation,
     /// `dose_response.parquet`: model against field per delta-V band, belt, air bag, vehicle.
@@ -59,45 +59,45 @@ impl CriterionTable {
 /// One `[[verdict.criteria]]` entry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Criterion {
+pub(crate) struct Criterion {
     /// Short identifier (unique), e.g. `ais3plus-groups`.
-    pub name: String,
+    pub(crate) name: String,
     /// What the report says it checks.
-    pub title: String,
-    pub table: CriterionTable,
+    pub(crate) title: String,
+    pub(crate) table: CriterionTable,
     /// A failing required criterion fails `fsm run --check`.
     #[serde(default)]
-    pub required: bool,
+    pub(crate) required: bool,
     /// Share of the judged comparisons that must lie inside (1 = every one).
     #[serde(default = "one")]
-    pub min_share: f64,
+    pub(crate) min_share: f64,
     /// Sample of the validation / dose-response rows: `all`, `fit` or `check`.
     #[serde(default = "sample_all")]
-    pub sample: String,
+    pub(crate) sample: String,
     /// validation: groups, each `all`, a mode (`single`, `headon`), a vehicle (`car`, `ltv`),
     /// `<mode> <vehicle>`, `headon <vehicle> <partner>`, or `*` for every group of the table.
     #[serde(default)]
-    pub groups: Vec<String>,
+    pub(crate) groups: Vec<String>,
     /// validation: levels, `k` (the share at MAIS k), `k+` (the share at MAIS ≥ k) or `*`
     /// (every level's share).
     #[serde(default)]
-    pub levels: Vec<String>,
+    pub(crate) levels: Vec<String>,
     /// dose_response: outcomes (`mais1plus` … `mais6plus`, `death`).
     #[serde(default)]
-    pub outcomes: Vec<String>,
+    pub(crate) outcomes: Vec<String>,
     /// dose_response: bands, belt, air bag and vehicle levels judged: `each` (every level but
     /// the `all` margin), `all` (the margin) or a list of levels.
     #[serde(default = "each")]
-    pub bands: Levels,
+    pub(crate) bands: Levels,
     #[serde(default = "margin")]
-    pub belt: Levels,
+    pub(crate) belt: Levels,
     #[serde(default = "margin")]
-    pub airbag: Levels,
+    pub(crate) airbag: Levels,
     #[serde(default = "margin")]
-    pub vehicle: Levels,
+    pub(crate) vehicle: Levels,
     /// dose_response: cells with fewer field rows are shown but not judged.
     #[serde(default = "hundred")]
-    pub min_rows: f64,
+    pub(crate) min_rows: f64,
 }
 
 fn one() -> f64 {
@@ -119,7 +119,7 @@ fn margin() -> Levels {
 /// Levels of a dose-response margin: `each`, `all`, or a list.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
-pub enum Levels {
+pub(crate) enum Levels {
     Keyword(String),
     List(Vec<String>),
 }
@@ -212,7 +212,7 @@ fn default_criteria() -> Vec<Criterion> {
     ]
 }
 
-pub use super::frame::InvalidCriterion;
+pub(crate) use super::frame::InvalidCriterion;
 
 /// A validation group: mode, vehicle, partner (`all` for a marginalised column).
 type Group = (String, String, String);
@@ -278,7 +278,7 @@ const OUTCOMES: [&str; 7] = [
 
 impl VerdictSettings {
     /// Names unique, specs that parse, shares in [0, 1]: checked when the pipeline loads.
-    pub fn validate(&self) -> Result<(), InvalidCriterion> {
+    pub(crate) fn validate(&self) -> Result<(), InvalidCriterion> {
         for (i, c) in self.criteria.iter().enumerate() {
             let at =
                 |m: String| InvalidCriterion(format!("[[verdict.criteria]] `{}`: {m}", c.name));
@@ -348,42 +348,42 @@ impl VerdictSettings {
 
 /// One judged comparison: a model value against the field's interval.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Comparison {
-    pub label: String,
-    pub model: Option<f64>,
-    pub field: Option<f64>,
-    pub lo: Option<f64>,
-    pub hi: Option<f64>,
-    pub inside: bool,
+pub(crate) struct Comparison {
+    pub(crate) label: String,
+    pub(crate) model: Option<f64>,
+    pub(crate) field: Option<f64>,
+    pub(crate) lo: Option<f64>,
+    pub(crate) hi: Option<f64>,
+    pub(crate) inside: bool,
 }
 
 /// A criterion's verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verdict {
     pub name: String,
-    pub title: String,
-    pub table: String,
-    pub sample: String,
-    pub required: bool,
+    pub(crate) title: String,
+    pub(crate) table: String,
+    pub(crate) sample: String,
+    pub(crate) required: bool,
     pub status: Status,
     /// Comparisons inside their interval, of those judged.
-    pub inside: usize,
+    pub(crate) inside: usize,
     pub judged: usize,
-    pub min_share: f64,
+    pub(crate) min_share: f64,
     /// Why it could not be judged (unavailable), or a caveat.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub note: Option<String>,
+    pub(crate) note: Option<String>,
     /// The comparisons outside their interval (all of them).
-    pub outside: Vec<Comparison>,
+    pub(crate) outside: Vec<Comparison>,
 }
 
 impl Verdict {
     /// Whether this verdict fails the run's check (a required criterion that did not pass).
-    pub fn fails_check(&self) -> bool {
+    pub(crate) fn fails_check(&self) -> bool {
         self.required && self.status != Status::Pass
     }
     /// `3 of 5 inside (60%; needs 100%)`.
-    pub fn counts(&self) -> String {
+    pub(crate) fn counts(&self) -> String {
         if self.judged == 0 {
             return "nothing to judge".into();
         }
@@ -398,7 +398,7 @@ impl Verdict {
 }
 
 /// Judge every criterion on the tables of the run folder `src`.
-pub fn evaluate(settings: &VerdictSettings, src: &Sources) -> Vec<Verdict> {
+pub(crate) fn evaluate(settings: &VerdictSettings, src: &Sources) -> Vec<Verdict> {
     settings
         .criteria
         .iter()
@@ -407,7 +407,7 @@ pub fn evaluate(settings: &VerdictSettings, src: &Sources) -> Vec<Verdict> {
 }
 
 /// Judge one criterion on its table (or the reason it is not available).
-pub fn judge(c: &Criterion, table: Res<DataFrame>) -> Verdict {
+pub(crate) fn judge(c: &Criterion, table: Res<DataFrame>) -> Verdict {
     let result = table.and_then(|df| match c.table {
         CriterionTable::Validation => validation_comparisons(c, &df),
         CriterionTable::DoseResponse => dose_comparisons(c, &df),

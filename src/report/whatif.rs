@@ -13,58 +13,58 @@ use crate::domain::CASE_KEY_COLUMNS;
 
 /// The case weights the page starts from (`case_weights.parquet`, in its row order).
 #[derive(Debug, Clone, Serialize)]
-pub struct Cases {
-    pub case_id: Vec<i64>,
+pub(crate) struct Cases {
+    pub(crate) case_id: Vec<i64>,
     /// One column per case key (`domain::CASE_KEY_COLUMNS`), values as text.
-    pub keys: Vec<Vec<String>>,
-    pub p: Vec<f64>,
-    pub annual: Vec<f64>,
+    pub(crate) keys: Vec<Vec<String>>,
+    pub(crate) p: Vec<f64>,
+    pub(crate) annual: Vec<f64>,
 }
 
 /// A set of harm vectors: the baseline's or a re-simulated scenario's.
 #[derive(Debug, Clone, Serialize)]
-pub struct Variant {
-    pub name: String,
-    pub label: String,
+pub(crate) struct Variant {
+    pub(crate) name: String,
+    pub(crate) label: String,
     /// s0..s6 of each case, flattened (7 per case, in `Cases` order).
-    pub s: Vec<f64>,
+    pub(crate) s: Vec<f64>,
     /// P(death | MAIS 0..6) of each case, flattened likewise.
-    pub d: Vec<f64>,
+    pub(crate) d: Vec<f64>,
 }
 
 /// The field's AIS 3+ share of a group with its design-based 95% interval.
 #[derive(Debug, Clone, Serialize)]
-pub struct FieldBand {
-    pub mode: String,
-    pub vehicle: String,
-    pub partner: String,
-    pub share: f64,
-    pub lo: f64,
-    pub hi: f64,
+pub(crate) struct FieldBand {
+    pub(crate) mode: String,
+    pub(crate) vehicle: String,
+    pub(crate) partner: String,
+    pub(crate) share: f64,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
 }
 
 /// Everything the page embeds.
 #[derive(Debug, Clone, Serialize)]
-pub struct WhatIfData {
-    pub title: String,
-    pub data_label: String,
-    pub synthetic: bool,
-    pub case_keys: Vec<String>,
-    pub cases: Cases,
-    pub variants: Vec<Variant>,
+pub(crate) struct WhatIfData {
+    pub(crate) title: String,
+    pub(crate) data_label: String,
+    pub(crate) synthetic: bool,
+    pub(crate) case_keys: Vec<String>,
+    pub(crate) cases: Cases,
+    pub(crate) variants: Vec<Variant>,
     /// Harm weights of MAIS 0..6 (fatal equivalents).
-    pub harm_weights: Vec<f64>,
+    pub(crate) harm_weights: Vec<f64>,
     /// The pipeline's own `[harm.weights]`: the sliders' initial settings (null = field).
-    pub belt_rate: Option<f64>,
-    pub airbag_rate: Option<f64>,
-    pub ltv_share: Option<f64>,
+    pub(crate) belt_rate: Option<f64>,
+    pub(crate) airbag_rate: Option<f64>,
+    pub(crate) ltv_share: Option<f64>,
     /// `[harm.fleet_mix] baseline_ltv_share` (null: the case-weighted LTV share).
-    pub baseline_ltv_share: Option<f64>,
-    pub field: Vec<FieldBand>,
+    pub(crate) baseline_ltv_share: Option<f64>,
+    pub(crate) field: Vec<FieldBand>,
 }
 
 impl WhatIfData {
-    pub fn new_keys() -> Vec<String> {
+    pub(crate) fn new_keys() -> Vec<String> {
         CASE_KEY_COLUMNS.iter().map(|k| k.to_string()).collect()
     }
 }
@@ -77,7 +77,7 @@ fn script_json(data: &WhatIfData) -> String {
 }
 
 /// The page.
-pub fn page(data: &WhatIfData) -> String {
+pub(crate) fn page(data: &WhatIfData) -> String {
     TEMPLATE
         .replace("__TITLE__", &super::html::escape(&data.title))
         .replace("__DATA__", &script_json(data))

@@ -16,12 +16,12 @@ use crate::domain::{Case, CrashKey, GridLevels, Label, Size};
 use crate::dummy::DummyTable;
 
 /// A fitted factor: its CPT rows and the group fits behind them (one per distinct group).
-pub struct Fitted {
-    pub table: FactorTable,
-    pub fits: Vec<GroupFit>,
+pub(crate) struct Fitted {
+    pub(crate) table: FactorTable,
+    pub(crate) fits: Vec<GroupFit>,
     /// Speed factor only: for each crash key, the share of its bin's probability in each
     /// dose-response band (summing to 1).
-    pub band_fractions: Vec<(CrashKey, Vec<f64>)>,
+    pub(crate) band_fractions: Vec<(CrashKey, Vec<f64>)>,
 }
 
 /// The share of a bin's probability under `dist` in each band: the bin cut at the band edges,
@@ -154,7 +154,7 @@ impl FitCache {
 
 /// p(speed | mode, vehicle, partner): bins around each crash configuration's subject delta-Vs.
 #[allow(clippy::too_many_arguments)]
-pub fn speed_factor(
+pub(crate) fn speed_factor(
     s: &StatsSettings,
     grid: &GridLevels,
     occ: &[Occ],
@@ -242,7 +242,7 @@ pub fn speed_factor(
 
 /// p(size | …): the stature PDF integrated over bins split at the midpoints of the statures of
 /// the grid's dummies.
-pub fn size_factor(
+pub(crate) fn size_factor(
     s: &StatsSettings,
     cases: &[Case],
     occ: &[Occ],

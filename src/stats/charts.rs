@@ -6,7 +6,7 @@ use super::mle::Value;
 use crate::chart::{ChartError, LineChart, Series, SeriesKind};
 
 /// File name of a group's chart, e.g. `stats_fit_delta_v_kph_mode-single_vehicle-car.svg`.
-pub fn file_name(g: &GroupFit) -> String {
+pub(crate) fn file_name(g: &GroupFit) -> String {
     let group = if g.group.is_empty() {
         "all".to_string()
     } else {
@@ -28,7 +28,7 @@ fn quantile(points: &[(f64, f64)], q: f64) -> f64 {
     points.last().map(|p| p.0).unwrap_or(0.0)
 }
 
-pub fn fit_chart(
+pub(crate) fn fit_chart(
     g: &GroupFit,
     bin_width: f64,
     bands: Option<&DvBands>,

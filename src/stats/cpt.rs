@@ -15,36 +15,36 @@ use crate::domain::{AgeBand, Case, Label};
 
 /// One row of `cpt.parquet`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CptRow {
-    pub factor: Factor,
+pub(crate) struct CptRow {
+    pub(crate) factor: Factor,
     /// The conditioning cell, "var=value,…" ("" for none).
-    pub given: String,
-    pub level: String,
-    pub probability: f64,
+    pub(crate) given: String,
+    pub(crate) level: String,
+    pub(crate) probability: f64,
     /// Rows of known level behind the probability (in the margin used).
-    pub rows: usize,
+    pub(crate) rows: usize,
     /// Σ RATWGT of this level in the margin used (for fitted factors: of all usable rows).
-    pub weight: f64,
+    pub(crate) weight: f64,
     /// Rows of known level in the cell itself.
-    pub cell_rows: usize,
-    pub unknown_share: f64,
-    pub excluded_share: f64,
+    pub(crate) cell_rows: usize,
+    pub(crate) unknown_share: f64,
+    pub(crate) excluded_share: f64,
     /// The cell the probability comes from (differs from `given` after a fallback).
-    pub margin: String,
-    pub fallback: bool,
+    pub(crate) margin: String,
+    pub(crate) fallback: bool,
     /// "field" for a weighted share, otherwise the fitted family.
-    pub model: String,
-    pub bin_lo: Option<f64>,
-    pub bin_hi: Option<f64>,
+    pub(crate) model: String,
+    pub(crate) bin_lo: Option<f64>,
+    pub(crate) bin_hi: Option<f64>,
     /// The bin's representative value (subject delta-V, dummy stature).
-    pub value: Option<f64>,
-    pub delta_v_source: Option<String>,
+    pub(crate) value: Option<f64>,
+    pub(crate) delta_v_source: Option<String>,
     /// |quadrature − CDF difference| of the bin.
-    pub quadrature_check: Option<f64>,
+    pub(crate) quadrature_check: Option<f64>,
 }
 
 /// "var=value,…" of a cell.
-pub fn given_string(vars: &[Var], values: &[&str]) -> String {
+pub(crate) fn given_string(vars: &[Var], values: &[&str]) -> String {
     vars.iter()
         .zip(values)
         .map(|(v, x)| format!("{}={x}", v.as_str()))
@@ -52,33 +52,33 @@ pub fn given_string(vars: &[Var], values: &[&str]) -> String {
         .join(",")
 }
 
-pub fn case_values(vars: &[Var], c: &Case) -> Vec<&'static str> {
+pub(crate) fn case_values(vars: &[Var], c: &Case) -> Vec<&'static str> {
     vars.iter().map(|v| v.of_case(c)).collect()
 }
 
 /// Whether an occupant is in the cell (vars[..k] = values[..k]).
-pub fn in_cell(o: &Occ, vars: &[Var], values: &[&str]) -> bool {
+pub(crate) fn in_cell(o: &Occ, vars: &[Var], values: &[&str]) -> bool {
     vars.iter()
         .zip(values)
         .all(|(v, x)| v.of_occ(o) == Some(*x))
 }
 
 /// The margin a cell resolves to: how many conditioning variables are kept, and its rows.
-pub struct Resolved<'a> {
-    pub kept: usize,
-    pub rows: Vec<&'a Occ>,
-    pub cell_rows: usize,
+pub(crate) struct Resolved<'a> {
+    pub(crate) kept: usize,
+    pub(crate) rows: Vec<&'a Occ>,
+    pub(crate) cell_rows: usize,
 }
 
 impl Resolved<'_> {
-    pub fn fallback(&self, n_vars: usize) -> bool {
+    pub(crate) fn fallback(&self, n_vars: usize) -> bool {
         self.kept < n_vars
     }
 }
 
 /// Drop trailing conditioning variables until the cell has `min_rows` usable rows (or none are
 /// left to drop). `rows` of the result are every occupant of the margin (usable or not).
-pub fn resolve<'a>(
+pub(crate) fn resolve<'a>(
     occ: &'a [Occ],
     vars: &[Var],
     values: &[&str],
@@ -106,16 +106,16 @@ pub fn resolve<'a>(
 
 /// A factor's probabilities, looked up by (given, level) from a case.
 #[derive(Debug, Clone)]
-pub struct FactorTable {
-    pub factor: Factor,
+pub(crate) struct FactorTable {
+    pub(crate) factor: Factor,
     /// The variables forming the lookup key from a case.
-    pub key_vars: Vec<Var>,
-    pub rows: Vec<CptRow>,
+    pub(crate) key_vars: Vec<Var>,
+    pub(crate) rows: Vec<CptRow>,
     map: HashMap<(String, String), f64>,
 }
 
 impl FactorTable {
-    pub fn new(factor: Factor, key_vars: Vec<Var>, rows: Vec<CptRow>) -> FactorTable {
+    pub(crate) fn new(factor: Factor, key_vars: Vec<Var>, rows: Vec<CptRow>) -> FactorTable {
         let map = rows
             .iter()
             .map(|r| ((r.given.clone(), r.level.clone()), r.probability))
@@ -129,7 +129,7 @@ impl FactorTable {
     }
 
     /// The factor's probability for a case, `None` if the table has no such cell/level.
-    pub fn prob(&self, c: &Case) -> Option<f64> {
+    pub(crate) fn prob(&self, c: &Case) -> Option<f64> {
         let given = given_string(&self.key_vars, &case_values(&self.key_vars, c));
         self.map
             .get(&(given, self.factor.level_of_case(c)))
@@ -151,7 +151,7 @@ fn level_of_occ(f: Factor, o: &Occ) -> Option<String> {
 }
 
 /// Cells of a factor over the grid: conditioning values → the grid's levels there (grid order).
-pub fn grid_cells(
+pub(crate) fn grid_cells(
     f: Factor,
     vars: &[Var],
     cases: &[Case],
@@ -170,12 +170,12 @@ pub fn grid_cells(
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("factor `{factor}`, cell `{given}`: no field rows with a known level in the whole table")]
 pub struct EmptyFactor {
-    pub factor: &'static str,
-    pub given: String,
+    pub(crate) factor: &'static str,
+    pub(crate) given: String,
 }
 
 /// The weighted CPT of a discrete factor.
-pub fn discrete(
+pub(crate) fn discrete(
     f: Factor,
     vars: &[Var],
     occ: &[Occ],

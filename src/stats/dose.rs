@@ -24,13 +24,13 @@ use crate::years::Years;
 pub struct ValidationSettings {
     /// Accident years field-fitted quantities are fitted on (`fsm calibrate`); the run's
     /// calibration table must have been fitted on exactly these.
-    pub fit_years: Option<Years>,
+    pub(crate) fit_years: Option<Years>,
     /// Accident years held out to judge them; default: every run year not in `fit_years`.
-    pub check_years: Option<Years>,
+    pub(crate) check_years: Option<Years>,
     /// Lower edges of the dose-response delta-V bands, km/h, from 0 (the last band is open).
-    pub delta_v_bands_kph: Vec<f64>,
+    pub(crate) delta_v_bands_kph: Vec<f64>,
     /// Field rows with only a GV.DVEST band join the band that contains it.
-    pub dvest_rows: bool,
+    pub(crate) dvest_rows: bool,
 }
 
 impl Default for ValidationSettings {
@@ -51,7 +51,7 @@ impl Default for ValidationSettings {
 pub struct InvalidValidation(pub String);
 
 impl ValidationSettings {
-    pub fn validate(&self) -> Result<(), InvalidValidation> {
+    pub(crate) fn validate(&self) -> Result<(), InvalidValidation> {
         let b = &self.delta_v_bands_kph;
         if b.first() != Some(&0.0) {
             return Err(InvalidValidation(
@@ -73,7 +73,7 @@ impl ValidationSettings {
         Ok(())
     }
 
-    pub fn bands(&self) -> DoseBands {
+    pub(crate) fn bands(&self) -> DoseBands {
         DoseBands {
             lower: self.delta_v_bands_kph.clone(),
         }
@@ -82,23 +82,19 @@ impl ValidationSettings {
 
 /// The dose-response delta-V bands: [lower_i, lower_{i+1}), the last to ∞.
 #[derive(Debug, Clone, PartialEq)]
-pub struct DoseBands {
-    pub lower: Vec<f64>,
+pub(crate) struct DoseBands {
+    pub(crate) lower: Vec<f64>,
 }
 
 /// The label of a marginalised band (every band, and rows of unknown band).
-pub const ALL_BANDS: &str = "all";
+pub(crate) const ALL_BANDS: &str = "all";
 
 impl DoseBands {
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.lower.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.lower.is_empty()
-    }
-
-    pub fn interval(&self, i: usize) -> (f64, f64) {
+    pub(crate) fn interval(&self, i: usize) -> (f64, f64) {
         (
             self.lower[i],
             self.lower.get(i + 1).copied().unwrap_or(f64::INFINITY),
@@ -106,7 +102,7 @@ impl DoseBands {
     }
 
     /// "0-24", "25-39", "55+" (GV.DVTOTAL is whole km/h).
-    pub fn label(&self, i: usize) -> String {
+    pub(crate) fn label(&self, i: usize) -> String {
         let (lo, hi) = self.interval(i);
         if hi.is_infinite() {
             format!("{lo}+")
@@ -118,7 +114,7 @@ impl DoseBands {
     }
 
     /// The band of a value.
-    pub fn of_value(&self, x: f64) -> Option<usize> {
+    pub(crate) fn of_value(&self, x: f64) -> Option<usize> {
         (0..self.len()).find(|&i| {
             let (lo, hi) = self.interval(i);
             x >= lo && x < hi
@@ -126,7 +122,7 @@ impl DoseBands {
     }
 
     /// The band wholly containing [a, b), if one does.
-    pub fn of_interval(&self, a: f64, b: f64) -> Option<usize> {
+    pub(crate) fn of_interval(&self, a: f64, b: f64) -> Option<usize> {
         (0..self.len()).find(|&i| {
             let (lo, hi) = self.interval(i);
             a >= lo && b <= hi
@@ -134,7 +130,7 @@ impl DoseBands {
     }
 
     /// The field band of an occupant: GV.DVTOTAL, else (with `dvest_rows`) the GV.DVEST band.
-    pub fn of_occupant(&self, o: &Occ, dvest: &DvBands, dvest_rows: bool) -> Option<usize> {
+    pub(crate) fn of_occupant(&self, o: &Occ, dvest: &DvBands, dvest_rows: bool) -> Option<usize> {
         match (o.delta_v_kph, o.dv_band) {
             (Some(x), _) => self.of_value(x),
             (None, Some(b)) if dvest_rows => dvest
@@ -147,15 +143,15 @@ impl DoseBands {
 
 /// A subset of the run's accident years the model is judged on.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
+pub(crate) struct Sample {
     /// `all` (the run's years), `fit` or `check`.
-    pub name: &'static str,
-    pub years: Years,
+    pub(crate) name: &'static str,
+    pub(crate) years: Years,
 }
 
 /// The samples of a run: all its years, then its fit years and its check years where each is
 /// a non-empty proper part of them.
-pub fn samples(run_years: &Years, v: &ValidationSettings) -> Vec<Sample> {
+pub(crate) fn samples(run_years: &Years, v: &ValidationSettings) -> Vec<Sample> {
     let mut out = vec![Sample {
         name: "all",
         years: run_years.clone(),
@@ -191,7 +187,7 @@ pub fn samples(run_years: &Years, v: &ValidationSettings) -> Vec<Sample> {
 
 /// What a dose-response cell measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Outcome {
+pub(crate) enum Outcome {
     /// MAIS ≥ k (k = 1..6), among occupants of known MAIS 0–6.
     MaisAtLeast(u8),
     /// Died of the crash (OA.DEATH 1–95), among occupants of known death status.
@@ -199,7 +195,7 @@ pub enum Outcome {
 }
 
 impl Outcome {
-    pub fn all() -> Vec<Outcome> {
+    pub(crate) fn all() -> Vec<Outcome> {
         let mut v: Vec<Outcome> = (1..=6).map(Outcome::MaisAtLeast).collect();
         v.push(Outcome::Death);
         v
@@ -223,16 +219,16 @@ impl Outcome {
 
 /// A dose-response cell; `None` is the `all` margin.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Cell {
-    pub band: Option<usize>,
-    pub belt: Option<Belt>,
-    pub airbag: Option<Airbag>,
-    pub vehicle: Option<VehicleClass>,
+pub(crate) struct Cell {
+    pub(crate) band: Option<usize>,
+    pub(crate) belt: Option<Belt>,
+    pub(crate) airbag: Option<Airbag>,
+    pub(crate) vehicle: Option<VehicleClass>,
 }
 
 impl Cell {
     /// Every cell: each band and `all`, × belt, air bag and vehicle with their `all` margins.
-    pub fn all(n_bands: usize, vehicles: &[VehicleClass]) -> Vec<Cell> {
+    pub(crate) fn all(n_bands: usize, vehicles: &[VehicleClass]) -> Vec<Cell> {
         let mut out = Vec::new();
         let bands: Vec<Option<usize>> = std::iter::once(None)
             .chain((0..n_bands).map(Some))
@@ -273,15 +269,20 @@ impl Cell {
 
 /// A sample's rows as the design-based estimates read them: each row's cluster and weight, and
 /// its dose-response band (`None`: unknown).
-pub struct BandedRows {
-    pub cluster: Vec<usize>,
-    pub weight: Vec<f64>,
-    pub band: Vec<Option<usize>>,
-    pub n_clusters: usize,
+pub(crate) struct BandedRows {
+    pub(crate) cluster: Vec<usize>,
+    pub(crate) weight: Vec<f64>,
+    pub(crate) band: Vec<Option<usize>>,
+    pub(crate) n_clusters: usize,
 }
 
 impl BandedRows {
-    pub fn new(occ: &Occupants, bands: &DoseBands, dvest: &DvBands, dvest_rows: bool) -> Self {
+    pub(crate) fn new(
+        occ: &Occupants,
+        bands: &DoseBands,
+        dvest: &DvBands,
+        dvest_rows: bool,
+    ) -> Self {
         BandedRows {
             cluster: occ.rows.iter().map(|o| o.cluster).collect(),
             weight: occ.rows.iter().map(|o| o.weight).collect(),
@@ -294,7 +295,7 @@ impl BandedRows {
         }
     }
 
-    pub fn design(&self) -> Design<'_> {
+    pub(crate) fn design(&self) -> Design<'_> {
         Design {
             cluster: &self.cluster,
             weight: &self.weight,
@@ -305,27 +306,27 @@ impl BandedRows {
 
 /// One row of `field_dose.parquet`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FieldDoseRow {
-    pub sample: &'static str,
-    pub years: String,
-    pub cell: Cell,
-    pub outcome: Outcome,
-    pub share: Option<f64>,
-    pub se: Option<f64>,
-    pub ci_lo: Option<f64>,
-    pub ci_hi: Option<f64>,
+pub(crate) struct FieldDoseRow {
+    pub(crate) sample: &'static str,
+    pub(crate) years: String,
+    pub(crate) cell: Cell,
+    pub(crate) outcome: Outcome,
+    pub(crate) share: Option<f64>,
+    pub(crate) se: Option<f64>,
+    pub(crate) ci_lo: Option<f64>,
+    pub(crate) ci_hi: Option<f64>,
     /// Rows of the cell whose outcome is known.
-    pub rows: usize,
+    pub(crate) rows: usize,
     /// Of those, rows where it occurred.
-    pub events: usize,
+    pub(crate) events: usize,
     /// Weighted occupants a year in the cell (all rows, the outcome known or not).
-    pub annual_occupants: f64,
+    pub(crate) annual_occupants: f64,
     /// Weighted share of the cell's rows whose outcome is unknown.
-    pub unknown_share: f64,
+    pub(crate) unknown_share: f64,
 }
 
 /// The field dose-response table of one sample (its occupants and years).
-pub fn field_dose_rows(
+pub(crate) fn field_dose_rows(
     sample: &Sample,
     occ: &Occupants,
     bands: &DoseBands,
@@ -400,25 +401,25 @@ pub fn field_dose_rows(
 /// outcome's share among unbelted occupants to its share among belted ones, with a
 /// design-based interval that counts the two shares' covariance within PSUs.
 #[derive(Debug, Clone, PartialEq)]
-pub struct BeltRatioRow {
-    pub sample: &'static str,
-    pub years: String,
-    pub band: Option<usize>,
-    pub outcome: Outcome,
-    pub ratio: Option<f64>,
-    pub se_log: Option<f64>,
-    pub ci_lo: Option<f64>,
-    pub ci_hi: Option<f64>,
+pub(crate) struct BeltRatioRow {
+    pub(crate) sample: &'static str,
+    pub(crate) years: String,
+    pub(crate) band: Option<usize>,
+    pub(crate) outcome: Outcome,
+    pub(crate) ratio: Option<f64>,
+    pub(crate) se_log: Option<f64>,
+    pub(crate) ci_lo: Option<f64>,
+    pub(crate) ci_hi: Option<f64>,
     /// Rows of known outcome, unbelted and belted.
-    pub rows_unbelted: usize,
-    pub rows_belted: usize,
+    pub(crate) rows_unbelted: usize,
+    pub(crate) rows_belted: usize,
 }
 
 /// The outcomes whose unbelted/belted ratio is reported.
-pub const RATIO_OUTCOMES: [Outcome; 2] = [Outcome::MaisAtLeast(3), Outcome::Death];
+pub(crate) const RATIO_OUTCOMES: [Outcome; 2] = [Outcome::MaisAtLeast(3), Outcome::Death];
 
 /// The unbelted/belted ratios of one sample, each band and `all`, air bag and vehicle pooled.
-pub fn field_belt_ratio_rows(
+pub(crate) fn field_belt_ratio_rows(
     sample: &Sample,
     occ: &Occupants,
     bands: &DoseBands,
@@ -463,7 +464,10 @@ pub fn field_belt_ratio_rows(
 }
 
 /// `field_belt_ratio.parquet`.
-pub fn field_belt_ratio_frame(rows: &[BeltRatioRow], bands: &DoseBands) -> PolarsResult<DataFrame> {
+pub(crate) fn field_belt_ratio_frame(
+    rows: &[BeltRatioRow],
+    bands: &DoseBands,
+) -> PolarsResult<DataFrame> {
     let band = |b: Option<usize>| b.map_or(ALL_BANDS.to_string(), |b| bands.label(b));
     df!(
         "sample" => rows.iter().map(|r| r.sample).collect::<Vec<_>>(),
@@ -484,7 +488,10 @@ fn opt_label<L: Label>(v: Option<L>) -> &'static str {
 }
 
 /// `field_dose.parquet`.
-pub fn field_dose_frame(rows: &[FieldDoseRow], bands: &DoseBands) -> PolarsResult<DataFrame> {
+pub(crate) fn field_dose_frame(
+    rows: &[FieldDoseRow],
+    bands: &DoseBands,
+) -> PolarsResult<DataFrame> {
     let band = |c: &Cell| c.band.map_or(ALL_BANDS.to_string(), |b| bands.label(b));
     let lo = |c: &Cell| c.band.map(|b| bands.interval(b).0);
     let hi = |c: &Cell| {

@@ -32,14 +32,14 @@ impl Family {
         }
     }
 
-    pub fn n_params(self) -> usize {
+    pub(crate) fn n_params(self) -> usize {
         match self {
             Family::SexMixture | Family::NormalMixture => 5,
             _ => 2,
         }
     }
 
-    pub fn param_names(self) -> &'static [&'static str] {
+    pub(crate) fn param_names(self) -> &'static [&'static str] {
         match self {
             Family::Lognormal => &["mu", "sigma"],
             Family::Weibull => &["shape", "scale"],
@@ -54,7 +54,7 @@ impl Family {
 
 /// A distribution of one of the families, with its natural parameters.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Dist {
+pub(crate) enum Dist {
     Lognormal(LogNormal),
     Weibull(Weibull),
     Gamma(Gamma),
@@ -69,7 +69,7 @@ pub enum Dist {
 
 impl Dist {
     /// Build from natural parameters (see [`Family::param_names`]); `None` if out of range.
-    pub fn new(family: Family, p: &[f64]) -> Option<Dist> {
+    pub(crate) fn new(family: Family, p: &[f64]) -> Option<Dist> {
         if p.len() != family.n_params() || p.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -98,7 +98,7 @@ impl Dist {
     }
 
     /// From unconstrained optimiser coordinates (log of positive parameters).
-    pub fn from_free(family: Family, x: &[f64]) -> Option<Dist> {
+    pub(crate) fn from_free(family: Family, x: &[f64]) -> Option<Dist> {
         match family {
             Family::Lognormal | Family::Normal => Dist::new(family, &[x[0], x[1].exp()]),
             Family::Weibull | Family::Gamma => Dist::new(family, &[x[0].exp(), x[1].exp()]),
@@ -107,7 +107,7 @@ impl Dist {
     }
 
     /// The optimiser coordinates of a two-parameter distribution.
-    pub fn to_free(&self) -> Vec<f64> {
+    pub(crate) fn to_free(&self) -> Vec<f64> {
         let p = self.params();
         match self.family() {
             Family::Lognormal | Family::Normal => vec![p[0], p[1].ln()],
@@ -116,7 +116,7 @@ impl Dist {
         }
     }
 
-    pub fn family(&self) -> Family {
+    pub(crate) fn family(&self) -> Family {
         match self {
             Dist::Lognormal(_) => Family::Lognormal,
             Dist::Weibull(_) => Family::Weibull,
@@ -127,7 +127,7 @@ impl Dist {
     }
 
     /// Natural parameters, in the order of [`Family::param_names`].
-    pub fn params(&self) -> Vec<f64> {
+    pub(crate) fn params(&self) -> Vec<f64> {
         match self {
             Dist::Lognormal(d) => vec![d.location(), d.scale()],
             Dist::Weibull(d) => vec![d.shape(), d.scale()],
@@ -156,7 +156,7 @@ impl Dist {
     }
 
     /// "name=value,…" with full precision (the `parameters` column).
-    pub fn param_string(&self) -> String {
+    pub(crate) fn param_string(&self) -> String {
         self.family()
             .param_names()
             .iter()
@@ -166,7 +166,7 @@ impl Dist {
             .join(",")
     }
 
-    pub fn pdf(&self, x: f64) -> f64 {
+    pub(crate) fn pdf(&self, x: f64) -> f64 {
         match self {
             Dist::Lognormal(d) => d.pdf(x),
             Dist::Weibull(d) => d.pdf(x),
@@ -181,7 +181,7 @@ impl Dist {
         }
     }
 
-    pub fn ln_pdf(&self, x: f64) -> f64 {
+    pub(crate) fn ln_pdf(&self, x: f64) -> f64 {
         match self {
             Dist::Lognormal(d) => d.ln_pdf(x),
             Dist::Weibull(d) => d.ln_pdf(x),
@@ -191,7 +191,7 @@ impl Dist {
         }
     }
 
-    pub fn cdf(&self, x: f64) -> f64 {
+    pub(crate) fn cdf(&self, x: f64) -> f64 {
         if x == f64::INFINITY {
             return 1.0;
         }
@@ -213,7 +213,7 @@ impl Dist {
     }
 
     /// Survival function 1 − F(x), computed directly in the upper tail.
-    pub fn sf(&self, x: f64) -> f64 {
+    pub(crate) fn sf(&self, x: f64) -> f64 {
         if x == f64::INFINITY {
             return 0.0;
         }
@@ -235,7 +235,7 @@ impl Dist {
     }
 
     /// P(a < X ≤ b), from whichever tail keeps precision.
-    pub fn prob(&self, a: f64, b: f64) -> f64 {
+    pub(crate) fn prob(&self, a: f64, b: f64) -> f64 {
         if a >= b {
             return 0.0;
         }
@@ -246,7 +246,7 @@ impl Dist {
         }
     }
 
-    pub fn mean(&self) -> f64 {
+    pub(crate) fn mean(&self) -> f64 {
         match self {
             Dist::Lognormal(d) => d.mean().unwrap_or(f64::NAN),
             Dist::Weibull(d) => d.mean().unwrap_or(f64::NAN),
@@ -262,7 +262,7 @@ impl Dist {
     /// Points that bracket where the density lives (each component's mean ± 0, 1, 2, 4, 8, 16,
     /// 32 sd). Quadrature splits bins there, so an adaptive rule that samples a long or
     /// semi-infinite bin coarsely cannot step over a narrow peak and report false convergence.
-    pub fn breakpoints(&self) -> Vec<f64> {
+    pub(crate) fn breakpoints(&self) -> Vec<f64> {
         let centres: Vec<(f64, f64)> = match self {
             Dist::Mixture { first, second, .. } => vec![
                 (
@@ -290,7 +290,7 @@ impl Dist {
         out
     }
 
-    pub fn sd(&self) -> f64 {
+    pub(crate) fn sd(&self) -> f64 {
         match self {
             Dist::Lognormal(d) => d.std_dev().unwrap_or(f64::NAN),
             Dist::Weibull(d) => d.std_dev().unwrap_or(f64::NAN),

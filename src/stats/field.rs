@@ -17,14 +17,14 @@ use crate::domain::{GridLevels, Label, Mode, Partner, VehicleClass};
 
 /// A field group; `None` = "all".
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Group {
-    pub mode: Option<Mode>,
-    pub vehicle: Option<VehicleClass>,
-    pub partner: Option<Partner>,
+pub(crate) struct Group {
+    pub(crate) mode: Option<Mode>,
+    pub(crate) vehicle: Option<VehicleClass>,
+    pub(crate) partner: Option<Partner>,
 }
 
 /// The groups, in table order.
-pub fn groups(grid: &GridLevels) -> Vec<Group> {
+pub(crate) fn groups(grid: &GridLevels) -> Vec<Group> {
     let g = |mode, vehicle, partner| Group {
         mode,
         vehicle,
@@ -50,29 +50,29 @@ pub fn groups(grid: &GridLevels) -> Vec<Group> {
 
 /// One row of `field_mais.parquet`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FieldRow {
+pub(crate) struct FieldRow {
     /// The sample (`all`, `fit`, `check`) and its accident years.
-    pub sample: &'static str,
-    pub years: String,
-    pub group: Group,
-    pub mais: u8,
-    pub share: Option<f64>,
-    pub share_se: Option<f64>,
-    pub ci_lo: Option<f64>,
-    pub ci_hi: Option<f64>,
-    pub annual_occupants: Option<f64>,
-    pub rows: usize,
-    pub unknown_share: f64,
+    pub(crate) sample: &'static str,
+    pub(crate) years: String,
+    pub(crate) group: Group,
+    pub(crate) mais: u8,
+    pub(crate) share: Option<f64>,
+    pub(crate) share_se: Option<f64>,
+    pub(crate) ci_lo: Option<f64>,
+    pub(crate) ci_hi: Option<f64>,
+    pub(crate) annual_occupants: Option<f64>,
+    pub(crate) rows: usize,
+    pub(crate) unknown_share: f64,
     /// Share of MAIS ≥ this level, with its own design-based SE and interval (not a sum of the
     /// levels' SEs: the indicator of "at least" is estimated directly).
-    pub at_least: Option<f64>,
-    pub at_least_se: Option<f64>,
-    pub at_least_ci_lo: Option<f64>,
-    pub at_least_ci_hi: Option<f64>,
+    pub(crate) at_least: Option<f64>,
+    pub(crate) at_least_se: Option<f64>,
+    pub(crate) at_least_ci_lo: Option<f64>,
+    pub(crate) at_least_ci_hi: Option<f64>,
 }
 
 /// Every group × MAIS 0..6 of one sample (its occupants, `occ`, and years).
-pub fn field_rows(
+pub(crate) fn field_rows(
     sample: &Sample,
     occ: &Occupants,
     grid: &GridLevels,
@@ -157,7 +157,7 @@ pub fn field_rows(
     out
 }
 
-pub fn to_frame(rows: &[FieldRow]) -> PolarsResult<DataFrame> {
+pub(crate) fn to_frame(rows: &[FieldRow]) -> PolarsResult<DataFrame> {
     let all = |v: Option<&'static str>| v.unwrap_or("all");
     df!(
         "sample" => rows.iter().map(|r| r.sample).collect::<Vec<_>>(),

@@ -17,32 +17,32 @@ const EMBEDDED_BANDS: &str = include_str!("../../pipelines/tables/dvest_bands.to
 /// One GV.DVEST band.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Band {
-    pub code: u8,
-    pub lo_kph: f64,
-    pub hi_kph: f64,
+pub(crate) struct Band {
+    pub(crate) code: u8,
+    pub(crate) lo_kph: f64,
+    pub(crate) hi_kph: f64,
 }
 
 /// The GV.DVEST band table.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct DvBands {
-    pub band: Vec<Band>,
+pub(crate) struct DvBands {
+    pub(crate) band: Vec<Band>,
 }
 
 impl DvBands {
-    pub fn embedded() -> DvBands {
+    pub(crate) fn embedded() -> DvBands {
         // Part of the source tree; checked by a unit test.
         Self::parse(EMBEDDED_BANDS, "pipelines/tables/dvest_bands.toml")
             .expect("embedded dvest_bands.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<DvBands, DataTableError> {
+    pub(crate) fn load(path: &Path) -> Result<DvBands, DataTableError> {
         let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<DvBands, DataTableError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<DvBands, DataTableError> {
         let invalid = |message: String| DataTableError::Invalid {
             path: path.to_string(),
             message,
@@ -67,7 +67,7 @@ impl DvBands {
         Ok(t)
     }
 
-    pub fn interval(&self, code: u8) -> Option<(f64, f64)> {
+    pub(crate) fn interval(&self, code: u8) -> Option<(f64, f64)> {
         self.band
             .iter()
             .find(|b| b.code == code)
@@ -75,7 +75,7 @@ impl DvBands {
     }
 
     /// Band edges (goodness-of-fit bins of the delta-V fits).
-    pub fn edges(&self) -> Vec<f64> {
+    pub(crate) fn edges(&self) -> Vec<f64> {
         let mut e: Vec<f64> = self.band.iter().map(|b| b.lo_kph).collect();
         if let Some(last) = self.band.last() {
             e.push(last.hi_kph);
@@ -87,7 +87,7 @@ impl DvBands {
 /// The delta-V observation of a row: exact DVTOTAL (a recorded 0 km/h enters as the interval
 /// [0, 0.5), the rounding interval of an integer-coded value, since the log-normal density is
 /// zero there), else the DVEST band, else `None` (unknown).
-pub fn delta_v_value(o: &Occ, bands: &DvBands) -> Option<Value> {
+pub(crate) fn delta_v_value(o: &Occ, bands: &DvBands) -> Option<Value> {
     match (o.delta_v_kph, o.dv_band) {
         (Some(x), _) if x >= 0.5 => Some(Value::Exact(x)),
         (Some(_), _) => Some(Value::Interval(0.0, 0.5)),
@@ -113,7 +113,7 @@ pub enum DeltaVMissing {
 /// weight is RATWGT × (weight of its extent zone) / (weight of that zone's rows with a value).
 /// A zone without any value gives its weight to all zones alike (the whole sample is scaled up
 /// to the group's weight).
-pub fn delta_v_sample(rows: &[&Occ], bands: &DvBands, missing: DeltaVMissing) -> Sample {
+pub(crate) fn delta_v_sample(rows: &[&Occ], bands: &DvBands, missing: DeltaVMissing) -> Sample {
     let obs: Vec<(Obs, Option<u8>)> = rows
         .iter()
         .filter_map(|o| {
@@ -164,34 +164,32 @@ pub fn delta_v_sample(rows: &[&Occ], bands: &DvBands, missing: DeltaVMissing) ->
 
 /// One family's fit with its statistics.
 #[derive(Debug, Clone)]
-pub struct FamilyFit {
-    pub fit: Fit,
-    pub ks: Option<f64>,
-    pub chi2: ChiSquare,
+pub(crate) struct FamilyFit {
+    pub(crate) fit: Fit,
+    pub(crate) ks: Option<f64>,
+    pub(crate) chi2: ChiSquare,
 }
 
 /// Every candidate fitted to one group, and the AIC choice.
 #[derive(Debug, Clone)]
 pub struct GroupFit {
     /// The group the fit used ("var=value,…").
-    pub group: String,
-    pub variable: &'static str,
-    pub sample: Sample,
-    pub fits: Vec<FamilyFit>,
+    pub(crate) group: String,
+    pub(crate) variable: &'static str,
+    pub(crate) sample: Sample,
+    pub(crate) fits: Vec<FamilyFit>,
     /// Index into `fits` of the lowest AIC.
-    pub chosen: usize,
+    pub(crate) chosen: usize,
     /// Rows of the group (usable or not).
-    pub rows: usize,
+    pub(crate) rows: usize,
     /// Weighted share of the group's rows without a usable value.
-    pub unknown_share: f64,
-    /// The goodness-of-fit bin edges used.
-    pub gof_edges: Vec<f64>,
+    pub(crate) unknown_share: f64,
     /// Rows whose value lies outside the plausible range (left out of the fit).
-    pub excluded_rows: usize,
+    pub(crate) excluded_rows: usize,
 }
 
 impl GroupFit {
-    pub fn best(&self) -> &FamilyFit {
+    pub(crate) fn best(&self) -> &FamilyFit {
         &self.fits[self.chosen]
     }
 }
@@ -216,7 +214,7 @@ pub enum GroupFitError {
 }
 
 /// Attach statistics to fits and choose the lowest AIC.
-pub fn choose(
+pub(crate) fn choose(
     group: String,
     variable: &'static str,
     sample: Sample,
@@ -245,13 +243,12 @@ pub fn choose(
         chosen,
         rows,
         unknown_share,
-        gof_edges,
         excluded_rows: 0,
     })
 }
 
 /// Fit the delta-V families to a group's rows.
-pub fn fit_delta_v(
+pub(crate) fn fit_delta_v(
     group: String,
     rows: &[&Occ],
     bands: &DvBands,
@@ -292,7 +289,7 @@ pub fn fit_delta_v(
 /// Probabilities of bins under `d` by adaptive quadrature of its density, each checked against
 /// the CDF difference (|difference| ≤ `limit`), then divided by their sum so that they sum to 1
 /// to rounding (the correction is of the order of the quadrature error). Returns (p, check).
-pub fn bin_probabilities(
+pub(crate) fn bin_probabilities(
     d: &Dist,
     bins: &[(f64, f64)],
     limit: f64,

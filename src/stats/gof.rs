@@ -8,7 +8,7 @@ use super::family::Dist;
 use super::mle::{Sample, Value};
 
 /// sup |F̂_w(x) − F(x)| over the exact rows (`None` without exact rows).
-pub fn weighted_ks(s: &Sample, d: &Dist) -> Option<f64> {
+pub(crate) fn weighted_ks(s: &Sample, d: &Dist) -> Option<f64> {
     let pts = s.exact_sorted();
     if pts.is_empty() {
         return None;
@@ -34,24 +34,24 @@ pub fn weighted_ks(s: &Sample, d: &Dist) -> Option<f64> {
 
 /// A binned chi-square statistic.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ChiSquare {
-    pub statistic: f64,
-    pub df: usize,
+pub(crate) struct ChiSquare {
+    pub(crate) statistic: f64,
+    pub(crate) df: usize,
     /// `None` when df = 0.
-    pub p_value: Option<f64>,
+    pub(crate) p_value: Option<f64>,
 }
 
 /// An observation outside every goodness-of-fit bin.
 #[derive(Debug, thiserror::Error)]
 #[error("observation {value:?} falls in no goodness-of-fit bin of {edges:?}")]
 pub struct NoBin {
-    pub value: Value,
-    pub edges: Vec<f64>,
+    pub(crate) value: Value,
+    pub(crate) edges: Vec<f64>,
 }
 
 /// Pearson X² = n_eff Σ (ô_k − e_k)² / e_k over bins [edges_k, edges_k+1). Interval rows must
 /// lie inside one bin (as the GV.DVEST bands do); others are an error naming the interval.
-pub fn binned_chi_square(
+pub(crate) fn binned_chi_square(
     s: &Sample,
     d: &Dist,
     edges: &[f64],
@@ -102,7 +102,7 @@ pub fn binned_chi_square(
 }
 
 /// Edges at the weighted empirical deciles of the exact rows (−∞ and +∞ outside).
-pub fn decile_edges(s: &Sample) -> Vec<f64> {
+pub(crate) fn decile_edges(s: &Sample) -> Vec<f64> {
     let pts = s.exact_sorted();
     let total: f64 = pts.iter().map(|p| p.1).sum();
     let mut edges = vec![f64::NEG_INFINITY];

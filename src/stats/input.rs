@@ -17,39 +17,39 @@ pub enum Sex {
 
 /// One in-scope occupant.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Occ {
+pub(crate) struct Occ {
     /// Index of the (year, PSU) cluster, 0-based, in order of first appearance.
-    pub cluster: usize,
-    pub weight: f64,
-    pub mode: Mode,
-    pub vehicle: VehicleClass,
-    pub partner: Partner,
-    pub seat: Seat,
-    pub belt: Option<Belt>,
-    pub airbag: Option<Airbag>,
-    pub delta_v_kph: Option<f64>,
+    pub(crate) cluster: usize,
+    pub(crate) weight: f64,
+    pub(crate) mode: Mode,
+    pub(crate) vehicle: VehicleClass,
+    pub(crate) partner: Partner,
+    pub(crate) seat: Seat,
+    pub(crate) belt: Option<Belt>,
+    pub(crate) airbag: Option<Airbag>,
+    pub(crate) delta_v_kph: Option<f64>,
     /// GV.DVEST band 1..5.
-    pub dv_band: Option<u8>,
-    pub height_cm: Option<f64>,
-    pub sex: Option<Sex>,
+    pub(crate) dv_band: Option<u8>,
+    pub(crate) height_cm: Option<f64>,
+    pub(crate) sex: Option<Sex>,
     /// 0..6 known, 7 injured with unknown severity, `None` unknown.
-    pub mais: Option<u8>,
+    pub(crate) mais: Option<u8>,
     /// OA.AGE, years; `None` unknown.
-    pub age: Option<u8>,
+    pub(crate) age: Option<u8>,
     /// Died of the crash (OA.DEATH 1–95); `None` unknown or death ruled disease.
-    pub fatal: Option<bool>,
+    pub(crate) fatal: Option<bool>,
     /// Accident year.
-    pub year: u16,
+    pub(crate) year: u16,
     /// VE.EXTENT1, the CDC extent zone 1–9 of the vehicle's crush; `None` unknown.
-    pub crush_extent: Option<u8>,
+    pub(crate) crush_extent: Option<u8>,
 }
 
 /// Rows plus the cluster list.
 #[derive(Debug, Clone)]
-pub struct Occupants {
-    pub rows: Vec<Occ>,
+pub(crate) struct Occupants {
+    pub(crate) rows: Vec<Occ>,
     /// (year, psu) of each cluster index.
-    pub clusters: Vec<(i64, i64)>,
+    pub(crate) clusters: Vec<(i64, i64)>,
 }
 
 fn bad(column: &str, row: usize, problem: String) -> TableError {
@@ -95,7 +95,7 @@ fn req_int(cols: &Columns, name: &str) -> Result<Vec<i64>, TableError> {
 
 impl Occupants {
     /// Validate an occupants table (schema of the ingest stage).
-    pub fn from_frame(df: &DataFrame) -> Result<Occupants, TableError> {
+    pub(crate) fn from_frame(df: &DataFrame) -> Result<Occupants, TableError> {
         let path = Path::new(layout::OCCUPANTS);
         let cols = Columns::new(df, path);
         let year = req_int(&cols, "year")?;
@@ -202,7 +202,7 @@ impl Occupants {
     }
 
     /// The rows of some accident years, with their clusters renumbered.
-    pub fn of_years(&self, years: &[u16]) -> Occupants {
+    pub(crate) fn of_years(&self, years: &[u16]) -> Occupants {
         let mut map: HashMap<usize, usize> = HashMap::new();
         let mut clusters = Vec::new();
         let mut rows = Vec::new();
@@ -220,7 +220,7 @@ impl Occupants {
         Occupants { rows, clusters }
     }
 
-    pub fn total_weight(&self) -> f64 {
+    pub(crate) fn total_weight(&self) -> f64 {
         self.rows.iter().map(|o| o.weight).sum()
     }
 }
@@ -230,26 +230,26 @@ pub(crate) mod testdata {
     //! A small occupants frame in the ingest schema, for the stage's unit tests.
     use polars::prelude::*;
 
-    pub struct Row {
-        pub year: i32,
-        pub psu: i32,
-        pub w: f64,
-        pub mode: &'static str,
-        pub vehicle: &'static str,
-        pub partner: &'static str,
-        pub seat: &'static str,
-        pub belt: Option<&'static str>,
-        pub airbag: Option<&'static str>,
-        pub dv: Option<f64>,
-        pub band: Option<i32>,
-        pub height: Option<f64>,
-        pub sex: Option<&'static str>,
-        pub mais: Option<i32>,
-        pub fatal: Option<bool>,
-        pub extent: Option<i32>,
+    pub(crate) struct Row {
+        pub(crate) year: i32,
+        pub(crate) psu: i32,
+        pub(crate) w: f64,
+        pub(crate) mode: &'static str,
+        pub(crate) vehicle: &'static str,
+        pub(crate) partner: &'static str,
+        pub(crate) seat: &'static str,
+        pub(crate) belt: Option<&'static str>,
+        pub(crate) airbag: Option<&'static str>,
+        pub(crate) dv: Option<f64>,
+        pub(crate) band: Option<i32>,
+        pub(crate) height: Option<f64>,
+        pub(crate) sex: Option<&'static str>,
+        pub(crate) mais: Option<i32>,
+        pub(crate) fatal: Option<bool>,
+        pub(crate) extent: Option<i32>,
     }
 
-    pub fn frame(rows: &[Row]) -> DataFrame {
+    pub(crate) fn frame(rows: &[Row]) -> DataFrame {
         let n = rows.len() as i32;
         df!(
             "year" => rows.iter().map(|r| r.year).collect::<Vec<_>>(),
@@ -276,7 +276,7 @@ pub(crate) mod testdata {
         .expect("test frame")
     }
 
-    pub fn row() -> Row {
+    pub(crate) fn row() -> Row {
         Row {
             year: 2005,
             psu: 1,

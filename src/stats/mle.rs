@@ -12,34 +12,34 @@ use super::family::{Dist, Family};
 
 /// One observation: an exact value or an interval (a, b] (b may be +∞).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Value {
+pub(crate) enum Value {
     Exact(f64),
     Interval(f64, f64),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Obs {
-    pub value: Value,
+pub(crate) struct Obs {
+    pub(crate) value: Value,
     /// Survey weight (RATWGT).
-    pub weight: f64,
+    pub(crate) weight: f64,
 }
 
 /// Weighted observations, with weights rescaled to the effective sample size.
 #[derive(Debug, Clone)]
-pub struct Sample {
-    pub obs: Vec<Obs>,
+pub(crate) struct Sample {
+    pub(crate) obs: Vec<Obs>,
     /// Σ raw weights.
-    pub total_weight: f64,
+    pub(crate) total_weight: f64,
     /// Kish effective n = (Σw)² / Σw².
-    pub effective_n: f64,
+    pub(crate) effective_n: f64,
     /// Likelihood weights: raw weight · effective_n / total_weight.
-    pub lik_weights: Vec<f64>,
+    pub(crate) lik_weights: Vec<f64>,
 }
 
 impl Sample {
     /// (value, raw weight) of the exactly observed rows, sorted by value (interval-censored rows
     /// left out): what the histograms and empirical quantiles use.
-    pub fn exact_sorted(&self) -> Vec<(f64, f64)> {
+    pub(crate) fn exact_sorted(&self) -> Vec<(f64, f64)> {
         let mut pts: Vec<(f64, f64)> = self
             .obs
             .iter()
@@ -54,7 +54,7 @@ impl Sample {
 }
 
 impl Sample {
-    pub fn new(obs: Vec<Obs>) -> Sample {
+    pub(crate) fn new(obs: Vec<Obs>) -> Sample {
         let total: f64 = obs.iter().map(|o| o.weight).sum();
         let sq: f64 = obs.iter().map(|o| o.weight * o.weight).sum();
         let n_eff = if sq > 0.0 { total * total / sq } else { 0.0 };
@@ -68,7 +68,7 @@ impl Sample {
         }
     }
 
-    pub fn n_exact(&self) -> usize {
+    pub(crate) fn n_exact(&self) -> usize {
         self.obs
             .iter()
             .filter(|o| matches!(o.value, Value::Exact(_)))
@@ -97,7 +97,7 @@ impl Sample {
     }
 
     /// Log-likelihood of `d` (on the effective-n weight scale).
-    pub fn log_likelihood(&self, d: &Dist) -> f64 {
+    pub(crate) fn log_likelihood(&self, d: &Dist) -> f64 {
         let mut ll = 0.0;
         for (o, w) in self.obs.iter().zip(&self.lik_weights) {
             let term = match o.value {
@@ -117,12 +117,11 @@ impl Sample {
 /// A family fitted to a sample.
 #[derive(Debug, Clone)]
 pub struct Fit {
-    pub dist: Dist,
-    pub log_likelihood: f64,
-    pub aic: f64,
+    pub(crate) dist: Dist,
+    pub(crate) log_likelihood: f64,
+    pub(crate) aic: f64,
     /// Gradient of the mean log-likelihood at the optimum was below 1e-6.
-    pub converged: bool,
-    pub iterations: u64,
+    pub(crate) converged: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -143,7 +142,7 @@ pub enum MleError {
 }
 
 /// Moment-based starting values of a two-parameter family.
-pub fn start(family: Family, s: &Sample) -> Option<Dist> {
+pub(crate) fn start(family: Family, s: &Sample) -> Option<Dist> {
     let (m, v) = s.moments(|x| x);
     match family {
         Family::Lognormal => {
@@ -199,7 +198,7 @@ fn derivatives(c: &Cost, x: &[f64]) -> (Vector2<f64>, Matrix2<f64>) {
 }
 
 /// Weighted MLE of a two-parameter family.
-pub fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
+pub(crate) fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
     let name = family.as_str();
     let d0 = start(family, s).ok_or(MleError::Start {
         family: name,
@@ -223,7 +222,6 @@ pub fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
             family: name,
             message: e.to_string(),
         })?;
-    let iterations = best.iterations;
     let mut x = best.point;
     let mut fx = cost.eval(&x);
     // Newton polish: accept a (possibly halved) step only if it lowers the cost.
@@ -262,7 +260,6 @@ pub fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
         aic: 2.0 * family.n_params() as f64 - 2.0 * ll,
         log_likelihood: ll,
         converged: g.norm() < 1e-6,
-        iterations,
         dist,
     })
 }

@@ -6,22 +6,22 @@
 //! quadrature ([`quadrature`], [`binned`]), the case weights p_i ([`weights`]), and the
 //! field MAIS tables with design-based standard errors ([`field`], [`survey`]).
 
-pub mod binned;
-pub mod charts;
-pub mod cpt;
-pub mod dose;
-pub mod family;
-pub mod field;
-pub mod fit;
-pub mod gof;
-pub mod input;
-pub mod mle;
-pub mod quadrature;
-pub mod settings;
+pub(crate) mod binned;
+pub(crate) mod charts;
+pub(crate) mod cpt;
+pub(crate) mod dose;
+pub(crate) mod family;
+pub(crate) mod field;
+pub(crate) mod fit;
+pub(crate) mod gof;
+pub(crate) mod input;
+pub(crate) mod mle;
+pub(crate) mod quadrature;
+pub(crate) mod settings;
 pub mod speed;
-pub mod stature;
+pub(crate) mod stature;
 pub mod survey;
-pub mod weights;
+pub(crate) mod weights;
 
 use indicatif::ProgressBar;
 use polars::prelude::*;
@@ -120,11 +120,11 @@ pub struct StatsTables {
     /// Every sample (all years, fit years, check years): MAIS 0..6 by group.
     pub field_mais: DataFrame,
     /// Every sample: MAIS ≥ k and death by delta-V band × belt × air bag × vehicle.
-    pub field_dose: DataFrame,
+    pub(crate) field_dose: DataFrame,
     /// Every sample: each case's weight and the share of it in each dose-response band.
-    pub case_bands: DataFrame,
+    pub(crate) case_bands: DataFrame,
     /// Every sample: the unbelted/belted ratio of MAIS 3+ and of deaths by delta-V band.
-    pub field_belt_ratio: DataFrame,
+    pub(crate) field_belt_ratio: DataFrame,
     /// (file name, SVG document) per fit group.
     pub charts: Vec<(String, String)>,
 }
@@ -400,7 +400,7 @@ pub fn run(
 }
 
 /// `cpt.parquet`, long format.
-pub fn cpt_frame(rows: &[&CptRow]) -> PolarsResult<DataFrame> {
+pub(crate) fn cpt_frame(rows: &[&CptRow]) -> PolarsResult<DataFrame> {
     df!(
         "factor" => rows.iter().map(|r| r.factor.as_str()).collect::<Vec<_>>(),
         "given" => rows.iter().map(|r| r.given.as_str()).collect::<Vec<_>>(),
@@ -423,7 +423,7 @@ pub fn cpt_frame(rows: &[&CptRow]) -> PolarsResult<DataFrame> {
 }
 
 /// `pdf_fits.parquet`: one row per (group, candidate family).
-pub fn pdf_frame(groups: &[&GroupFit]) -> PolarsResult<DataFrame> {
+pub(crate) fn pdf_frame(groups: &[&GroupFit]) -> PolarsResult<DataFrame> {
     let rows: Vec<(&GroupFit, usize)> = groups
         .iter()
         .flat_map(|g| (0..g.fits.len()).map(move |i| (*g, i)))

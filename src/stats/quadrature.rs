@@ -4,11 +4,11 @@
 
 /// Tolerances of one integral.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tolerance {
-    pub abs: f64,
-    pub rel: f64,
+pub(crate) struct Tolerance {
+    pub(crate) abs: f64,
+    pub(crate) rel: f64,
     /// Most subintervals before giving up.
-    pub max_intervals: usize,
+    pub(crate) max_intervals: usize,
 }
 
 impl Default for Tolerance {
@@ -23,11 +23,11 @@ impl Default for Tolerance {
 
 /// An integral with its error estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Integral {
-    pub value: f64,
+pub(crate) struct Integral {
+    pub(crate) value: f64,
     /// Estimated absolute error (the Kronrod–Gauss difference summed over subintervals).
-    pub error: f64,
-    pub evaluations: usize,
+    pub(crate) error: f64,
+    pub(crate) evaluations: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -170,9 +170,12 @@ fn finite(
     }
 }
 
+/// ∫_a^b f(x) dx as the sum over the pieces between sorted interior `breakpoints`; each piece
+/// gets the tolerance in proportion so the sum meets `tol`.
 /// ∫_a^b f(x) dx; either end may be infinite (mapped onto a finite interval by
 /// x = a + t/(1−t), x = b − (1−t)/t, or both halves around 0).
-pub fn integrate(
+#[cfg(test)]
+fn integrate(
     f: impl Fn(f64) -> f64,
     a: f64,
     b: f64,
@@ -181,9 +184,7 @@ pub fn integrate(
     integrate_dyn(&f, a, b, tol)
 }
 
-/// ∫_a^b f(x) dx as the sum over the pieces between sorted interior `breakpoints`; each piece
-/// gets the tolerance in proportion so the sum meets `tol`.
-pub fn integrate_split(
+pub(crate) fn integrate_split(
     f: impl Fn(f64) -> f64,
     a: f64,
     b: f64,
@@ -264,7 +265,7 @@ fn integrate_dyn(
 /// A bin probability by quadrature of `pdf`, checked against `cdf(b) − cdf(a)`.
 ///
 /// Returns the quadrature value and |quadrature − CDF difference|; the check fails above `limit`.
-pub fn checked_bin(
+pub(crate) fn checked_bin(
     pdf: impl Fn(f64) -> f64,
     cdf_diff: f64,
     a: f64,

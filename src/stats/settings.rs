@@ -44,7 +44,7 @@ impl Var {
         }
     }
 
-    pub fn of_case(self, c: &Case) -> &'static str {
+    pub(crate) fn of_case(self, c: &Case) -> &'static str {
         match self {
             Var::Mode => c.crash.mode.as_str(),
             Var::Vehicle => c.crash.vehicle.as_str(),
@@ -56,7 +56,7 @@ impl Var {
     }
 
     /// The occupant's value; `None` when unknown.
-    pub fn of_occ(self, o: &Occ) -> Option<&'static str> {
+    pub(crate) fn of_occ(self, o: &Occ) -> Option<&'static str> {
         match self {
             Var::Mode => Some(o.mode.as_str()),
             Var::Vehicle => Some(o.vehicle.as_str()),
@@ -84,7 +84,7 @@ pub enum Factor {
 }
 
 impl Factor {
-    pub const ALL: [Factor; 8] = [
+    pub(crate) const ALL: [Factor; 8] = [
         Factor::Mode,
         Factor::VehiclePartner,
         Factor::Speed,
@@ -113,7 +113,7 @@ impl Factor {
     }
 
     /// The level of this factor in a case (the `level` column of `cpt.parquet`).
-    pub fn level_of_case(self, c: &Case) -> String {
+    pub(crate) fn level_of_case(self, c: &Case) -> String {
         match self {
             Factor::Mode => c.crash.mode.as_str().into(),
             Factor::VehiclePartner => format!("{},{}", c.crash.vehicle, c.crash.partner),
@@ -134,16 +134,16 @@ impl Factor {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Conditioning {
-    pub vehicle_partner: Vec<Var>,
+    pub(crate) vehicle_partner: Vec<Var>,
     /// Groups of the delta-V PDF fits (the speed bins always follow the crash configuration).
-    pub speed: Vec<Var>,
-    pub seat: Vec<Var>,
+    pub(crate) speed: Vec<Var>,
+    pub(crate) seat: Vec<Var>,
     /// Groups of the stature PDF fits.
-    pub size: Vec<Var>,
+    pub(crate) size: Vec<Var>,
     pub belt: Vec<Var>,
-    pub airbag: Vec<Var>,
+    pub(crate) airbag: Vec<Var>,
     /// Unbelted occupants are younger (field, 2005–2009): age is conditioned on seat and belt.
-    pub age: Vec<Var>,
+    pub(crate) age: Vec<Var>,
 }
 
 impl Default for Conditioning {
@@ -162,7 +162,7 @@ impl Default for Conditioning {
 }
 
 impl Conditioning {
-    pub fn of(&self, f: Factor) -> &[Var] {
+    pub(crate) fn of(&self, f: Factor) -> &[Var] {
         match f {
             Factor::Mode => &[],
             Factor::VehiclePartner => &self.vehicle_partner,
@@ -175,7 +175,7 @@ impl Conditioning {
         }
     }
 
-    pub fn validate(&self) -> Result<(), StatsError> {
+    pub(crate) fn validate(&self) -> Result<(), StatsError> {
         for f in Factor::ALL {
             let vars = self.of(f);
             for (i, v) in vars.iter().enumerate() {
@@ -329,7 +329,7 @@ impl Default for StatsSettings {
 }
 
 impl StatsSettings {
-    pub fn validate(&self) -> Result<(), StatsError> {
+    pub(crate) fn validate(&self) -> Result<(), StatsError> {
         self.conditioning.validate()?;
         if self.delta_v_families.is_empty()
             || self

@@ -23,18 +23,18 @@ const EMBEDDED_CORRECTIONS: &str = include_str!("../../pipelines/tables/delta_v_
 
 /// The severity of one simulated crash.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SubjectDv {
-    pub key: CrashKey,
-    pub impact_speed_kph: f64,
+pub(crate) struct SubjectDv {
+    pub(crate) key: CrashKey,
+    pub(crate) impact_speed_kph: f64,
     /// Severity on the field's delta-V scale (the bins are built around it), km/h.
-    pub delta_v_kph: f64,
+    pub(crate) delta_v_kph: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Masses {
-    pub car: f64,
-    pub ltv: f64,
+pub(crate) struct Masses {
+    pub(crate) car: f64,
+    pub(crate) ltv: f64,
 }
 
 /// Impact speeds per mode, one per speed index.
@@ -49,29 +49,29 @@ pub struct Speeds {
 /// The momentum/restitution stand-in table.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Standin {
-    pub restitution_barrier: f64,
-    pub restitution_headon: f64,
-    pub mass_kg: Masses,
+pub(crate) struct Standin {
+    pub(crate) restitution_barrier: f64,
+    pub(crate) restitution_headon: f64,
+    pub(crate) mass_kg: Masses,
     /// The stand-in's own speed lists; absent, the vehicle stage's (`[vehicle]` speed lists),
     /// so stand-in and simulation describe the same cases.
     #[serde(default)]
-    pub impact_speed_kph: Option<Speeds>,
+    pub(crate) impact_speed_kph: Option<Speeds>,
 }
 
 impl Standin {
-    pub fn embedded() -> Standin {
+    pub(crate) fn embedded() -> Standin {
         // Part of the source tree; checked by a unit test.
         Self::parse(EMBEDDED_STANDIN, "pipelines/tables/delta_v_standin.toml")
             .expect("embedded delta_v_standin.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<Standin, DataTableError> {
+    pub(crate) fn load(path: &Path) -> Result<Standin, DataTableError> {
         let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Standin, DataTableError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Standin, DataTableError> {
         let invalid = |message: String| DataTableError::Invalid {
             path: path.to_string(),
             message,
@@ -103,7 +103,7 @@ impl Standin {
     /// Severity of every crash key of the grid: the momentum change to the common velocity,
     /// times (1 + e) when the severity includes rebound. `speeds` are the vehicle stage's lists,
     /// used unless the table has its own.
-    pub fn delta_vs(
+    pub(crate) fn delta_vs(
         &self,
         grid: &GridLevels,
         severity: Severity,
@@ -176,7 +176,7 @@ fn check_speeds(sp: &Speeds) -> Result<(), &'static str> {
 /// Which simulated velocity change a correction is meant for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum AppliesTo {
+pub(crate) enum AppliesTo {
     Any,
     CrashPhase,
     WithRebound,
@@ -185,23 +185,23 @@ pub enum AppliesTo {
 /// One named correction of the field delta-V scale.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Correction {
-    pub name: String,
+pub(crate) struct Correction {
+    pub(crate) name: String,
     /// Field delta-V per simulated delta-V.
-    pub factor: f64,
-    pub applies_to: AppliesTo,
-    pub source: String,
+    pub(crate) factor: f64,
+    pub(crate) applies_to: AppliesTo,
+    pub(crate) source: String,
 }
 
 /// The table of delta-V corrections.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Corrections {
-    pub correction: Vec<Correction>,
+pub(crate) struct Corrections {
+    pub(crate) correction: Vec<Correction>,
 }
 
 impl Corrections {
-    pub fn embedded() -> Corrections {
+    pub(crate) fn embedded() -> Corrections {
         // Part of the source tree; checked by a unit test.
         Self::parse(
             EMBEDDED_CORRECTIONS,
@@ -210,12 +210,12 @@ impl Corrections {
         .expect("embedded delta_v_corrections.toml is valid")
     }
 
-    pub fn load(path: &Path) -> Result<Corrections, DataTableError> {
+    pub(crate) fn load(path: &Path) -> Result<Corrections, DataTableError> {
         let text = DataTableError::read(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    pub fn parse(text: &str, path: &str) -> Result<Corrections, DataTableError> {
+    pub(crate) fn parse(text: &str, path: &str) -> Result<Corrections, DataTableError> {
         let invalid = |message: String| DataTableError::Invalid {
             path: path.to_string(),
             message,
@@ -239,7 +239,7 @@ impl Corrections {
     }
 
     /// The factor of the named correction, checked against the severity it is applied to.
-    pub fn factor(&self, name: &str, severity: Severity) -> Result<f64, StatsError> {
+    pub(crate) fn factor(&self, name: &str, severity: Severity) -> Result<f64, StatsError> {
         let c = self
             .correction
             .iter()
@@ -272,7 +272,7 @@ impl Corrections {
 }
 
 /// The `pulse_features` column holding a severity.
-pub fn severity_column(severity: Severity) -> &'static str {
+pub(crate) fn severity_column(severity: Severity) -> &'static str {
     match severity {
         Severity::CrashPhase => "crash_delta_v_kph",
         Severity::WithRebound => "delta_v_kph",
@@ -281,7 +281,7 @@ pub fn severity_column(severity: Severity) -> &'static str {
 
 /// Subject delta-Vs from the vehicle stage's `pulse_features.parquet`: one row per crash key
 /// of the grid (extra rows for keys outside the grid are ignored).
-pub fn from_pulse_features(
+pub(crate) fn from_pulse_features(
     df: &DataFrame,
     grid: &GridLevels,
     severity: Severity,
@@ -355,7 +355,7 @@ pub struct SameDeltaV(pub f64);
 
 /// Bins around delta-Vs: edges at the midpoints between consecutive (sorted) values, the first
 /// from 0 and the last to ∞. Returned in the input order; equal delta-Vs are an error.
-pub fn bins_around(dvs: &[f64]) -> Result<Vec<(f64, f64)>, SameDeltaV> {
+pub(crate) fn bins_around(dvs: &[f64]) -> Result<Vec<(f64, f64)>, SameDeltaV> {
     let mut order: Vec<usize> = (0..dvs.len()).collect();
     order.sort_by(|&a, &b| dvs[a].total_cmp(&dvs[b]));
     let mut out = vec![(0.0, 0.0); dvs.len()];

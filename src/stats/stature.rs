@@ -23,13 +23,12 @@ fn weighted_normal(xw: &[(f64, f64)]) -> Option<(f64, f64)> {
     (v > 0.0).then(|| (m, v.sqrt()))
 }
 
-fn scored(dist: Dist, s: &Sample, converged: bool, iterations: u64) -> Fit {
+fn scored(dist: Dist, s: &Sample, converged: bool) -> Fit {
     let ll = s.log_likelihood(&dist);
     Fit {
         aic: 2.0 * dist.family().n_params() as f64 - 2.0 * ll,
         log_likelihood: ll,
         converged,
-        iterations,
         dist,
     }
 }
@@ -100,7 +99,7 @@ fn em(s: &Sample, start: Dist) -> (Dist, bool, u64) {
 
 /// Fit the stature models of one group. Rows with a stature outside `range` (implausible codes)
 /// are left out like unknowns and counted in `excluded_rows`.
-pub fn fit_stature(
+pub(crate) fn fit_stature(
     group: String,
     rows: &[&Occ],
     families: &[Family],
@@ -160,10 +159,10 @@ pub fn fit_stature(
     let mut fits = Vec::new();
     for &f in families {
         match f {
-            Family::Normal => fits.push(scored(normal.clone(), &sample, true, 0)),
+            Family::Normal => fits.push(scored(normal.clone(), &sample, true)),
             Family::SexMixture => {
                 if let Some(d) = &sex_mixture {
-                    fits.push(scored(d.clone(), &sample, true, 0));
+                    fits.push(scored(d.clone(), &sample, true));
                 }
             }
             Family::NormalMixture => {
@@ -179,8 +178,8 @@ pub fn fit_stature(
                     ]
                 });
                 if let Some(d0) = Dist::new(Family::NormalMixture, &start) {
-                    let (d, converged, it) = em(&sample, d0);
-                    fits.push(scored(d, &sample, converged, it));
+                    let (d, converged, _iterations) = em(&sample, d0);
+                    fits.push(scored(d, &sample, converged));
                 }
             }
             other => {

@@ -10,24 +10,24 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// The clusters of a sample: one index per row, `n` clusters in all.
 #[derive(Debug, Clone)]
-pub struct Design<'a> {
-    pub cluster: &'a [usize],
-    pub weight: &'a [f64],
-    pub n_clusters: usize,
+pub(crate) struct Design<'a> {
+    pub(crate) cluster: &'a [usize],
+    pub(crate) weight: &'a [f64],
+    pub(crate) n_clusters: usize,
 }
 
 /// A ratio with its design-based standard error.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ratio {
-    pub estimate: f64,
+pub(crate) struct Ratio {
+    pub(crate) estimate: f64,
     /// `None` with fewer than two clusters or an empty denominator.
-    pub se: Option<f64>,
-    pub df: usize,
+    pub(crate) se: Option<f64>,
+    pub(crate) df: usize,
 }
 
 impl Ratio {
     /// Two-sided t interval at `level`, clipped to [0, 1] (the ratios here are shares).
-    pub fn interval(&self, level: f64) -> Option<(f64, f64)> {
+    pub(crate) fn interval(&self, level: f64) -> Option<(f64, f64)> {
         let se = self.se?;
         let t = StudentsT::new(0.0, 1.0, self.df as f64)
             .ok()?
@@ -41,7 +41,7 @@ impl Ratio {
 
 impl Design<'_> {
     /// R̂ = Σ w y / Σ w x with its linearised variance; `y`, `x` are per-row values.
-    pub fn ratio(&self, y: &[f64], x: &[f64]) -> Ratio {
+    pub(crate) fn ratio(&self, y: &[f64], x: &[f64]) -> Ratio {
         let (mut ty, mut tx) = (0.0, 0.0);
         for ((w, yi), xi) in self.weight.iter().zip(y).zip(x) {
             ty += w * yi;
@@ -78,16 +78,16 @@ impl Design<'_> {
 /// design-based SE of ln R: both shares come from the same clusters, so their covariance
 /// enters (a PSU with many unbelted serious injuries often has belted ones too).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShareRatio {
-    pub estimate: f64,
+pub(crate) struct ShareRatio {
+    pub(crate) estimate: f64,
     /// SE of ln R; `None` with fewer than two clusters or an empty share.
-    pub se_log: Option<f64>,
-    pub df: usize,
+    pub(crate) se_log: Option<f64>,
+    pub(crate) df: usize,
 }
 
 impl ShareRatio {
     /// Two-sided t interval at `level` on the log scale, back-transformed.
-    pub fn interval(&self, level: f64) -> Option<(f64, f64)> {
+    pub(crate) fn interval(&self, level: f64) -> Option<(f64, f64)> {
         let se = self.se_log?;
         let t = StudentsT::new(0.0, 1.0, self.df as f64)
             .ok()?
@@ -103,7 +103,7 @@ impl Design<'_> {
     /// The ratio of the share of `y` among rows with `a` to its share among rows with `b` (`y`,
     /// `a`, `b` per-row 0/1 values). ln R = ln Ŷa − ln X̂a − ln Ŷb + ln X̂b is linearised:
     /// zᵢ = wᵢ [aᵢ(yᵢ − Ra)/(X̂a Ra) − bᵢ(yᵢ − Rb)/(X̂b Rb)], totalled per cluster.
-    pub fn share_ratio(&self, y: &[f64], a: &[f64], b: &[f64]) -> ShareRatio {
+    pub(crate) fn share_ratio(&self, y: &[f64], a: &[f64], b: &[f64]) -> ShareRatio {
         let (mut ya, mut xa, mut yb, mut xb) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..self.weight.len() {
             let w = self.weight[i];

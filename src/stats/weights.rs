@@ -12,19 +12,19 @@ use super::StatsError;
 use crate::domain::{Case, CrashKey, Label};
 
 /// The largest |Σ p − 1| accepted.
-pub const SUM_TOLERANCE: f64 = 1e-12;
+pub(crate) const SUM_TOLERANCE: f64 = 1e-12;
 
 /// One case's weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CaseWeight {
-    pub case: Case,
-    pub impact_speed_kph: f64,
-    pub delta_v_kph: f64,
-    pub p: f64,
+pub(crate) struct CaseWeight {
+    pub(crate) case: Case,
+    pub(crate) impact_speed_kph: f64,
+    pub(crate) delta_v_kph: f64,
+    pub(crate) p: f64,
 }
 
 /// p_i for every case; an error names the case and factor when a probability is missing.
-pub fn case_weights(
+pub(crate) fn case_weights(
     cases: &[Case],
     tables: &[&FactorTable],
     dvs: &[SubjectDv],
@@ -100,7 +100,7 @@ fn bins_by_key(speed: &Fitted) -> HashMap<CrashKey, (f64, f64)> {
 
 /// `case_weights.parquet`; `annual` = N, the weighted occupants per year. `speed` is the speed
 /// factor the weights were built with (its bins are the cases' severity intervals).
-pub fn to_frame(w: &[CaseWeight], speed: &Fitted, annual: f64) -> PolarsResult<DataFrame> {
+pub(crate) fn to_frame(w: &[CaseWeight], speed: &Fitted, annual: f64) -> PolarsResult<DataFrame> {
     let bins = bins_by_key(speed);
     let bin = |w: &CaseWeight| bins.get(&w.case.crash).copied();
     df!(
@@ -124,18 +124,18 @@ pub fn to_frame(w: &[CaseWeight], speed: &Fitted, annual: f64) -> PolarsResult<D
 }
 
 /// One sample's case weights and band fractions.
-pub struct SampleWeights<'a> {
-    pub sample: &'a Sample,
-    pub weights: &'a [CaseWeight],
-    pub fractions: &'a [(CrashKey, Vec<f64>)],
+pub(crate) struct SampleWeights<'a> {
+    pub(crate) sample: &'a Sample,
+    pub(crate) weights: &'a [CaseWeight],
+    pub(crate) fractions: &'a [(CrashKey, Vec<f64>)],
     /// N: the sample's weighted occupants per year.
-    pub annual: f64,
+    pub(crate) annual: f64,
 }
 
 /// `case_bands.parquet`: for every sample, case and dose-response band, the case's weight p,
 /// the share `fraction` of it whose severity falls in the band (Σ over bands = 1), and
 /// `p_band` = p · fraction.
-pub fn case_bands_frame<'a>(
+pub(crate) fn case_bands_frame<'a>(
     samples: impl Iterator<Item = SampleWeights<'a>>,
     bands: &DoseBands,
 ) -> PolarsResult<DataFrame> {

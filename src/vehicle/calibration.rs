@@ -11,7 +11,8 @@ use super::VehicleError;
 use crate::domain::VehicleClass;
 
 /// The embedded targets file.
-pub const TARGETS_TOML: &str = include_str!("../../pipelines/vehicles/calibration-targets.toml");
+pub(crate) const TARGETS_TOML: &str =
+    include_str!("../../pipelines/vehicles/calibration-targets.toml");
 
 /// A quantity a target constrains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -44,7 +45,7 @@ pub struct Target {
     pub min: f64,
     pub max: f64,
     pub nominal: f64,
-    pub source: String,
+    pub(crate) source: String,
     /// False for a target documented as not met together with the others.
     #[serde(default = "yes")]
     pub required: bool,
@@ -78,7 +79,7 @@ impl Achieved {
 }
 
 /// Parse a targets file.
-pub fn targets_from_toml(text: &str, origin: &Path) -> Result<Vec<Target>, VehicleError> {
+pub(crate) fn targets_from_toml(text: &str, origin: &Path) -> Result<Vec<Target>, VehicleError> {
     let f: TargetsFile = toml::from_str(text).map_err(|e| VehicleError::Parse {
         path: origin.to_path_buf(),
         message: e.to_string(),

@@ -21,15 +21,15 @@ use crate::delimited::{DelimitedError, FieldProblem, Records};
 /// A measured (or reference) barrier pulse: compartment deceleration, t = 0 at first contact.
 #[derive(Debug, Clone)]
 pub struct MeasuredPulse {
-    pub label: String,
-    pub speed_kph: f64,
-    pub t_s: Vec<f64>,
+    pub(crate) label: String,
+    pub(crate) speed_kph: f64,
+    pub(crate) t_s: Vec<f64>,
     /// Deceleration positive, g.
-    pub accel_g: Vec<f64>,
+    pub(crate) accel_g: Vec<f64>,
     /// Barrier load-cell force, kN, when the test measured it (column `barrier_force_kn`).
     /// The compartment pulse alone does not separate load paths that reach the barrier from
     /// those that reach the compartment, so the peak barrier force is only identified with it.
-    pub barrier_force_kn: Option<Vec<f64>>,
+    pub(crate) barrier_force_kn: Option<Vec<f64>>,
 }
 
 impl MeasuredPulse {
@@ -112,20 +112,20 @@ fn read_error(e: DelimitedError) -> VehicleError {
 #[derive(Debug, Clone)]
 pub struct ExtractOptions {
     /// Also fit the mass split (total mass fixed).
-    pub fit_mass: bool,
-    pub max_iters: u64,
+    pub(crate) fit_mass: bool,
+    pub(crate) max_iters: u64,
     /// Largest integration step; the step used divides the pulses' sample interval.
-    pub max_step_s: f64,
+    pub(crate) max_step_s: f64,
     /// Initial simplex size in log-parameter units.
-    pub initial_step: f64,
+    pub(crate) initial_step: f64,
     /// Channel class at which simulated and measured pulses are compared. SAE J211/1 gives
     /// CFC 180 for vehicle-structure accelerations used in component analysis (CFC 60 is for
     /// integration and whole-vehicle comparison); the finer class keeps the load-path transients
     /// that tell the springs apart.
-    pub compare_cfc: f64,
+    pub(crate) compare_cfc: f64,
     /// Nelder–Mead restarts from the best point with a fresh simplex (a collapsed simplex is
     /// the usual way the method stalls); each runs up to `max_iters`.
-    pub restarts: usize,
+    pub(crate) restarts: usize,
 }
 
 impl Default for ExtractOptions {
@@ -144,16 +144,16 @@ impl Default for ExtractOptions {
 /// How well the fitted model reproduces one pulse.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct PulseResidual {
-    pub label: String,
-    pub speed_kph: f64,
+    pub(crate) label: String,
+    pub(crate) speed_kph: f64,
     /// RMS difference of the decelerations (at the comparison channel class), g.
     pub rms_g: f64,
     pub peak_measured_g: f64,
-    pub peak_fitted_g: f64,
-    pub delta_v_measured_kph: f64,
-    pub delta_v_fitted_kph: f64,
+    pub(crate) peak_fitted_g: f64,
+    pub(crate) delta_v_measured_kph: f64,
+    pub(crate) delta_v_fitted_kph: f64,
     /// RMS difference of the barrier forces, kN (when measured).
-    pub force_rms_kn: Option<f64>,
+    pub(crate) force_rms_kn: Option<f64>,
 }
 
 /// The result of an extraction.

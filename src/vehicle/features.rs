@@ -12,7 +12,7 @@ use super::{VehicleError, G0};
 
 /// The channel class applied before features are read (SAE J211/1, vehicle structure
 /// accelerations for integration and occupant-compartment pulses).
-pub const FEATURE_CFC: f64 = 60.0;
+pub(crate) const FEATURE_CFC: f64 = 60.0;
 
 /// Features of one compartment pulse.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,7 +56,7 @@ pub fn pulse_features_with_speed(
 }
 
 /// The sample interval of a uniformly sampled record.
-pub fn uniform_step(t_s: &[f64]) -> Result<f64, VehicleError> {
+pub(crate) fn uniform_step(t_s: &[f64]) -> Result<f64, VehicleError> {
     let bad = |m: String| Err(VehicleError::Pulse(m));
     if t_s.len() < 3 {
         return bad(format!("{} samples; need at least 3", t_s.len()));

@@ -13,9 +13,9 @@ use crate::chart::{LineChart, Series, SeriesKind};
 use crate::domain::VehicleClass;
 
 /// File name of the barrier-pulse figure.
-pub const BARRIER_SVG: &str = "pulses_barrier.svg";
+pub(crate) const BARRIER_SVG: &str = "pulses_barrier.svg";
 /// File name of the head-on figure.
-pub const HEADON_SVG: &str = "pulses_headon.svg";
+pub(crate) const HEADON_SVG: &str = "pulses_headon.svg";
 
 /// (time ms, CFC 60 g) points of vehicle `which` of a run.
 fn points(run: &CrashRun, which: usize) -> Vec<(f64, f64)> {
@@ -37,7 +37,7 @@ fn chart(title: String, series: Vec<Series>) -> LineChart {
 }
 
 /// The two figures as (file name, SVG).
-pub fn pulse_figures(
+pub(crate) fn pulse_figures(
     settings: &VehicleSettings,
     base_dir: &Path,
 ) -> Result<Vec<(String, String)>, VehicleError> {

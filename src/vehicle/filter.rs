@@ -5,19 +5,19 @@ use serde::Deserialize;
 use std::sync::OnceLock;
 
 /// The J211 constants file (embedded).
-pub const J211_TOML: &str = include_str!("../../pipelines/vehicles/sae-j211.toml");
+pub(crate) const J211_TOML: &str = include_str!("../../pipelines/vehicles/sae-j211.toml");
 
 /// Constants of the J211 filter and its response corridor.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct J211 {
-    pub wd_factor: f64,
+    pub(crate) wd_factor: f64,
     pub passband_upper_db: f64,
     pub passband_lower_db: f64,
     pub fn_factor: f64,
     pub fn_upper_db: f64,
     pub fn_lower_db: f64,
-    pub pad_cutoff_periods: f64,
+    pub(crate) pad_cutoff_periods: f64,
 }
 
 impl J211 {
@@ -30,7 +30,7 @@ impl J211 {
     }
 
     /// The 2-pole section's coefficients (a0, a1, a2, b1, b2) for sample interval `dt_s`.
-    pub fn coefficients(&self, dt_s: f64, cfc: f64) -> [f64; 5] {
+    pub(crate) fn coefficients(&self, dt_s: f64, cfc: f64) -> [f64; 5] {
         let wd = 2.0 * std::f64::consts::PI * cfc * self.wd_factor;
         let wa = (wd * dt_s / 2.0).sin() / (wd * dt_s / 2.0).cos();
         let s2 = std::f64::consts::SQRT_2;

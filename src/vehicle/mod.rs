@@ -7,13 +7,13 @@
 
 pub mod calibration;
 pub mod extract;
-pub mod features;
-pub mod figures;
+pub(crate) mod features;
+pub(crate) mod figures;
 pub mod filter;
 pub mod model;
-pub mod settings;
+pub(crate) mod settings;
 pub mod simulate;
-pub mod spring;
+pub(crate) mod spring;
 pub mod sweep;
 
 use std::path::PathBuf;

@@ -9,52 +9,52 @@ use super::spring::{Magnifier, Spring, SpringSpec};
 use super::VehicleError;
 
 /// The node name of the rigid wall (barrier test) or the interface plane (head-on).
-pub const BARRIER: &str = "barrier";
+pub(crate) const BARRIER: &str = "barrier";
 
 /// A lumped mass as written in a model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct MassSpec {
-    pub name: String,
-    pub kg: f64,
+pub(crate) struct MassSpec {
+    pub(crate) name: String,
+    pub(crate) kg: f64,
     #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub note: String,
+    pub(crate) note: String,
 }
 
 /// A model file's content.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
-    pub name: String,
+    pub(crate) name: String,
     #[serde(default)]
-    pub description: String,
+    pub(crate) description: String,
     /// Where the numbers come from (calibration targets, tags as in the references).
     #[serde(default)]
-    pub source: String,
+    pub(crate) source: String,
     /// The occupant-compartment mass whose pulse is the subject pulse.
-    pub subject: String,
+    pub(crate) subject: String,
     /// Dynamic magnifier of every spring that does not set its own.
     #[serde(default)]
-    pub magnifier: Magnifier,
+    pub(crate) magnifier: Magnifier,
     #[serde(rename = "mass")]
-    pub masses: Vec<MassSpec>,
+    pub(crate) masses: Vec<MassSpec>,
     #[serde(rename = "spring")]
     pub springs: Vec<SpringSpec>,
 }
 
 /// Either end of a spring.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Node {
+pub(crate) enum Node {
     Mass(usize),
     Barrier,
 }
 
 /// A spring with its ends resolved.
 #[derive(Debug, Clone)]
-pub struct Link {
-    pub rear: usize,
-    pub front: Node,
-    pub spring: Spring,
+pub(crate) struct Link {
+    pub(crate) rear: usize,
+    pub(crate) front: Node,
+    pub(crate) spring: Spring,
 }
 
 /// A validated model ready to simulate.
@@ -62,9 +62,9 @@ pub struct Link {
 pub struct VehicleModel {
     pub spec: ModelSpec,
     /// The file it came from (or `<embedded …>`), for messages.
-    pub origin: PathBuf,
+    pub(crate) origin: PathBuf,
     /// Factor on every spring force (1 = as written).
-    pub stiffness: f64,
+    pub(crate) stiffness: f64,
     pub(crate) mass_kg: Vec<f64>,
     pub(crate) links: Vec<Link>,
     pub(crate) subject: usize,
@@ -217,7 +217,7 @@ impl VehicleModel {
         Ok(m)
     }
 
-    pub fn name(&self) -> &str {
+    pub(crate) fn name(&self) -> &str {
         &self.spec.name
     }
 
@@ -225,11 +225,11 @@ impl VehicleModel {
         self.mass_kg.iter().sum()
     }
 
-    pub fn subject_mass_kg(&self) -> f64 {
+    pub(crate) fn subject_mass_kg(&self) -> f64 {
         self.mass_kg[self.subject]
     }
 
-    pub fn n_masses(&self) -> usize {
+    pub(crate) fn n_masses(&self) -> usize {
         self.mass_kg.len()
     }
 

@@ -40,7 +40,7 @@ pub struct VehicleSettings {
 }
 
 /// The default impact speeds of both modes (head-on: per vehicle), km/h.
-pub const DEFAULT_SPEEDS_KPH: [f64; 10] =
+pub(crate) const DEFAULT_SPEEDS_KPH: [f64; 10] =
     [8.0, 16.0, 24.0, 32.0, 40.0, 48.0, 56.0, 64.0, 72.0, 80.0];
 
 impl Default for VehicleSettings {
@@ -77,7 +77,7 @@ impl VehicleSettings {
     }
 
     /// Check the settings against the grid's number of speeds.
-    pub fn validate(&self, n_speeds: usize) -> Result<(), VehicleError> {
+    pub(crate) fn validate(&self, n_speeds: usize) -> Result<(), VehicleError> {
         let bad = |m: String| Err(VehicleError::Settings(m));
         for (key, list) in [
             ("barrier_speeds_kph", &self.barrier_speeds_kph),

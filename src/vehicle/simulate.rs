@@ -36,7 +36,7 @@ impl Default for SimOptions {
 
 impl SimOptions {
     /// Steps per output sample, or why the options are unusable.
-    pub fn validate(&self) -> Result<usize, InvalidSpec> {
+    pub(crate) fn validate(&self) -> Result<usize, InvalidSpec> {
         if !(self.step_s.is_finite() && self.step_s > 0.0 && self.step_s <= 1e-3) {
             return Err(InvalidSpec(format!(
                 "step_s = {} must be in (0, 1e-3] s",
@@ -67,7 +67,7 @@ impl SimOptions {
 /// One vehicle's recorded response, sampled every `output_step_s`.
 #[derive(Debug, Clone)]
 pub struct VehicleTrace {
-    pub model: String,
+    pub(crate) model: String,
     pub mass_kg: f64,
     pub subject_mass_kg: f64,
     pub impact_speed_mps: f64,
@@ -80,7 +80,7 @@ pub struct VehicleTrace {
     /// Velocity of the vehicle's centre of mass (total momentum / total mass), m/s.
     pub cm_velocity_mps: Vec<f64>,
     /// Largest crush reached by each spring, m (in model order).
-    pub spring_max_crush_m: Vec<f64>,
+    pub(crate) spring_max_crush_m: Vec<f64>,
 }
 
 /// Energy terms of the whole system at each sample, J.
@@ -89,7 +89,7 @@ pub struct EnergyTrace {
     pub initial_j: f64,
     pub kinetic_j: Vec<f64>,
     /// Recoverable elastic energy in the springs.
-    pub stored_j: Vec<f64>,
+    pub(crate) stored_j: Vec<f64>,
     /// Dissipated by crush (hysteresis loops), closed form.
     pub crush_j: Vec<f64>,
     /// Dissipated by the dynamic magnifier's rate term (integrated).
@@ -349,18 +349,18 @@ enum Setup {
 /// calibrated on barrier tests up to 64 km/h and extrapolated beyond, and at 200 km/h a car's
 /// crush already exceeds its length, so faster "crashes" would be numbers without meaning
 /// (the integrator itself stays energy-consistent far beyond).
-pub const SPEED_RANGE_KPH: std::ops::RangeInclusive<f64> = 0.0..=200.0;
+pub(crate) const SPEED_RANGE_KPH: std::ops::RangeInclusive<f64> = 0.0..=200.0;
 
 /// An impact speed outside [`SPEED_RANGE_KPH`]; `what` names it (a flag, a setting).
 #[derive(Debug, thiserror::Error)]
 #[error("{what} {kph} km/h is outside the model's range {lo}–{hi} km/h", lo = SPEED_RANGE_KPH.start(), hi = SPEED_RANGE_KPH.end())]
 pub struct SpeedOutOfRange {
-    pub what: String,
-    pub kph: f64,
+    pub(crate) what: String,
+    pub(crate) kph: f64,
 }
 
 /// A vehicle's impact speed in km/h is in [`SPEED_RANGE_KPH`] (`what` names it in the error).
-pub fn check_speed_kph(what: &str, kph: f64) -> Result<(), SpeedOutOfRange> {
+pub(crate) fn check_speed_kph(what: &str, kph: f64) -> Result<(), SpeedOutOfRange> {
     if kph.is_finite() && SPEED_RANGE_KPH.contains(&kph) {
         Ok(())
     } else {

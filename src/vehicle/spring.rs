@@ -17,7 +17,7 @@ use super::InvalidSpec;
 /// SISAME's exact form is not public, so the form and its constants are model data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(tag = "form", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Magnifier {
+pub(crate) enum Magnifier {
     /// No rate effect.
     #[default]
     None,
@@ -35,7 +35,7 @@ pub enum Magnifier {
 impl Magnifier {
     /// The factor on the static force at deflection rate `rate` (m/s, compression positive).
     #[inline]
-    pub fn factor(&self, rate: f64) -> f64 {
+    pub(crate) fn factor(&self, rate: f64) -> f64 {
         match self {
             Magnifier::None => 1.0,
             Magnifier::Linear { c_s_per_m } => (1.0 + c_s_per_m * rate).max(0.0),
@@ -106,10 +106,10 @@ fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
 pub struct SpringSpec {
     pub name: String,
     /// The node behind the spring (a mass name).
-    pub rear: String,
+    pub(crate) rear: String,
     /// The node in front of it: a mass name, or `barrier` (the wall, or the interface plane in a
     /// head-on crash).
-    pub front: String,
+    pub(crate) front: String,
     /// Initial gap before the spring takes load, m.
     #[serde(default)]
     pub gap_m: f64,
@@ -122,23 +122,23 @@ pub struct SpringSpec {
     pub unload_kn_per_m: f64,
     /// Overrides the model's magnifier for this spring.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub magnifier: Option<Magnifier>,
+    pub(crate) magnifier: Option<Magnifier>,
     /// What the spring represents.
     #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub note: String,
+    pub(crate) note: String,
 }
 
 /// History of a spring: the largest crush reached and the static force there.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SpringState {
-    pub e_max: f64,
-    pub f_max: f64,
+pub(crate) struct SpringState {
+    pub(crate) e_max: f64,
+    pub(crate) f_max: f64,
 }
 
 /// A spring compiled for simulation: SI units, stiffness factor applied.
 #[derive(Debug, Clone)]
-pub struct Spring {
-    pub gap: f64,
+pub(crate) struct Spring {
+    pub(crate) gap: f64,
     /// Crush breakpoints, m.
     d: Vec<f64>,
     /// Forces at the breakpoints, N.
@@ -148,13 +148,13 @@ pub struct Spring {
     /// Slope beyond the last breakpoint, N/m.
     tail_slope: f64,
     /// Unloading slope, N/m.
-    pub k_u: f64,
-    pub magnifier: Magnifier,
+    pub(crate) k_u: f64,
+    pub(crate) magnifier: Magnifier,
 }
 
 impl Spring {
     /// Compile a spec, scaling every force (and the unloading slope with it) by `stiffness`.
-    pub fn compile(
+    pub(crate) fn compile(
         spec: &SpringSpec,
         magnifier: &Magnifier,
         stiffness: f64,
@@ -260,7 +260,7 @@ impl Spring {
 
     /// The static loading curve at crush `e` ≥ 0, N.
     #[inline]
-    pub fn load(&self, e: f64) -> f64 {
+    pub(crate) fn load(&self, e: f64) -> f64 {
         let i = self.segment(e);
         let n = self.d.len();
         if i == n - 1 && e > self.d[n - 1] {
@@ -271,7 +271,7 @@ impl Spring {
     }
 
     /// ∫₀^e F_load, J (exact for the piecewise-linear curve).
-    pub fn load_area(&self, e: f64) -> f64 {
+    pub(crate) fn load_area(&self, e: f64) -> f64 {
         if e <= 0.0 {
             return 0.0;
         }
@@ -282,7 +282,7 @@ impl Spring {
 
     /// Static force at deflection `delta` given the history, N.
     #[inline]
-    pub fn static_force(&self, st: &SpringState, delta: f64) -> f64 {
+    pub(crate) fn static_force(&self, st: &SpringState, delta: f64) -> f64 {
         let e = delta - self.gap;
         if e <= 0.0 {
             0.0
@@ -295,7 +295,7 @@ impl Spring {
 
     /// Total (magnified) force at deflection `delta` and rate `rate`, N.
     #[inline]
-    pub fn force(&self, st: &SpringState, delta: f64, rate: f64) -> (f64, f64) {
+    pub(crate) fn force(&self, st: &SpringState, delta: f64, rate: f64) -> (f64, f64) {
         let fs = self.static_force(st, delta);
         if fs == 0.0 {
             return (0.0, 0.0);
@@ -305,7 +305,7 @@ impl Spring {
 
     /// Advance the history to deflection `delta` (called once per accepted step).
     #[inline]
-    pub fn commit(&self, st: &mut SpringState, delta: f64) {
+    pub(crate) fn commit(&self, st: &mut SpringState, delta: f64) {
         let e = delta - self.gap;
         if e > st.e_max {
             st.e_max = e;
@@ -314,17 +314,17 @@ impl Spring {
     }
 
     /// The deflection beyond which the spring carries load again, given its history.
-    pub fn engage_deflection(&self, st: &SpringState) -> f64 {
+    pub(crate) fn engage_deflection(&self, st: &SpringState) -> f64 {
         self.gap + (st.e_max - st.f_max / self.k_u).max(0.0)
     }
 
     /// Recoverable elastic energy at static force `fs`, J.
-    pub fn stored(&self, fs: f64) -> f64 {
+    pub(crate) fn stored(&self, fs: f64) -> f64 {
         fs * fs / (2.0 * self.k_u)
     }
 
     /// Energy dissipated by crush so far (loading area minus what unloading returns), J.
-    pub fn crush_dissipated(&self, st: &SpringState) -> f64 {
+    pub(crate) fn crush_dissipated(&self, st: &SpringState) -> f64 {
         self.load_area(st.e_max) - st.f_max * st.f_max / (2.0 * self.k_u)
     }
 }

@@ -17,9 +17,9 @@ use super::VehicleError;
 use crate::domain::{CrashKey, GridLevels, Label, Mode, Partner, VehicleClass};
 
 /// The embedded car model (the default of `[vehicle] car_model`).
-pub const CAR_TOML: &str = include_str!("../../pipelines/vehicles/car.toml");
+pub(crate) const CAR_TOML: &str = include_str!("../../pipelines/vehicles/car.toml");
 /// The embedded LTV model (the default of `[vehicle] ltv_model`).
-pub const LTV_TOML: &str = include_str!("../../pipelines/vehicles/ltv.toml");
+pub(crate) const LTV_TOML: &str = include_str!("../../pipelines/vehicles/ltv.toml");
 
 /// One subject vehicle's compartment pulse in one simulated crash.
 #[derive(Debug, Clone)]
@@ -33,16 +33,16 @@ pub struct SubjectPulse {
     pub mass_kg: f64,
     pub t_s: Vec<f64>,
     /// Unfiltered compartment deceleration, g (deceleration positive).
-    pub accel_g: Vec<f64>,
-    pub accel_g_cfc60: Vec<f64>,
+    pub(crate) accel_g: Vec<f64>,
+    pub(crate) accel_g_cfc60: Vec<f64>,
     /// Compartment velocity along the direction of travel (ground frame), m/s.
-    pub velocity_mps: Vec<f64>,
+    pub(crate) velocity_mps: Vec<f64>,
     /// Compartment displacement since first contact, m.
-    pub disp_m: Vec<f64>,
+    pub(crate) disp_m: Vec<f64>,
     pub features: PulseFeatures,
     /// Crash-phase velocity change to the common velocity, without rebound (see
     /// [`crash_phase_delta_v_mps`]), km/h.
-    pub crash_delta_v_kph: f64,
+    pub(crate) crash_delta_v_kph: f64,
 }
 
 /// The stage's outputs.
@@ -68,7 +68,7 @@ fn model_source(path: &Path, default: &Path, base_dir: &Path) -> Option<PathBuf>
 }
 
 /// Load the car or LTV model of the settings, stiffness factor applied.
-pub fn load_model(
+pub(crate) fn load_model(
     settings: &VehicleSettings,
     class: VehicleClass,
     base_dir: &Path,
@@ -211,7 +211,7 @@ pub fn run_sweep(
 }
 
 /// The subject pulse of vehicle `which` of a run.
-pub fn subject(
+pub(crate) fn subject(
     run: &CrashRun,
     which: usize,
     key: CrashKey,

@@ -11,20 +11,20 @@ use super::TableKind;
 use crate::cds::CdsError;
 
 /// How deep below a year folder tables are looked for (the folder itself is depth 0).
-pub const MAX_DEPTH: usize = 3;
+pub(crate) const MAX_DEPTH: usize = 3;
 
 /// A table file in a year folder.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct YearFolderFile {
-    pub table: TableKind,
-    pub year: u16,
-    pub path: PathBuf,
+pub(crate) struct YearFolderFile {
+    pub(crate) table: TableKind,
+    pub(crate) year: u16,
+    pub(crate) path: PathBuf,
     /// Lower-case extension, without the dot.
-    pub extension: String,
+    pub(crate) extension: String,
 }
 
 /// The accident year a folder name stands for: its one 4-digit run of digits, if in `years`.
-pub fn folder_year(name: &str, years: &[u16]) -> Option<u16> {
+pub(crate) fn folder_year(name: &str, years: &[u16]) -> Option<u16> {
     let runs: Vec<&str> = name
         .split(|c: char| !c.is_ascii_digit())
         .filter(|r| r.len() == 4)
@@ -36,7 +36,7 @@ pub fn folder_year(name: &str, years: &[u16]) -> Option<u16> {
 }
 
 /// The table of a file name inside the folder of `year`: `gv.ext` or `gv<year>.ext`.
-pub fn table_in_folder(name: &str, year: u16) -> Option<(TableKind, String)> {
+pub(crate) fn table_in_folder(name: &str, year: u16) -> Option<(TableKind, String)> {
     let lower = name.to_ascii_lowercase();
     let (stem, ext) = lower.rsplit_once('.')?;
     let prefix = stem.get(..2)?;
@@ -50,7 +50,10 @@ pub fn table_in_folder(name: &str, year: u16) -> Option<(TableKind, String)> {
 
 /// Every table file in the year folders of `dir` for `years` (any extension: the caller keeps
 /// those a reader handles).
-pub fn year_folder_files(dir: &Path, years: &[u16]) -> Result<Vec<YearFolderFile>, CdsError> {
+pub(crate) fn year_folder_files(
+    dir: &Path,
+    years: &[u16],
+) -> Result<Vec<YearFolderFile>, CdsError> {
     let mut out = Vec::new();
     for entry in std::fs::read_dir(dir).map_err(|e| CdsError::io(dir, e))? {
         let entry = entry.map_err(|e| CdsError::io(dir, e))?;

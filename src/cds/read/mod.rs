@@ -9,12 +9,12 @@
 //! NHTSA's per-year folders.
 
 mod csv;
-pub mod layout;
+pub(crate) mod layout;
 mod parquet;
 
 pub use self::csv::CsvReader;
-pub use self::parquet::ParquetReader;
-pub use crate::delimited::LineCounts;
+pub(crate) use self::parquet::ParquetReader;
+pub(crate) use crate::delimited::LineCounts;
 
 use polars::prelude::DataFrame;
 use std::path::{Path, PathBuf};
@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use super::CdsError;
 
 /// Name of the source line/record number column of a raw frame.
-pub const LINE: &str = "__line";
+pub(crate) const LINE: &str = "__line";
 
 /// The three NASS CDS tables the ingest reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -73,27 +73,28 @@ pub trait RawReader: Send + Sync {
 }
 
 /// The formats the ingest reads, in order of preference.
-pub static READERS: &[&dyn RawReader] = &[&CsvReader, &ParquetReader, &crate::cds::sas::SasReader];
+pub(crate) static READERS: &[&dyn RawReader] =
+    &[&CsvReader, &ParquetReader, &crate::cds::sas::SasReader];
 
 /// One raw table file.
 #[derive(Debug, Clone)]
-pub struct SourceFile {
-    pub table: TableKind,
-    pub year: u16,
-    pub path: PathBuf,
+pub(crate) struct SourceFile {
+    pub(crate) table: TableKind,
+    pub(crate) year: u16,
+    pub(crate) path: PathBuf,
     reader: usize,
 }
 
 impl SourceFile {
-    pub fn reader(&self) -> &'static dyn RawReader {
+    pub(crate) fn reader(&self) -> &'static dyn RawReader {
         READERS[self.reader]
     }
 
-    pub fn read(&self, columns: &[&str]) -> Result<DataFrame, CdsError> {
+    pub(crate) fn read(&self, columns: &[&str]) -> Result<DataFrame, CdsError> {
         self.reader().read(&self.path, columns)
     }
 
-    pub fn read_table(&self, columns: &[&str]) -> Result<RawTable, CdsError> {
+    pub(crate) fn read_table(&self, columns: &[&str]) -> Result<RawTable, CdsError> {
         self.reader().read_table(&self.path, columns)
     }
 }
@@ -115,7 +116,7 @@ fn classify(name: &str) -> Option<(TableKind, u16, usize)> {
 }
 
 /// The files of `years` in `dir`, ordered by year then table (GV, VE, OA).
-pub fn find_files(dir: &Path, years: &[u16]) -> Result<Vec<SourceFile>, CdsError> {
+pub(crate) fn find_files(dir: &Path, years: &[u16]) -> Result<Vec<SourceFile>, CdsError> {
     let entries = std::fs::read_dir(dir).map_err(|e| CdsError::io(dir, e))?;
     let mut found: Vec<SourceFile> = Vec::new();
     for entry in entries {

@@ -24,7 +24,7 @@ fn trimmed(c: Column) -> Column {
 }
 
 /// Reader of `*.parquet` tables.
-pub struct ParquetReader;
+pub(crate) struct ParquetReader;
 
 impl RawReader for ParquetReader {
     fn extensions(&self) -> &'static [&'static str] {

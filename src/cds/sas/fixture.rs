@@ -22,8 +22,8 @@ use super::read::SasFormat;
 #[derive(Debug, thiserror::Error)]
 #[error("SAS fixture {path}: {message}")]
 pub struct FixtureError {
-    pub path: PathBuf,
-    pub message: String,
+    pub(crate) path: PathBuf,
+    pub(crate) message: String,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> FixtureError {

@@ -20,7 +20,7 @@ pub fn missing_column(column: &str) -> String {
 }
 
 /// The embedded mapping table (the default of [`MissingTable::load`]).
-pub const EMBEDDED_TABLE: &str = include_str!("../../../pipelines/tables/sas_missing.toml");
+pub(crate) const EMBEDDED_TABLE: &str = include_str!("../../../pipelines/tables/sas_missing.toml");
 
 /// One SAS missing code: `.` (system missing) or a letter / underscore (special missing).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -28,10 +28,10 @@ pub struct SasMissing(u8);
 
 impl SasMissing {
     /// System missing `.`.
-    pub const SYSTEM: SasMissing = SasMissing(b'.');
+    pub(crate) const SYSTEM: SasMissing = SasMissing(b'.');
 
     /// From the tag byte SAS stores: `.`, `A`–`Z` or `_` (lower case is accepted as upper).
-    pub fn from_tag(tag: u8) -> Option<Self> {
+    pub(crate) fn from_tag(tag: u8) -> Option<Self> {
         match tag.to_ascii_uppercase() {
             t @ (b'.' | b'A'..=b'Z' | b'_') => Some(SasMissing(t)),
             _ => None,
@@ -48,7 +48,7 @@ impl SasMissing {
     }
 
     /// The letter (or `_`) of a special missing value; `None` for system missing.
-    pub fn letter(self) -> Option<char> {
+    pub(crate) fn letter(self) -> Option<char> {
         (self.0 != b'.').then_some(self.0 as char)
     }
 
@@ -161,7 +161,7 @@ struct TableFile {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LabelledCode {
     pub code: SasMissing,
-    pub category: MissingCategory,
+    pub(crate) category: MissingCategory,
     /// The NASS format label (verbatim from the format catalogue).
     pub label: String,
 }
@@ -189,7 +189,7 @@ impl MissingTable {
     }
 
     /// The table at `path`, or the embedded one.
-    pub fn load(path: Option<&Path>) -> Result<Self, MissingTableError> {
+    pub(crate) fn load(path: Option<&Path>) -> Result<Self, MissingTableError> {
         match path {
             None => Ok(Self::embedded()),
             Some(p) => {
@@ -204,7 +204,7 @@ impl MissingTable {
     }
 
     /// Parse the TOML text of a table; `origin` names it in errors.
-    pub fn parse(text: &str, origin: &str) -> Result<Self, MissingTableError> {
+    pub(crate) fn parse(text: &str, origin: &str) -> Result<Self, MissingTableError> {
         let file: TableFile = toml::from_str(text).map_err(|e| MissingTableError::Parse {
             origin: origin.to_string(),
             message: e.to_string(),
@@ -258,7 +258,7 @@ impl MissingTable {
 
     /// (code, category) pairs of `variable`, including the defaults it does not override:
     /// what a Polars `replace_strict` of the `__missing` column needs.
-    pub fn mapping(&self, variable: &str) -> Vec<(String, MissingCategory)> {
+    pub(crate) fn mapping(&self, variable: &str) -> Vec<(String, MissingCategory)> {
         let mut m: BTreeMap<SasMissing, MissingCategory> = self.default.clone();
         if let Some(v) = self.variables.get(&variable.to_ascii_uppercase()) {
             for c in &v.codes {
@@ -271,7 +271,7 @@ impl MissingTable {
 
 /// Why `value` is missing, as a string column: null where it has a value, the category of its
 /// SAS code `code` where missing, [`MissingCategory::Indistinct`] where missing without a code.
-pub fn category_expr(variable: &str, value: Expr, code: Expr, table: &MissingTable) -> Expr {
+pub(crate) fn category_expr(variable: &str, value: Expr, code: Expr, table: &MissingTable) -> Expr {
     let mut chain = when(value.is_not_null())
         .then(lit(NULL).cast(DataType::String))
         .when(code.clone().is_null())
@@ -299,7 +299,10 @@ pub const OCCUPANT_MISSING: [(&str, &str); 8] = [
 /// The `<column>_missing` expressions of `occupants` (on the typed OA ⨝ GV frame). `fault`
 /// names the column that says why the ingest set a variable's value unknown (see
 /// `cds::quarantine`): such a value is `rejected`, whatever its SAS code.
-pub fn occupant_missing_exprs(table: &MissingTable, fault: &dyn Fn(&str) -> String) -> Vec<Expr> {
+pub(crate) fn occupant_missing_exprs(
+    table: &MissingTable,
+    fault: &dyn Fn(&str) -> String,
+) -> Vec<Expr> {
     OCCUPANT_MISSING
         .iter()
         .map(|(out, var)| {

@@ -9,7 +9,7 @@
 
 pub mod fixture;
 pub mod missing;
-pub mod read;
+pub(crate) mod read;
 
 pub use missing::{missing_column, MissingCategory, MissingTable, SasMissing, MISSING_SUFFIX};
 pub use read::{read_sas, SasError, SasFormat, SasReader};

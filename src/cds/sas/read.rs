@@ -39,8 +39,8 @@ pub enum SasFormat {
 
 impl SasFormat {
     /// Lower-case extensions of each format.
-    pub const SAS7BDAT_EXTENSIONS: &'static [&'static str] = &["sas7bdat"];
-    pub const XPORT_EXTENSIONS: &'static [&'static str] = &["xpt"];
+    pub(crate) const SAS7BDAT_EXTENSIONS: &'static [&'static str] = &["sas7bdat"];
+    pub(crate) const XPORT_EXTENSIONS: &'static [&'static str] = &["xpt"];
 
     /// The format of `path` by its extension (any case).
     pub fn of(path: &Path) -> Option<Self> {

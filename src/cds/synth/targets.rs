@@ -22,9 +22,9 @@ pub type Shares = BTreeMap<String, f64>;
 #[serde(deny_unknown_fields)]
 pub struct OccupantShares {
     pub seatpos_first: Shares,
-    pub seatpos_other: Shares,
+    pub(crate) seatpos_other: Shares,
     pub age: Shares,
-    pub sex: Shares,
+    pub(crate) sex: Shares,
     pub height_missing: f64,
     pub manuse: Shares,
     pub bagavail: Shares,
@@ -32,47 +32,47 @@ pub struct OccupantShares {
     pub mais_by_dv_band: BTreeMap<String, Shares>,
     /// OA.DEATH by MAIS (token as written: `0`, `fatal` for the time-to-death codes 1–95,
     /// `96`, `99`, `NA`).
-    pub death_by_mais: BTreeMap<String, Shares>,
+    pub(crate) death_by_mais: BTreeMap<String, Shares>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SynthTargets {
-    pub source: String,
-    pub years: String,
+    pub(crate) source: String,
+    pub(crate) years: String,
     /// Case types: `single_frontal_fixed`, `single_other`, `headon`, `two_other`, `multi`.
     pub case_type: Shares,
     /// Vehicles per case among `multi` cases.
-    pub multi_vehicles: Shares,
-    pub psu: Shares,
+    pub(crate) multi_vehicles: Shares,
+    pub(crate) psu: Shares,
     pub bodytype: Shares,
     /// Share of GV vehicles without a VE row.
     pub no_exterior: f64,
     /// DOF1 codes of frontal vehicles (GAD1 F, DOF1 mod 20 ∈ {11, 12, 1}).
     pub dof1_frontal: Shares,
     /// GAD1 and DOF1 of the other VE rows.
-    pub gad1_other: Shares,
-    pub dof1_other: Shares,
+    pub(crate) gad1_other: Shares,
+    pub(crate) dof1_other: Shares,
     /// Share of vehicles of two-vehicle non-head-on cases that are frontal.
-    pub two_other_frontal: f64,
+    pub(crate) two_other_frontal: f64,
     /// Share of vehicles of multi-vehicle non-head-on cases whose OBJCONT1 is another vehicle.
-    pub objcont1_is_vehicle: f64,
-    pub objcont1_fixed: Shares,
-    pub objcont1_single_other: Shares,
-    pub objcont1_multi_nonvehicle: Shares,
+    pub(crate) objcont1_is_vehicle: f64,
+    pub(crate) objcont1_fixed: Shares,
+    pub(crate) objcont1_single_other: Shares,
+    pub(crate) objcont1_multi_nonvehicle: Shares,
     pub dvtotal_present: f64,
     pub dvtotal_ln_mean: f64,
-    pub dvtotal_ln_sd: f64,
-    pub dvest_without_dvtotal: Shares,
+    pub(crate) dvtotal_ln_sd: f64,
+    pub(crate) dvest_without_dvtotal: Shares,
     /// VE.EXTENT1 (CDC extent zone) by delta-V band of the vehicle (as `mais_by_dv_band`).
-    pub extent_by_dv_band: BTreeMap<String, Shares>,
+    pub(crate) extent_by_dv_band: BTreeMap<String, Shares>,
     pub ratwgt_ln_mean: f64,
     pub ratwgt_ln_sd: f64,
     pub occupants_per_vehicle: Shares,
     pub height_male_mean: f64,
-    pub height_male_sd: f64,
+    pub(crate) height_male_sd: f64,
     pub height_female_mean: f64,
-    pub height_female_sd: f64,
+    pub(crate) height_female_sd: f64,
     /// Accident years 2005–2008, and 2009 on (injury data only for vehicles up to 9 years old).
     pub early: OccupantShares,
     pub late: OccupantShares,
@@ -139,7 +139,7 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
 }
 
 /// Age bins the generator samples uniformly within.
-pub const AGE_BINS: &[(i32, i32)] = &[
+pub(crate) const AGE_BINS: &[(i32, i32)] = &[
     (0, 12),
     (13, 19),
     (20, 29),
@@ -151,7 +151,7 @@ pub const AGE_BINS: &[(i32, i32)] = &[
     (80, 97),
 ];
 
-pub fn age_bin(age: Option<i32>) -> String {
+pub(crate) fn age_bin(age: Option<i32>) -> String {
     match age {
         None => "NA".into(),
         Some(a) => AGE_BINS
@@ -162,7 +162,7 @@ pub fn age_bin(age: Option<i32>) -> String {
     }
 }
 
-pub fn dv_band(dv: Option<f64>) -> &'static str {
+pub(crate) fn dv_band(dv: Option<f64>) -> &'static str {
     match dv {
         None => "unknown",
         Some(v) if v < 25.0 => "lt25",
