@@ -236,7 +236,9 @@ fn a_stage_failing_late_changes_nothing() {
     )
     .unwrap();
     std::fs::write(dir.join("broken.toml"), "not a model").unwrap();
-    let r = fsm(&["run", "small.toml", "--years", "2006"], dir)
+    // 2005: of this 150-case sample only 2005 alone has every head-on pairing the baseline's
+    // fleet-mix scenarios reweight, so the baseline's stages pass and the scenario's fails.
+    let r = fsm(&["run", "small.toml", "--years", "2005"], dir)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&r.stderr);
