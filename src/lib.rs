@@ -3,7 +3,7 @@
 //! p_i), lumped-mass vehicle crash simulation, occupant approximating functions and injury risk
 //! curves (the harm vectors s_i).
 //!
-//! One module per stage; stages exchange typed tables documented in README.md:
+//! One module per stage; stages exchange typed tables documented in docs/data-dictionary.md:
 //! [`cds`] (ingest) → [`stats`] (case weights, field tables); [`vehicle`] (pulses) →
 //! [`occupant`] (approximating functions) → [`injury`] (harm vectors); [`harm`] joins them;
 //! [`report`] draws the validation report; [`pipeline`] runs the stages from a pipeline file.

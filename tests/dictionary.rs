@@ -1,38 +1,60 @@
-//! The data dictionary (`src/dictionary/columns.toml`) is the one source of the README's
-//! data-dictionary tables and of every Parquet output's column metadata: the README blocks equal
-//! it, and a whole run writes every table documented, in the documented types, without ±inf,
-//! NaN or unsigned columns, its metadata equal to the dictionary's entries.
+//! The data dictionary (`src/dictionary/columns.toml`) is the one source of the column tables in
+//! the documentation (`docs/data-dictionary.md`) and of every Parquet output's column metadata:
+//! the documented blocks equal it, and a whole run writes every table documented, in the
+//! documented types, without ±inf, NaN or unsigned columns, its metadata equal to the
+//! dictionary's entries.
 
 use crate::common;
 
 use fsm::dictionary::{self, Dictionary};
 use polars::prelude::*;
 
+/// Every column table of the documentation (README and `docs/`) is generated from the
+/// dictionary, and every documented table has one; `FSM_BLESS=1` rewrites the blocks.
 #[test]
-fn readme_tables_are_the_dictionary() {
+fn documented_tables_are_the_dictionary() {
     let d = dictionary::dictionary().expect("the embedded dictionary parses");
-    let path = common::project_path("README.md");
-    let readme = std::fs::read_to_string(&path).unwrap();
-    let (blessed, missing, unknown) = dictionary::bless_readme(d, &readme);
-    assert!(
-        missing.is_empty(),
-        "README has no dictionary block for {missing:?}"
-    );
-    assert!(
-        unknown.is_empty(),
-        "README blocks of undocumented tables: {unknown:?}"
-    );
-    if blessed != readme {
-        if std::env::var("FSM_BLESS").as_deref() == Ok("1") {
-            std::fs::write(&path, &blessed).unwrap();
-            eprintln!("rewrote the dictionary blocks of {}", path.display());
-        } else {
-            panic!(
-                "README.md's data-dictionary tables differ from {} (run the test with FSM_BLESS=1 to rewrite them)",
-                dictionary::SOURCE_PATH
-            );
+    let mut documented = std::collections::BTreeSet::new();
+    let mut drifted = Vec::new();
+    for path in common::markdown_docs() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (blessed, missing, unknown) = dictionary::bless_doc(d, &text);
+        assert!(
+            unknown.is_empty(),
+            "{}: blocks of undocumented tables: {unknown:?}",
+            path.display()
+        );
+        documented.extend(
+            d.tables
+                .iter()
+                .map(|t| t.file.clone())
+                .filter(|f| !missing.contains(f)),
+        );
+        if blessed != text {
+            if std::env::var("FSM_BLESS").as_deref() == Ok("1") {
+                std::fs::write(&path, &blessed).unwrap();
+                eprintln!("rewrote the dictionary blocks of {}", path.display());
+            } else {
+                drifted.push(path.display().to_string());
+            }
         }
     }
+    let undocumented: Vec<&str> = d
+        .tables
+        .iter()
+        .map(|t| t.file.as_str())
+        .filter(|f| !documented.contains(*f))
+        .collect();
+    assert!(
+        undocumented.is_empty(),
+        "{} has no dictionary block for {undocumented:?}",
+        dictionary::DOC_PATH
+    );
+    assert!(
+        drifted.is_empty(),
+        "the data-dictionary tables of {drifted:?} differ from {} (run the test with FSM_BLESS=1 to rewrite them)",
+        dictionary::SOURCE_PATH
+    );
 }
 
 #[test]
@@ -44,16 +66,16 @@ fn a_block_that_drifts_from_the_source_is_found() {
     .unwrap();
     let good = format!(
         "x\n<!-- dictionary: t.parquet -->\n{}<!-- /dictionary -->\ny\n",
-        dictionary::readme_block(&d.tables[0])
+        dictionary::doc_block(&d.tables[0])
     );
     assert!(
         good.contains("| `a` | int64 | km/h | the a \\| b |"),
         "{good}"
     );
-    assert_eq!(dictionary::bless_readme(&d, &good).0, good);
+    assert_eq!(dictionary::bless_doc(&d, &good).0, good);
     let drifted = good.replace("km/h", "m/s");
-    assert_eq!(dictionary::bless_readme(&d, &drifted).0, good);
-    let (_, missing, _) = dictionary::bless_readme(&d, "no blocks");
+    assert_eq!(dictionary::bless_doc(&d, &drifted).0, good);
+    let (_, missing, _) = dictionary::bless_doc(&d, "no blocks");
     assert_eq!(missing, vec!["t.parquet".to_string()]);
 }
 

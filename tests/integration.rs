@@ -15,6 +15,7 @@ mod cds_synth;
 mod cli_outputs;
 mod determinism;
 mod dictionary;
+mod docs;
 mod field_calibration;
 mod harm;
 mod injury_cli;

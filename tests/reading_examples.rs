@@ -1,7 +1,7 @@
-//! README's "Reading the outputs" examples are the files in `examples/read_outputs/`, and they
-//! run on a run folder: the Python ones where `duckdb`, `pyarrow` and `pandas` import
-//! (`FSM_REQUIRE_READERS=1`, as in `.ci/run`, makes their absence an error), the R one where R's
-//! `arrow` loads.
+//! The "Reading the outputs" examples of the data dictionary (`docs/data-dictionary.md`) are
+//! the files in `examples/read_outputs/`, and they run on a run folder: the Python ones where
+//! `duckdb`, `pyarrow` and `pandas` import (`FSM_REQUIRE_READERS=1`, as in `.ci/run`, makes
+//! their absence an error), the R one where R's `arrow` loads.
 
 use crate::common;
 
@@ -14,18 +14,30 @@ const EXAMPLES: [&str; 3] = [
 ];
 
 #[test]
-fn readme_shows_the_example_files() {
-    let readme = std::fs::read_to_string(common::project_path("README.md")).unwrap();
+fn the_docs_show_the_example_files() {
+    let docs: Vec<(std::path::PathBuf, String)> = common::markdown_docs()
+        .into_iter()
+        .map(|p| {
+            let text = std::fs::read_to_string(&p).unwrap();
+            (p, text)
+        })
+        .collect();
     for f in EXAMPLES {
         let begin = format!("<!-- example: {f} -->\n");
-        let at = readme
-            .find(&begin)
-            .unwrap_or_else(|| panic!("README has no example block for {f}"));
-        let rest = &readme[at + begin.len()..];
+        let (path, at) = docs
+            .iter()
+            .find_map(|(p, text)| text.find(&begin).map(|at| (p, &text[at..])))
+            .unwrap_or_else(|| panic!("no document has an example block for {f}"));
+        let rest = &at[begin.len()..];
         let body = rest.split_once('\n').unwrap().1;
         let code = &body[..body.find("```\n<!-- /example -->").expect("closed block")];
         let file = std::fs::read_to_string(common::project_path(f)).unwrap();
-        assert_eq!(code, file, "README's block of {f} differs from the file");
+        assert_eq!(
+            code,
+            file,
+            "{}'s block of {f} differs from the file",
+            path.display()
+        );
     }
 }
 

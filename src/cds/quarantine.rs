@@ -21,7 +21,7 @@ use super::typing::{
 };
 use super::CdsError;
 
-/// Quarantine reasons (the row is out), in precedence order, with their meaning (README).
+/// Quarantine reasons (the row is out), in precedence order, with their meaning (docs/data-dictionary.md, `quarantine.parquet`).
 pub const REASONS: &[(&str, &str)] = &[
     (
         "unparseable",

@@ -1,7 +1,7 @@
 //! The subset environment (`[subset]` in the pipeline file): which crashes, vehicles and
 //! occupants are in scope, and how the case variables are classified. Defaults are the
-//! project's definition (shared/reference/subset-environment.md), built from the code sets of
-//! [`super::codebook`].
+//! project's definition of the paper's subset environment (its sections 2 and 6), built from
+//! the code sets of [`super::codebook`].
 //!
 //! Each rule becomes a Polars expression here; the codebook's typed decoders say the same thing
 //! value by value, and the tests hold the two to each other.

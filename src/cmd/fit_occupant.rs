@@ -1,8 +1,8 @@
 //! `fsm fit-occupant`: either
 //! - `--training tests.csv [--out approx_fits.parquet]`: fit the approximating functions on real
 //!   test results instead of the surrogate, write the coefficient table and print the
-//!   regression-quality summary (CSV columns in `occupant::training` and README,
-//!   models-occupant-injury); or
+//!   regression-quality summary (CSV columns in `occupant::training` and docs/settings.md,
+//!   "`[occupant]` and `[injury]`"); or
 //! - `--calibrate [--table FILE] [--iters N]`: calibrate the surrogate's knobs (inside their
 //!   ranges in `occupant_calibration.toml`) to the NCAP dummy responses on the vehicle stage's
 //!   car barrier pulses, rewrite their values in the parameter table atomically (comments kept) and print the

@@ -1,6 +1,6 @@
 //! The data dictionary (`columns.toml` beside this file): every output table's columns with type,
-//! unit and meaning. One source for three things: the README's data-dictionary tables
-//! ([`readme_block`], [`bless_readme`]), each Parquet file's key-value metadata ([`metadata`])
+//! unit and meaning. One source for three things: the column tables of [`DOC_PATH`]
+//! ([`doc_block`], [`bless_doc`]), each Parquet file's key-value metadata ([`metadata`])
 //! and the types the run writes ([`conform`]: documented integer widths, no unsigned types, no
 //! ±inf or NaN, the roll-up flags). A column the dictionary does not list is written as it is
 //! (a test fails on it), so a new column never breaks a run.
@@ -12,6 +12,8 @@ use std::sync::OnceLock;
 const SOURCE: &str = include_str!("columns.toml");
 /// Where the dictionary lives (for messages).
 pub const SOURCE_PATH: &str = "src/dictionary/columns.toml";
+/// The document whose column tables are generated from the dictionary (for messages and tests).
+pub const DOC_PATH: &str = "docs/data-dictionary.md";
 
 /// Errors of the dictionary: its own file, or a table that cannot take its documented types.
 #[derive(Debug, thiserror::Error)]
@@ -390,8 +392,8 @@ fn md_cell(s: &str) -> String {
     s.replace('|', "\\|")
 }
 
-/// The README block of a table: a Markdown table of its columns.
-pub fn readme_block(t: &TableDoc) -> String {
+/// The documentation block of a table: a Markdown table of its columns.
+pub fn doc_block(t: &TableDoc) -> String {
     let mut m = String::from("| column | type | unit | meaning |\n|---|---|---|---|\n");
     for c in &t.columns {
         m.push_str(&format!(
@@ -414,11 +416,11 @@ fn begin_marker(file: &str) -> String {
 }
 const END_MARKER: &str = "<!-- /dictionary -->";
 
-/// `readme` with every dictionary block rewritten from the dictionary; also the tables that have
-/// no block in it and the blocks of tables the dictionary does not list.
-pub fn bless_readme(d: &Dictionary, readme: &str) -> (String, Vec<String>, Vec<String>) {
-    let mut out = String::with_capacity(readme.len());
-    let mut rest = readme;
+/// `doc` (Markdown) with every dictionary block rewritten from the dictionary; also the tables
+/// that have no block in it and the blocks of tables the dictionary does not list.
+pub fn bless_doc(d: &Dictionary, doc: &str) -> (String, Vec<String>, Vec<String>) {
+    let mut out = String::with_capacity(doc.len());
+    let mut rest = doc;
     let mut seen: Vec<String> = Vec::new();
     let mut unknown = Vec::new();
     while let Some(i) = rest.find("<!-- dictionary: ") {
@@ -438,7 +440,7 @@ pub fn bless_readme(d: &Dictionary, readme: &str) -> (String, Vec<String>, Vec<S
         out.push_str(&begin_marker(&file));
         out.push('\n');
         match d.tables.iter().find(|t| t.file == file) {
-            Some(t) => out.push_str(&readme_block(t)),
+            Some(t) => out.push_str(&doc_block(t)),
             None => {
                 unknown.push(file.clone());
                 out.push_str(after[close + 3..end].trim_start_matches('\n'));

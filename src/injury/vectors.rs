@@ -193,7 +193,7 @@ impl HarmModel {
     }
 }
 
-/// The injury stage: `occupant_response` → `harm_vectors` (schema in README's data dictionary).
+/// The injury stage: `occupant_response` → `harm_vectors` (schema in docs/data-dictionary.md).
 pub fn run(
     settings: &InjurySettings,
     occupant_response: &DataFrame,

@@ -1,7 +1,7 @@
-//! Calibration of the surrogate to the published dummy responses
-//! (shared/reference/occupant-surrogate.md) and the plausibility table that reports
-//! surrogate against target for every check of issue 7 (the bands below as this project reads
-//! them; the exact ones are in the calibration table):
+//! Calibration of the surrogate to the published dummy responses (the sources of each band are
+//! in the calibration table) and the plausibility table that reports surrogate against target
+//! for every check (the bands below as this project reads them; the exact ones are in the
+//! calibration table):
 //!
 //! - 56 km/h car barrier, belted 50th male driver with air bag: HIC36 660–690 (MY1996–97 NCAP),
 //!   chest about 50 g, deflection 25–45 mm;
@@ -380,7 +380,7 @@ pub fn checks_against(
     };
     // the largest ratio over the speeds: belted/unbelted with and without bag, bag/no bag
     // unbelted. Only the 50th male driver, the NCAP dummy: other sizes and the right front seat
-    // do not keep the order at low speeds (README, models-occupant-injury: the unbelted
+    // do not keep the order at low speeds (docs/models.md, "Occupant and injury models": the unbelted
     // passenger without air bag strikes nothing at 24 km/h, the belted chest reads high there).
     let (mut belt_bag, mut belt_nobag, mut bag_unbelted) = (0.0f64, 0.0f64, 0.0f64);
     for r in field_runs.as_ref().unwrap_or(&runs) {

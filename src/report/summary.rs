@@ -1,7 +1,7 @@
 //! `summary.json`: the run's verdicts and headline figures for machines (CI gates, dashboards),
 //! written by the report stage beside `report.html` from the same tables. The schema is
-//! versioned (`schema_version`); README.md ("summary.json") documents every field. Nothing in it
-//! changes between a run and a cached rerun of the same inputs.
+//! versioned (`schema_version`); each field is documented below (docs/runs.md says what the
+//! document is for). Nothing in it changes between a run and a cached rerun of the same inputs.
 
 use serde::{Deserialize, Serialize};
 

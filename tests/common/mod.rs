@@ -34,6 +34,18 @@ pub fn project_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// The project's Markdown documentation: `README.md` and every `docs/*.md`, in name order.
+pub fn markdown_docs() -> Vec<PathBuf> {
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(project_path("docs"))
+        .expect("the docs folder")
+        .map(|e| e.expect("a docs entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    docs.sort();
+    docs.insert(0, project_path("README.md"));
+    docs
+}
+
 /// The statistics stage on an occupants table with its default settings, the default grid and
 /// the vehicle stage's default speeds (momentum stand-in severities), one sample.
 pub fn stats_default(
