@@ -2,6 +2,8 @@
 //! file, line and column (and the CLI exits non-zero leaving no outputs), unusable rows are
 //! quarantined with their line and reason, and Parquet input gives the same occupants as CSV.
 
+use crate::common::columns::strs;
+
 use fsm::cds::{self, CdsError, SubsetSettings, SynthSettings};
 use indicatif::ProgressBar;
 use polars::prelude::*;
@@ -184,16 +186,6 @@ fn cli_exits_non_zero_and_writes_nothing_on_malformed_input() {
         }),
         "outputs written: {written:?}"
     );
-}
-
-fn strs(df: &DataFrame, c: &str) -> Vec<String> {
-    df.column(c)
-        .unwrap()
-        .str()
-        .unwrap()
-        .iter()
-        .map(|v| v.unwrap_or("").to_string())
-        .collect()
 }
 
 #[test]

@@ -1,9 +1,10 @@
 //! Ingest on the real NASS CDS tables: the in-scope occupants recomputed independently from
-//! the written rules (shared/reference/subset-environment.md) with a plain row-by-row pass, the
+//! the written rules (the `[subset]` defaults, docs/settings.md) with a plain row-by-row pass, the
 //! ledger balance of every year 2004–2011 against the files' own record counts, and the
 //! quarantine of occupants whose vehicle is missing from GV.
 
 use crate::common;
+use crate::common::columns;
 
 use fsm::cds::{self, SubsetSettings};
 use indicatif::ProgressBar;
@@ -59,20 +60,13 @@ impl Plain {
         Plain { df }
     }
     fn int(&self, c: &str) -> Vec<Option<i64>> {
-        let s = self.df.column(c).unwrap().cast(&DataType::Int64).unwrap();
-        s.i64().unwrap().iter().collect()
+        columns::i64s(&self.df, c)
     }
     fn float(&self, c: &str) -> Vec<Option<f64>> {
-        let s = self.df.column(c).unwrap().cast(&DataType::Float64).unwrap();
-        s.f64().unwrap().iter().collect()
+        columns::f64s(&self.df, c)
     }
     fn text(&self, c: &str) -> Vec<Option<String>> {
-        let s = self.df.column(c).unwrap().cast(&DataType::String).unwrap();
-        s.str()
-            .unwrap()
-            .iter()
-            .map(|v| v.map(str::to_string))
-            .collect()
+        columns::opt_strs(&self.df, c)
     }
 }
 
@@ -173,11 +167,6 @@ fn plain_subset(dir: &Path, year: u16) -> Vec<Found> {
     out
 }
 
-fn col_i64(df: &DataFrame, c: &str) -> Vec<i64> {
-    let s = df.column(c).unwrap().cast(&DataType::Int64).unwrap();
-    s.i64().unwrap().iter().map(|v| v.unwrap()).collect()
-}
-
 #[test]
 fn occupants_match_an_independent_pass_over_2005_2011() {
     let Some(dir) = common::real_data_dir() else {
@@ -195,11 +184,11 @@ fn occupants_match_an_independent_pass_over_2005_2011() {
     plain.sort_by_key(|f| f.key);
 
     let (y, p, c, v, o) = (
-        col_i64(&occ, "year"),
-        col_i64(&occ, "psu"),
-        col_i64(&occ, "caseno"),
-        col_i64(&occ, "vehno"),
-        col_i64(&occ, "occno"),
+        columns::all_i64s(&occ, "year"),
+        columns::all_i64s(&occ, "psu"),
+        columns::all_i64s(&occ, "caseno"),
+        columns::all_i64s(&occ, "vehno"),
+        columns::all_i64s(&occ, "occno"),
     );
     let keys: Vec<(i32, i64, i64, i64, i64)> = (0..occ.height())
         .map(|i| (y[i] as i32, p[i], c[i], v[i], o[i]))
@@ -268,9 +257,9 @@ fn ledger_balances_every_year_against_the_files() {
     let t = ingested(&dir);
     let l = &t.ledger;
     let table = l.column("table").unwrap().str().unwrap().clone();
-    let year = col_i64(l, "year");
+    let year = columns::all_i64s(l, "year");
     let outcome = l.column("outcome").unwrap().str().unwrap().clone();
-    let rows = col_i64(l, "rows");
+    let rows = columns::all_i64s(l, "rows");
     // null for the line rows
     let weighted: Vec<f64> = l
         .column("weighted")
@@ -350,7 +339,7 @@ fn occupants_without_a_gv_vehicle_are_quarantined_2004() {
             )
             .collect()
             .unwrap();
-        let lines: HashSet<i64> = col_i64(&q, "line").into_iter().collect();
+        let lines: HashSet<i64> = columns::all_i64s(&q, "line").into_iter().collect();
         assert_eq!(lines, orphan_lines, "{tk}2004 orphans");
         eprintln!("{tk}2004: {} rows without a GV vehicle", orphan_lines.len());
     }

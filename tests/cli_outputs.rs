@@ -108,9 +108,15 @@ fn check_exits_3_exactly_when_a_required_criterion_fails() {
     // The report opens with the verdict panel, the failed criterion marked.
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let panel = &html[html.find("class=\"verdicts fail\"").expect("verdict panel")..];
+    let held_out = s
+        .criteria
+        .iter()
+        .find(|c| c.name == "held-out")
+        .expect("the held-out criterion in summary.json");
     assert!(
-        panel.contains("AIS 3+ on the check years"),
-        "criterion missing from the panel"
+        panel.contains(&held_out.title),
+        "criterion {:?} missing from the panel",
+        held_out.title
     );
 
     // Without --check the same run exits 0 (an unchanged rerun: everything reused) …

@@ -4,6 +4,7 @@
 //! and leave-one-year-out never lets a fold see the year it is judged on.
 
 use crate::common;
+use crate::common::columns;
 
 use fsm::field_fit::FieldCalibration;
 use fsm::pipeline::calibration::{self, Physics};
@@ -73,33 +74,14 @@ fn cells_of(dose: &DataFrame, outcome: &str) -> Vec<(String, String, f64, f64, i
         )
         .collect()
         .unwrap();
-    let s = |c: &str| {
-        d.column(c)
-            .unwrap()
-            .str()
-            .unwrap()
-            .iter()
-            .map(|v| v.unwrap().to_string())
-            .collect::<Vec<_>>()
-    };
-    let f = |c: &str| {
-        d.column(c)
-            .unwrap()
-            .f64()
-            .unwrap()
-            .iter()
-            .map(|v| v.unwrap())
-            .collect::<Vec<_>>()
-    };
-    let rows: Vec<i64> = d
-        .column("field_rows")
-        .unwrap()
-        .i64()
-        .unwrap()
-        .iter()
-        .map(|v| v.unwrap())
-        .collect();
-    let (band, belt, model, field) = (s("band"), s("belt"), f("model_share"), f("field_share"));
+    let (s, f) = (columns::all_strs, columns::all_f64s);
+    let rows = columns::all_i64s(&d, "field_rows");
+    let (band, belt, model, field) = (
+        s(&d, "band"),
+        s(&d, "belt"),
+        f(&d, "model_share"),
+        f(&d, "field_share"),
+    );
     (0..d.height())
         .map(|i| {
             (
@@ -329,7 +311,8 @@ fn leave_one_year_out_never_sees_the_year_it_judges() {
         .unwrap();
     };
     let terms = |t: &DataFrame, held: i32| -> Vec<f64> {
-        t.clone()
+        let rows = t
+            .clone()
             .lazy()
             .filter(
                 col("held_out")
@@ -337,14 +320,8 @@ fn leave_one_year_out_never_sees_the_year_it_judges() {
                     .and(col("table").eq(lit("term"))),
             )
             .collect()
-            .unwrap()
-            .column("model_share")
-            .unwrap()
-            .f64()
-            .unwrap()
-            .iter()
-            .map(|v| v.unwrap())
-            .collect()
+            .unwrap();
+        columns::all_f64s(&rows, "model_share")
     };
     let a = tempfile::tempdir().unwrap();
     write(a.path(), &occ);

@@ -1,6 +1,7 @@
 //! Harm stage: group sums against independent loops, invariants between groups, validation,
 //! input errors, rate and fleet-mix reweighting, and the change table.
 
+use crate::common::columns;
 use crate::harm_fixture;
 
 use fsm::domain::{Case, Label};
@@ -106,14 +107,7 @@ fn validation_compares_every_field_row() {
     let t = run_default(&f);
     let v = &t.validation;
     assert_eq!(v.height(), field.height());
-    let col = |c: &str| {
-        v.column(c)
-            .unwrap()
-            .f64()
-            .unwrap()
-            .iter()
-            .collect::<Vec<_>>()
-    };
+    let col = |c: &str| columns::f64s(v, c);
     let (model, fs, lo, hi, d) = (
         col("model_share"),
         col("field_share"),

@@ -1,6 +1,8 @@
 //! HIC against the O(n·m) reference and closed forms, the 3 ms clips, and the probability
 //! vectors of every risk-curve set for any metric value ≥ 0.
 
+use crate::common::closed_form::{constant_pulse_hic, HalfSine};
+
 use fsm::injury::DataTable;
 use fsm::injury::{
     clip_continuous, clip_cumulative, hic, hic_reference, risk::Metric, RiskCurveFile, Signal,
@@ -9,7 +11,6 @@ use fsm::injury::{
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::f64::consts::PI;
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
@@ -73,37 +74,19 @@ fn fast_hic_equals_the_reference_scan_on_random_signals() {
 
 #[test]
 fn half_sine_hic_matches_the_closed_form() {
-    // a = A sin(πt/T): a window of width w centred on the peak gives
-    // HIC(w) = w^-1.5 (2AT/π)^2.5 sin^2.5(πw/2T); the free optimum solves tan x = 5x/3,
-    // x = πw/2T, and otherwise the window is the HIC window.
-    let x_star = {
-        let (mut lo, mut hi) = (0.5f64, 1.5f64);
-        for _ in 0..200 {
-            let m = 0.5 * (lo + hi);
-            if m.tan() < 5.0 * m / 3.0 {
-                lo = m
-            } else {
-                hi = m
-            }
-        }
-        0.5 * (lo + hi)
-    };
-    let closed = |amp: f64, dur: f64, w_max: f64| {
-        let w = (2.0 * dur * x_star / PI).min(w_max);
-        w.powf(-1.5) * (2.0 * amp * dur / PI).powf(2.5) * (PI * w / (2.0 * dur)).sin().powf(2.5)
-    };
     for (amp, dur) in [(80.0f64, 0.010f64), (60.0, 0.030), (45.0, 0.100)] {
+        let pulse = HalfSine {
+            amp_g: amp,
+            dur_s: dur,
+        };
         let dt: f64 = 2e-6;
         let n = (dur / dt).round() as usize;
         let t: Vec<f64> = (0..=n).map(|k| k as f64 * dt).collect();
-        let a: Vec<f64> = t
-            .iter()
-            .map(|&x| (amp * (PI * x / dur).sin()).max(0.0))
-            .collect();
+        let a: Vec<f64> = t.iter().map(|&x| pulse.accel_g(x).max(0.0)).collect();
         let s = Signal::resultant(&t, &a).unwrap();
         for w in [HIC15_WINDOW_S, HIC36_WINDOW_S] {
             let got = hic(&s, w).unwrap().value;
-            let want = closed(amp, dur, w);
+            let want = pulse.hic(w);
             // trapezoid and window quantisation errors are O(dt/T)
             assert!(
                 rel(got, want) < 2e-4,
@@ -131,8 +114,9 @@ fn uneven_sampling_of_a_constant_pulse_keeps_the_closed_form() {
         .any(|&x| t.iter().any(|&y| (y - x - 0.036).abs() < 1e-12));
     let got = hic(&s, HIC36_WINDOW_S).unwrap().value;
     assert!(has_36, "the seeded lattice has a 36 ms pair");
-    assert!(rel(got, 60f64.powf(2.5) * 0.036) < 1e-9, "{got}");
-    assert!(got <= 60f64.powf(2.5) * 0.036 * (1.0 + 1e-9));
+    let want = constant_pulse_hic(60.0, HIC36_WINDOW_S);
+    assert!(rel(got, want) < 1e-9, "{got}");
+    assert!(got <= want * (1.0 + 1e-9));
 }
 
 #[test]

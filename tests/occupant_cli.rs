@@ -153,6 +153,31 @@ fn check_prints_the_target_table_and_changes_nothing() {
     );
 }
 
+/// `table` (a calibration table's text) with the band of `target` set to [low, high], its other
+/// lines kept.
+fn with_band(table: &str, target: &str, low: f64, high: f64) -> String {
+    let header = format!("[targets.{target}]");
+    let mut inside = false;
+    let mut set = (false, false);
+    let lines: Vec<String> = table
+        .lines()
+        .map(|l| {
+            if l.starts_with('[') {
+                inside = l == header;
+            } else if inside && l.starts_with("low = ") {
+                set.0 = true;
+                return format!("low = {low:?}");
+            } else if inside && l.starts_with("high = ") {
+                set.1 = true;
+                return format!("high = {high:?}");
+            }
+            l.to_string()
+        })
+        .collect();
+    assert_eq!(set, (true, true), "no band {header} in the table");
+    lines.join("\n") + "\n"
+}
+
 /// `--calibration FILE` replaces the shipped bands and knobs: a band moved away from the
 /// surrogate's value turns its check into a miss, and a range for a parameter that is not a
 /// knob is an error naming the file and the parameter.
@@ -174,11 +199,7 @@ fn a_calibration_table_of_ones_own_sets_the_bands() {
         "{err}"
     );
     // the driver's bagged HIC36 band moved to 100-200: that check (alone) now fails
-    let moved = shipped.replacen(
-        "[targets.driver_bag_hic36]\nlow = 660.0\nhigh = 690.0",
-        "[targets.driver_bag_hic36]\nlow = 100.0\nhigh = 200.0",
-        1,
-    );
+    let moved = with_band(shipped, "driver_bag_hic36", 100.0, 200.0);
     assert_ne!(moved, shipped);
     std::fs::write(&cal, &moved).unwrap();
     let out = check(&cal);

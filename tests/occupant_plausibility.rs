@@ -42,7 +42,14 @@ fn restraints_lower_injury_and_severity_raises_it() {
         .iter()
         .find(|r| r.condition.contains("48 km/h, m50 driver, unbelted"))
         .unwrap();
-    assert!(unbelted.pass && unbelted.surrogate > 1000.0);
+    let band = &fsm::occupant::calibrate::CalibrationTable::embedded().targets["unbelted_48_hic36"];
+    assert_eq!(unbelted.target_low, band.low);
+    assert!(
+        unbelted.pass && unbelted.surrogate > band.low,
+        "{} against {}",
+        unbelted.surrogate,
+        band.low
+    );
     let defl = c.iter().find(|r| r.check == "chest_d_mm").unwrap();
     assert!(defl.pass, "{}", defl.surrogate);
     // every band of the calibration table is checked, once

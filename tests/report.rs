@@ -216,8 +216,18 @@ fn report_numbers_match_the_tables() {
         "n" => [40i64, 40], "r2" => [0.9, 0.8], "rmse" => [2.0, 3.0], "loo_rmse" => [2.5, 3.5])
     .unwrap();
     fsm::table::write_parquet(out.join(files::APPROX_FITS), &mut fits).unwrap();
+    let outside = checks["pass"]
+        .bool()
+        .unwrap()
+        .iter()
+        .filter(|p| *p == Some(false))
+        .count();
     let report = fsm::report::build(&out, "t").unwrap();
-    assert!(report.md.contains("1 of 2 checks outside their target"));
+    let line = format!(
+        "{outside} of {} checks outside their target",
+        checks.height()
+    );
+    assert!(report.md.contains(&line), "{line:?} missing");
     assert!(report
         .md
         .contains("| chest_g | 2 | 40–40 | 0.800 | 0.900 | 3.000 | 3.500 | 3.500 | ltv/m50/driver/belted/available |"));
@@ -272,11 +282,33 @@ fn the_shipped_scenario_files_load_as_scenarios_of_the_baseline() {
         assert_eq!(s.years, base.years);
         assert_eq!(s.vehicle.car_model, base.vehicle.car_model);
     }
+    // every value a scenario file sets is the loaded scenario's
+    let file = |f: &str| -> toml::Table {
+        toml::from_str(&std::fs::read_to_string(dir.join(f)).unwrap()).unwrap()
+    };
     let ltv = &scen[0];
+    let ltv_file = file("ltv-stiffness.toml");
     assert!(fsm::pipeline::scenarios::changes_physics(&base, ltv));
-    assert_eq!(ltv.vehicle.ltv_stiffness, 0.85);
-    assert_eq!(ltv.harm.weights.airbag_rate, Some(1.0));
+    assert_eq!(
+        Some(ltv.vehicle.ltv_stiffness),
+        ltv_file["vehicle"]["ltv_stiffness"].as_float()
+    );
+    assert_ne!(ltv.vehicle.ltv_stiffness, base.vehicle.ltv_stiffness);
+    assert_eq!(
+        ltv.harm.weights.airbag_rate,
+        ltv_file["harm"]["weights"]["airbag_rate"].as_float()
+    );
     assert!(!fsm::pipeline::scenarios::changes_physics(&base, &scen[1]));
-    assert_eq!(scen[1].harm.weights.belt_rate, Some(0.9));
-    assert_eq!(base.harm.fleet_mix.ltv_shares.len(), 11);
+    assert_eq!(
+        scen[1].harm.weights.belt_rate,
+        file("belt-use-90.toml")["harm"]["weights"]["belt_rate"].as_float()
+    );
+    assert!(scen[1].harm.weights.belt_rate.is_some());
+    assert_eq!(
+        base.harm.fleet_mix.ltv_shares.len(),
+        file("baseline.toml")["harm"]["fleet_mix"]["ltv_shares"]
+            .as_array()
+            .unwrap()
+            .len()
+    );
 }

@@ -6,6 +6,7 @@
 //! from CSV they are `indistinct`. A corrupt SAS file stops the run with an error naming it.
 
 use crate::common;
+use crate::common::columns;
 
 use fsm::cds::sas::fixture;
 use fsm::cds::sas::missing::OCCUPANT_MISSING;
@@ -339,10 +340,7 @@ fn special_missing_codes_reach_the_occupants_table() {
     }
     // Every OA row with MAIS missing gets .U, .N or .A in turn.
     let oa = fixture::read_export_csv(&data.join("oa2006.csv")).unwrap();
-    let ints = |c: &str| -> Vec<Option<i64>> {
-        let s = oa.column(c).unwrap().cast(&DataType::Int64).unwrap();
-        s.i64().unwrap().iter().collect()
-    };
+    let ints = |c: &str| columns::i64s(&oa, c);
     let (psu, caseno, vehno, occno, mais) = (
         ints("PSU"),
         ints("CASENO"),

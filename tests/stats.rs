@@ -3,6 +3,8 @@
 //! against an independent recomputation (Polars group-bys on the input, statrs CDFs on the
 //! published parameters) or against the planted truth.
 
+use crate::common::columns::{f64s, strs};
+
 use fsm::domain::{GridLevels, Label};
 use fsm::stats::{self, DeltaVSource, StatsSettings};
 use indicatif::ProgressBar;
@@ -171,26 +173,6 @@ fn try_run(
 
 fn run(df: &DataFrame, s: &StatsSettings, pf: Option<&DataFrame>) -> stats::StatsTables {
     try_run(df, s, pf).unwrap()
-}
-
-fn strs(df: &DataFrame, c: &str) -> Vec<String> {
-    df.column(c)
-        .unwrap()
-        .str()
-        .unwrap()
-        .iter()
-        .map(|v| v.unwrap_or("").to_string())
-        .collect()
-}
-fn f64s(df: &DataFrame, c: &str) -> Vec<Option<f64>> {
-    df.column(c)
-        .unwrap()
-        .cast(&DataType::Float64)
-        .unwrap()
-        .f64()
-        .unwrap()
-        .iter()
-        .collect()
 }
 
 #[test]

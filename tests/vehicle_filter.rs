@@ -1,6 +1,8 @@
 //! SAE J211/1 CFC filter against its defined response, and the pulse features.
+use crate::common::closed_form::HalfSine;
+
 use fsm::vehicle::filter::J211;
-use fsm::vehicle::{cfc_filter, pulse_features, pulse_features_with_speed, G0};
+use fsm::vehicle::{cfc_filter, pulse_features, pulse_features_with_speed};
 
 /// Amplitude ratio and phase (rad) of the filter for a sine at `f_hz`, from a least-squares fit
 /// of sine and cosine over the middle half of a long record (away from the ends).
@@ -81,29 +83,22 @@ fn higher_class_passes_more() {
 
 #[test]
 fn features_of_a_half_sine_pulse_match_closed_form() {
-    // a(t) = A sin(πt/T) on [0, T], then zero: delta-V = 2AT/π, peak A at T/2; at rest at T
-    // (no rebound), the displacement peak is A·T²/π there.
-    let (a, t_end, dt) = (30.0, 0.1, 1e-4);
+    let pulse = HalfSine {
+        amp_g: 30.0,
+        dur_s: 0.1,
+    };
+    let (a, dt) = (pulse.amp_g, 1e-4);
     let t: Vec<f64> = (0..2001).map(|i| i as f64 * dt).collect();
-    let acc: Vec<f64> = t
-        .iter()
-        .map(|&s| {
-            if s <= t_end {
-                a * (std::f64::consts::PI * s / t_end).sin()
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let acc: Vec<f64> = t.iter().map(|&s| pulse.accel_g(s)).collect();
     let f = pulse_features(&t, &acc).unwrap();
-    let dv = 2.0 * a * G0 * t_end / std::f64::consts::PI;
+    let dv = pulse.delta_v_mps();
     assert!((f.delta_v_kph / 3.6 - dv).abs() < 1e-3 * dv, "{f:?}");
     assert!((f.peak_g - a).abs() < 0.005 * a, "{f:?}");
-    assert!((f.t_peak_ms - 50.0).abs() <= 0.5, "{f:?}");
+    assert!((f.t_peak_ms - pulse.t_peak_s() * 1e3).abs() <= 0.5, "{f:?}");
     assert_eq!(f.peak_g_raw, a);
-    let x = a * G0 * t_end * t_end / std::f64::consts::PI;
+    let x = pulse.travel_to_rest_m();
     assert!((f.peak_disp_m - x).abs() < 2e-3 * x, "{f:?} vs {x}");
-    assert!((f.t_peak_disp_ms - 100.0).abs() <= 2.0, "{f:?}");
+    assert!((f.t_peak_disp_ms - pulse.dur_s * 1e3).abs() <= 2.0, "{f:?}");
     // Given the initial speed explicitly the same pulse gives the same numbers.
     let g = pulse_features_with_speed(&t, &acc, dv).unwrap();
     assert!(

@@ -1,8 +1,9 @@
-//! Accuracy and invariants of the crash simulation (issue 2, "Simulation").
+//! Accuracy and invariants of the crash simulation (docs/models.md, "Vehicle models").
 use crate::common;
+use crate::common::closed_form::{common_velocity_delta_v_mps, SpringMassBarrier};
 
 use fsm::vehicle::simulate::*;
-use fsm::vehicle::{cfc_filter, VehicleModel, G0};
+use fsm::vehicle::{cfc_filter, VehicleModel};
 use std::path::Path;
 
 fn model(name: &str) -> VehicleModel {
@@ -26,34 +27,21 @@ fn cfc60_peak(run: &CrashRun, i: usize) -> f64 {
 
 #[test]
 fn linear_spring_barrier_gives_the_closed_form_half_sine() {
-    // One 1000 kg mass on one elastic 1000 kN/m spring: a(t) = v0·ω·sin(ωt) until t = π/ω,
-    // then free rebound at −v0.
-    let m = VehicleModel::from_toml(
-        r#"
-name = "sdof"
-subject = "m"
-[[mass]]
-name = "m"
-kg = 1000.0
-[[spring]]
-name = "k"
-rear = "m"
-front = "barrier"
-curve = [[0.0, 0.0], [1.0, 1000.0]]
-unload_kn_per_m = 1000.0
-"#,
-        Path::new("sdof.toml"),
-    )
-    .unwrap();
-    let v0 = 10.0;
+    // One 1000 kg mass on one elastic 1000 kN/m spring.
+    let problem = SpringMassBarrier {
+        mass_kg: 1000.0,
+        stiffness_kn_per_m: 1000.0,
+        v0_mps: 10.0,
+    };
+    let m = VehicleModel::from_toml(&problem.model_toml(), Path::new("sdof.toml")).unwrap();
+    let v0 = problem.v0_mps;
     let run = simulate_barrier(&m, v0 * 3.6, &SimOptions::default()).unwrap();
-    let w = (1.0e6f64 / 1000.0).sqrt();
-    let half = std::f64::consts::PI / w;
+    let half = problem.contact_end_s();
     let tr = &run.vehicles[0];
-    let amp = v0 * w / G0;
+    let amp = problem.peak_g();
     let mut worst = 0.0f64;
     for (t, a) in run.t_s.iter().zip(&tr.accel_g) {
-        let exact = if *t <= half { amp * (w * t).sin() } else { 0.0 };
+        let exact = problem.accel_g(*t);
         // Samples within one output step of the end of contact straddle the kink.
         if (t - half).abs() > 1.5e-4 {
             worst = worst.max((a - exact).abs());
@@ -66,9 +54,13 @@ unload_kn_per_m = 1000.0
         "separation {sep} vs {half}"
     );
     let v_end = *tr.velocity_mps.last().unwrap();
-    assert!((v_end + v0).abs() < 1e-4 * v0, "elastic rebound: {v_end}");
+    assert!(
+        (v_end - problem.rebound_mps()).abs() < 1e-4 * v0,
+        "elastic rebound: {v_end}"
+    );
     let crush = peak(&tr.disp_m);
-    assert!((crush - v0 / w).abs() < 1e-5 * (v0 / w), "crush {crush}");
+    let want = problem.max_crush_m();
+    assert!((crush - want).abs() < 1e-5 * want, "crush {crush}");
     assert!(run.energy.max_relative_error() < 1e-6);
 }
 
@@ -209,7 +201,7 @@ fn crash_phase_delta_v_is_the_change_to_the_common_velocity() {
             let closed = crash_phase_delta_v_mps(&r, w);
             let (m, n) = (t.mass_kg, r.vehicles[1 - w].mass_kg);
             let v = (va + vb) / 3.6;
-            assert!((closed - v * n / (m + n)).abs() < 1e-9);
+            assert!((closed - common_velocity_delta_v_mps(v, m, n)).abs() < 1e-9);
             // within the change over one output step of the sampled record
             let step = (t.cm_velocity_mps[i - 1] - t.cm_velocity_mps[i]).abs();
             assert!((sim - closed).abs() <= step + 1e-6, "{sim} vs {closed}");

@@ -9,6 +9,7 @@
 //! fails instead.
 
 use crate::common;
+use crate::common::columns;
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::FromRawFd;
@@ -199,35 +200,15 @@ fn page_cells(cdp: &mut Cdp) -> Cells {
 }
 
 fn table_cells(df: &DataFrame) -> Cells {
-    let s = |c: &str| -> Vec<String> {
-        df.column(c)
-            .unwrap()
-            .str()
-            .unwrap()
-            .iter()
-            .map(|v| v.unwrap().to_string())
-            .collect()
-    };
+    let s = |c: &str| columns::all_strs(df, c);
     let f = |c: &str| -> Vec<f64> {
-        df.column(c)
-            .unwrap()
-            .f64()
-            .unwrap()
-            .iter()
+        columns::f64s(df, c)
+            .into_iter()
             .map(|v| v.unwrap_or(f64::NAN))
             .collect()
     };
     let (m, v, w) = (s("mode"), s("vehicle"), s("partner"));
-    let k: Vec<i64> = df
-        .column("mais")
-        .unwrap()
-        .cast(&DataType::Int64)
-        .unwrap()
-        .i64()
-        .unwrap()
-        .iter()
-        .map(|x| x.unwrap())
-        .collect();
+    let k = columns::all_i64s(df, "mais");
     let (occ, deaths) = (f("expected_occupants"), f("expected_deaths"));
     (0..df.height())
         .map(|i| {

@@ -1,6 +1,9 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+pub mod closed_form;
+pub mod columns;
+
 use std::path::PathBuf;
 
 /// The real NASS CDS folder beside the project (`../shared/data/nass-cds`, or `$FSM_CDS_DIR`).
