@@ -21,7 +21,8 @@ use super::typing::{
 };
 use super::CdsError;
 
-/// Quarantine reasons (the row is out), in precedence order, with their meaning (README).
+/// Quarantine reasons (the row is out), in precedence order, with their meaning
+/// (docs/data-dictionary.md, `quarantine.parquet`).
 pub(crate) const REASONS: &[(&str, &str)] = &[
     (
         "unparseable",

@@ -1,7 +1,7 @@
-//! Calibration of the surrogate to the published dummy responses
-//! (shared/reference/occupant-surrogate.md) and the plausibility table that reports
-//! surrogate against target for every check of issue 7 (the bands below as this project reads
-//! them; the exact ones are in the calibration table):
+//! Calibration of the surrogate to the published dummy responses (the sources of each band are
+//! in the calibration table) and the plausibility table that reports surrogate against target
+//! for every check (the bands below as this project reads them; the exact ones are in the
+//! calibration table):
 //!
 //! - 56 km/h car barrier, belted 50th male driver with air bag: HIC36 660–690 (MY1996–97 NCAP),
 //!   chest about 50 g, deflection 25–45 mm;
@@ -160,7 +160,7 @@ enum Target {
     Table(&'static str),
     /// An ordering check's ratio, which field effectiveness puts below 1.
     BelowOne,
-    /// A yes/no check of issue 7 (1 = yes).
+    /// A yes/no plausibility check (1 = yes).
     Yes,
 }
 
@@ -198,7 +198,7 @@ const fn spec(
 /// The plausibility table's rows, in order: the point checks of the calibration table, the
 /// ordering checks at 56 km/h, then the severity-wide checks. The severity-wide risk checks
 /// are only the 50th male driver's, the NCAP dummy: other sizes and the right front seat do
-/// not keep the order at low speeds (README, models-occupant-injury: the unbelted passenger
+/// not keep the order at low speeds (docs/models.md, "Occupant and injury models": the unbelted passenger
 /// without air bag strikes nothing at 24 km/h, the belted chest reads high there).
 #[rustfmt::skip]
 const CHECK_SPECS: &[CheckSpec] = {
@@ -285,7 +285,7 @@ pub(crate) fn checks_against(
                 (b.low, b.high, b.source.as_str(), b.known_miss.clone())
             }
             Target::BelowOne => (0.0, 1.0, FIELD_EFFECTIVENESS, None),
-            Target::Yes => (1.0, 1.0, "issue 7 plausibility", None),
+            Target::Yes => (1.0, 1.0, "plausibility (fsm)", None),
         };
         let graded = match (s.target, s.measure) {
             (Target::Table(_), Measure::Value(run, Quantity::ChestD))
@@ -571,7 +571,7 @@ const CALIBRATION: &str = include_str!("../../pipelines/tables/occupant_calibrat
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Band {
-    pub(crate) low: f64,
+    pub low: f64,
     pub(crate) high: f64,
     pub(crate) source: String,
     /// Set when the surrogate is known not to meet the band, with the reason.

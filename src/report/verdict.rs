@@ -361,7 +361,7 @@ pub(crate) struct Comparison {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verdict {
     pub name: String,
-    pub(crate) title: String,
+    pub title: String,
     pub(crate) table: String,
     pub(crate) sample: String,
     pub(crate) required: bool,
