@@ -174,8 +174,10 @@ fn pdf_table(df: &polars::prelude::DataFrame) -> Res<Table> {
     Ok(t)
 }
 
+/// A statistics-stage figure of a fitted group (by its name prefix: the report's own figures,
+/// such as `fig_dose_mais3_fit.svg`, must not be taken for one when a rerun finds them).
 fn is_pdf_figure(f: &str) -> bool {
-    f.contains("pdf") || f.contains("fit")
+    f.starts_with(layout::STATS_FIT_FIGURE_PREFIX)
 }
 
 pub(crate) fn ledger(doc: &mut Document, src: &Sources) {
@@ -417,7 +419,19 @@ fn markdown_table(text: &str) -> Option<(Vec<String>, Vec<Vec<String>>)> {
 
 #[cfg(test)]
 mod tests {
-    use super::markdown_table;
+    use super::{is_pdf_figure, markdown_table};
+
+    /// A rerun finds the previous run's report figures in the folder: only the statistics
+    /// stage's own fit figures are shown as such (a fresh run and a rerun give the same report).
+    #[test]
+    fn only_the_statistics_stage_figures_are_fit_figures() {
+        assert!(is_pdf_figure(
+            "stats_fit_delta_v_kph_mode-single_vehicle-car.svg"
+        ));
+        assert!(is_pdf_figure("stats_fit_height_cm_seat-driver.svg"));
+        assert!(!is_pdf_figure("fig_dose_mais3_fit.svg"));
+        assert!(!is_pdf_figure("approx_quality_chest_g.svg"));
+    }
 
     #[test]
     fn markdown_table_reads_back_what_the_occupant_stage_writes() {

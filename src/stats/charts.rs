@@ -12,7 +12,11 @@ pub(crate) fn file_name(g: &GroupFit) -> String {
     } else {
         g.group.replace('=', "-").replace(',', "_")
     };
-    format!("stats_fit_{}_{group}.svg", g.variable)
+    format!(
+        "{}{}_{group}.svg",
+        crate::layout::STATS_FIT_FIGURE_PREFIX,
+        g.variable
+    )
 }
 
 /// Weighted value below which `q` of the exact rows' weight lies.
