@@ -57,7 +57,9 @@ fn the_examples_run_on_a_run_folder() {
         if std::env::var("FSM_REQUIRE_READERS").as_deref() == Ok("1") {
             panic!("FSM_REQUIRE_READERS=1 but python3 cannot import duckdb, pyarrow and pandas");
         }
-        eprintln!("notice: python3 with duckdb, pyarrow and pandas not found; skipping the reading examples");
+        common::skipped(
+            "python3 with duckdb, pyarrow and pandas not found (FSM_REQUIRE_READERS=1 fails instead)",
+        );
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
@@ -87,6 +89,6 @@ fn the_examples_run_on_a_run_folder() {
     if r {
         run("Rscript", EXAMPLES[2]);
     } else {
-        eprintln!("notice: R with the arrow package not found; the R example was not run");
+        common::skipped("R with the arrow package not found: the R example was not run");
     }
 }

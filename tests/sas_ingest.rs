@@ -26,9 +26,7 @@ fn readstat() -> Option<PathBuf> {
     if std::env::var("FSM_REQUIRE_REAL_DATA").as_deref() == Ok("1") {
         panic!("FSM_REQUIRE_REAL_DATA=1 but the `readstat` tool is not installed (apt-get install readstat)");
     }
-    eprintln!(
-        "notice: `readstat` not installed (apt-get install readstat); skipping this SAS test"
-    );
+    common::skipped("`readstat` not installed (apt-get install readstat)");
     None
 }
 

@@ -35,7 +35,7 @@ fn chromium() -> Option<PathBuf> {
     if std::env::var("FSM_REQUIRE_BROWSER").as_deref() == Ok("1") {
         panic!("FSM_REQUIRE_BROWSER=1 but no chromium on PATH (apt-get install chromium)");
     }
-    eprintln!("notice: no chromium on PATH; skipping the what-if browser test");
+    common::skipped("no chromium on PATH (FSM_REQUIRE_BROWSER=1 fails instead)");
     None
 }
 

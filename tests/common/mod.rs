@@ -25,11 +25,21 @@ pub fn real_data_dir() -> Option<PathBuf> {
             dir.display()
         );
     }
-    eprintln!(
-        "notice: real NASS CDS data not found at {}; skipping this real-data test",
+    skipped(&format!(
+        "real NASS CDS data not found at {} (set FSM_CDS_DIR; FSM_REQUIRE_REAL_DATA=1 fails instead)",
         dir.display()
-    );
+    ));
     None
+}
+
+/// Say on the terminal that the running test skips, and why. libtest captures `eprintln!` of
+/// a passing test, so a skip would look like a pass; this writes to the process's stderr itself,
+/// which the harness does not capture, naming the test (libtest names its thread after it).
+pub fn skipped(why: &str) {
+    use std::io::Write as _;
+    let thread = std::thread::current();
+    let test = thread.name().unwrap_or("a test");
+    let _ = writeln!(std::io::stderr().lock(), "SKIPPED {test}: {why}");
 }
 
 /// Path of a file in the project.
