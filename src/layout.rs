@@ -29,7 +29,7 @@ pub const PULSE_FEATURES: &str = "pulse_features.parquet";
 pub const APPROX_FITS: &str = "approx_fits.parquet";
 pub(crate) const OCCUPANT_RESPONSE: &str = "occupant_response.parquet";
 pub const OCCUPANT_CHECKS: &str = "occupant_checks.parquet";
-pub(crate) const APPROX_QUALITY: &str = "approx_quality.md";
+pub const APPROX_QUALITY: &str = "approx_quality.md";
 pub const HARM_VECTORS: &str = "harm_vectors.parquet";
 
 // ---- harm ----

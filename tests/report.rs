@@ -221,6 +221,10 @@ fn report_numbers_match_the_tables() {
         "n" => [40i64, 40], "r2" => [0.9, 0.8], "rmse" => [2.0, 3.0], "loo_rmse" => [2.5, 3.5])
     .unwrap();
     fsm::table::write_parquet(out.join(layout::APPROX_FITS), &mut fits).unwrap();
+    // with its regression-quality summary beside it, as the occupant stage writes them (the
+    // report shows the summary; it does not summarise the fits again)
+    let summary = fsm::occupant::approx::quality_markdown(&fits).unwrap();
+    std::fs::write(out.join(layout::APPROX_QUALITY), summary).unwrap();
     let outside = checks["pass"]
         .bool()
         .unwrap()
