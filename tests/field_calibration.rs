@@ -61,6 +61,19 @@ fn mais3_cells(dose: &DataFrame) -> Vec<(String, String, f64, f64, i64)> {
 }
 
 fn cells_of(dose: &DataFrame, outcome: &str) -> Vec<(String, String, f64, f64, i64)> {
+    cells_where(dose, outcome, col("belt").neq(lit("all")))
+}
+
+/// Each band's row with both belt states together.
+fn band_rows(dose: &DataFrame, outcome: &str) -> Vec<(String, String, f64, f64, i64)> {
+    cells_where(dose, outcome, col("belt").eq(lit("all")))
+}
+
+fn cells_where(
+    dose: &DataFrame,
+    outcome: &str,
+    belt: Expr,
+) -> Vec<(String, String, f64, f64, i64)> {
     let d = dose
         .clone()
         .lazy()
@@ -70,7 +83,7 @@ fn cells_of(dose: &DataFrame, outcome: &str) -> Vec<(String, String, f64, f64, i
                 .and(col("airbag").eq(lit("all")))
                 .and(col("vehicle").eq(lit("all")))
                 .and(col("band").neq(lit("all")))
-                .and(col("belt").neq(lit("all")))
+                .and(belt)
                 .and(col("outcome").eq(lit(outcome))),
         )
         .collect()
@@ -159,6 +172,7 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     assert!((u.unknown_mais3plus - s_u / m_u).abs() < 1e-12);
     assert!((u.known_mais3plus - s_k / m_k).abs() < 1e-12);
     assert_eq!(u.rows, occ.height());
+    let with_dose = with.dose_response.clone();
     let (with, without) = (
         mais3_cells(&with.dose_response),
         mais3_cells(&without.dose_response),
@@ -192,9 +206,31 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
         }
     }
     assert!(fitted >= 4, "{fitted} cells fitted");
+    // The level shares by band: a band's MAIS 4+, 5+, 6+ shares are its field shares, except
+    // where a level took the all-band value (few rows) or was pooled with a neighbour (the
+    // physics above the field at one level and below at the next) or clamped to 0 or 1.
+    assert_eq!(term.severity.len(), 4);
+    let mut exact = 0;
+    for (i, k) in (4..=6).enumerate() {
+        let rows = band_rows(&with_dose, &format!("mais{k}plus"));
+        for (band, _, model, field, _) in rows {
+            let sv = term.severity.iter().find(|s| s.band == band).unwrap();
+            let r = sv.given_serious;
+            let merged = (i > 0 && r[i] == r[i - 1]) || (i < 2 && r[i] == r[i + 1]);
+            if sv.pooled[i] || merged || r[i] == 0.0 || r[i] == 1.0 {
+                continue;
+            }
+            assert!(
+                (model - field).abs() < 1e-9,
+                "band {band}, MAIS {k}+: {model} vs {field}"
+            );
+            exact += 1;
+        }
+    }
+    assert!(exact >= 3, "{exact} band levels fitted exactly");
     // the run records what it applied
     let terms = with_terms(&cal, &p, &occ, &physics);
-    assert_eq!(terms, (28 + 8 + 3, "2005-2006".to_string()));
+    assert_eq!(terms, (28 + 8 + 3 + 4 * 3, "2005-2006".to_string()));
 }
 
 /// (model, field) MAIS 3+ share of all occupants in a validation table (sample `all`).

@@ -725,12 +725,17 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
     let mut total = 0.0;
     for ((c, p), sv) in f.cases.iter().zip(&f.p).zip(&f.s) {
         let fr = f.band_fractions(c);
-        let q: f64 = fr
-            .iter()
-            .enumerate()
-            .map(|(b, fb)| fb * term.q(b, c.belt.as_str()))
-            .sum();
-        let v = combine(&std::array::from_fn(|k| sv[k]), &term.at_least(q));
+        // the band-weighted mean of each band's term: q for AIS 1..3, q times the band's
+        // level share for AIS 4..6
+        let mut added = [0.0; 6];
+        for (b, fb) in fr.iter().enumerate() {
+            let q = term.q(b, c.belt.as_str());
+            let r = term.given_serious(b);
+            for (k, a) in added.iter_mut().enumerate() {
+                *a += fb * if k < 3 { q } else { q * r[k - 3] };
+            }
+        }
+        let v = combine(&std::array::from_fn(|k| sv[k]), &added);
         for k in 0..7 {
             want[k] += p * v[k];
         }
@@ -799,7 +804,7 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
                 }
                 let v = combine(
                     &std::array::from_fn(|m| sv[m]),
-                    &term.at_least(term.q(k, c.belt.as_str())),
+                    &term.at_least(k, c.belt.as_str()),
                 );
                 num += p * fb * v[3..].iter().sum::<f64>();
                 den += p * fb;

@@ -130,10 +130,33 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
             )?;
         }
         outln!(
-            "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries: {:.3}, {:.3}, {:.3}",
+            "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries, all bands: {:.3}, {:.3}, {:.3}",
             r.given_serious[0],
             r.given_serious[1],
             r.given_serious[2]
+        )?;
+        for sv in &r.severity {
+            let level = |i: usize| {
+                format!(
+                    "{:.3}{}",
+                    sv.given_serious[i],
+                    if sv.pooled[i] { "*" } else { "" }
+                )
+            };
+            outln!(
+                "{:>8}: {}, {}, {}  (field MAIS 4+/5+/6+ rows {}/{}/{})",
+                sv.band,
+                level(0),
+                level(1),
+                level(2),
+                sv.field_events[0],
+                sv.field_events[1],
+                sv.field_events[2]
+            )?;
+        }
+        outln!(
+            "(* = the all-band value, fewer than {} field rows at that level)",
+            r.min_events
         )?;
     }
     if let Some(u) = &cal.unknown_delta_v {

@@ -245,11 +245,14 @@ impl FieldCalibration {
              #\n\
              # [other_regions]: injuries of the body regions the model does not simulate — q, the\n\
              # probability of a serious (AIS 3+) injury to one of them by delta-V band and belt, and\n\
-             # `given_serious`, P(AIS >= 4, 5, 6 | AIS 3+) of those injuries; combined with the\n\
-             # simulated regions as one more independent region. Fitted from a run of the physics\n\
-             # alone on the fit years: q makes each cell's MAIS 3+ share the field's (0 where the\n\
-             # physics already reaches it; cells under `min_rows` field rows take their band's value\n\
-             # with belts pooled); `field_share` and `physics_share` are that cell's before the term.\n\
+             # `given_serious`, P(AIS >= 4, 5, 6 | AIS 3+) of those injuries, over all bands and (in\n\
+             # [[other_regions.severity]]) by band; combined with the simulated regions as one more\n\
+             # independent region. Fitted from a run of the physics alone on the fit years: q makes\n\
+             # each cell's MAIS 3+ share the field's (0 where the physics already reaches it; cells\n\
+             # under `min_rows` field rows take their band's value with belts pooled); `field_share`\n\
+             # and `physics_share` are that cell's before the term. A band's level shares make its\n\
+             # MAIS 4+, 5+, 6+ shares the field's; a level with fewer than `min_events` field rows in\n\
+             # the band takes the all-band value (`pooled`).\n\
              #\n\
              # [unknown_delta_v]: the crashes without a field delta-V (no DVTOTAL, no DVEST band) get\n\
              # their fit group's delta-V PDF on a scale `scale` times as severe, fitted so that the\n\
@@ -333,6 +336,18 @@ impl FieldCalibration {
                 se.push(None);
                 rows.push(None);
                 pooled.push(None);
+            }
+            for sv in &r.severity {
+                for (i, v) in sv.given_serious.iter().enumerate() {
+                    quantity.push("other_regions_given_serious");
+                    band.push(Some(sv.band.clone()));
+                    belt.push(None);
+                    mais.push(Some(4 + i as i32));
+                    value.push(*v);
+                    se.push(None);
+                    rows.push(Some(sv.field_events[i] as i64));
+                    pooled.push(Some(sv.pooled[i]));
+                }
             }
         }
         if let (true, Some(u)) = (with_unknown_delta_v, &self.unknown_delta_v) {

@@ -1,8 +1,10 @@
 //! The injuries of body regions the model does not simulate (abdomen, spine, pelvis, upper and
 //! lower extremities below the knee, face, neck), as a field-fitted term with a physical
 //! reading: the probability `q(band, belt)` that an occupant of a delta-V band and belt state
-//! has a serious (AIS 3+) injury to such a region, with one set of level shares
-//! P(AIS ≥ k | AIS ≥ 3), k = 4, 5, 6, shared by every cell. It adds no minor injury of its own
+//! has a serious (AIS 3+) injury to such a region, and the level shares P(AIS ≥ k | AIS ≥ 3),
+//! k = 4, 5, 6, of those injuries by delta-V band: at low severity a serious injury of these
+//! regions is mostly an AIS 3 extremity fracture, at high severity abdominal, spinal and pelvic
+//! injuries of AIS 4–5 take a larger part. It adds no minor injury of its own
 //! (P(≥1) = P(≥2) = P(≥3) = q) — those the simulated regions already over-explain.
 //!
 //! It enters a case's MAIS as one more independent region (the `independent_max` rule):
@@ -12,9 +14,13 @@
 //! Fit (fit years only, from a run of the physics alone on those years): in each cell the
 //! model's MAIS 3+ share is S + q(1 − S), so q = (F − S)/(1 − S) reproduces the field share F,
 //! clamped at 0 where the physics already reaches it. A cell with fewer than `min_rows` field
-//! rows takes its band's value with both belt states pooled. Then the level shares: the
-//! all-occupant MAIS k+ share is Σ_c w_c [S_kc + q_c r_k (1 − S_kc)], linear in r_k, solved for
-//! the field's share and kept non-increasing in k within [0, 1].
+//! rows takes its band's value with both belt states pooled. Then the level shares: a band's
+//! MAIS k+ share is Σ_c w_c [S_kc + q_c r_kb (1 − S_kc)] / Σ_c w_c over its two belt cells,
+//! linear in r_kb and solved for the band's field share; where the three solutions are not
+//! non-increasing in k (the physics above the field at one level and below it at the next)
+//! they are pooled by weighted isotonic regression. A band with fewer than `min_events` field
+//! rows at MAIS ≥ k takes the all-band value r_k for that level (`pooled`), solved the same
+//! way from the all-occupant shares.
 
 use serde::{Deserialize, Serialize};
 
@@ -23,6 +29,8 @@ use crate::stats::dose::DoseBands;
 
 /// Fewer field rows than this in a band × belt cell: the band's value, belts pooled.
 pub(crate) const DEFAULT_MIN_ROWS: usize = 100;
+/// Fewer field rows than this at MAIS ≥ k in a band: the all-band level share for that k.
+pub(crate) const DEFAULT_MIN_EVENTS: usize = 10;
 
 /// One band × belt cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -41,14 +49,37 @@ pub struct RegionCell {
     pub pooled: bool,
 }
 
-/// The term: every band × belt cell and the shared level shares.
+/// The level shares of one delta-V band.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandSeverity {
+    /// Band label ("0-24", …).
+    pub band: String,
+    /// P(AIS ≥ k | AIS ≥ 3), k = 4, 5, 6, in this band.
+    pub given_serious: [f64; 3],
+    /// The fit years' field MAIS k+ share of the band and its rows at that level, k = 4, 5, 6.
+    pub(crate) field_share: [f64; 3],
+    pub(crate) field_events: [usize; 3],
+    /// Level k took the all-band value (fewer than `min_events` field rows).
+    pub pooled: [bool; 3],
+}
+
+/// The term: every band × belt cell and the level shares by band.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OtherRegions {
     pub(crate) delta_v_bands_kph: Vec<f64>,
     pub min_rows: usize,
-    /// P(AIS ≥ k | AIS ≥ 3) of the unsimulated regions, k = 4, 5, 6.
+    /// Fewer field rows than this at MAIS ≥ k in a band: that band takes `given_serious`.
+    #[serde(default)]
+    pub min_events: usize,
+    /// P(AIS ≥ k | AIS ≥ 3) of the unsimulated regions over all bands, k = 4, 5, 6: the value
+    /// of a band without its own (a table fitted before the level shares had bands has only
+    /// this one set).
     pub(crate) given_serious: [f64; 3],
+    /// The level shares of each band, in band order.
+    #[serde(default)]
+    pub severity: Vec<BandSeverity>,
     pub cell: Vec<RegionCell>,
 }
 
@@ -87,11 +118,38 @@ impl OtherRegions {
                 c.band, c.belt, c.q
             )));
         }
+        let levels_ok = |r: &[f64; 3]| r.iter().all(|&x| prob(x)) && r[1] <= r[0] && r[2] <= r[1];
         let r = self.given_serious;
-        if !r.iter().all(|&x| prob(x)) || r[1] > r[0] || r[2] > r[1] {
+        if !levels_ok(&r) {
             return Err(InvalidTable(format!(
                 "other_regions: given_serious {r:?} must be probabilities, non-increasing"
             )));
+        }
+        if !self.severity.is_empty() {
+            if self.severity.len() != bands.len() {
+                return Err(InvalidTable(format!(
+                    "other_regions: {} severity rows for {} bands",
+                    self.severity.len(),
+                    bands.len()
+                )));
+            }
+            for (b, sv) in self.severity.iter().enumerate() {
+                if sv.band != bands.label(b) {
+                    return Err(InvalidTable(format!(
+                        "other_regions: severity row {} is band {}, expected {}",
+                        b + 1,
+                        sv.band,
+                        bands.label(b)
+                    )));
+                }
+                if !levels_ok(&sv.given_serious) {
+                    return Err(InvalidTable(format!(
+                        "other_regions: band {}: given_serious {:?} must be probabilities, \
+                         non-increasing",
+                        sv.band, sv.given_serious
+                    )));
+                }
+            }
         }
         Ok(())
     }
@@ -117,10 +175,34 @@ impl OtherRegions {
             .map_or(0.0, |c| c.q)
     }
 
-    /// The term's P(AIS ≥ k), k = 1..6, for serious-injury probability `q`.
-    pub fn at_least(&self, q: f64) -> [f64; 6] {
-        let r = self.given_serious;
+    /// P(AIS ≥ k | AIS ≥ 3), k = 4, 5, 6, in band index `band`.
+    pub fn given_serious(&self, band: usize) -> [f64; 3] {
+        self.severity
+            .get(band)
+            .map_or(self.given_serious, |s| s.given_serious)
+    }
+
+    /// The term's P(AIS ≥ k), k = 1..6, in band index `band` for belt state `belt`.
+    pub fn at_least(&self, band: usize, belt: &str) -> [f64; 6] {
+        let q = self.q(band, belt);
+        let r = self.given_serious(band);
         [q, q, q, q * r[0], q * r[1], q * r[2]]
+    }
+
+    /// The term's P(AIS ≥ k), k = 1..6, of a case whose severity falls in band b with
+    /// probability `fractions[b]`: the band-weighted mean (each band's term is linear in its
+    /// probabilities, and so is the combination with the simulated regions).
+    pub fn at_least_over(&self, fractions: &[f64], belt: &str) -> [f64; 6] {
+        let mut out = [0.0; 6];
+        for (b, &f) in fractions.iter().enumerate() {
+            if f == 0.0 {
+                continue;
+            }
+            for (o, a) in out.iter_mut().zip(self.at_least(b, belt)) {
+                *o += f * a;
+            }
+        }
+        out
     }
 }
 
@@ -154,17 +236,23 @@ pub(crate) struct CellShares {
     /// The field's MAIS 3+ share and rows.
     pub(crate) field_3plus: f64,
     pub(crate) field_rows: usize,
+    /// The field's MAIS k+ share, its SE and its rows at that level, k = 4, 5, 6.
+    pub(crate) field_high: [f64; 3],
+    pub(crate) field_high_se: [f64; 3],
+    pub(crate) field_high_events: [usize; 3],
 }
 
 /// Fit the term. `cells[band][belt]` are the physics-only shares of the fit years' sample by
-/// band and belt (in [`BELTS`] order), `pooled[band]` the band's with both belts together,
-/// `field_all` the field's all-occupant MAIS k+ shares, k = 4, 5, 6.
+/// band and belt (in [`BELTS`] order), `pooled[band]` the band's with both belts together
+/// (its `field_high` the band's field MAIS 4+..6+ shares), `field_all` the field's
+/// all-occupant MAIS k+ shares, k = 4, 5, 6, and their SEs.
 pub(crate) fn fit(
     bands: &DoseBands,
     cells: &[[CellShares; 2]],
     pooled: &[CellShares],
-    field_all: [f64; 3],
+    field_all: ([f64; 3], [f64; 3]),
     min_rows: usize,
+    min_events: usize,
 ) -> Result<OtherRegions, InvalidTable> {
     if cells.len() != bands.len() || pooled.len() != bands.len() {
         return Err(InvalidTable(format!(
@@ -199,30 +287,127 @@ pub(crate) fn fit(
             });
         }
     }
-    let mut given = [0.0; 3];
-    let mut cap = 1.0;
-    for (i, k) in (3..6).enumerate() {
-        let model: f64 = qs.iter().map(|(_, c)| c.weight * c.model[k]).sum();
-        let room: f64 = qs
-            .iter()
-            .map(|(q, c)| c.weight * q * (1.0 - c.model[k]))
-            .sum();
-        let r = if room > 0.0 {
-            ((field_all[i] - model) / room).clamp(0.0, cap)
-        } else {
-            0.0
-        };
-        given[i] = r;
-        cap = r;
+    let given = level_shares(&qs, field_all.0, field_all.1, [None; 3]);
+    let mut severity = Vec::with_capacity(bands.len());
+    for (b, band) in pooled.iter().enumerate() {
+        let few = band.field_high_events.map(|n| n < min_events);
+        let fixed: [Option<f64>; 3] = std::array::from_fn(|i| few[i].then_some(given[i]));
+        let r = level_shares(
+            &qs[2 * b..2 * b + 2],
+            band.field_high,
+            band.field_high_se,
+            fixed,
+        );
+        severity.push(BandSeverity {
+            band: bands.label(b),
+            given_serious: r,
+            field_share: band.field_high,
+            field_events: band.field_high_events,
+            pooled: few,
+        });
     }
     let t = OtherRegions {
         delta_v_bands_kph: bands.lower.clone(),
         min_rows,
+        min_events,
         given_serious: given,
+        severity,
         cell,
     };
     t.check()?;
     Ok(t)
+}
+
+/// P(AIS ≥ k | AIS ≥ 3), k = 4, 5, 6, for the `cells` (q_c, shares) of one band or of all
+/// bands: the model's MAIS k+ share of those cells, Σ_c w_c [S_kc + q_c r_k (1 − S_kc)] / Σ_c w_c,
+/// is linear in r_k, and r_k = `field[k]` solves each level alone. The three must also be
+/// non-increasing in k and within [0, 1]; where the solutions break that (the physics already
+/// above the field at one level, below it at the next) the levels are pooled by weighted
+/// isotonic regression, each weighted by its precision on the share scale,
+/// (∂share/∂r_k / field SE_k)², so the better-measured level moves less. A level marked in
+/// `fixed` takes that value instead (capped by the level before it) and takes no part in the
+/// pooling of the others.
+fn level_shares(
+    cells: &[(f64, CellShares)],
+    field: [f64; 3],
+    field_se: [f64; 3],
+    fixed: [Option<f64>; 3],
+) -> [f64; 3] {
+    let w: f64 = cells.iter().map(|(_, c)| c.weight).sum();
+    if w <= 0.0 {
+        return fixed.map(|f| f.unwrap_or(0.0));
+    }
+    // each free level's own solution and its precision; the fixed ones wait
+    let mut free: Vec<(usize, f64, f64)> = Vec::with_capacity(3);
+    for (i, k) in (3..6).enumerate() {
+        if fixed[i].is_some() {
+            continue;
+        }
+        let model: f64 = cells
+            .iter()
+            .map(|(_, c)| c.weight * c.model[k])
+            .sum::<f64>()
+            / w;
+        let slope: f64 = cells
+            .iter()
+            .map(|(q, c)| c.weight * q * (1.0 - c.model[k]))
+            .sum::<f64>()
+            / w;
+        let est = if slope > 0.0 {
+            (field[i] - model) / slope
+        } else {
+            0.0
+        };
+        // a level the term cannot move carries (almost) no weight
+        let precision = (slope / field_se[i].max(MIN_SE)).powi(2).max(MIN_PRECISION);
+        free.push((i, est, precision));
+    }
+    let values: Vec<f64> = free.iter().map(|f| f.1).collect();
+    let weights: Vec<f64> = free.iter().map(|f| f.2).collect();
+    let pooled = non_increasing(&values, &weights);
+    // the fixed levels fill in, and every level stays within [0, its predecessor]
+    let mut r = [0.0; 3];
+    let mut cap = 1.0_f64;
+    for i in 0..3 {
+        let v = match fixed[i] {
+            Some(v) => v,
+            None => free
+                .iter()
+                .position(|f| f.0 == i)
+                .map_or(0.0, |j| pooled[j]),
+        };
+        r[i] = v.clamp(0.0, cap);
+        cap = r[i];
+    }
+    r
+}
+
+/// Floor of a field share's SE in the isotonic weights (a share measured as exactly 0 or 1).
+const MIN_SE: f64 = 1e-6;
+/// Floor of a level's isotonic weight (a level the term cannot move).
+const MIN_PRECISION: f64 = 1e-12;
+
+/// The weighted least-squares non-increasing sequence nearest `x` (pool adjacent violators).
+fn non_increasing(x: &[f64], w: &[f64]) -> Vec<f64> {
+    // blocks of (value, weight, length), merged while a block exceeds the one before it
+    let mut blocks: Vec<(f64, f64, usize)> = Vec::with_capacity(x.len());
+    for (&v, &wt) in x.iter().zip(w) {
+        blocks.push((v, wt, 1));
+        while blocks.len() > 1 {
+            let n = blocks.len();
+            let (b, a) = (blocks[n - 1], blocks[n - 2]);
+            if b.0 <= a.0 {
+                break;
+            }
+            let wt = a.1 + b.1;
+            blocks.truncate(n - 2);
+            blocks.push(((a.0 * a.1 + b.0 * b.1) / wt, wt, a.2 + b.2));
+        }
+    }
+    blocks
+        .into_iter()
+        .flat_map(|(v, _, len)| std::iter::repeat_n(v, len))
+        .collect()
 }
 
 #[cfg(test)]
@@ -241,6 +426,9 @@ mod tests {
             model: [3.0 * s3, 2.0 * s3, s3, 0.5 * s3, 0.2 * s3, 0.1 * s3],
             field_3plus: field,
             field_rows: rows,
+            field_high: [0.5 * field, 0.2 * field, 0.05 * field],
+            field_high_se: [0.01, 0.005, 0.002],
+            field_high_events: [rows / 4, rows / 10, rows / 40],
         }
     }
 
@@ -267,7 +455,15 @@ mod tests {
             [shares(0.3, 0.06, 0.04, 400), shares(0.2, 0.10, 0.30, 50)],
         ];
         let pooled = vec![shares(0.5, 0.036, 0.10, 700), shares(0.5, 0.076, 0.12, 450)];
-        let t = fit(&bands(), &cells, &pooled, [0.04, 0.01, 0.002], 100).expect("fits");
+        let t = fit(
+            &bands(),
+            &cells,
+            &pooled,
+            ([0.04, 0.01, 0.002], [0.004, 0.002, 0.001]),
+            100,
+            1,
+        )
+        .expect("fits");
         let q = |b, belt| t.q(b, belt);
         assert!(((0.02 + q(0, "belted") * 0.98) - 0.05).abs() < 1e-12);
         assert!(((0.10 + q(0, "unbelted") * 0.90) - 0.30).abs() < 1e-12);
@@ -296,13 +492,118 @@ mod tests {
     }
 
     #[test]
+    fn each_band_takes_its_own_level_shares_unless_its_rows_are_few() {
+        let cells = vec![
+            [shares(0.4, 0.02, 0.05, 500), shares(0.1, 0.10, 0.30, 200)],
+            [shares(0.3, 0.06, 0.20, 400), shares(0.2, 0.10, 0.40, 300)],
+        ];
+        let mut pooled = vec![shares(0.5, 0.036, 0.10, 700), shares(0.5, 0.076, 0.28, 700)];
+        // band 0: few MAIS 5+ and 6+ rows; band 1: enough of every level
+        pooled[0].field_high = [0.02, 0.004, 0.001];
+        pooled[0].field_high_events = [40, 5, 1];
+        pooled[1].field_high = [0.12, 0.05, 0.01];
+        pooled[1].field_high_events = [90, 40, 25];
+        let t = fit(
+            &bands(),
+            &cells,
+            &pooled,
+            ([0.07, 0.027, 0.0055], [0.005, 0.003, 0.001]),
+            100,
+            20,
+        )
+        .expect("fits");
+        assert_eq!(t.severity.len(), 2);
+        // a band's MAIS k+ share, the weighted mean over its two belt cells, is its field share
+        let band_share = |b: usize, k: usize| {
+            let (mut num, mut w) = (0.0, 0.0);
+            for (j, c) in cells[b].iter().enumerate() {
+                let a = t.at_least(b, BELTS[j]);
+                num += c.weight * (1.0 - (1.0 - c.model[k]) * (1.0 - a[k]));
+                w += c.weight;
+            }
+            num / w
+        };
+        assert!(
+            (band_share(0, 3) - 0.02).abs() < 1e-12,
+            "{}",
+            band_share(0, 3)
+        );
+        for (i, k) in (3..6).enumerate() {
+            let f = pooled[1].field_high[i];
+            assert!((band_share(1, k) - f).abs() < 1e-12, "band 1, {k}+");
+        }
+        // band 0's MAIS 5+ and 6+ take the all-band values (capped by its own 4+ value)
+        assert_eq!(t.severity[0].pooled, [false, true, true]);
+        let g0 = t.given_serious(0);
+        assert_eq!(g0[1], t.given_serious[1].min(g0[0]));
+        assert_eq!(g0[2], t.given_serious[2].min(g0[1]));
+        assert!(g0[1] <= g0[0] && g0[2] <= g0[1]);
+        // a case split over both bands carries the band-weighted mean of their terms
+        let over = t.at_least_over(&[0.25, 0.75], "unbelted");
+        let (a, b) = (t.at_least(0, "unbelted"), t.at_least(1, "unbelted"));
+        for k in 0..6 {
+            assert!((over[k] - (0.25 * a[k] + 0.75 * b[k])).abs() < 1e-15);
+        }
+        // a table without band rows uses the all-band value everywhere
+        let mut old = t.clone();
+        old.severity.clear();
+        assert_eq!(old.given_serious(1), old.given_serious);
+        assert!(old.check().is_ok());
+        // a band row out of order is refused
+        let mut bad = t.clone();
+        bad.severity.swap(0, 1);
+        assert!(bad
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("severity row 1"));
+    }
+
+    #[test]
+    fn isotonic_pooling_has_its_closed_form() {
+        // already non-increasing: unchanged
+        assert_eq!(non_increasing(&[0.5, 0.3, 0.1], &[1.0; 3]), [0.5, 0.3, 0.1]);
+        // one violation: the pair takes its weighted mean, (−0.2·3 + 0.4·1)/4 = −0.05
+        let r = non_increasing(&[-0.2, 0.4, -0.1], &[3.0, 1.0, 1.0]);
+        assert!(
+            (r[0] + 0.05).abs() < 1e-15 && (r[1] + 0.05).abs() < 1e-15,
+            "{r:?}"
+        );
+        assert_eq!(r[2], -0.1);
+        // a cascade: all three pooled, (0.1 + 0.2 + 0.6)/3
+        let r = non_increasing(&[0.1, 0.2, 0.6], &[1.0; 3]);
+        assert!(r.iter().all(|v| (v - 0.3).abs() < 1e-15), "{r:?}");
+    }
+
+    #[test]
+    fn levels_in_conflict_share_the_misfit_by_precision() {
+        // the physics is above the field at MAIS 4+ and below it at 5+: r4 alone would be
+        // negative, r5 alone positive; pooled, both take one value between them
+        let mut c = shares(1.0, 0.2, 0.3, 500);
+        c.model = [0.9, 0.6, 0.2, 0.10, 0.02, 0.01];
+        let cells = [(0.5, c)];
+        let r = level_shares(&cells, [0.08, 0.04, 0.01], [0.01, 0.01, 0.01], [None; 3]);
+        let slope = |k: usize| 0.5 * (1.0 - c.model[k]);
+        let alone = |i: usize, f: f64| (f - c.model[3 + i]) / slope(3 + i);
+        let (a4, a5) = (alone(0, 0.08), alone(1, 0.04));
+        assert!(a4 < 0.0 && a5 > 0.0);
+        let (w4, w5) = (slope(3).powi(2), slope(4).powi(2));
+        let pooled = (a4 * w4 + a5 * w5) / (w4 + w5);
+        assert!(
+            (r[0] - pooled).abs() < 1e-12 && (r[1] - pooled).abs() < 1e-12,
+            "{r:?}"
+        );
+        assert!(r[2] <= r[1]);
+    }
+
+    #[test]
     fn a_bad_table_is_refused() {
         let cells = vec![
             [shares(0.5, 0.02, 0.05, 500), shares(0.5, 0.1, 0.3, 200)],
             [shares(0.0, 0.0, 0.0, 500), shares(0.0, 0.0, 0.0, 500)],
         ];
         let pooled = vec![shares(1.0, 0.05, 0.1, 700), shares(0.0, 0.0, 0.0, 1000)];
-        let mut t = fit(&bands(), &cells, &pooled, [0.0; 3], 100).expect("fits");
+        let mut t = fit(&bands(), &cells, &pooled, ([0.0; 3], [0.001; 3]), 100, 1).expect("fits");
         t.given_serious = [0.1, 0.2, 0.0];
         assert!(t.check().is_err());
         t.given_serious = [0.1, 0.0, 0.0];

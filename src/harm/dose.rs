@@ -179,8 +179,7 @@ impl SampleCases {
                 )
             })?;
             let b = belt[r].as_deref().unwrap_or_default();
-            let q: f64 = f.iter().enumerate().map(|(i, fb)| fb * term.q(i, b)).sum();
-            let at_least = term.at_least(q);
+            let at_least = term.at_least_over(f, b);
             let sv: [f64; 7] = std::array::from_fn(|k| s[k][r]);
             let v = regions::combine(&sv, &at_least);
             let own = regions::combine(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], &at_least);
@@ -284,8 +283,7 @@ fn model_cells(
             let sk: [f64; 7] = match (&simulated, term) {
                 (Some(sim), Some(t)) => {
                     let v: [f64; 7] = std::array::from_fn(|k| sim[k][r]);
-                    let q = t.q(b, belt[r].as_deref().unwrap_or_default());
-                    regions::combine(&v, &t.at_least(q))
+                    regions::combine(&v, &t.at_least(b, belt[r].as_deref().unwrap_or_default()))
                 }
                 _ => own,
             };
@@ -490,7 +488,7 @@ pub(crate) fn region_fit_cells(
     (
         Vec<[regions::CellShares; 2]>,
         Vec<regions::CellShares>,
-        [f64; 3],
+        ([f64; 3], [f64; 3]),
     ),
     HarmError,
 > {
@@ -506,6 +504,8 @@ pub(crate) fn region_fit_cells(
     let weight = c.f64_required("model_cases_weight")?;
     let field = c.f64("field_share")?;
     let rows = c.i64("field_rows")?;
+    let events = c.i64("field_events")?;
+    let se = c.f64("field_se")?;
     let all = ALL;
     let missing = |message: String| HarmError::Input {
         table: "dose_response.parquet".into(),
@@ -517,6 +517,9 @@ pub(crate) fn region_fit_cells(
             model: [0.0; 6],
             field_3plus: 0.0,
             field_rows: 0,
+            field_high: [0.0; 3],
+            field_high_se: [0.0; 3],
+            field_high_events: [0; 3],
         };
         let mut seen = [false; 6];
         for r in 0..dose.height() {
@@ -544,6 +547,11 @@ pub(crate) fn region_fit_cells(
                 out.field_3plus = field[r].unwrap_or(0.0);
                 out.field_rows = rows[r].unwrap_or(0).max(0) as usize;
             }
+            if k >= 4 {
+                out.field_high[k - 4] = field[r].unwrap_or(0.0);
+                out.field_high_se[k - 4] = se[r].unwrap_or(0.0);
+                out.field_high_events[k - 4] = events[r].unwrap_or(0).max(0) as usize;
+            }
             seen[k - 1] = true;
         }
         if !seen.iter().all(|&s| s) {
@@ -563,11 +571,11 @@ pub(crate) fn region_fit_cells(
         ]);
         pooled.push(find(&label, all)?);
     }
-    // the field's all-occupant shares: the `all` band × `all` belt rows
-    let mut field_all = [0.0; 3];
+    // the field's all-occupant shares and SEs: the `all` band × `all` belt rows
+    let mut field_all = ([0.0; 3], [0.0; 3]);
     for (i, k) in (4..=6).enumerate() {
         let outcome = format!("mais{k}plus");
-        field_all[i] = (0..dose.height())
+        let r = (0..dose.height())
             .find(|&r| {
                 s_sample[r].as_deref() == Some(sample)
                     && s_band[r].as_deref() == Some(all)
@@ -576,8 +584,10 @@ pub(crate) fn region_fit_cells(
                     && s_veh[r].as_deref() == Some(all)
                     && s_out[r].as_deref() == Some(outcome.as_str())
             })
-            .and_then(|r| field[r])
+            .filter(|&r| field[r].is_some())
             .ok_or_else(|| missing(format!("no field share of {outcome}")))?;
+        field_all.0[i] = field[r].unwrap_or_default();
+        field_all.1[i] = se[r].unwrap_or_default();
     }
     Ok((cells, pooled, field_all))
 }

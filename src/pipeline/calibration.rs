@@ -210,6 +210,7 @@ fn fit_other_regions(
             &pooled,
             field_all,
             field_fit::regions::DEFAULT_MIN_ROWS,
+            field_fit::regions::DEFAULT_MIN_EVENTS,
         )
         .map_err(|e| PipelineError::in_stage("calibrate", FieldFitError::from(e)))?,
     );
