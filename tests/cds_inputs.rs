@@ -321,7 +321,11 @@ fn unusable_rows_are_quarantined_with_line_column_and_reason() {
     assert_eq!(unknown("MANUSE", "undefined_code"), 1);
     assert_eq!(unknown("HEIGHT", "out_of_range"), 1);
     assert_eq!(unknown("HEIGHT", "unparseable"), 0);
-    assert_eq!(read(&t.ledger, "oa", "set_unknown"), 3);
+    // The fixture's OA file has no STRATIF column: every row's stratum is unknown, said once
+    // for the file (not a value fault of any row).
+    let absent = unknown("STRATIF", "column_absent");
+    assert_eq!(absent, read(&t.ledger, "oa", "read"));
+    assert_eq!(read(&t.ledger, "oa", "set_unknown") - absent, 3);
     // The rows with a value set unknown are still there (kept, or excluded by a rule).
     assert_eq!(
         read(&t.ledger, "oa", "kept") + read(&t.ledger, "oa", "excluded"),
@@ -412,6 +416,7 @@ fn occupants_schema_is_the_agreed_one() {
         ("mais", "i32"),
         ("fatal", "bool"),
         ("crush_extent", "i32"),
+        ("stratif", "str"),
         // Why a value is missing (SAS missing codes; `indistinct` from CSV): cds::sas::missing.
         ("mais_missing", "str"),
         ("height_cm_missing", "str"),
@@ -640,4 +645,60 @@ fn an_allowed_empty_year_is_left_out_of_the_annual_figures_and_said_so() {
         .find(|s| s["stage"] == "stats")
         .unwrap();
     assert!(stats["notes"][0].as_str().unwrap().contains("2006"));
+}
+
+/// OA.STRATIF is an optional column: a file without it (the synthetic sample has none) gives
+/// null `stratif` and a ledger row `set_unknown` / `column_absent` counting every row of the
+/// file; a file with it carries each row's value into `occupants.stratif`, and the row is 0.
+#[test]
+fn oa_stratif_is_carried_and_a_file_without_it_says_so_in_the_ledger() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path(), &[2005]);
+    let absent_rows = |t: &cds::IngestTables| {
+        let l = &t.ledger;
+        let (table, rule, column) = (strs(l, "table"), strs(l, "rule"), strs(l, "column"));
+        let outcome = strs(l, "outcome");
+        let rows = l.column("rows").unwrap().i64().unwrap().to_vec();
+        let read = (0..l.height())
+            .find(|&i| table[i] == "oa" && outcome[i] == "read")
+            .and_then(|i| rows[i])
+            .unwrap();
+        let absent: Vec<i64> = (0..l.height())
+            .filter(|&i| rule[i] == "column_absent")
+            .map(|i| {
+                assert_eq!((table[i].as_str(), column[i].as_str()), ("oa", "STRATIF"));
+                assert_eq!(outcome[i], "set_unknown");
+                rows[i].unwrap()
+            })
+            .collect();
+        (read, absent)
+    };
+    let t = ingest(d.path(), &[2005]).unwrap();
+    assert!(t.occupants.column("stratif").unwrap().null_count() == t.occupants.height());
+    let (read, absent) = absent_rows(&t);
+    assert!(read > 0);
+    assert_eq!(absent, [read]);
+
+    // The column added, in the exports' style: "B" for odd case numbers, "E" for even ones.
+    let path = d.path().join("oa2005.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let caseno = header.split(',').position(|h| h == "\"CASENO\"").unwrap();
+    let mut out = format!("{header},\"STRATIF\"\n");
+    for l in lines {
+        let c: i64 = l.split(',').nth(caseno).unwrap().parse().unwrap();
+        out.push_str(&format!("{l},\"{}\"\n", if c % 2 == 1 { "B" } else { "E" }));
+    }
+    std::fs::write(&path, out).unwrap();
+    let t = ingest(d.path(), &[2005]).unwrap();
+    let (_, absent) = absent_rows(&t);
+    assert_eq!(absent, [0]);
+    let occ = &t.occupants;
+    let caseno = occ.column("caseno").unwrap().i32().unwrap().to_vec();
+    let stratif = strs(occ, "stratif");
+    assert!(occ.height() > 0);
+    for (c, s) in caseno.iter().zip(&stratif) {
+        assert_eq!(s, if c.unwrap() % 2 == 1 { "B" } else { "E" });
+    }
 }

@@ -19,7 +19,7 @@ use std::collections::BTreeMap;
 use super::quarantine::{value_fault_kinds, REASONS};
 use super::read::{LineCounts, TableKind};
 use super::subset::{OA_RULES, VEHICLE_RULES};
-use super::typing::{fault_column, value_columns};
+use super::typing::{fault_column, optional_columns, value_columns, COLUMN_ABSENT};
 use super::CdsError;
 use crate::table::stable_sum;
 
@@ -50,6 +50,8 @@ pub(crate) struct FileRead {
     /// As in the frames' `file` column.
     pub(crate) file: String,
     pub(crate) lines: Option<LineCounts>,
+    /// The optional columns the file does not have (every row's value unknown).
+    pub(crate) absent: Vec<&'static str>,
 }
 
 /// Row count and the weights of those rows, in row order.
@@ -196,6 +198,15 @@ pub(crate) fn table(
         for (r, c) in value_fault_kinds(f.table) {
             let (n, w) = get(SET_UNKNOWN, r, c);
             lines.push((SET_UNKNOWN, Some(r), Some(c), n, Some(w)));
+        }
+        // An optional column the file lacks: every row's value is unknown (zeros otherwise).
+        for &c in optional_columns(f.table) {
+            let (n, w) = if f.absent.contains(&c) {
+                (status_rows, status_weight)
+            } else {
+                (0, 0.0)
+            };
+            lines.push((SET_UNKNOWN, Some(COLUMN_ABSENT), Some(c), n, Some(w)));
         }
         if let Some(l) = f.lines {
             lines.push((LINES, None, None, l.physical as i64, None));

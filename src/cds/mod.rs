@@ -78,9 +78,49 @@ fn with_source(f: &read::SourceFile, mut df: DataFrame) -> Result<DataFrame, Cds
 
 /// Read and type one file, with `year` and `file`.
 pub(crate) fn load(f: &read::SourceFile) -> Result<DataFrame, CdsError> {
-    let names: Vec<&str> = typing::columns(f.table).iter().map(|(n, _)| *n).collect();
-    let raw = with_source(f, f.read(&names)?)?;
-    typing::type_frame(&f.path, f.table, raw)
+    let (raw, _) = read_columns(f)?;
+    typing::type_frame(&f.path, f.table, with_source(f, raw.frame)?)
+}
+
+/// The column a "required column is missing" error names, whichever reader gave it.
+fn missing_column_of(e: &CdsError) -> Option<&str> {
+    match e {
+        CdsError::MissingColumn { column, .. } => Some(column),
+        CdsError::Sas(sas::SasError::MissingColumn { column, .. }) => Some(column),
+        _ => None,
+    }
+}
+
+/// Read the table's columns from a file. An optional column ([`typing::optional_columns`])
+/// the file does not have arrives as nulls and is returned, so the ledger can say so; any other
+/// missing column is the reader's error.
+fn read_columns(f: &read::SourceFile) -> Result<(read::RawTable, Vec<&'static str>), CdsError> {
+    let optional = typing::optional_columns(f.table);
+    let mut names: Vec<&str> = typing::columns(f.table).iter().map(|(n, _)| *n).collect();
+    let mut absent: Vec<&'static str> = Vec::new();
+    loop {
+        match f.read_table(&names) {
+            Ok(mut raw) => {
+                let n = raw.frame.height();
+                for c in &absent {
+                    raw.frame
+                        .with_column(Column::full_null((*c).into(), n, &DataType::String))
+                        .map_err(|e| CdsError::polars(&f.path, e))?;
+                }
+                return Ok((raw, absent));
+            }
+            Err(e) => {
+                let Some(c) = missing_column_of(&e)
+                    .and_then(|m| optional.iter().find(|o| o.eq_ignore_ascii_case(m)))
+                    .filter(|c| !absent.contains(c))
+                else {
+                    return Err(e);
+                };
+                absent.push(c);
+                names.retain(|n| n != c);
+            }
+        }
+    }
 }
 
 /// Read, harmonise and subset the raw tables (no year may be empty).
@@ -108,11 +148,10 @@ pub(crate) fn ingest_with(
     let allowed = |y: u16| options.allow_empty_years.contains(&y);
     // Files are read in parallel (plain Rust); typing then runs once per table and source
     // layout, each one Polars query (per-file queries mostly queue on Polars' thread pool).
-    let tables: Vec<(DataFrame, Option<read::LineCounts>)> = files
+    let tables: Vec<(DataFrame, Option<read::LineCounts>, Vec<&'static str>)> = files
         .par_iter()
         .map(|f| {
-            let names: Vec<&str> = typing::columns(f.table).iter().map(|(n, _)| *n).collect();
-            let raw = f.read_table(&names)?;
+            let (raw, absent) = read_columns(f)?;
             if raw.frame.height() == 0 && !allowed(f.year) {
                 return Err(CdsError::EmptyTable {
                     path: f.path.clone(),
@@ -121,7 +160,7 @@ pub(crate) fn ingest_with(
                 });
             }
             progress.inc(1);
-            Ok((with_source(f, raw.frame)?, raw.lines))
+            Ok((with_source(f, raw.frame)?, raw.lines, absent))
         })
         // Every file's result first, then the first error in file order: rayon's own
         // `collect::<Result<..>>` returns whichever error a thread met first, and the message
@@ -132,14 +171,15 @@ pub(crate) fn ingest_with(
     let read_files: Vec<ledger::FileRead> = files
         .iter()
         .zip(&tables)
-        .map(|(f, (_, lines))| ledger::FileRead {
+        .map(|(f, (_, lines, absent))| ledger::FileRead {
             table: f.table,
             year: f.year,
             file: f.path.display().to_string(),
             lines: *lines,
+            absent: absent.clone(),
         })
         .collect();
-    let raws: Vec<DataFrame> = tables.into_iter().map(|(df, _)| df).collect();
+    let raws: Vec<DataFrame> = tables.into_iter().map(|(df, _, _)| df).collect();
     let mut groups: BTreeMap<(TableKind, String), Vec<usize>> = BTreeMap::new();
     for (i, (f, raw)) in files.iter().zip(&raws).enumerate() {
         let layout = format!("{:?}", raw.schema().iter_values().collect::<Vec<_>>());

@@ -349,6 +349,7 @@ fn occupant_frame(
                 subset::mais_expr(col("MAIS")).alias("mais"),
                 subset::fatal_expr(col("DEATH")).alias("fatal"),
                 subset::extent_expr(col("EXTENT1")).alias("crush_extent"),
+                col("STRATIF").alias("stratif"),
             ]
             .into_iter()
             .chain(super::sas::missing::occupant_missing_exprs(

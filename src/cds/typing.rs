@@ -91,9 +91,24 @@ pub fn columns(table: TableKind) -> &'static [(&'static str, Kind)] {
             ("MAIS", Int),
             ("DEATH", Int),
             ("RATWGT", Float),
+            ("STRATIF", Text),
         ],
     }
 }
+
+/// Columns of [`columns`] a file may lack: every row's value is then unknown, and the ledger
+/// says so (`set_unknown`, rule [`COLUMN_ABSENT`]). OA.STRATIF, the case stratum, is in every
+/// NASS CDS OA table of 2004–2011 but not in every table a user may bring, and only the
+/// stratified variance reads it (`[validation] variance_strata`).
+pub fn optional_columns(table: TableKind) -> &'static [&'static str] {
+    match table {
+        TableKind::Oa => &["STRATIF"],
+        TableKind::Gv | TableKind::Ve => &[],
+    }
+}
+
+/// The ledger rule of an optional column a file does not have.
+pub(crate) const COLUMN_ABSENT: &str = "column_absent";
 
 /// Key columns of a table's rows (within a year).
 pub(crate) fn keys(table: TableKind) -> &'static [&'static str] {

@@ -90,10 +90,6 @@ impl SourceFile {
         READERS[self.reader]
     }
 
-    pub(crate) fn read(&self, columns: &[&str]) -> Result<DataFrame, CdsError> {
-        self.reader().read(&self.path, columns)
-    }
-
     pub(crate) fn read_table(&self, columns: &[&str]) -> Result<RawTable, CdsError> {
         self.reader().read_table(&self.path, columns)
     }
