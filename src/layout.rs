@@ -20,6 +20,8 @@ pub const FIELD_MAIS: &str = "field_mais.parquet";
 pub const FIELD_DOSE: &str = "field_dose.parquet";
 pub const CASE_BANDS: &str = "case_bands.parquet";
 pub const FIELD_BELT_RATIO: &str = "field_belt_ratio.parquet";
+/// The design of the field tables' design-based SEs and intervals, per sample.
+pub const FIELD_DESIGN: &str = "field_design.parquet";
 /// The statistics stage's figures of each fitted group: `stats_fit_<variable>_<group>.svg`.
 pub(crate) const STATS_FIT_FIGURE_PREFIX: &str = "stats_fit_";
 

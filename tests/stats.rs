@@ -143,6 +143,8 @@ fn planted(n_clusters: usize, seed: u64) -> DataFrame {
             Column::new("mais".into(), mais),
             Column::new("fatal".into(), vec![Some(false); n]),
             Column::new("crush_extent".into(), vec![Some(2i32); n]),
+            // No case stratum: each year's rows are one stratum (`unknown`), clusters (year, PSU).
+            Column::new("stratif".into(), vec![None::<&str>; n]),
         ],
     )
     .unwrap()

@@ -3,7 +3,7 @@
 //! Prints every group's chosen family, parameters and fit statistics (run with --nocapture).
 
 use crate::common;
-use crate::common::columns::{f64s, strs};
+use crate::common::columns::{f64s, i64s, opt_strs, strs};
 
 use fsm::cds::{self, SubsetSettings};
 use fsm::domain::GridLevels;
@@ -188,4 +188,155 @@ fn real_2005_2011_case_weights_fits_and_field_tables() {
         se[i0].unwrap() > 2.0 * stats::survey::naive_se(share[i0].unwrap(), known_rows as usize)
     );
     assert_eq!(t.charts.len(), 6);
+}
+
+/// R `survey` 4.1.1 (R 4.2.2) on the in-scope occupants of 2005–2011, `svymean(~mais3,
+/// subset(design, known & group))` with `options(survey.lonely.psu = "adjust")` and the design
+/// of `tests/r/field_se_check.R`: (group, MAIS 3+ share, SE with `ids = ~cluster` alone, SE with
+/// `strata = ~year×STRATIF, nest = TRUE`), cluster = (year, PSU).
+const R_SURVEY: [(&str, &str, f64, f64, f64); 5] = [
+    (
+        "all",
+        "all",
+        0.0541250551831816,
+        0.00482644970847068,
+        0.00458180058302803,
+    ),
+    (
+        "all",
+        "car",
+        0.0521200906519459,
+        0.00493135969534241,
+        0.00468698469604089,
+    ),
+    (
+        "all",
+        "ltv",
+        0.0573291510351201,
+        0.00715896059248752,
+        0.00780051912597697,
+    ),
+    (
+        "single",
+        "all",
+        0.0548994925996658,
+        0.00587953528903627,
+        0.00520853166323356,
+    ),
+    (
+        "headon",
+        "all",
+        0.0527883069353753,
+        0.00590179583089508,
+        0.00679412765033401,
+    ),
+];
+
+/// OA.STRATIF on the real data, and the stratified design it gives: the case stratum is known
+/// for every in-scope occupant, one value per case, several per (year, PSU) — so a PSU is
+/// several clusters, one per stratum (R's `nest = TRUE`) — and the MAIS 3+ SEs of all
+/// occupants, by vehicle and by mode equal R survey's with strata (the default) and without
+/// (`variance_strata = "none"`).
+#[test]
+fn real_2005_2011_stratified_field_ses_equal_r_survey() {
+    let Some(dir) = common::real_data_dir() else {
+        return;
+    };
+    let ing = cds::ingest(
+        &dir,
+        &YEARS,
+        &SubsetSettings::default(),
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
+    let occ = &ing.occupants;
+    let (year, psu, caseno) = (i64s(occ, "year"), i64s(occ, "psu"), i64s(occ, "caseno"));
+    let stratif = opt_strs(occ, "stratif");
+    assert!(stratif.iter().all(|s| s
+        .as_deref()
+        .is_some_and(|s| s.len() == 1 && s.as_bytes()[0].is_ascii_uppercase())));
+    let mut per_case: std::collections::HashMap<_, std::collections::HashSet<_>> =
+        Default::default();
+    let mut per_psu: std::collections::HashMap<_, std::collections::HashSet<_>> =
+        Default::default();
+    for i in 0..occ.height() {
+        per_case
+            .entry((year[i], psu[i], caseno[i]))
+            .or_default()
+            .insert(stratif[i].clone());
+        per_psu
+            .entry((year[i], psu[i]))
+            .or_default()
+            .insert(stratif[i].clone());
+    }
+    assert!(per_case.values().all(|s| s.len() == 1));
+    assert!(
+        per_psu.values().all(|s| s.len() >= 2),
+        "a PSU in one stratum"
+    );
+    // The ledger says no OA file lacked the column.
+    let l = &ing.ledger;
+    let (rule, rows) = (opt_strs(l, "rule"), i64s(l, "rows"));
+    let absent: Vec<i64> = (0..l.height())
+        .filter(|&i| rule[i].as_deref() == Some("column_absent"))
+        .map(|i| rows[i].unwrap())
+        .collect();
+    assert_eq!(absent, vec![0; YEARS.len()]);
+
+    let check = |t: &stats::StatsTables, strata: bool| {
+        let d = &t.field_design;
+        let n = |c: &str| i64s(d, c)[0].unwrap();
+        assert_eq!(strs(d, "sample")[0], "all");
+        if strata {
+            assert_eq!(strs(d, "variance_strata")[0], "year_stratif");
+            assert_eq!(
+                (
+                    n("strata"),
+                    n("clusters"),
+                    n("psus"),
+                    n("lonely_strata"),
+                    n("df")
+                ),
+                (70, 1380, 177, 0, 1310)
+            );
+        } else {
+            assert_eq!(strs(d, "variance_strata")[0], "none");
+            assert_eq!((n("strata"), n("clusters"), n("df")), (1, 177, 176));
+        }
+        assert_eq!(n("unknown_stratif_rows"), 0);
+        let fm = &t.field_mais;
+        let (sample, mode, vehicle, partner) = (
+            strs(fm, "sample"),
+            strs(fm, "mode"),
+            strs(fm, "vehicle"),
+            strs(fm, "partner"),
+        );
+        let (mais, share, se) = (
+            f64s(fm, "mais"),
+            f64s(fm, "at_least_share"),
+            f64s(fm, "at_least_se"),
+        );
+        for (m, v, r_share, r_flat, r_strat) in R_SURVEY {
+            let i = (0..fm.height())
+                .find(|&i| {
+                    sample[i] == "all"
+                        && mode[i] == m
+                        && vehicle[i] == v
+                        && partner[i] == "all"
+                        && mais[i] == Some(3.0)
+                })
+                .unwrap();
+            let r_se = if strata { r_strat } else { r_flat };
+            let (s, e) = (share[i].unwrap(), se[i].unwrap());
+            eprintln!("{m}/{v}: MAIS 3+ {s:.6}, SE {e:.6} (R {r_se:.6}, strata {strata})");
+            assert!(
+                (s / r_share - 1.0).abs() < 1e-9,
+                "{m}/{v} share {s} vs R {r_share}"
+            );
+            assert!((e / r_se - 1.0).abs() < 1e-9, "{m}/{v} SE {e} vs R {r_se}");
+        }
+    };
+    check(&common::stats_default(occ, &YEARS), true);
+    let none: stats::ValidationSettings = toml::from_str("variance_strata = \"none\"").unwrap();
+    check(&common::stats_with_validation(occ, &YEARS, &none), false);
 }

@@ -349,6 +349,7 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
                 layout::FIELD_BELT_RATIO.into(),
                 Output::Table(t.field_belt_ratio),
             ),
+            (layout::FIELD_DESIGN.into(), Output::Table(t.field_design)),
         ];
         out.extend(
             t.charts

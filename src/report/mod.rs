@@ -206,7 +206,20 @@ pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, 
         .table(layout::VALIDATION)
         .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
     match &rows {
-        Ok(rows) => findings.extend(validation::section(&mut doc, rows)),
+        Ok(rows) => {
+            // A run written before the table existed has none: nothing to say.
+            let design = match src
+                .table(layout::FIELD_DESIGN)
+                .and_then(|df| validation::design_text(&df))
+            {
+                Ok(text) => Some(text),
+                Err(frame::Unavailable::Missing { .. }) => None,
+                Err(e) => Some(format!(
+                    "The design of the field intervals is unavailable: {e}"
+                )),
+            };
+            findings.extend(validation::section(&mut doc, rows, design.as_deref()))
+        }
         Err(e) => {
             doc.h(2, "Model against field");
             doc.note(format!("No validation: {e}"));

@@ -223,14 +223,65 @@ pub(crate) fn serious(group: &[&Row]) -> Option<Serious> {
     })
 }
 
-/// Figures 5–9 and the tables; returns the AIS 3+ summary lines for the findings.
-pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
+/// What the design-based intervals of the field tables are, from `field_design.parquet`'s
+/// `all` sample: "Taylor linearisation with … strata …, t intervals with … degrees of freedom".
+pub(crate) fn design_text(df: &DataFrame) -> Res<String> {
+    let sample = strs(df, "sample")?;
+    let i = sample
+        .iter()
+        .position(|s| s == "all")
+        .ok_or("field_design has no `all` sample")?;
+    let text = |c: &str| -> Res<String> { Ok(strs(df, c)?[i].clone()) };
+    let n = |c: &str| -> Res<f64> {
+        f64s(df, c)?[i].ok_or_else(|| Unavailable::from(format!("field_design.{c} is null")))
+    };
+    let (strata, clusters, psus) = (n("strata")?, n("clusters")?, n("psus")?);
+    let (lonely, df_t) = (n("lonely_strata")?, n("df")?);
+    let mut out = match text("variance_strata")?.as_str() {
+        "year_stratif" => format!(
+            "Design-based intervals: Taylor linearisation, with-replacement clusters in {} strata \
+             (accident year × OA.STRATIF, the case stratum), each PSU's part in a stratum a cluster \
+             of its own ({} clusters from {} (year, PSU)); {} single-cluster strata ({})",
+            count(strata),
+            count(clusters),
+            count(psus),
+            count(lonely),
+            text("lonely_psu")?
+        ),
+        "none" => format!(
+            "Design-based intervals: Taylor linearisation, {} (year, PSU) clusters in one stratum \
+             (`variance_strata = \"none\"`)",
+            count(clusters)
+        ),
+        other => format!("Design-based intervals: strata `{other}`"),
+    };
+    let unknown = n("unknown_stratif_rows")?;
+    if unknown > 0.0 {
+        out.push_str(&format!(
+            "; {} rows of unknown OA.STRATIF in their year's `unknown` stratum",
+            count(unknown)
+        ));
+    }
+    out.push_str(&format!(
+        "; t intervals with {} degrees of freedom (clusters − strata; `{}`).",
+        count(df_t),
+        crate::layout::FIELD_DESIGN
+    ));
+    Ok(out)
+}
+
+/// Figures 5–9 and the tables; returns the AIS 3+ summary lines for the findings. `design`
+/// says what the field intervals are ([`design_text`]; `None` for a run without the table).
+pub(crate) fn section(doc: &mut Document, rows: &[Row], design: Option<&str>) -> Vec<String> {
     doc.h(2, "Model against field");
     doc.p(format!(
         "Share of occupants at each maximum AIS level, model (Harm = N Σ p_i s_i) against the weighted \
          field distribution of the same subset environment. Field whiskers are the design-based 95% \
          intervals. Only AIS {SERIOUS_MIN_AIS}–6 are drawn, as in the paper; every level is in the table below."
     ));
+    if let Some(d) = design {
+        doc.p(d);
+    }
     let mut summary = Table::new(
         format!("AIS {SERIOUS_MIN_AIS}+ share by group"),
         &[
@@ -573,6 +624,45 @@ fn diff(r: &Row) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The report says the design `field_design.parquet` states, for the `all` sample.
+    #[test]
+    fn design_text_states_the_strata_clusters_and_df() {
+        let df = |strata: &str, n: [i64; 6]| {
+            polars::prelude::df!(
+                "sample" => ["fit", "all"],
+                "years" => ["2005-2009", "2005-2011"],
+                "variance_strata" => [strata, strata],
+                "lonely_psu" => ["adjust", "adjust"],
+                "strata" => [1i64, n[0]],
+                "clusters" => [2i64, n[1]],
+                "psus" => [2i64, n[2]],
+                "lonely_strata" => [0i64, n[3]],
+                "unknown_stratif_rows" => [0i64, n[4]],
+                "df" => [1i64, n[5]],
+            )
+            .unwrap()
+        };
+        let t = design_text(&df("year_stratif", [70, 1380, 177, 2, 0, 1310])).unwrap();
+        assert!(
+            t.contains("in 70 strata (accident year × OA.STRATIF")
+                && t.contains("1,380 clusters from 177 (year, PSU)")
+                && t.contains("2 single-cluster strata (adjust)")
+                && t.contains("1,310 degrees of freedom")
+                && !t.contains("unknown"),
+            "{t}"
+        );
+        let t = design_text(&df("year_stratif", [8, 30, 12, 0, 41, 22])).unwrap();
+        assert!(t.contains("41 rows of unknown OA.STRATIF"), "{t}");
+        let t = design_text(&df("none", [1, 177, 177, 0, 0, 176])).unwrap();
+        assert!(
+            t.contains("177 (year, PSU) clusters in one stratum")
+                && t.contains("176 degrees of freedom"),
+            "{t}"
+        );
+        let fit_only = df("none", [1, 1, 1, 0, 0, 0]).slice(0, 1);
+        assert!(design_text(&fit_only).is_err());
+    }
 
     fn row(mais: i32, field: f64, se: f64, at_least: f64) -> Row {
         Row {

@@ -12,8 +12,8 @@ use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::fit::DvBands;
-use super::input::{Occ, Occupants};
-use super::survey::Design;
+use super::input::{DesignRows, DesignSettings, Occ, Occupants};
+use super::survey::{Design, LonelyPsu, VarianceStrata};
 use crate::domain::{Airbag, Belt, Label, VehicleClass};
 use crate::years::Years;
 
@@ -31,6 +31,10 @@ pub struct ValidationSettings {
     pub(crate) delta_v_bands_kph: Vec<f64>,
     /// Field rows with only a GV.DVEST band join the band that contains it.
     pub(crate) dvest_rows: bool,
+    /// The strata of every design-based SE and interval of the field tables.
+    pub(crate) variance_strata: VarianceStrata,
+    /// What a stratum with a single cluster adds to the variance.
+    pub(crate) variance_lonely_psu: LonelyPsu,
 }
 
 impl Default for ValidationSettings {
@@ -41,6 +45,8 @@ impl Default for ValidationSettings {
             // 0–24, 25–39, 40–54, 55+ km/h: the GV.DVEST band edges above 25 km/h.
             delta_v_bands_kph: vec![0.0, 25.0, 40.0, 55.0],
             dvest_rows: true,
+            variance_strata: VarianceStrata::default(),
+            variance_lonely_psu: LonelyPsu::default(),
         }
     }
 }
@@ -71,6 +77,14 @@ impl ValidationSettings {
             }
         }
         Ok(())
+    }
+
+    /// The design of the field tables' variances.
+    pub(crate) fn design(&self) -> DesignSettings {
+        DesignSettings {
+            strata: self.variance_strata,
+            lonely: self.variance_lonely_psu,
+        }
     }
 
     pub(crate) fn bands(&self) -> DoseBands {
@@ -267,13 +281,11 @@ impl Cell {
     }
 }
 
-/// A sample's rows as the design-based estimates read them: each row's cluster and weight, and
-/// its dose-response band (`None`: unknown).
+/// A sample's rows as the design-based estimates read them: each row's cluster and weight, the
+/// clusters' strata, and each row's dose-response band (`None`: unknown).
 pub(crate) struct BandedRows {
-    pub(crate) cluster: Vec<usize>,
-    pub(crate) weight: Vec<f64>,
+    pub(crate) rows: DesignRows,
     pub(crate) band: Vec<Option<usize>>,
-    pub(crate) n_clusters: usize,
 }
 
 impl BandedRows {
@@ -283,24 +295,19 @@ impl BandedRows {
         dvest: &DvBands,
         dvest_rows: bool,
     ) -> Self {
+        let rows = occ.design_rows();
         BandedRows {
-            cluster: occ.rows.iter().map(|o| o.cluster).collect(),
-            weight: occ.rows.iter().map(|o| o.weight).collect(),
+            rows,
             band: occ
                 .rows
                 .iter()
                 .map(|o| bands.of_occupant(o, dvest, dvest_rows))
                 .collect(),
-            n_clusters: occ.clusters.len(),
         }
     }
 
     pub(crate) fn design(&self) -> Design<'_> {
-        Design {
-            cluster: &self.cluster,
-            weight: &self.weight,
-            n_clusters: self.n_clusters,
-        }
+        self.rows.design()
     }
 }
 
@@ -336,7 +343,7 @@ pub(crate) fn field_dose_rows(
     confidence: f64,
 ) -> Vec<FieldDoseRow> {
     let banded = BandedRows::new(occ, bands, dvest, settings.dvest_rows);
-    let (design, band, weight) = (banded.design(), &banded.band, &banded.weight);
+    let (design, band, weight) = (banded.design(), &banded.band, &banded.rows.weight);
     let n_years = sample.years.len().max(1) as f64;
     let mut out = Vec::new();
     for cell in Cell::all(bands.len(), vehicles) {

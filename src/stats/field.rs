@@ -12,7 +12,6 @@ use polars::prelude::*;
 
 use super::dose::Sample;
 use super::input::Occupants;
-use super::survey::Design;
 use crate::domain::{GridLevels, Label, Mode, Partner, VehicleClass};
 
 /// A field group; `None` = "all".
@@ -79,13 +78,8 @@ pub(crate) fn field_rows(
     confidence: f64,
 ) -> Vec<FieldRow> {
     let n_years = sample.years.len();
-    let cluster: Vec<usize> = occ.rows.iter().map(|o| o.cluster).collect();
-    let weight: Vec<f64> = occ.rows.iter().map(|o| o.weight).collect();
-    let design = Design {
-        cluster: &cluster,
-        weight: &weight,
-        n_clusters: occ.clusters.len(),
-    };
+    let rows = occ.design_rows();
+    let design = rows.design();
     let mut out = Vec::new();
     for g in groups(grid) {
         let member: Vec<bool> = occ

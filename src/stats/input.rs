@@ -5,6 +5,7 @@ use polars::prelude::DataFrame;
 use std::collections::HashMap;
 use std::path::Path;
 
+use super::survey::{Design, LonelyPsu, Strata, VarianceStrata};
 use crate::domain::{Airbag, Belt, Label, Mode, Partner, Seat, VehicleClass};
 use crate::layout;
 use crate::table::{Columns, TableError};
@@ -18,7 +19,9 @@ pub enum Sex {
 /// One in-scope occupant.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Occ {
-    /// Index of the (year, PSU) cluster, 0-based, in order of first appearance.
+    /// Index of the row's cluster in the design, 0-based, in order of first appearance: the
+    /// (year, PSU) cluster, or with strata the PSU's part in the row's stratum (see
+    /// [`DesignSettings`]).
     pub(crate) cluster: usize,
     pub(crate) weight: f64,
     pub(crate) mode: Mode,
@@ -42,14 +45,59 @@ pub(crate) struct Occ {
     pub(crate) year: u16,
     /// VE.EXTENT1, the CDC extent zone 1–9 of the vehicle's crush; `None` unknown.
     pub(crate) crush_extent: Option<u8>,
+    /// OA.STRATIF is known (else the row is in its year's `unknown` stratum).
+    pub(crate) stratif_known: bool,
 }
 
-/// Rows plus the cluster list.
+/// The design of the design-based variances (`[validation] variance_strata`,
+/// `variance_lonely_psu`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(crate) struct DesignSettings {
+    pub(crate) strata: VarianceStrata,
+    pub(crate) lonely: LonelyPsu,
+}
+
+/// The label of the stratum of a year's rows whose OA.STRATIF is unknown (each year's form one
+/// stratum of their own: the rule `unknown_stratif`).
+pub(crate) const UNKNOWN_STRATIF: &str = "unknown";
+
+/// A cluster of the design.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) struct Cluster {
+    pub(crate) year: i64,
+    pub(crate) psu: i64,
+    /// Index into [`Occupants::strata`].
+    pub(crate) stratum: usize,
+}
+
+/// Rows plus the design's clusters and strata.
 #[derive(Debug, Clone)]
 pub(crate) struct Occupants {
     pub(crate) rows: Vec<Occ>,
-    /// (year, psu) of each cluster index.
-    pub(crate) clusters: Vec<(i64, i64)>,
+    /// The clusters, by index.
+    pub(crate) clusters: Vec<Cluster>,
+    /// Each stratum's label: `all` without strata; `<year> <STRATIF>` (`<year> unknown`).
+    pub(crate) strata: Vec<String>,
+    pub(crate) design: DesignSettings,
+}
+
+/// A sample's rows as the design-based estimates read them: each row's cluster and weight, and
+/// the clusters' strata.
+#[derive(Debug, Clone)]
+pub(crate) struct DesignRows {
+    pub(crate) cluster: Vec<usize>,
+    pub(crate) weight: Vec<f64>,
+    pub(crate) strata: Strata,
+}
+
+impl DesignRows {
+    pub(crate) fn design(&self) -> Design<'_> {
+        Design {
+            cluster: &self.cluster,
+            weight: &self.weight,
+            strata: &self.strata,
+        }
+    }
 }
 
 fn bad(column: &str, row: usize, problem: String) -> TableError {
@@ -94,8 +142,17 @@ fn req_int(cols: &Columns, name: &str) -> Result<Vec<i64>, TableError> {
 }
 
 impl Occupants {
-    /// Validate an occupants table (schema of the ingest stage).
+    /// Validate an occupants table (schema of the ingest stage), with the default design
+    /// (strata year × STRATIF, single-cluster strata adjusted).
     pub(crate) fn from_frame(df: &DataFrame) -> Result<Occupants, TableError> {
+        Self::from_frame_with(df, DesignSettings::default())
+    }
+
+    /// [`Self::from_frame`] with the design's strata and clusters from `design`.
+    pub(crate) fn from_frame_with(
+        df: &DataFrame,
+        design: DesignSettings,
+    ) -> Result<Occupants, TableError> {
         let path = Path::new(layout::OCCUPANTS);
         let cols = Columns::new(df, path);
         let year = req_int(&cols, "year")?;
@@ -115,8 +172,11 @@ impl Occupants {
         let age = cols.i64("age")?;
         let fatal = cols.bool("fatal")?;
         let extent = cols.i64("crush_extent")?;
+        let stratif = cols.str("stratif")?;
 
-        let mut cluster_of: HashMap<(i64, i64), usize> = HashMap::new();
+        let mut stratum_of: HashMap<(i64, Option<String>), usize> = HashMap::new();
+        let mut strata: Vec<String> = Vec::new();
+        let mut cluster_of: HashMap<Cluster, usize> = HashMap::new();
         let mut clusters = Vec::new();
         let mut rows = Vec::with_capacity(df.height());
         for i in 0..df.height() {
@@ -172,9 +232,39 @@ impl Occupants {
             };
             let year_u16 = u16::try_from(year[i])
                 .map_err(|_| bad("year", r, format!("{} is not an accident year", year[i])))?;
-            let key = (year[i], psu[i]);
+            let known_stratif = stratif[i]
+                .as_deref()
+                .map(str::trim)
+                .filter(|s| !s.is_empty());
+            let stratum = match design.strata {
+                VarianceStrata::None => {
+                    if strata.is_empty() {
+                        strata.push("all".to_string());
+                    }
+                    0
+                }
+                VarianceStrata::YearStratif => {
+                    let next = strata.len();
+                    let h = *stratum_of
+                        .entry((year[i], known_stratif.map(str::to_string)))
+                        .or_insert(next);
+                    if h == next {
+                        strata.push(format!(
+                            "{} {}",
+                            year[i],
+                            known_stratif.unwrap_or(UNKNOWN_STRATIF)
+                        ));
+                    }
+                    h
+                }
+            };
+            let key = Cluster {
+                year: year[i],
+                psu: psu[i],
+                stratum,
+            };
             let next = clusters.len();
-            let cluster = *cluster_of.entry(key).or_insert(next);
+            let cluster = *cluster_of.entry(key.clone()).or_insert(next);
             if cluster == next {
                 clusters.push(key);
             }
@@ -196,28 +286,67 @@ impl Occupants {
                 fatal: fatal[i],
                 year: year_u16,
                 crush_extent: extent[i].and_then(|e| u8::try_from(e).ok()),
+                stratif_known: known_stratif.is_some(),
             });
         }
-        Ok(Occupants { rows, clusters })
+        Ok(Occupants {
+            rows,
+            clusters,
+            strata,
+            design,
+        })
     }
 
-    /// The rows of some accident years, with their clusters renumbered.
+    /// The rows of some accident years, with their clusters and strata renumbered.
     pub(crate) fn of_years(&self, years: &[u16]) -> Occupants {
         let mut map: HashMap<usize, usize> = HashMap::new();
-        let mut clusters = Vec::new();
+        let mut stratum_map: HashMap<usize, usize> = HashMap::new();
+        let (mut clusters, mut strata) = (Vec::new(), Vec::new());
         let mut rows = Vec::new();
         for o in self.rows.iter().filter(|o| years.contains(&o.year)) {
             let next = clusters.len();
             let c = *map.entry(o.cluster).or_insert(next);
             if c == next {
-                clusters.push(self.clusters[o.cluster]);
+                let old = &self.clusters[o.cluster];
+                let next_h = strata.len();
+                let h = *stratum_map.entry(old.stratum).or_insert(next_h);
+                if h == next_h {
+                    strata.push(self.strata[old.stratum].clone());
+                }
+                clusters.push(Cluster {
+                    stratum: h,
+                    ..old.clone()
+                });
             }
             rows.push(Occ {
                 cluster: c,
                 ..o.clone()
             });
         }
-        Occupants { rows, clusters }
+        Occupants {
+            rows,
+            clusters,
+            strata,
+            design: self.design,
+        }
+    }
+
+    /// The clusters' strata, for the design-based variances.
+    pub(crate) fn strata(&self) -> Strata {
+        Strata {
+            of_cluster: self.clusters.iter().map(|c| c.stratum).collect(),
+            n: self.strata.len(),
+            lonely: self.design.lonely,
+        }
+    }
+
+    /// Every row's cluster and weight with the clusters' strata.
+    pub(crate) fn design_rows(&self) -> DesignRows {
+        DesignRows {
+            cluster: self.rows.iter().map(|o| o.cluster).collect(),
+            weight: self.rows.iter().map(|o| o.weight).collect(),
+            strata: self.strata(),
+        }
     }
 
     pub(crate) fn total_weight(&self) -> f64 {
@@ -247,6 +376,7 @@ pub(crate) mod testdata {
         pub(crate) mais: Option<i32>,
         pub(crate) fatal: Option<bool>,
         pub(crate) extent: Option<i32>,
+        pub(crate) stratif: Option<&'static str>,
     }
 
     pub(crate) fn frame(rows: &[Row]) -> DataFrame {
@@ -272,6 +402,7 @@ pub(crate) mod testdata {
             "mais" => rows.iter().map(|r| r.mais).collect::<Vec<_>>(),
             "fatal" => rows.iter().map(|r| r.fatal).collect::<Vec<_>>(),
             "crush_extent" => rows.iter().map(|r| r.extent).collect::<Vec<_>>(),
+            "stratif" => rows.iter().map(|r| r.stratif).collect::<Vec<_>>(),
         )
         .expect("test frame")
     }
@@ -294,6 +425,7 @@ pub(crate) mod testdata {
             mais: Some(0),
             fatal: Some(false),
             extent: Some(2),
+            stratif: Some("A"),
         }
     }
 }
@@ -339,5 +471,59 @@ mod tests {
         let o = Occupants::from_frame(&frame(&rows)).unwrap();
         assert_eq!(o.clusters.len(), 3);
         assert_eq!(o.rows[3].cluster, 0);
+    }
+
+    /// Strata year × STRATIF with clusters nested in them (R's `nest = TRUE`): a PSU whose
+    /// cases lie in two strata is two clusters; rows of unknown STRATIF are their year's
+    /// `unknown` stratum. Without strata the clusters are (year, PSU) in one stratum.
+    #[test]
+    fn strata_are_year_and_stratif_with_psus_nested_in_them() {
+        let mut rows = vec![row(), row(), row(), row(), row(), row()];
+        rows[1].stratif = Some("B"); // PSU 1 of 2005 in a second stratum
+        rows[2].year = 2006; // stratum A of another year
+        rows[3].stratif = None;
+        rows[4].stratif = None;
+        rows[4].psu = 2;
+        rows[5].psu = 2; // PSU 2 of 2005 in stratum A
+        let o = Occupants::from_frame(&frame(&rows)).unwrap();
+        assert_eq!(o.strata, ["2005 A", "2005 B", "2006 A", "2005 unknown"]);
+        let cl: Vec<(i64, i64, usize)> = o
+            .clusters
+            .iter()
+            .map(|c| (c.year, c.psu, c.stratum))
+            .collect();
+        assert_eq!(
+            cl,
+            [
+                (2005, 1, 0),
+                (2005, 1, 1),
+                (2006, 1, 2),
+                (2005, 1, 3),
+                (2005, 2, 3),
+                (2005, 2, 0)
+            ]
+        );
+        let st = o.strata();
+        assert_eq!((st.n, st.n_clusters(), st.df()), (4, 6, 2));
+        assert_eq!(st.sizes(), [2, 1, 1, 2]);
+
+        let flat = Occupants::from_frame_with(
+            &frame(&rows),
+            DesignSettings {
+                strata: VarianceStrata::None,
+                lonely: LonelyPsu::Adjust,
+            },
+        )
+        .unwrap();
+        assert_eq!(flat.strata, ["all"]);
+        assert_eq!(flat.clusters.len(), 3);
+        assert_eq!(flat.strata().df(), 2);
+
+        // A year's sample keeps its own strata and clusters, renumbered.
+        let y2005 = o.of_years(&[2005]);
+        assert_eq!(y2005.strata, ["2005 A", "2005 B", "2005 unknown"]);
+        let cl: Vec<(i64, usize)> = y2005.clusters.iter().map(|c| (c.psu, c.stratum)).collect();
+        assert_eq!(cl, [(1, 0), (1, 1), (1, 2), (2, 2), (2, 0)]);
+        assert_eq!(y2005.rows.iter().map(|r| r.cluster).max(), Some(4));
     }
 }

@@ -9,6 +9,7 @@
 pub(crate) mod binned;
 pub(crate) mod charts;
 pub(crate) mod cpt;
+pub(crate) mod design;
 pub(crate) mod dose;
 pub(crate) mod family;
 pub(crate) mod field;
@@ -125,6 +126,8 @@ pub struct StatsTables {
     pub(crate) case_bands: DataFrame,
     /// Every sample: the unbelted/belted ratio of MAIS 3+ and of deaths by delta-V band.
     pub(crate) field_belt_ratio: DataFrame,
+    /// Every sample: the design of the field tables' SEs and intervals (strata, clusters, df).
+    pub field_design: DataFrame,
     /// (file name, SVG document) per fit group.
     pub charts: Vec<(String, String)>,
 }
@@ -185,6 +188,7 @@ struct Estimate {
     field: Vec<field::FieldRow>,
     dose: Vec<dose::FieldDoseRow>,
     ratio: Vec<dose::BeltRatioRow>,
+    design: design::DesignRow,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -265,6 +269,7 @@ fn estimate(
         field,
         dose,
         ratio,
+        design: design::design_row(sample, occ),
     })
 }
 
@@ -285,7 +290,7 @@ pub fn run(
     let factor = t
         .corrections
         .factor(&settings.delta_v_correction, settings.severity)?;
-    let occ = Occupants::from_frame(inputs.occupants)?;
+    let occ = Occupants::from_frame_with(inputs.occupants, inputs.validation.design())?;
     if occ.rows.is_empty() {
         return Err(StatsError::NoRows);
     }
@@ -346,6 +351,8 @@ pub fn run(
     let ratio_rows: Vec<dose::BeltRatioRow> =
         estimates.iter().flat_map(|e| e.ratio.clone()).collect();
     let field_belt_ratio = dose::field_belt_ratio_frame(&ratio_rows, &dose_bands)?;
+    let design_rows: Vec<design::DesignRow> = estimates.iter().map(|e| e.design.clone()).collect();
+    let field_design = design::to_frame(&design_rows)?;
     let case_bands = weights::case_bands_frame(
         samples
             .iter()
@@ -395,6 +402,7 @@ pub fn run(
         field_dose,
         case_bands,
         field_belt_ratio,
+        field_design,
         charts,
     })
 }

@@ -1,19 +1,145 @@
 //! Design-based variance of weighted ratios (domain shares): Taylor linearisation of the ratio
-//! estimator R̂ = Σ wᵢyᵢ / Σ wᵢxᵢ with primary sampling units as with-replacement clusters in a
-//! single stratum (NASS CDS tables carry no strata), and t intervals with df = clusters − 1.
+//! estimator R̂ = Σ wᵢyᵢ / Σ wᵢxᵢ with primary sampling units as with-replacement clusters in
+//! strata, and t intervals with df = clusters − strata.
 //!
-//! Linearised values zᵢ = wᵢ (yᵢ − R̂ xᵢ) / X̂ are totalled per cluster, zc; then
-//! v(R̂) = n/(n − 1) Σ_c (zc − z̄)², over all n clusters of the design (a domain's estimate counts
-//! the clusters where it has no rows as zeros, as domain estimation requires).
+//! Linearised values zᵢ = wᵢ (yᵢ − R̂ xᵢ) / X̂ are totalled per cluster, z_hc (cluster c of
+//! stratum h); then v(R̂) = Σ_h n_h/(n_h − 1) Σ_c (z_hc − z̄_h)² over every stratum h of the
+//! design with n_h clusters (a domain's estimate counts the clusters where it has no rows as
+//! zeros, as domain estimation requires). A stratum with a single cluster has no spread of its
+//! own: [`LonelyPsu`] says what it adds. This is R `survey`'s `svydesign(ids = ~cluster, strata
+//! = ~stratum, weights = ~w, nest = TRUE)` with `svymean` / `svyratio` (Taylor linearisation,
+//! the "ultimate cluster" variance), and which strata and clusters a sample has is
+//! [`VarianceStrata`] (`super::input::Occupants` builds them).
 
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// The clusters of a sample: one index per row, `n` clusters in all.
+/// The strata of the design-based variance (`[validation] variance_strata`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VarianceStrata {
+    /// Strata accident year × OA.STRATIF (the case stratum), clusters the PSU's part in each
+    /// stratum, (year, STRATIF, PSU): R's `strata = ~stratum, nest = TRUE` with cluster =
+    /// (year, PSU). Rows of unknown STRATIF form a stratum of their own in each year.
+    #[default]
+    YearStratif,
+    /// One stratum, (year, PSU) clusters: the design before strata were read.
+    None,
+}
+
+impl VarianceStrata {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VarianceStrata::YearStratif => "year_stratif",
+            VarianceStrata::None => "none",
+        }
+    }
+}
+
+/// What a stratum with a single cluster adds to the variance (R's `options(survey.lonely.psu)`;
+/// R's default, `"fail"`, stops instead, which no run over any set of years may do).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LonelyPsu {
+    /// Its cluster total's square z²: its deviation from the grand mean of the cluster totals,
+    /// which is zero for a linearised ratio (R's `"adjust"`).
+    #[default]
+    Adjust,
+    /// Nothing, as a unit taken with certainty (R's `"certainty"`; `"remove"` gives the same
+    /// variance).
+    Certainty,
+}
+
+impl LonelyPsu {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LonelyPsu::Adjust => "adjust",
+            LonelyPsu::Certainty => "certainty",
+        }
+    }
+}
+
+/// The strata of a sample's clusters: the stratum of each cluster index, `n` strata in all.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Strata {
+    pub(crate) of_cluster: Vec<usize>,
+    pub(crate) n: usize,
+    pub(crate) lonely: LonelyPsu,
+}
+
+impl Strata {
+    /// `n_clusters` clusters in one stratum (the unstratified design).
+    #[cfg(test)]
+    pub(crate) fn single(n_clusters: usize) -> Strata {
+        Strata {
+            of_cluster: vec![0; n_clusters],
+            n: usize::from(n_clusters > 0),
+            lonely: LonelyPsu::Adjust,
+        }
+    }
+
+    pub(crate) fn n_clusters(&self) -> usize {
+        self.of_cluster.len()
+    }
+
+    /// Clusters per stratum.
+    pub(crate) fn sizes(&self) -> Vec<usize> {
+        let mut n = vec![0usize; self.n];
+        for &s in &self.of_cluster {
+            n[s] += 1;
+        }
+        n
+    }
+
+    /// Degrees of freedom of the t intervals: clusters − strata (R `survey`'s `degf` of the
+    /// whole design).
+    pub(crate) fn df(&self) -> usize {
+        self.n_clusters().saturating_sub(self.n)
+    }
+
+    /// Σ_h n_h/(n_h − 1) Σ_c (z_hc − z̄_h)² of per-cluster totals `zc` (single-cluster strata by
+    /// [`LonelyPsu`]); `None` with fewer than two clusters.
+    pub(crate) fn variance(&self, zc: &[f64]) -> Option<f64> {
+        if zc.len() < 2 {
+            return None;
+        }
+        let (mut count, mut sum) = (vec![0usize; self.n], vec![0.0; self.n]);
+        for (z, &s) in zc.iter().zip(&self.of_cluster) {
+            count[s] += 1;
+            sum[s] += z;
+        }
+        let mean: Vec<f64> = sum
+            .iter()
+            .zip(&count)
+            .map(|(s, &k)| s / k.max(1) as f64)
+            .collect();
+        let (mut ss, mut lonely) = (vec![0.0; self.n], vec![0.0; self.n]);
+        for (z, &s) in zc.iter().zip(&self.of_cluster) {
+            ss[s] += (z - mean[s]).powi(2);
+            lonely[s] = z * z;
+        }
+        let mut v = 0.0;
+        for h in 0..self.n {
+            let k = count[h] as f64;
+            v += match count[h] {
+                0 => 0.0,
+                1 => match self.lonely {
+                    LonelyPsu::Adjust => lonely[h],
+                    LonelyPsu::Certainty => 0.0,
+                },
+                _ => k / (k - 1.0) * ss[h],
+            };
+        }
+        Some(v)
+    }
+}
+
+/// The design of a sample: each row's cluster index and weight, and the clusters' strata.
 #[derive(Debug, Clone)]
 pub(crate) struct Design<'a> {
     pub(crate) cluster: &'a [usize],
     pub(crate) weight: &'a [f64],
-    pub(crate) n_clusters: usize,
+    pub(crate) strata: &'a Strata,
 }
 
 /// A ratio with its design-based standard error.
@@ -22,6 +148,7 @@ pub(crate) struct Ratio {
     pub(crate) estimate: f64,
     /// `None` with fewer than two clusters or an empty denominator.
     pub(crate) se: Option<f64>,
+    /// Degrees of freedom of the t interval (clusters − strata); 0: no interval.
     pub(crate) df: usize,
 }
 
@@ -47,7 +174,7 @@ impl Design<'_> {
             ty += w * yi;
             tx += w * xi;
         }
-        let df = self.n_clusters.saturating_sub(1);
+        let df = self.strata.df();
         if tx <= 0.0 {
             return Ratio {
                 estimate: f64::NAN,
@@ -56,16 +183,11 @@ impl Design<'_> {
             };
         }
         let r = ty / tx;
-        let mut zc = vec![0.0; self.n_clusters];
+        let mut zc = vec![0.0; self.strata.n_clusters()];
         for (((c, w), yi), xi) in self.cluster.iter().zip(self.weight).zip(y).zip(x) {
             zc[*c] += w * (yi - r * xi) / tx;
         }
-        let n = self.n_clusters as f64;
-        let se = (self.n_clusters >= 2).then(|| {
-            let mean = zc.iter().sum::<f64>() / n;
-            let ss: f64 = zc.iter().map(|z| (z - mean).powi(2)).sum();
-            (n / (n - 1.0) * ss).sqrt()
-        });
+        let se = self.strata.variance(&zc).map(f64::sqrt);
         Ratio {
             estimate: r,
             se,
@@ -112,7 +234,7 @@ impl Design<'_> {
             yb += w * y[i] * b[i];
             xb += w * b[i];
         }
-        let df = self.n_clusters.saturating_sub(1);
+        let df = self.strata.df();
         if !(ya > 0.0 && xa > 0.0 && yb > 0.0 && xb > 0.0) {
             return ShareRatio {
                 estimate: f64::NAN,
@@ -121,18 +243,13 @@ impl Design<'_> {
             };
         }
         let (ra, rb) = (ya / xa, yb / xb);
-        let mut zc = vec![0.0; self.n_clusters];
+        let mut zc = vec![0.0; self.strata.n_clusters()];
         for i in 0..self.weight.len() {
             let w = self.weight[i];
             zc[self.cluster[i]] +=
                 w * (a[i] * (y[i] - ra) / (xa * ra) - b[i] * (y[i] - rb) / (xb * rb));
         }
-        let n = self.n_clusters as f64;
-        let se_log = (self.n_clusters >= 2).then(|| {
-            let mean = zc.iter().sum::<f64>() / n;
-            let ss: f64 = zc.iter().map(|z| (z - mean).powi(2)).sum();
-            (n / (n - 1.0) * ss).sqrt()
-        });
+        let se_log = self.strata.variance(&zc).map(f64::sqrt);
         ShareRatio {
             estimate: ra / rb,
             se_log,
@@ -192,10 +309,11 @@ mod tests {
                     b.push(1.0 - u);
                 }
             }
+            let strata = Strata::single(n);
             let d = Design {
                 cluster: &cl,
                 weight: &w,
-                n_clusters: n,
+                strata: &strata,
             };
             let r = d.share_ratio(&y, &a, &b);
             let Some(se) = r.se_log else { continue };
@@ -231,10 +349,11 @@ mod tests {
         let weight = [2.0, 2.0, 1.0, 3.0];
         let y = [1.0, 0.0, 1.0, 0.0];
         let x = [1.0; 4];
+        let strata = Strata::single(3);
         let d = Design {
             cluster: &cluster,
             weight: &weight,
-            n_clusters: 3,
+            strata: &strata,
         };
         let r = d.ratio(&y, &x);
         // R = 3/8; z_c = Σ w (y − R)/8: c0 = (2·5/8 − 2·3/8)/8 = 1/16, c1 = (5/8)/8 = 5/64,
@@ -282,10 +401,11 @@ mod tests {
                 }
             }
             let x = vec![1.0; y.len()];
+            let strata = Strata::single(n);
             let d = Design {
                 cluster: &cl,
                 weight: &w,
-                n_clusters: n,
+                strata: &strata,
             };
             let r = d.ratio(&y, &x);
             est.push(r.estimate);
@@ -325,12 +445,225 @@ mod tests {
         assert!((cover - 0.95).abs() < 0.025, "coverage {cover}");
     }
 
+    /// Five clusters in two strata, A = {c0, c1, c2} and B = {c3, c4}, one row each (x = 1):
+    /// (w, y) = (2, 1), (2, 0), (1, 1) | (3, 0), (2, 1). X̂ = 10, R̂ = 1/2, z_c = w(y − R̂)/X̂ =
+    /// 1/10, −1/10, 1/20 | −3/20, 1/10. A: z̄ = 1/60, Σ(z − z̄)² = (25 + 49 + 4)/3600, × 3/2 =
+    /// 117/3600 = 0.0325; B: z̄ = −1/40, Σ(z − z̄)² = 2/64, × 2/1 = 0.0625. v = 0.095, df = 5 − 2.
+    /// One stratum instead: z̄ = 0, Σz² = 0.055, × 5/4 = 0.06875 (strata can raise the SE).
+    #[test]
+    fn planted_two_stratum_design_has_its_closed_form_variance() {
+        let cluster = [0, 1, 2, 3, 4];
+        let weight = [2.0, 2.0, 1.0, 3.0, 2.0];
+        let y = [1.0, 0.0, 1.0, 0.0, 1.0];
+        let x = [1.0; 5];
+        let strata = Strata {
+            of_cluster: vec![0, 0, 0, 1, 1],
+            n: 2,
+            lonely: LonelyPsu::Adjust,
+        };
+        let d = Design {
+            cluster: &cluster,
+            weight: &weight,
+            strata: &strata,
+        };
+        let r = d.ratio(&y, &x);
+        assert!((r.estimate - 0.5).abs() < 1e-15);
+        assert!(
+            (r.se.unwrap() - 0.095f64.sqrt()).abs() < 1e-12,
+            "{:?}",
+            r.se
+        );
+        assert_eq!(r.df, 3);
+        let one = Strata::single(5);
+        let u = Design {
+            strata: &one,
+            ..d.clone()
+        }
+        .ratio(&y, &x);
+        assert!(
+            (u.se.unwrap() - 0.06875f64.sqrt()).abs() < 1e-12,
+            "{:?}",
+            u.se
+        );
+        assert_eq!(u.df, 4);
+    }
+
+    /// The same clusters with B split into two single-cluster strata {c3}, {c4}: `adjust` adds
+    /// each one's z² (its deviation from the grand mean, 0), `certainty` nothing.
+    #[test]
+    fn single_cluster_strata_follow_the_lonely_psu_rule() {
+        let cluster = [0, 1, 2, 3, 4];
+        let weight = [2.0, 2.0, 1.0, 3.0, 2.0];
+        let y = [1.0, 0.0, 1.0, 0.0, 1.0];
+        let x = [1.0; 5];
+        let se = |lonely| {
+            let strata = Strata {
+                of_cluster: vec![0, 0, 0, 1, 2],
+                n: 3,
+                lonely,
+            };
+            let r = Design {
+                cluster: &cluster,
+                weight: &weight,
+                strata: &strata,
+            }
+            .ratio(&y, &x);
+            assert_eq!(r.df, 2);
+            r.se.unwrap()
+        };
+        // 0.0325 + (3/20)² + (1/10)²
+        assert!((se(LonelyPsu::Adjust) - 0.065f64.sqrt()).abs() < 1e-12);
+        assert!((se(LonelyPsu::Certainty) - 0.0325f64.sqrt()).abs() < 1e-12);
+        // Every stratum a single cluster: an SE (adjust) but no t interval (df 0).
+        let strata = Strata {
+            of_cluster: vec![0, 1, 2, 3, 4],
+            n: 5,
+            lonely: LonelyPsu::Adjust,
+        };
+        let r = Design {
+            cluster: &cluster,
+            weight: &weight,
+            strata: &strata,
+        }
+        .ratio(&y, &x);
+        assert!((r.se.unwrap() - 0.055f64.sqrt()).abs() < 1e-12);
+        assert_eq!(r.df, 0);
+        assert!(r.interval(0.95).is_none());
+    }
+
+    /// The estimator as it was before strata (one stratum over every cluster), kept verbatim
+    /// as the reference: `Strata::single` must give its numbers to the last bit.
+    fn unstratified_reference(cluster: &[usize], n: usize, zi: &[f64]) -> f64 {
+        let mut zc = vec![0.0; n];
+        for (c, z) in cluster.iter().zip(zi) {
+            zc[*c] += z;
+        }
+        let nf = n as f64;
+        let mean = zc.iter().sum::<f64>() / nf;
+        let ss: f64 = zc.iter().map(|z| (z - mean).powi(2)).sum();
+        (nf / (nf - 1.0) * ss).sqrt()
+    }
+
+    #[test]
+    fn one_stratum_reproduces_the_unstratified_estimator_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..200 {
+            let n = rng.random_range(2..40);
+            let rows = rng.random_range(n..6 * n);
+            let cl: Vec<usize> = (0..rows)
+                .map(|i| if i < n { i } else { rng.random_range(0..n) })
+                .collect();
+            let w: Vec<f64> = (0..rows).map(|_| rng.random_range(0.5..500.0)).collect();
+            let y: Vec<f64> = (0..rows)
+                .map(|_| f64::from(u8::from(rng.random::<f64>() < 0.3)))
+                .collect();
+            let a: Vec<f64> = (0..rows)
+                .map(|_| f64::from(u8::from(rng.random::<f64>() < 0.4)))
+                .collect();
+            let b: Vec<f64> = a.iter().map(|a| 1.0 - a).collect();
+            let x = vec![1.0; rows];
+            let strata = Strata::single(n);
+            let d = Design {
+                cluster: &cl,
+                weight: &w,
+                strata: &strata,
+            };
+            let r = d.ratio(&y, &x);
+            let tx: f64 = w.iter().sum();
+            let zi: Vec<f64> = (0..rows)
+                .map(|i| w[i] * (y[i] - r.estimate * x[i]) / tx)
+                .collect();
+            assert_eq!(r.se, Some(unstratified_reference(&cl, n, &zi)));
+            assert_eq!(r.df, n - 1);
+            let s = d.share_ratio(&y, &a, &b);
+            if let Some(se) = s.se_log {
+                let (mut ya, mut xa, mut yb, mut xb) = (0.0, 0.0, 0.0, 0.0);
+                for i in 0..rows {
+                    ya += w[i] * y[i] * a[i];
+                    xa += w[i] * a[i];
+                    yb += w[i] * y[i] * b[i];
+                    xb += w[i] * b[i];
+                }
+                let (ra, rb) = (ya / xa, yb / xb);
+                let zi: Vec<f64> = (0..rows)
+                    .map(|i| {
+                        w[i] * (a[i] * (y[i] - ra) / (xa * ra) - b[i] * (y[i] - rb) / (xb * rb))
+                    })
+                    .collect();
+                assert_eq!(se, unstratified_reference(&cl, n, &zi));
+            }
+        }
+    }
+
+    /// A planted stratified population: two strata of clusters with very different shares,
+    /// n_h clusters drawn with replacement in each. The spread of R̂ over many samples is the
+    /// true SE; the stratified linearised SE matches it, while one stratum over the same
+    /// clusters counts the between-strata difference as sampling noise and overstates it.
+    #[test]
+    fn planted_stratified_design_matches_the_monte_carlo_se() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let strata_pop: Vec<Vec<Vec<f64>>> = [(0.02, 0.12), (0.3, 0.5)]
+            .iter()
+            .map(|&(lo, hi)| {
+                (0..200)
+                    .map(|_| {
+                        let p: f64 = rng.random_range(lo..hi);
+                        (0..rng.random_range(5..30))
+                            .map(|_| f64::from(u8::from(rng.random::<f64>() < p)))
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let n_h = [12usize, 8];
+        let reps = 3000;
+        let (mut est, mut ses, mut flat) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..reps {
+            let (mut cl, mut w, mut y, mut of_cluster) = (vec![], vec![], vec![], vec![]);
+            for (h, pop) in strata_pop.iter().enumerate() {
+                for _ in 0..n_h[h] {
+                    let c = of_cluster.len();
+                    of_cluster.push(h);
+                    for &v in &pop[rng.random_range(0..pop.len())] {
+                        cl.push(c);
+                        w.push(pop.len() as f64 / n_h[h] as f64);
+                        y.push(v);
+                    }
+                }
+            }
+            let x = vec![1.0; y.len()];
+            let strata = Strata {
+                of_cluster,
+                n: 2,
+                lonely: LonelyPsu::Adjust,
+            };
+            let d = Design {
+                cluster: &cl,
+                weight: &w,
+                strata: &strata,
+            };
+            let r = d.ratio(&y, &x);
+            est.push(r.estimate);
+            ses.push(r.se.unwrap());
+            let one = Strata::single(strata.n_clusters());
+            flat.push(Design { strata: &one, ..d }.ratio(&y, &x).se.unwrap());
+        }
+        let k = reps as f64;
+        let mean = est.iter().sum::<f64>() / k;
+        let mc = (est.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+        let lin = ses.iter().sum::<f64>() / k;
+        let one = flat.iter().sum::<f64>() / k;
+        assert!((lin / mc - 1.0).abs() < 0.08, "stratified {lin} vs MC {mc}");
+        assert!(one > 1.3 * mc, "one stratum {one} vs MC {mc}");
+    }
+
     #[test]
     fn fewer_than_two_clusters_has_no_se() {
+        let strata = Strata::single(1);
         let d = Design {
             cluster: &[0, 0],
             weight: &[1.0, 1.0],
-            n_clusters: 1,
+            strata: &strata,
         };
         assert!(d.ratio(&[1.0, 0.0], &[1.0, 1.0]).se.is_none());
         assert!(d.ratio(&[0.0, 0.0], &[0.0, 0.0]).estimate.is_nan());

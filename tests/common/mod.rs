@@ -65,18 +65,26 @@ pub fn stats_default(
     occupants: &polars::prelude::DataFrame,
     years: &[u16],
 ) -> fsm::stats::StatsTables {
+    stats_with_validation(occupants, years, &fsm::stats::ValidationSettings::default())
+}
+
+/// [`stats_default`] with other `[validation]` settings.
+pub fn stats_with_validation(
+    occupants: &polars::prelude::DataFrame,
+    years: &[u16],
+    validation: &fsm::stats::ValidationSettings,
+) -> fsm::stats::StatsTables {
     let v = fsm::vehicle::VehicleSettings::default();
     let speeds = fsm::stats::speed::Speeds {
         single: v.barrier_speeds_kph.clone(),
         headon: v.headon_speeds_kph.clone(),
     };
     let years = fsm::years::Years::new(years.to_vec()).expect("years");
-    let validation = fsm::stats::ValidationSettings::default();
     let inputs = fsm::stats::StatsInputs {
         occupants,
         pulse_features: None,
         years: &years,
-        validation: &validation,
+        validation,
         impact_speeds: &speeds,
         unknown_delta_v_scale: 1.0,
     };
