@@ -241,7 +241,7 @@ impl FieldCalibration {
              # of the crash (OA.DEATH 1-95; 96 ruled disease and 99 unknown left out) among those of\n\
              # that MAIS in that GV.DVTOTAL band; a cell with fewer than `min_rows` rows takes its\n\
              # MAIS level's share over every band (`pooled = true`). `se` is the design-based SE\n\
-             # ((year, PSU) clusters), `rows` and `deaths` the unweighted counts.\n\
+             # (the run's [validation] design), `rows` and `deaths` the unweighted counts.\n\
              #\n\
              # [other_regions]: injuries of the body regions the model does not simulate — q, the\n\
              # probability of a serious (AIS 3+) injury to one of them by delta-V band and belt, and\n\
@@ -389,8 +389,9 @@ pub(crate) fn fit(
         message,
     };
     validation.validate().map_err(FieldFitError::Validation)?;
-    let occ =
-        crate::stats::input::Occupants::from_frame(occupants).map_err(FieldFitError::Occupants)?;
+    // the run's design (strata or none), so the death table's SEs are the field tables' own
+    let occ = crate::stats::input::Occupants::from_frame_with(occupants, validation.design())
+        .map_err(FieldFitError::Occupants)?;
     if let Some(y) = occ
         .rows
         .iter()

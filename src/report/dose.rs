@@ -159,7 +159,7 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     doc.p(
         "Share of occupants with MAIS ≥ k and of deaths in each GV.DVTOTAL band, by belt use, air \
          bag availability and vehicle class: the field's design-weighted share with its 95% \
-         interval ((year, PSU) clusters), against the model's share from the cases whose severity \
+         design-based interval (the design is stated under the model-against-field section), against the model's share from the cases whose severity \
          interval overlaps the band, each weighted by the part of its probability inside the band \
          (the fitted delta-V PDF integrated over the overlap). A case's severity is its \
          crash-phase velocity change, the quantity DVTOTAL reconstructs. Deaths: the model's MAIS \
@@ -556,7 +556,7 @@ pub(crate) fn belt_ratio_section(doc: &mut Document, src: &Sources) -> Vec<Strin
         let (ru, rb) = (f64s(&df, "rows_unbelted")?, f64s(&df, "rows_belted")?);
         let inside = bools(&df, "in_interval")?;
         let mut t = Table::new(
-            "Unbelted / belted ratio of the MAIS 3+ share and of the death share: model against the field (95% interval, (year, PSU) clusters, the two shares' covariance counted)",
+            "Unbelted / belted ratio of the MAIS 3+ share and of the death share: model against the field (95% design-based interval, the two shares' covariance counted)",
             &["sample", "years", "band", "outcome", "model", "field", "95% interval", "rows unbelted / belted", "inside"],
         );
         let x = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}×"));

@@ -143,7 +143,8 @@ fn req_int(cols: &Columns, name: &str) -> Result<Vec<i64>, TableError> {
 
 impl Occupants {
     /// Validate an occupants table (schema of the ingest stage), with the default design
-    /// (strata year × STRATIF, single-cluster strata adjusted).
+    /// (strata year × STRATIF, single-cluster strata adjusted); the stages pass the run's.
+    #[cfg(test)]
     pub(crate) fn from_frame(df: &DataFrame) -> Result<Occupants, TableError> {
         Self::from_frame_with(df, DesignSettings::default())
     }
