@@ -4,7 +4,7 @@
 //! Exit status (`docs/exit-codes.md`; chosen from the error in [`crate::cmd::exit_status`]):
 //! 0 success, also when stdout is closed early; 1 another failure; 2 a usage error (clap);
 //! 3 a required validation criterion failed under `fsm run --check`; 4 a bad input (pipeline
-//! file, settings, raw table, model file or argument value); 5 the output folder is locked by
+//! file, settings, raw table, model, pulse or signal file, or argument value); 5 the output folder is locked by
 //! another run and `--no-wait` was given.
 
 use clap::{Parser, Subcommand};

@@ -1,7 +1,7 @@
 //! The exit statuses of `docs/exit-codes.md`, each from the binary: 0 success, 1 another
-//! failure, 2 a usage error, 3 a failed required criterion under `--check`, 4 a bad input, 5 an
-//! output folder locked by another run; and a closed stdout (`fsm … | head -1`) ends quietly
-//! with 0.
+//! failure, 2 a usage error, 3 a failed required criterion under `--check`, 4 a bad input (for
+//! every command that reads a file or takes a value with a range), 5 an output folder locked by
+//! another run; and a closed stdout (`fsm … | head -1`) ends quietly with 0.
 
 use crate::common;
 
@@ -86,6 +86,144 @@ fn success_other_failure_usage_and_bad_input_have_their_own_status() {
         assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
         assert!(err.contains(names), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn a_signal_file_metrics_cannot_use_is_a_bad_input() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let good = "time_s,accel_g\n0,0\n0.001,20\n0.002,40\n0.003,60\n0.004,40\n";
+    std::fs::write(dir.join("good.csv"), good).unwrap();
+    let ok = output(&["metrics", "good.csv"], dir);
+    assert_eq!(ok.status.code(), Some(0), "{}", stderr(&ok));
+    for (csv, names) in [
+        (None, "cannot read signal.csv"),
+        (Some(""), "signal.csv: empty file"),
+        (
+            Some("time_s,accel_g\n0,0\n0.001,twenty\n"),
+            "signal.csv: line 3, column `accel_g`: `twenty` is not a number",
+        ),
+        (
+            Some("time_s,accel_g\n0,0\n0.001,20,7\n"),
+            "signal.csv: line 3: expected 2 fields, found 3",
+        ),
+        (
+            Some("time_s,accel_g\n0,0\n0.001\n"),
+            "signal.csv: line 3, column `accel_g`: missing",
+        ),
+        (
+            Some("time_s\n0\n0.001\n"),
+            "signal.csv: line 1: expected two columns",
+        ),
+        (
+            Some("time_s,accel_g\n0,0\n0.001,NaN\n"),
+            "signal.csv: line 3: sample 1: acceleration is not a finite number (NaN)",
+        ),
+        (
+            Some("time_s,accel_g\n0,0\n0.001,1e300\n"),
+            "signal.csv: line 3, column `accel_g`: 1e300 g is beyond any crash signal",
+        ),
+        (
+            Some("time_s,accel_g\n0,0\n0.001,20\n0.001,30\n"),
+            "signal.csv: line 4: sample 2: time 0.001 s does not increase",
+        ),
+        (
+            Some("0,12\n"),
+            "signal.csv: a signal needs at least two samples, got 1",
+        ),
+    ] {
+        let path = dir.join("signal.csv");
+        match csv {
+            Some(text) => std::fs::write(&path, text).unwrap(),
+            None => {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
+        let r = output(&["metrics", "signal.csv"], dir);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(4), "{csv:?}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(names),
+            "{csv:?}: {err}"
+        );
+        assert!(r.stdout.is_empty(), "{csv:?} printed {:?}", r.stdout);
+    }
+}
+
+#[test]
+fn other_commands_tell_a_bad_argument_or_input_file_from_a_failure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    car(dir);
+    let pulse = "t_s,accel_g\n0,0\n0.001,10\n0.002,20\n0.003,10\n0.004,0\n";
+    std::fs::write(dir.join("pulse.csv"), pulse).unwrap();
+    // A `--pulse` that is not FILE@KPH is malformed: a usage error, as the parser gives.
+    for (arg, names) in [
+        ("pulse.csv", "expected FILE@KPH"),
+        ("pulse.csv@fast", "`fast` is not a speed in km/h"),
+    ] {
+        let r = output(
+            &[
+                "extract", "--pulse", arg, "--model", "car.toml", "--out", "o.toml",
+            ],
+            dir,
+        );
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(2), "{arg}: {err}");
+        assert!(
+            err.contains(names) && err.contains("--pulse"),
+            "{arg}: {err}"
+        );
+    }
+    // Values out of range and input files that cannot be used are bad inputs.
+    for (args, names) in [
+        (
+            &[
+                "extract",
+                "--pulse",
+                "pulse.csv@-5",
+                "--model",
+                "car.toml",
+                "--out",
+                "o.toml",
+            ][..],
+            "test speed -5 km/h must be positive",
+        ),
+        (
+            &[
+                "extract",
+                "--pulse",
+                "none.csv@56",
+                "--model",
+                "car.toml",
+                "--out",
+                "o.toml",
+            ],
+            "cannot read none.csv",
+        ),
+        (
+            &["converge", "p.toml", "--speeds", "7,1"],
+            "--speeds: 1 is not a number of speeds from 2 to 60",
+        ),
+        (
+            &["fit-occupant", "--training", "pulse.csv"],
+            "pulse.csv: column `vehicle` is missing",
+        ),
+        (
+            &["fit-occupant", "--check", "--table", "none.toml"],
+            "reading none.toml",
+        ),
+        (
+            &["fit-occupant", "--check", "--calibration", "car.toml"],
+            "car.toml",
+        ),
+    ] {
+        let r = output(args, dir);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
+        assert!(err.contains(names), "{args:?}: {err}");
+    }
+    assert!(!dir.join("o.toml").exists() && !dir.join("out").exists());
 }
 
 #[test]

@@ -18,7 +18,10 @@ pub(crate) struct ConvergeArgs {
 
 pub fn run(args: ConvergeArgs) -> anyhow::Result<()> {
     if let Some(n) = args.speeds.iter().find(|n| !(2..=60).contains(*n)) {
-        anyhow::bail!("--speeds: {n} is not a number of speeds from 2 to 60");
+        return Err(super::BadInput::Argument(format!(
+            "--speeds: {n} is not a number of speeds from 2 to 60"
+        ))
+        .into());
     }
     let (p, mut run) = args
         .pipeline

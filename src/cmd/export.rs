@@ -33,11 +33,12 @@ pub fn run(args: ExportArgs) -> anyhow::Result<()> {
         let cwd = std::env::current_dir().context("cannot read the working directory")?;
         let to = cwd.join(to);
         if to.starts_with(&dir) {
-            anyhow::bail!(
+            return Err(super::BadInput::Argument(format!(
                 "--to {} is inside the run folder: leave out --to to export into {}/csv",
                 to.display(),
                 dir.display()
-            );
+            ))
+            .into());
         }
         let n = export::export_to(&dir, &to)?;
         if !args.pipeline.quiet {

@@ -2,7 +2,6 @@
 //! fit a model's spring force levels (and with `--fit-mass` its mass split) to measured barrier
 //! pulses; prints the fitted factors and the residual per pulse as JSON.
 
-use anyhow::Context;
 use std::path::PathBuf;
 
 use crate::vehicle::extract::{extract, ExtractOptions, MeasuredPulse};
@@ -13,8 +12,8 @@ pub(crate) struct ExtractArgs {
     /// A measured barrier pulse as FILE@KPH: a CSV with columns `t_s` and `accel_g`
     /// (compartment deceleration positive, t = 0 at first contact) and its test speed.
     /// Give several for a multi-event extraction.
-    #[arg(long = "pulse", value_name = "FILE@KPH", required = true)]
-    pub(crate) pulses: Vec<String>,
+    #[arg(long = "pulse", value_name = "FILE@KPH", required = true, value_parser = parse_pulse)]
+    pub(crate) pulses: Vec<PulseArg>,
     /// The start model (TOML).
     #[arg(long)]
     pub(crate) model: PathBuf,
@@ -29,14 +28,25 @@ pub(crate) struct ExtractArgs {
     pub(crate) iters: u64,
 }
 
-fn parse_pulse(arg: &str) -> anyhow::Result<MeasuredPulse> {
+/// A `--pulse FILE@KPH`: the pulse file and its test speed (km/h).
+#[derive(Debug, Clone)]
+pub(crate) struct PulseArg {
+    file: PathBuf,
+    speed_kph: f64,
+}
+
+/// `FILE@KPH`; a malformed one is a usage error (exit 2), as any argument the parser rejects.
+fn parse_pulse(arg: &str) -> Result<PulseArg, String> {
     let (file, speed) = arg
         .rsplit_once('@')
-        .with_context(|| format!("`--pulse {arg}`: expected FILE@KPH, e.g. test1.csv@56"))?;
-    let speed: f64 = speed
+        .ok_or_else(|| "expected FILE@KPH, e.g. test1.csv@56".to_string())?;
+    let speed_kph = speed
         .parse()
-        .with_context(|| format!("`--pulse {arg}`: `{speed}` is not a speed in km/h"))?;
-    Ok(MeasuredPulse::from_csv(&PathBuf::from(file), speed)?)
+        .map_err(|e| format!("`{speed}` is not a speed in km/h: {e}"))?;
+    Ok(PulseArg {
+        file: PathBuf::from(file),
+        speed_kph,
+    })
 }
 
 pub fn run(args: ExtractArgs) -> anyhow::Result<()> {
@@ -44,8 +54,8 @@ pub fn run(args: ExtractArgs) -> anyhow::Result<()> {
     let pulses = args
         .pulses
         .iter()
-        .map(|a| parse_pulse(a))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .map(|a| MeasuredPulse::from_csv(&a.file, a.speed_kph))
+        .collect::<Result<Vec<_>, _>>()?;
     let opts = ExtractOptions {
         fit_mass: args.fit_mass,
         max_iters: args.iters,

@@ -12,6 +12,7 @@
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 
+use super::BadInput;
 use crate::dummy::DummyTable;
 use crate::occupant::calibrate::{self, Check};
 use crate::occupant::stage::calibration_pulses;
@@ -63,7 +64,7 @@ pub fn run(args: FitOccupantArgs) -> anyhow::Result<()> {
 }
 
 fn fit(csv: &Path, out: &Path) -> anyhow::Result<()> {
-    let obs = training::read_training_csv(csv)?;
+    let obs = training::read_training_csv(csv).map_err(BadInput::file)?;
     let fits = approx::fit_all(&obs).with_context(|| format!("fitting {}", csv.display()))?;
     let mut table = approx::fits_table(&fits)?;
     crate::table::write_parquet(out, &mut table)?;
@@ -105,15 +106,23 @@ pub(crate) fn checks_markdown(checks: &[Check]) -> String {
     s
 }
 
+/// The text of an input table; a file that cannot be read is a bad input.
+fn read_input(path: &Path) -> Result<String, BadInput> {
+    std::fs::read_to_string(path)
+        .with_context(|| format!("reading {}", path.display()))
+        .map_err(BadInput::file)
+}
+
 /// The calibration table at `path`, or the shipped one.
 fn calibration_table(path: Option<&Path>) -> anyhow::Result<calibrate::CalibrationTable> {
     match path {
         None => Ok(calibrate::CalibrationTable::embedded().clone()),
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let t = calibrate::CalibrationTable::parse(&text, &p.display().to_string())?;
-            calibrate::knobs(&t).with_context(|| format!("knobs of {}", p.display()))?;
+            let t = calibrate::CalibrationTable::parse(&read_input(p)?, &p.display().to_string())
+                .map_err(BadInput::file)?;
+            calibrate::knobs(&t)
+                .with_context(|| format!("knobs of {}", p.display()))
+                .map_err(BadInput::file)?;
             Ok(t)
         }
     }
@@ -124,9 +133,9 @@ fn check_table(
     cal: &calibrate::CalibrationTable,
     pipelines: &Path,
 ) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(table).with_context(|| format!("reading {}", table.display()))?;
-    let params = SurrogateParams::parse(&text, &table.display().to_string())?;
+    let text = read_input(table)?;
+    let params =
+        SurrogateParams::parse(&text, &table.display().to_string()).map_err(BadInput::file)?;
     let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
     let checks = calibrate::checks_against(&params, &DummyTable::embedded(), &pulses, cal)?;
     out!("{}", checks_markdown(&checks))?;
@@ -148,9 +157,9 @@ fn calibrate_table(
     iters: u64,
     pipelines: &Path,
 ) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(table).with_context(|| format!("reading {}", table.display()))?;
-    let base = SurrogateParams::parse(&text, &table.display().to_string())?;
+    let text = read_input(table)?;
+    let base =
+        SurrogateParams::parse(&text, &table.display().to_string()).map_err(BadInput::file)?;
     let dummies = DummyTable::embedded();
     let pulses = calibration_pulses(&VehicleSettings::default(), pipelines)?;
     let (params, cost) = calibrate::calibrate(&base, &dummies, &pulses, cal, iters)?;

@@ -8,7 +8,7 @@
 //! | 1 | any other failure (writing outputs, a stage that cannot finish) |
 //! | 2 | usage: unknown flag, missing or malformed argument (clap) |
 //! | 3 | `fsm run --check` (or `[verdict] check`): a required validation criterion failed |
-//! | 4 | bad input: the pipeline file, its settings, a raw table, a vehicle model or pulse file, or an argument's value cannot be used; the message names the file, row, column or setting |
+//! | 4 | bad input: the pipeline file, its settings, a raw table, a vehicle model, pulse or signal file, a training or parameter table, or an argument's value cannot be used; the message names the file, row, column or setting |
 //! | 5 | the output folder is being written by another run and `--no-wait` was given |
 //!
 //! Commands print with [`outln!`] and [`out!`], which return a write error instead of
@@ -102,6 +102,8 @@ pub(crate) fn exit_code(err: &anyhow::Error) -> u8 {
             _ => {}
         }
         if cause.is::<crate::pipeline::SettingsError>()
+            || cause.is::<BadInput>()
+            || cause.is::<crate::injury::SignalFileError>()
             || cause.is::<crate::vehicle::simulate::SpeedOutOfRange>()
             || cause
                 .downcast_ref::<crate::cds::CdsError>()
@@ -114,6 +116,25 @@ pub(crate) fn exit_code(err: &anyhow::Error) -> u8 {
         }
     }
     EXIT_FAILURE
+}
+
+/// A command's argument value or input file it cannot use, where the library's own error does
+/// not tell a bad input from a failure (exit 4).
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum BadInput {
+    /// An argument's value outside what the command takes; the message names the flag.
+    #[error("{0}")]
+    Argument(String),
+    /// An input file, with the error that names it and says what is wrong with it.
+    #[error(transparent)]
+    File(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl BadInput {
+    /// Any failure of reading or parsing an input file, as the file's fault.
+    pub(crate) fn file(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
+        BadInput::File(e.into())
+    }
 }
 
 /// Whether a vehicle error is a model file's, a pulse file's or a setting's.

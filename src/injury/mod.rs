@@ -1,6 +1,7 @@
 //! Injury stage: HIC15/HIC36 ([`hic`]), chest 3 ms clips ([`chest`]), CTI ([`cti`]), injury
 //! risk curves to AIS probability vectors ([`risk`]), harm weights ([`harm_weights`]) and the
-//! stage that turns every case's occupant response into its harm vector ([`vectors`]).
+//! stage that turns every case's occupant response into its harm vector ([`vectors`]); the
+//! signal files of `fsm metrics` ([`signal_file`]).
 //!
 //! Every constant (curve parameters, CTI intercepts, weights) is read from a data table under
 //! `pipelines/tables/` with its provenance; the tables are embedded and a pipeline may point at
@@ -15,6 +16,7 @@ pub mod hic;
 pub(crate) mod kth;
 pub mod risk;
 pub(crate) mod signal;
+pub(crate) mod signal_file;
 pub(crate) mod vectors;
 
 use serde::{Deserialize, Serialize};
@@ -26,6 +28,7 @@ pub(crate) use harm_weights::HarmWeights;
 pub use hic::{hic, hic_reference, Hic};
 pub use risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 pub use signal::{Signal, SignalError};
+pub(crate) use signal_file::{SignalFile, SignalFileError};
 pub use vectors::{combine_max, run, HarmModel};
 
 /// HIC windows (49 CFR 571.208 S6.2).
