@@ -22,6 +22,18 @@ fn stderr(r: &Output) -> String {
     String::from_utf8_lossy(&r.stderr).into_owned()
 }
 
+/// Run `args` in `dir`: it must end with `status`, with `error: …` and `names` on stderr.
+fn expect(args: &[&str], dir: &Path, status: i32, names: &str) -> Output {
+    let r = output(args, dir);
+    let err = stderr(&r);
+    assert_eq!(r.status.code(), Some(status), "{args:?}: {err}");
+    assert!(
+        err.contains("error: ") && err.contains(names),
+        "{args:?}: {err}"
+    );
+    r
+}
+
 /// The vehicle model and the pipeline file of the bad-input corpus, copied into `dir`.
 fn car(dir: &Path) {
     for f in ["car.toml", "p.toml"] {
@@ -81,10 +93,7 @@ fn success_other_failure_usage_and_bad_input_have_their_own_status() {
             "no-raw does not exist",
         ),
     ] {
-        let r = output(args, dir);
-        let err = stderr(&r);
-        assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
-        assert!(err.contains(names), "{args:?}: {err}");
+        expect(args, dir, 4, names);
     }
 }
 
@@ -139,13 +148,7 @@ fn a_signal_file_metrics_cannot_use_is_a_bad_input() {
                 let _ = std::fs::remove_file(&path);
             }
         }
-        let r = output(&["metrics", "signal.csv"], dir);
-        let err = stderr(&r);
-        assert_eq!(r.status.code(), Some(4), "{csv:?}: {err}");
-        assert!(
-            err.starts_with("error: ") && err.contains(names),
-            "{csv:?}: {err}"
-        );
+        let r = expect(&["metrics", "signal.csv"], dir, 4, names);
         assert!(r.stdout.is_empty(), "{csv:?} printed {:?}", r.stdout);
     }
 }
@@ -162,18 +165,11 @@ fn other_commands_tell_a_bad_argument_or_input_file_from_a_failure() {
         ("pulse.csv", "expected FILE@KPH"),
         ("pulse.csv@fast", "`fast` is not a speed in km/h"),
     ] {
-        let r = output(
-            &[
-                "extract", "--pulse", arg, "--model", "car.toml", "--out", "o.toml",
-            ],
-            dir,
-        );
-        let err = stderr(&r);
-        assert_eq!(r.status.code(), Some(2), "{arg}: {err}");
-        assert!(
-            err.contains(names) && err.contains("--pulse"),
-            "{arg}: {err}"
-        );
+        let args = [
+            "extract", "--pulse", arg, "--model", "car.toml", "--out", "o.toml",
+        ];
+        let r = expect(&args, dir, 2, names);
+        assert!(stderr(&r).contains("'--pulse <FILE@KPH>'"), "{arg}");
     }
     // Values out of range and input files that cannot be used are bad inputs.
     for (args, names) in [
@@ -218,10 +214,7 @@ fn other_commands_tell_a_bad_argument_or_input_file_from_a_failure() {
             "car.toml",
         ),
     ] {
-        let r = output(args, dir);
-        let err = stderr(&r);
-        assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
-        assert!(err.contains(names), "{args:?}: {err}");
+        expect(args, dir, 4, names);
     }
     assert!(!dir.join("o.toml").exists() && !dir.join("out").exists());
 }
