@@ -5,6 +5,8 @@
 use polars::prelude::PolarsError;
 use std::path::PathBuf;
 
+use crate::delimited::ExportError;
+
 #[derive(Debug, thiserror::Error)]
 pub enum CdsError {
     #[error("{path}: {source}")]
@@ -26,15 +28,13 @@ pub enum CdsError {
         year: u16,
         files: Vec<PathBuf>,
     },
-    #[error("{path}, line {line}, column {column}: not valid UTF-8 (byte offset {offset})")]
-    NotUtf8 {
-        path: PathBuf,
-        line: u64,
-        column: String,
-        offset: usize,
-    },
-    #[error("{path}: the file is empty ({bytes} bytes, no header row)")]
-    EmptyFile { path: PathBuf, bytes: usize },
+    /// A `*.csv` table that is not a well-formed export: the scanner's structural faults (not
+    /// valid UTF-8, empty, a ragged row, an unclosed quote), each naming file, line and column.
+    #[error(transparent)]
+    Export(ExportError),
+    /// The scanner's line accounting does not add up: a bug of the scanner, not the file's.
+    #[error("ingest: {0}")]
+    ExportBug(#[source] ExportError),
     #[error("{path}: the {table} table of accident year {year} has a header but no data rows; if the year is meant to have no data, list it in `input.allow_empty_years`")]
     EmptyTable {
         path: PathBuf,
@@ -49,18 +49,6 @@ pub enum CdsError {
     },
     #[error("{path}, line 1: required column `{column}` is missing")]
     MissingColumn { path: PathBuf, column: String },
-    #[error(
-        "{path}, line {line}, column `{column}`: row has {found} fields, the header has {expected}"
-    )]
-    RaggedRow {
-        path: PathBuf,
-        line: u64,
-        column: String,
-        expected: usize,
-        found: usize,
-    },
-    #[error("{path}, line {line}: quoted field is not closed before the end of the file")]
-    UnclosedQuote { path: PathBuf, line: u64 },
     #[error(
         "{path}, line {line}, column `{column}`: wrong type: expected {expected}, found {found}"
     )]
@@ -108,6 +96,17 @@ impl CdsError {
         CdsError::Polars {
             path: path.into(),
             source,
+        }
+    }
+}
+
+/// The scanner's faults of a file are the file's ([`CdsError::Export`]); its own accounting that
+/// does not add up is a bug ([`CdsError::ExportBug`]).
+impl From<ExportError> for CdsError {
+    fn from(e: ExportError) -> Self {
+        match e {
+            ExportError::Unbalanced { .. } => CdsError::ExportBug(e),
+            e => CdsError::Export(e),
         }
     }
 }

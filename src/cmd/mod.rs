@@ -157,7 +157,10 @@ fn vehicle_bad_input(e: &crate::vehicle::VehicleError) -> bool {
 /// Whether an ingest error is the raw data's (or its settings') rather than the program's own.
 fn cds_bad_input(e: &crate::cds::CdsError) -> bool {
     use crate::cds::CdsError as C;
-    !matches!(e, C::Internal(_) | C::Write(_) | C::Unbalanced { .. })
+    !matches!(
+        e,
+        C::Internal(_) | C::Write(_) | C::Unbalanced { .. } | C::ExportBug(_)
+    )
 }
 
 /// An error and its causes on one line, `error: context: cause: …`, each cause once: library

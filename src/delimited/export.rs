@@ -29,7 +29,7 @@ use super::LineCounts;
 /// A file that is not a well-formed export; every variant names the file and, where it can,
 /// the line and column.
 #[derive(Debug, thiserror::Error)]
-pub(crate) enum ExportError {
+pub enum ExportError {
     #[error("{path}, line {line}, column {column}: not valid UTF-8 (byte offset {offset})")]
     NotUtf8 {
         path: PathBuf,

@@ -14,7 +14,8 @@ pub(crate) mod records;
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
-pub(crate) use export::{read_export, unquote, ExportError};
+pub use export::ExportError;
+pub(crate) use export::{read_export, unquote};
 pub(crate) use records::Records;
 
 /// Where the physical lines of a text file went (header = 1 + its quoted line breaks).

@@ -10,7 +10,7 @@ use std::path::Path;
 use super::{match_columns, RawReader, RawTable, LINE};
 use crate::cds::codebook::MISSING_TOKENS;
 use crate::cds::CdsError;
-use crate::delimited::{read_export, unquote, ExportError};
+use crate::delimited::{read_export, unquote};
 
 /// Reader of `*.csv` tables.
 pub struct CsvReader;
@@ -52,43 +52,6 @@ fn value(field: &str) -> Option<Cow<'_, str>> {
     }
 }
 
-/// The export's structure errors as the ingest's own (same variants and messages as ever).
-impl From<ExportError> for CdsError {
-    fn from(e: ExportError) -> Self {
-        match e {
-            ExportError::NotUtf8 {
-                path,
-                line,
-                column,
-                offset,
-            } => CdsError::NotUtf8 {
-                path,
-                line,
-                column,
-                offset,
-            },
-            ExportError::EmptyFile { path, bytes } => CdsError::EmptyFile { path, bytes },
-            ExportError::RaggedRow {
-                path,
-                line,
-                column,
-                expected,
-                found,
-            } => CdsError::RaggedRow {
-                path,
-                line,
-                column,
-                expected,
-                found,
-            },
-            ExportError::UnclosedQuote { path, line } => CdsError::UnclosedQuote { path, line },
-            unbalanced @ ExportError::Unbalanced { .. } => {
-                CdsError::Internal(unbalanced.to_string())
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,7 +72,11 @@ mod tests {
         std::fs::write(&p, b"\"\",\"A\",\"B\"\n\"1\",1,2\n\"2\",1\n").unwrap();
         let e = CsvReader.read(&p, &["A", "B"]).unwrap_err();
         assert!(
-            matches!(e, CdsError::RaggedRow { line: 3, ref column, .. } if column == "B"),
+            matches!(
+                e,
+                CdsError::Export(crate::delimited::ExportError::RaggedRow { line: 3, ref column, .. })
+                    if column == "B"
+            ),
             "{e}"
         );
         std::fs::write(&p, b"\"\",\"A\",\"B\"\n\"1\",x,\xff\n").unwrap();
