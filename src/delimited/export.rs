@@ -147,26 +147,143 @@ fn scan<E: From<ExportError>>(
     } else {
         0
     };
-    let ragged = |line: i64, found: usize, header: &[String]| {
-        let expected = header.len();
-        let column = if found < expected {
-            header[found].clone()
-        } else {
-            format!("after `{}`", header.last().cloned().unwrap_or_default())
-        };
-        ExportError::RaggedRow {
-            path: path.to_path_buf(),
-            line: line as u64,
-            column,
-            expected,
-            found,
-        }
-    };
+    let Header {
+        names: header,
+        end: mut i,
+        lines: header_lines,
+    } = read_header(path, bytes, bom)?;
+    let mut picked = Picked::new(header.len(), &pick(&header)?);
 
-    // Header.
+    // Records.
+    let mut in_quotes = false;
+    let mut line = header_lines + 1;
+    let mut continuation: u64 = 0;
+    // End of the last record (its newline included): what follows can only be blank lines.
+    let mut records_end = i;
+    let mut record_line = line;
+    let mut f = 0usize;
+    let mut start = i;
+    let mut empty = true;
+    while i < n {
+        let b = bytes[i];
+        if in_quotes {
+            if b == b'"' {
+                if i + 1 < n && bytes[i + 1] == b'"' {
+                    i += 1;
+                } else {
+                    in_quotes = false;
+                }
+            } else if b == b'\n' {
+                line += 1;
+                continuation += 1;
+            }
+            i += 1;
+            continue;
+        }
+        match b {
+            b'"' => {
+                in_quotes = true;
+                empty = false;
+            }
+            b',' => {
+                picked.close(f, start, i);
+                f += 1;
+                start = i + 1;
+                empty = false;
+            }
+            b'\n' => {
+                let end = before_cr(bytes, start, i);
+                if empty && end == start {
+                    // A blank line is allowed only as trailing padding at the end of the file.
+                    if bytes[start..].iter().all(|c| c.is_ascii_whitespace()) {
+                        break;
+                    }
+                    return Err(ragged(path, record_line, 0, &header).into());
+                }
+                picked
+                    .end_record(record_line, f, start, end)
+                    .map_err(|found| ragged(path, record_line, found, &header))?;
+                line += 1;
+                record_line = line;
+                f = 0;
+                start = i + 1;
+                records_end = start;
+                empty = true;
+            }
+            b'\r' => {}
+            _ => empty = false,
+        }
+        i += 1;
+    }
+    if in_quotes {
+        return Err(ExportError::UnclosedQuote {
+            path: path.to_path_buf(),
+            line: record_line as u64,
+        }
+        .into());
+    }
+    // A last record without a newline, even one cut right after a comma (its last field empty),
+    // is read like the others.
+    let tail = &bytes[records_end.min(n)..];
+    if f > 0 || !tail.iter().all(|c| c.is_ascii_whitespace()) {
+        let end = before_cr(bytes, start, n);
+        picked
+            .end_record(record_line, f, start, end.max(start))
+            .map_err(|found| ragged(path, record_line, found, &header))?;
+        records_end = n;
+    }
+    let lines = LineCounts {
+        physical: physical_lines(bytes),
+        header: header_lines as u64,
+        records: picked.record_lines.len() as u64,
+        continuation,
+        blank: physical_lines(&bytes[records_end.min(n)..]),
+    };
+    balanced(path, lines)?;
+    Ok(Layout {
+        header,
+        record_lines: picked.record_lines,
+        fields: picked.fields,
+        lines,
+    })
+}
+
+/// The end of a field ending at `end`, before a `\r` that ends its line (never before `start`).
+#[inline]
+fn before_cr(bytes: &[u8], start: usize, end: usize) -> usize {
+    if end > start && bytes[end - 1] == b'\r' {
+        end - 1
+    } else {
+        end
+    }
+}
+
+/// Every line is of one kind, or the scan has a bug ([`ExportError::Unbalanced`]).
+fn balanced(path: &Path, lines: LineCounts) -> Result<(), ExportError> {
+    if lines.balances() {
+        Ok(())
+    } else {
+        Err(ExportError::Unbalanced {
+            path: path.to_path_buf(),
+            lines,
+        })
+    }
+}
+
+/// The header row: its names, the byte after it and the lines it takes.
+struct Header {
+    names: Vec<String>,
+    end: usize,
+    lines: i64,
+}
+
+/// The header row from byte `start` (after a byte-order mark) to its newline, quoted line
+/// breaks included.
+fn read_header(path: &Path, bytes: &[u8], start: usize) -> Result<Header, ExportError> {
+    let n = bytes.len();
     let mut header: Vec<String> = Vec::new();
     let mut field = Vec::new();
-    let mut i = bom;
+    let mut i = start;
     let mut in_quotes = false;
     let mut line: i64 = 1;
     while i < n {
@@ -200,149 +317,91 @@ fn scan<E: From<ExportError>>(
         return Err(ExportError::UnclosedQuote {
             path: path.to_path_buf(),
             line: 1,
-        }
-        .into());
+        });
     }
     if header.is_empty() && field.iter().all(|c| c.is_ascii_whitespace()) {
         return Err(ExportError::EmptyFile {
             path: path.to_path_buf(),
             bytes: n,
-        }
-        .into());
+        });
     }
-    let header_lines = line;
     header.push(String::from_utf8_lossy(&field).into_owned());
-    let wanted = pick(&header)?;
-    let mut slot: Vec<Option<usize>> = vec![None; header.len()];
-    for (k, &w) in wanted.iter().enumerate() {
-        slot[w] = Some(k);
-    }
-    let mut fields: Vec<Vec<(usize, usize)>> = vec![Vec::new(); wanted.len()];
-    let mut spans: Vec<(usize, usize)> = vec![(0, 0); wanted.len()];
-
-    // Records.
-    let mut record_lines = Vec::new();
-    let mut continuation: u64 = 0;
-    // End of the last record (its newline included): what follows can only be blank lines.
-    let mut records_end = i;
-    line += 1;
-    let mut record_line = line;
-    let mut f = 0usize;
-    let mut start = i;
-    let mut empty = true;
-    let close = |f: usize, a: usize, b: usize, spans: &mut Vec<(usize, usize)>| {
-        if let Some(Some(k)) = slot.get(f) {
-            spans[*k] = (a, b);
-        }
-    };
-    while i < n {
-        let b = bytes[i];
-        if in_quotes {
-            if b == b'"' {
-                if i + 1 < n && bytes[i + 1] == b'"' {
-                    i += 1;
-                } else {
-                    in_quotes = false;
-                }
-            } else if b == b'\n' {
-                line += 1;
-                continuation += 1;
-            }
-            i += 1;
-            continue;
-        }
-        match b {
-            b'"' => {
-                in_quotes = true;
-                empty = false;
-            }
-            b',' => {
-                close(f, start, i, &mut spans);
-                f += 1;
-                start = i + 1;
-                empty = false;
-            }
-            b'\n' => {
-                let end = if i > start && bytes[i - 1] == b'\r' {
-                    i - 1
-                } else {
-                    i
-                };
-                if empty && end == start {
-                    // A blank line is allowed only as trailing padding at the end of the file.
-                    if bytes[start..].iter().all(|c| c.is_ascii_whitespace()) {
-                        break;
-                    }
-                    return Err(ragged(record_line, 0, &header).into());
-                }
-                close(f, start, end, &mut spans);
-                if f + 1 != header.len() {
-                    return Err(ragged(record_line, f + 1, &header).into());
-                }
-                record_lines.push(record_line);
-                for (k, s) in spans.iter().enumerate() {
-                    fields[k].push(*s);
-                }
-                line += 1;
-                record_line = line;
-                f = 0;
-                start = i + 1;
-                records_end = start;
-                empty = true;
-            }
-            b'\r' => {}
-            _ => empty = false,
-        }
-        i += 1;
-    }
-    if in_quotes {
-        return Err(ExportError::UnclosedQuote {
-            path: path.to_path_buf(),
-            line: record_line as u64,
-        }
-        .into());
-    }
-    // A last record without a newline, even one cut right after a comma (its last field empty),
-    // is read like the others.
-    let tail = &bytes[records_end.min(n)..];
-    if f > 0 || !tail.iter().all(|c| c.is_ascii_whitespace()) {
-        let end = if n > start && bytes[n - 1] == b'\r' {
-            n - 1
-        } else {
-            n
-        };
-        close(f, start, end.max(start), &mut spans);
-        if f + 1 != header.len() {
-            return Err(ragged(record_line, f + 1, &header).into());
-        }
-        record_lines.push(record_line);
-        for (k, s) in spans.iter().enumerate() {
-            fields[k].push(*s);
-        }
-        records_end = n;
-    }
-    let physical = physical_lines(bytes);
-    let blank = physical_lines(&bytes[records_end.min(n)..]);
-    let lines = LineCounts {
-        physical,
-        header: header_lines as u64,
-        records: record_lines.len() as u64,
-        continuation,
-        blank,
-    };
-    if !lines.balances() {
-        return Err(ExportError::Unbalanced {
-            path: path.to_path_buf(),
-            lines,
-        }
-        .into());
-    }
-    Ok(Layout {
-        header,
-        record_lines,
-        fields,
-        lines,
+    Ok(Header {
+        names: header,
+        end: i,
+        lines: line,
     })
+}
+
+/// The picked columns' spans of the records read so far.
+struct Picked {
+    /// Fields per record (the header's).
+    width: usize,
+    /// Each header column's place among the picked ones.
+    slot: Vec<Option<usize>>,
+    /// The picked spans of the record being read.
+    spans: Vec<(usize, usize)>,
+    /// Per picked column, its span in every record.
+    fields: Vec<Vec<(usize, usize)>>,
+    /// First line of every record.
+    record_lines: Vec<i64>,
+}
+
+impl Picked {
+    fn new(width: usize, wanted: &[usize]) -> Picked {
+        let mut slot: Vec<Option<usize>> = vec![None; width];
+        for (k, &w) in wanted.iter().enumerate() {
+            slot[w] = Some(k);
+        }
+        Picked {
+            width,
+            slot,
+            spans: vec![(0, 0); wanted.len()],
+            fields: vec![Vec::new(); wanted.len()],
+            record_lines: Vec::new(),
+        }
+    }
+
+    /// Field `f` of the record being read spans bytes `a..b`.
+    #[inline]
+    fn close(&mut self, f: usize, a: usize, b: usize) {
+        if let Some(Some(k)) = self.slot.get(f) {
+            self.spans[*k] = (a, b);
+        }
+    }
+
+    /// The record that starts on `line` ends with field `f`, spanning `a..b`: keep it, or
+    /// return its number of fields when that is not the header's.
+    #[inline]
+    fn end_record(&mut self, line: i64, f: usize, a: usize, b: usize) -> Result<(), usize> {
+        self.close(f, a, b);
+        if f + 1 != self.width {
+            return Err(f + 1);
+        }
+        self.record_lines.push(line);
+        for (k, s) in self.spans.iter().enumerate() {
+            self.fields[k].push(*s);
+        }
+        Ok(())
+    }
+}
+
+/// A record of `found` fields where the header has others: named by the first missing column,
+/// or the last one when there are too many.
+fn ragged(path: &Path, line: i64, found: usize, header: &[String]) -> ExportError {
+    let expected = header.len();
+    let column = if found < expected {
+        header[found].clone()
+    } else {
+        format!("after `{}`", header.last().cloned().unwrap_or_default())
+    };
+    ExportError::RaggedRow {
+        path: path.to_path_buf(),
+        line: line as u64,
+        column,
+        expected,
+        found,
+    }
 }
 
 /// Physical lines of `bytes`: its newlines, plus one for a last line without a newline.
