@@ -231,19 +231,16 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
          field distribution of the same subset environment. Field whiskers are the design-based 95% \
          intervals. Only AIS {SERIOUS_MIN_AIS}–6 are drawn, as in the paper; every level is in the table below."
     ));
-    let mut summary = Table::new(
-        format!("AIS {SERIOUS_MIN_AIS}+ share by group"),
-        &[
-            "group",
-            "model",
-            "field",
-            "field 95% interval",
-            "model vs interval",
-            "field occupants / year",
-        ],
-    );
+    let lines = group_figures(doc, rows);
+    serious_table(doc, rows);
+    level_table(doc, rows);
+    lines
+}
+
+/// Figures 5–9, one a group: the AIS 3–6 shares of field (with its interval) and model; returns
+/// each group's AIS 3+ line for the findings.
+fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
     let mut lines = Vec::new();
-    let mut conservative = false;
     for (m, v, w, file, title) in FIGURE_GROUPS {
         let g = of_group(rows, m, v, w);
         let serious_rows: Vec<&&Row> = g.iter().filter(|r| r.mais >= SERIOUS_MIN_AIS).collect();
@@ -310,6 +307,24 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
             ));
         }
     }
+    lines
+}
+
+/// The AIS 3+ share of every group, those of figures 5–9 first, against the field's interval;
+/// and how that interval was estimated.
+fn serious_table(doc: &mut Document, rows: &[Row]) {
+    let mut summary = Table::new(
+        format!("AIS {SERIOUS_MIN_AIS}+ share by group"),
+        &[
+            "group",
+            "model",
+            "field",
+            "field 95% interval",
+            "model vs interval",
+            "field occupants / year",
+        ],
+    );
+    let mut conservative = false;
     // Every group of the table, those of figures 5–9 first.
     let mut groups: Vec<(String, String, String)> = FIGURE_GROUPS
         .iter()
@@ -361,6 +376,10 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
              (`validation.parquet`: field_at_least, at_least_ci_lo, at_least_ci_hi)."
         ));
     }
+}
+
+/// Every group and level of `validation.parquet`.
+fn level_table(doc: &mut Document, rows: &[Row]) {
     let mut t = Table::new(
         "Every group and level (validation.parquet)",
         &[
@@ -398,7 +417,6 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         );
     }
     doc.table(t);
-    lines
 }
 
 fn signed_pct(x: f64) -> String {
@@ -425,7 +443,15 @@ pub(crate) fn limitations(doc: &mut Document, rows: &[Row]) {
         compared.len(),
         (0.05 * compared.len() as f64).round()
     ));
-    let mut worst = outside.clone();
+    worst_comparisons(doc, &outside);
+    largest_serious_differences(doc, rows, &compared);
+    paper_diagnosis(doc, &compared);
+    data_notes(doc, rows);
+}
+
+/// The ten comparisons outside the field's interval by the largest |z|.
+fn worst_comparisons(doc: &mut Document, outside: &[&Row]) {
+    let mut worst = outside.to_vec();
     worst.sort_by(|a, b| {
         z(b).map(f64::abs)
             .unwrap_or(0.0)
@@ -450,6 +476,10 @@ pub(crate) fn limitations(doc: &mut Document, rows: &[Row]) {
             })
             .collect(),
     );
+}
+
+/// The five largest absolute differences at AIS 3–6, in occupants a year.
+fn largest_serious_differences(doc: &mut Document, rows: &[Row], compared: &[&Row]) {
     let mut serious: Vec<&Row> = compared
         .iter()
         .copied()
@@ -484,7 +514,11 @@ pub(crate) fn limitations(doc: &mut Document, rows: &[Row]) {
                 .collect(),
         );
     }
-    // The paper's own diagnosis: moderate injuries over-, severe ones under-estimated.
+}
+
+/// The paper's own diagnosis (moderate injuries over-, severe ones under-estimated) on the
+/// groups of figures 5–9.
+fn paper_diagnosis(doc: &mut Document, compared: &[&Row]) {
     let main: Vec<&Row> = compared
         .iter()
         .copied()
@@ -510,6 +544,10 @@ pub(crate) fn limitations(doc: &mut Document, rows: &[Row]) {
             signed_pct(b)
         ));
     }
+}
+
+/// Notes on the field table: rows without a model counterpart, thin groups, unknown MAIS.
+fn data_notes(doc: &mut Document, rows: &[Row]) {
     let missing: Vec<String> = rows
         .iter()
         .filter(|r| r.model.is_none())
