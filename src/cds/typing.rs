@@ -321,8 +321,19 @@ pub(crate) fn type_frames(
         .collect()
         .map_err(|e| CdsError::polars(&first, e))?;
 
-    // A column of a file where values are present but none converts is the wrong type, not
-    // bad rows.
+    reject_unconvertible_columns(&out, paths, spec)?;
+    out.select(names).map_err(|e| CdsError::polars(&first, e))
+}
+
+/// A column of a file where values are present but none converts is the wrong type, not bad
+/// rows: the error names the file and its first failing row. `out` is the typed query's result,
+/// with each column's failure flags and raw text.
+fn reject_unconvertible_columns(
+    out: &DataFrame,
+    paths: &[std::path::PathBuf],
+    spec: &[(&str, Kind)],
+) -> Result<(), CdsError> {
+    let first = paths.first().cloned().unwrap_or_default();
     let src: Vec<u32> = out
         .column(SRC)
         .and_then(|c| c.u32().map(|c| c.iter().map(|v| v.unwrap_or(0)).collect()))
@@ -372,7 +383,7 @@ pub(crate) fn type_frames(
             });
         }
     }
-    out.select(names).map_err(|e| CdsError::polars(&first, e))
+    Ok(())
 }
 
 #[cfg(test)]
