@@ -2,7 +2,7 @@
 //! external resources, so it opens offline. Inline `code` and **bold** of the document's text
 //! become `<code>` and `<strong>`; rows outside their interval are marked in colour and text.
 
-use super::document::{anchors, Block, Document, RowFlag};
+use super::document::{anchors, Block, Document, RowFlag, Table, VerdictLine};
 use super::verdict::Status;
 
 pub(crate) fn escape(s: &str) -> String {
@@ -125,103 +125,9 @@ pub(crate) fn render(doc: &Document) -> String {
                     .collect();
                 h.push_str(&format!("<p>{}</p>\n", parts.join(" · ")));
             }
-            Block::Toc => {
-                h.push_str("<nav class=\"toc\"><strong>Contents</strong>\n<ol>\n");
-                let mut open_sub = false;
-                for (j, x) in doc.blocks.iter().enumerate() {
-                    let Block::Heading(l, t) = x else { continue };
-                    let id = ids[j].clone().unwrap_or_default();
-                    let link = format!("<a href=\"#{}\">{}</a>", escape(&id), inline(t));
-                    match l {
-                        2 => {
-                            if open_sub {
-                                h.push_str("</ol></li>\n");
-                                open_sub = false;
-                            }
-                            // closed when the next level-2 heading (or the end) comes
-                            h.push_str(&format!("<li>{link}"));
-                            let next_is_sub = doc.blocks[j + 1..]
-                                .iter()
-                                .find_map(|y| match y {
-                                    Block::Heading(l, _) => Some(*l == 3),
-                                    _ => None,
-                                })
-                                .unwrap_or(false);
-                            if next_is_sub {
-                                h.push_str("<ol>\n");
-                                open_sub = true;
-                            } else {
-                                h.push_str("</li>\n");
-                            }
-                        }
-                        3 if open_sub => h.push_str(&format!("<li>{link}</li>\n")),
-                        _ => {}
-                    }
-                }
-                if open_sub {
-                    h.push_str("</ol></li>\n");
-                }
-                h.push_str("</ol></nav>\n");
-            }
-            Block::Verdicts { overall, lines } => {
-                let id = "verdicts";
-                h.push_str(&format!(
-                    "<section class=\"verdicts {}\" id=\"{id}\">\n<h2>Verdict: <span class=\"v {}\">{}</span></h2>\n<ul>\n",
-                    status_class(*overall),
-                    status_class(*overall),
-                    status_word(*overall)
-                ));
-                for l in lines {
-                    h.push_str(&format!(
-                        "<li><span class=\"v {}\">{}</span>{}{} — {}</li>\n",
-                        status_class(l.status),
-                        status_word(l.status),
-                        if l.required {
-                            "<strong>required</strong>: "
-                        } else {
-                            ""
-                        },
-                        inline(&l.title),
-                        inline(&l.detail)
-                    ));
-                }
-                h.push_str("</ul>\n</section>\n");
-            }
-            Block::Table(t) => {
-                h.push_str("<table>\n");
-                if !t.caption.is_empty() {
-                    h.push_str(&format!("<caption>{}</caption>\n", inline(&t.caption)));
-                }
-                h.push_str("<tr>");
-                for c in &t.header {
-                    h.push_str(&format!("<th>{}</th>", inline(c)));
-                }
-                h.push_str("</tr>\n");
-                for (ri, r) in t.rows.iter().enumerate() {
-                    match t.flag(ri) {
-                        RowFlag::Outside => h.push_str("<tr class=\"out\">"),
-                        RowFlag::Inside => h.push_str("<tr class=\"in\">"),
-                        RowFlag::None => h.push_str("<tr>"),
-                    }
-                    for (i, c) in r.iter().enumerate() {
-                        let mut class = Vec::new();
-                        if t.numeric.get(i).copied().unwrap_or(false) {
-                            class.push("n");
-                        }
-                        if c.starts_with('✓') || c.starts_with('✗') {
-                            class.push("flag");
-                        }
-                        let attr = if class.is_empty() {
-                            String::new()
-                        } else {
-                            format!(" class=\"{}\"", class.join(" "))
-                        };
-                        h.push_str(&format!("<td{attr}>{}</td>", inline(c)));
-                    }
-                    h.push_str("</tr>\n");
-                }
-                h.push_str("</table>\n");
-            }
+            Block::Toc => toc(&mut h, doc, &ids),
+            Block::Verdicts { overall, lines } => verdicts(&mut h, *overall, lines),
+            Block::Table(t) => table(&mut h, t),
             Block::Figure { file, caption } => {
                 h.push_str("<figure>\n");
                 match doc.svg(file) {
@@ -240,6 +146,109 @@ pub(crate) fn render(doc: &Document) -> String {
     }
     h.push_str("</body>\n</html>\n");
     h
+}
+
+/// The contents: every level-2 heading, with its level-3 headings nested.
+fn toc(h: &mut String, doc: &Document, ids: &[Option<String>]) {
+    h.push_str("<nav class=\"toc\"><strong>Contents</strong>\n<ol>\n");
+    let mut open_sub = false;
+    for (j, x) in doc.blocks.iter().enumerate() {
+        let Block::Heading(l, t) = x else { continue };
+        let id = ids[j].clone().unwrap_or_default();
+        let link = format!("<a href=\"#{}\">{}</a>", escape(&id), inline(t));
+        match l {
+            2 => {
+                if open_sub {
+                    h.push_str("</ol></li>\n");
+                    open_sub = false;
+                }
+                // closed when the next level-2 heading (or the end) comes
+                h.push_str(&format!("<li>{link}"));
+                let next_is_sub = doc.blocks[j + 1..]
+                    .iter()
+                    .find_map(|y| match y {
+                        Block::Heading(l, _) => Some(*l == 3),
+                        _ => None,
+                    })
+                    .unwrap_or(false);
+                if next_is_sub {
+                    h.push_str("<ol>\n");
+                    open_sub = true;
+                } else {
+                    h.push_str("</li>\n");
+                }
+            }
+            3 if open_sub => h.push_str(&format!("<li>{link}</li>\n")),
+            _ => {}
+        }
+    }
+    if open_sub {
+        h.push_str("</ol></li>\n");
+    }
+    h.push_str("</ol></nav>\n");
+}
+
+/// The verdict panel: the overall verdict and one line per criterion.
+fn verdicts(h: &mut String, overall: Status, lines: &[VerdictLine]) {
+    let id = "verdicts";
+    h.push_str(&format!(
+        "<section class=\"verdicts {}\" id=\"{id}\">\n<h2>Verdict: <span class=\"v {}\">{}</span></h2>\n<ul>\n",
+        status_class(overall),
+        status_class(overall),
+        status_word(overall)
+    ));
+    for l in lines {
+        h.push_str(&format!(
+            "<li><span class=\"v {}\">{}</span>{}{} — {}</li>\n",
+            status_class(l.status),
+            status_word(l.status),
+            if l.required {
+                "<strong>required</strong>: "
+            } else {
+                ""
+            },
+            inline(&l.title),
+            inline(&l.detail)
+        ));
+    }
+    h.push_str("</ul>\n</section>\n");
+}
+
+/// A table, its rows flagged inside or outside and its numeric cells right-aligned.
+fn table(h: &mut String, t: &Table) {
+    h.push_str("<table>\n");
+    if !t.caption.is_empty() {
+        h.push_str(&format!("<caption>{}</caption>\n", inline(&t.caption)));
+    }
+    h.push_str("<tr>");
+    for c in &t.header {
+        h.push_str(&format!("<th>{}</th>", inline(c)));
+    }
+    h.push_str("</tr>\n");
+    for (ri, r) in t.rows.iter().enumerate() {
+        match t.flag(ri) {
+            RowFlag::Outside => h.push_str("<tr class=\"out\">"),
+            RowFlag::Inside => h.push_str("<tr class=\"in\">"),
+            RowFlag::None => h.push_str("<tr>"),
+        }
+        for (i, c) in r.iter().enumerate() {
+            let mut class = Vec::new();
+            if t.numeric.get(i).copied().unwrap_or(false) {
+                class.push("n");
+            }
+            if c.starts_with('✓') || c.starts_with('✗') {
+                class.push("flag");
+            }
+            let attr = if class.is_empty() {
+                String::new()
+            } else {
+                format!(" class=\"{}\"", class.join(" "))
+            };
+            h.push_str(&format!("<td{attr}>{}</td>", inline(c)));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n");
 }
 
 /// An SVG file may start with an XML declaration or doctype, which must not appear inside HTML.
