@@ -62,33 +62,7 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     let mut table_no = 2;
     for d in dirs {
         let rel = |f: &str| format!("{}/{d}/{f}", layout::SCENARIOS_DIR);
-        let info: layout::ScenarioInfo = src
-            .text(&rel(layout::SCENARIO))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_else(|| layout::ScenarioInfo {
-                name: d.clone(),
-                ..Default::default()
-            });
-        doc.h(3, format!("Scenario `{}`", info.name));
-        if !info.description.is_empty() {
-            doc.p(info.description.clone());
-        }
-        doc.p(format!(
-            "Pipeline file {}; {}.",
-            if info.file.is_empty() {
-                "unknown"
-            } else {
-                info.file.as_str()
-            },
-            match (info.resimulated, info.reweighted_field) {
-                (true, true) => "statistics and vehicle/occupant/injury stages re-run",
-                (true, false) =>
-                    "vehicle, occupant and injury stages re-run; case weights as in the baseline",
-                (false, true) => "statistics re-run; harm vectors as in the baseline",
-                (false, false) => "case weights changed only; harm vectors as in the baseline",
-            }
-        ));
+        let info = intro(doc, src, &d);
         let changes = match src
             .table(&rel(layout::CHANGE))
             .and_then(|df| read_changes(&df))
@@ -108,62 +82,9 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             .iter()
             .filter(|c| c.reference == reference)
             .collect();
-        let get = |col: &str, lo: i32, hi: i32| -> Option<f64> {
-            let v: Vec<f64> = chosen
-                .iter()
-                .filter(|c| c.column == col && c.mais >= lo && c.mais <= hi)
-                .map(|c| c.change)
-                .collect();
-            (v.len() == (hi - lo + 1) as usize).then(|| v.iter().sum())
-        };
-        let mut header = vec!["AIS".to_string()];
-        for (i, (label, ..)) in TABLE2_COLUMNS.iter().enumerate() {
-            let n = chosen
-                .iter()
-                .find(|c| c.column == *label)
-                .map(|c| c.reference_group);
-            header.push(format!(
-                "{} (n = {})",
-                COLUMN_TITLES[i],
-                n.map(count).unwrap_or_else(|| "—".into())
-            ));
-        }
-        let mut t = Table {
-            caption: format!(
-                "Table {table_no}. Annual change in occupants, scenario `{}` minus {}",
-                info.name,
-                if reference == REF_UNMODIFIED {
-                    "the unmodified vehicles under the same case weights"
-                } else {
-                    "the baseline"
-                }
-            ),
-            header,
-            rows: Vec::new(),
-            numeric: (0..=TABLE2_COLUMNS.len()).map(|i| i > 0).collect(),
-            flags: Vec::new(),
-        };
+        let get = |col: &str, lo: i32, hi: i32| band_total(&chosen, col, lo, hi);
+        doc.table(change_table(&info, table_no, reference, &chosen));
         table_no += 1;
-        let bands: [(&str, i32, i32); 6] = [
-            ("0, 1, 2", 0, 2),
-            ("3", 3, 3),
-            ("4", 4, 4),
-            ("5", 5, 5),
-            ("6", 6, 6),
-            ("3–6", SERIOUS_MIN_AIS, 6),
-        ];
-        for (label, lo, hi) in bands {
-            let mut row = vec![label.to_string()];
-            for (c, ..) in TABLE2_COLUMNS {
-                row.push(
-                    get(c, lo, hi)
-                        .map(signed_count)
-                        .unwrap_or_else(|| "—".into()),
-                );
-            }
-            t.row(row);
-        }
-        doc.table(t);
         if info.resimulated {
             let serious = |c: &str| get(c, SERIOUS_MIN_AIS, 6);
             if let (Some(cl), Some(ll), Some(tot)) =
@@ -192,6 +113,110 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
         }
     }
     findings
+}
+
+/// A scenario's heading, description and what it re-ran, from its `scenario.json` (or its
+/// folder's name when that cannot be read).
+fn intro(doc: &mut Document, src: &Sources, d: &str) -> layout::ScenarioInfo {
+    let info: layout::ScenarioInfo = src
+        .text(&format!(
+            "{}/{d}/{}",
+            layout::SCENARIOS_DIR,
+            layout::SCENARIO
+        ))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_else(|| layout::ScenarioInfo {
+            name: d.to_string(),
+            ..Default::default()
+        });
+    doc.h(3, format!("Scenario `{}`", info.name));
+    if !info.description.is_empty() {
+        doc.p(info.description.clone());
+    }
+    doc.p(format!(
+        "Pipeline file {}; {}.",
+        if info.file.is_empty() {
+            "unknown"
+        } else {
+            info.file.as_str()
+        },
+        match (info.resimulated, info.reweighted_field) {
+            (true, true) => "statistics and vehicle/occupant/injury stages re-run",
+            (true, false) =>
+                "vehicle, occupant and injury stages re-run; case weights as in the baseline",
+            (false, true) => "statistics re-run; harm vectors as in the baseline",
+            (false, false) => "case weights changed only; harm vectors as in the baseline",
+        }
+    ));
+    info
+}
+
+/// The change of column `col` summed over MAIS `lo..=hi`, when every level has one.
+fn band_total(chosen: &[&Change], col: &str, lo: i32, hi: i32) -> Option<f64> {
+    let v: Vec<f64> = chosen
+        .iter()
+        .filter(|c| c.column == col && c.mais >= lo && c.mais <= hi)
+        .map(|c| c.change)
+        .collect();
+    (v.len() == (hi - lo + 1) as usize).then(|| v.iter().sum())
+}
+
+/// Table `table_no`: the annual change in occupants by AIS band and crash group (the paper's
+/// Table 2 layout), against `reference`.
+fn change_table(
+    info: &layout::ScenarioInfo,
+    table_no: usize,
+    reference: &str,
+    chosen: &[&Change],
+) -> Table {
+    let mut header = vec!["AIS".to_string()];
+    for (i, (label, ..)) in TABLE2_COLUMNS.iter().enumerate() {
+        let n = chosen
+            .iter()
+            .find(|c| c.column == *label)
+            .map(|c| c.reference_group);
+        header.push(format!(
+            "{} (n = {})",
+            COLUMN_TITLES[i],
+            n.map(count).unwrap_or_else(|| "—".into())
+        ));
+    }
+    let mut t = Table {
+        caption: format!(
+            "Table {table_no}. Annual change in occupants, scenario `{}` minus {}",
+            info.name,
+            if reference == REF_UNMODIFIED {
+                "the unmodified vehicles under the same case weights"
+            } else {
+                "the baseline"
+            }
+        ),
+        header,
+        rows: Vec::new(),
+        numeric: (0..=TABLE2_COLUMNS.len()).map(|i| i > 0).collect(),
+        flags: Vec::new(),
+    };
+    let bands: [(&str, i32, i32); 6] = [
+        ("0, 1, 2", 0, 2),
+        ("3", 3, 3),
+        ("4", 4, 4),
+        ("5", 5, 5),
+        ("6", 6, 6),
+        ("3–6", SERIOUS_MIN_AIS, 6),
+    ];
+    for (label, lo, hi) in bands {
+        let mut row = vec![label.to_string()];
+        for (c, ..) in TABLE2_COLUMNS {
+            row.push(
+                band_total(chosen, c, lo, hi)
+                    .map(signed_count)
+                    .unwrap_or_else(|| "—".into()),
+            );
+        }
+        t.row(row);
+    }
+    t
 }
 
 /// Where a weights-only scenario moves occupants (`shift.parquet`): the MAIS distribution of
