@@ -108,49 +108,22 @@ pub fn run_scenarios(
     let names: Vec<String> = scenarios.iter().map(|s| s.name.clone()).collect();
     for s in scenarios {
         let rel = format!("{}/{}", layout::SCENARIOS_DIR, s.name);
-        let dir: PathBuf = run.out_dir().join(&rel);
         let stats = changes_statistics(p, &s);
         let physics = changes_physics(p, &s);
         let mut inputs = base_inputs.clone();
-        if !(stats || physics) {
+        if stats || physics {
+            let sub = run.sub_run(&s, &rel, opts)?;
+            reports.extend(rerun_upstream(
+                sub,
+                run.out_dir(),
+                (p, &s),
+                (stats, physics),
+                upstream,
+                &mut inputs,
+            )?);
+        } else {
             // Nothing re-runs for it now: what an earlier version of it re-ran there goes.
             run.remove_sub_run(&rel)?;
-        }
-        if stats || physics {
-            let mut sub = run.sub_run(&s, &rel, opts)?;
-            let mut sub_reports = Vec::new();
-            if stats {
-                // Statistics read the simulated delta-Vs: give them the baseline's unless re-simulated.
-                if !physics {
-                    copy_into(run.out_dir(), &dir, layout::PULSE_FEATURES)?;
-                }
-                sub_reports.extend((upstream.statistics)(&mut sub, &s)?);
-                inputs.case_weights = dir.join(layout::CASE_WEIGHTS);
-                inputs.field_mais = dir.join(layout::FIELD_MAIS);
-                inputs.field_dose = dir.join(layout::FIELD_DOSE);
-                inputs.case_bands = dir.join(layout::CASE_BANDS);
-            }
-            if physics {
-                // A vehicle-design change keeps the baseline's approximating functions (the
-                // paper's LTV study): refitting them on pulses designed around the modified model
-                // would move the responses of vehicles the scenario did not touch.
-                let same_fits = same(&p.occupant, &s.occupant)
-                    && same(&p.grid, &s.grid)
-                    && run.out_dir().join(layout::APPROX_FITS).is_file();
-                if same_fits {
-                    copy_into(run.out_dir(), &dir, layout::APPROX_FITS)?;
-                    sub_reports.extend((upstream.physics_same_fits)(&mut sub, &s)?);
-                } else {
-                    sub_reports.extend((upstream.physics)(&mut sub, &s)?);
-                }
-                inputs.harm_vectors = dir.join(layout::HARM_VECTORS);
-            }
-            sub.finish()?;
-            // Named by scenario in the summary (their own manifest is in the scenario folder).
-            reports.extend(sub_reports.into_iter().map(|mut r| {
-                r.stage = format!("{} {}", s.name, r.stage);
-                r
-            }));
         }
         let prefix = format!("{rel}/");
         let stage = format!("scenario {}", s.name);
@@ -183,30 +156,14 @@ pub fn run_scenarios(
             let tables = harm::run(&s.harm, &t.inputs(&calibration))
                 .map_err(|e| PipelineError::in_stage(&stage, e))?;
             bar.inc(1);
-            let baseline_harm = read_parquet(run_path(&base_inputs, layout::HARM))?;
-            let mut change = tag(
-                harm::change_table(&tables.harm, &baseline_harm)
-                    .map_err(|e| PipelineError::in_stage(&stage, e))?,
-                REF_BASELINE,
+            let change = change_tables(
+                &stage,
+                &s,
+                &tables.harm,
+                (&t, &calibration),
+                &base_inputs,
+                physics,
             )?;
-            if physics {
-                // The unmodified vehicles under this scenario's weights.
-                let base_hv = read_parquet(&base_inputs.harm_vectors)?;
-                let reference_inputs = harm::HarmInputs {
-                    harm_vectors: &base_hv,
-                    ..t.inputs(&calibration)
-                };
-                let reference = harm::run(&s.harm, &reference_inputs)
-                    .map_err(|e| PipelineError::in_stage(&stage, e))?;
-                let c = tag(
-                    harm::change_table(&tables.harm, &reference.harm)
-                        .map_err(|e| PipelineError::in_stage(&stage, e))?,
-                    REF_UNMODIFIED,
-                )?;
-                change = change
-                    .vstack(&c)
-                    .map_err(|e| PipelineError::in_stage(&stage, e))?;
-            }
             bar.inc(1);
             // A weights-only scenario: where it moves occupants, level by level.
             let shift = if !physics && !stats {
@@ -244,6 +201,93 @@ pub fn run_scenarios(
     }
     remove_other_scenarios(run.out_dir(), &names)?;
     Ok(reports)
+}
+
+/// The change table of scenario `s`, whose harm is `harm`: against the baseline's harm, and for
+/// a re-simulated scenario (`physics`) also against the unmodified vehicles under this
+/// scenario's weights, from its harm stage's input tables `t` with their field calibration.
+fn change_tables(
+    stage: &str,
+    s: &Pipeline,
+    harm: &DataFrame,
+    (t, calibration): (&super::HarmInputTables, &crate::field_fit::FieldCalibration),
+    base_inputs: &HarmInputs,
+    physics: bool,
+) -> Result<DataFrame, PipelineError> {
+    let baseline_harm = read_parquet(run_path(base_inputs, layout::HARM))?;
+    let mut change = tag(
+        harm::change_table(harm, &baseline_harm).map_err(|e| PipelineError::in_stage(stage, e))?,
+        REF_BASELINE,
+    )?;
+    if physics {
+        // The unmodified vehicles under this scenario's weights.
+        let base_hv = read_parquet(&base_inputs.harm_vectors)?;
+        let reference_inputs = harm::HarmInputs {
+            harm_vectors: &base_hv,
+            ..t.inputs(calibration)
+        };
+        let reference =
+            harm::run(&s.harm, &reference_inputs).map_err(|e| PipelineError::in_stage(stage, e))?;
+        let c = tag(
+            harm::change_table(harm, &reference.harm)
+                .map_err(|e| PipelineError::in_stage(stage, e))?,
+            REF_UNMODIFIED,
+        )?;
+        change = change
+            .vstack(&c)
+            .map_err(|e| PipelineError::in_stage(stage, e))?;
+    }
+    Ok(change)
+}
+
+/// Re-run in `sub`, the scenario's folder, what scenario `s` changes against the baseline `p`
+/// (its statistics, its physics or both, per `(stats, physics)`), and point `inputs` at what
+/// they wrote; returns their reports, named by the scenario (their own manifest is in the
+/// scenario folder). `base` is the baseline's folder.
+fn rerun_upstream(
+    mut sub: Run,
+    base: &std::path::Path,
+    (p, s): (&Pipeline, &Pipeline),
+    (stats, physics): (bool, bool),
+    upstream: &Upstream,
+    inputs: &mut HarmInputs,
+) -> Result<Vec<StageReport>, PipelineError> {
+    let dir = sub.out_dir().to_path_buf();
+    let mut sub_reports = Vec::new();
+    if stats {
+        // Statistics read the simulated delta-Vs: give them the baseline's unless re-simulated.
+        if !physics {
+            copy_into(base, &dir, layout::PULSE_FEATURES)?;
+        }
+        sub_reports.extend((upstream.statistics)(&mut sub, s)?);
+        inputs.case_weights = dir.join(layout::CASE_WEIGHTS);
+        inputs.field_mais = dir.join(layout::FIELD_MAIS);
+        inputs.field_dose = dir.join(layout::FIELD_DOSE);
+        inputs.case_bands = dir.join(layout::CASE_BANDS);
+    }
+    if physics {
+        // A vehicle-design change keeps the baseline's approximating functions (the
+        // paper's LTV study): refitting them on pulses designed around the modified model
+        // would move the responses of vehicles the scenario did not touch.
+        let same_fits = same(&p.occupant, &s.occupant)
+            && same(&p.grid, &s.grid)
+            && base.join(layout::APPROX_FITS).is_file();
+        if same_fits {
+            copy_into(base, &dir, layout::APPROX_FITS)?;
+            sub_reports.extend((upstream.physics_same_fits)(&mut sub, s)?);
+        } else {
+            sub_reports.extend((upstream.physics)(&mut sub, s)?);
+        }
+        inputs.harm_vectors = dir.join(layout::HARM_VECTORS);
+    }
+    sub.finish()?;
+    Ok(sub_reports
+        .into_iter()
+        .map(|mut r| {
+            r.stage = format!("{} {}", s.name, r.stage);
+            r
+        })
+        .collect())
 }
 
 /// Remove the folders of scenarios no longer listed, so the run's folder holds this run only.
