@@ -340,6 +340,8 @@ impl Recorder {
     }
 }
 
+/// What the first body hits: the rigid barrier, or the second body head-on.
+#[derive(Debug, Clone, Copy)]
 enum Setup {
     Barrier,
     HeadOn,
@@ -482,24 +484,7 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
             b.kick(dt);
             b.drift(dt);
         }
-        let contact = match setup {
-            Setup::Barrier => bodies[0].apply(0.0, 1.0, dt),
-            Setup::HeadOn => {
-                let (a, b) = bodies.split_at_mut(1);
-                let (a, b) = (&mut a[0], &mut b[0]);
-                plane = balance_plane(a, b, plane, dt);
-                let fa = a.wall_force(plane, dt);
-                let fb = b.wall_force(-plane, dt);
-                // Apply exactly equal and opposite interface forces: the root finder leaves a
-                // residual near rounding, and momentum must be conserved to rounding.
-                let target = 0.5 * (fa + fb);
-                let sa = if fa > 0.0 { target / fa } else { 0.0 };
-                let sb = if fb > 0.0 { target / fb } else { 0.0 };
-                let ca = a.apply(plane, sa, dt);
-                b.apply(-plane, sb, dt);
-                ca
-            }
-        };
+        let contact = apply_contact(&mut bodies, setup, &mut plane, dt);
         for b in bodies.iter_mut() {
             b.kick(dt);
         }
@@ -514,12 +499,7 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
             n_recorded += 1;
         }
         let time_left = (n_steps - step) as f64 * dt;
-        let free = bodies.iter().all(|b| b.internally_free(time_left))
-            && match setup {
-                Setup::Barrier => bodies[0].approach_speed() <= 0.0,
-                Setup::HeadOn => bodies[0].approach_speed() + bodies[1].approach_speed() <= 0.0,
-            };
-        if free && step % per_sample == 0 {
+        if separated(&bodies, setup, time_left) && step % per_sample == 0 {
             separated_at_s = Some(step as f64 * dt);
             break;
         }
@@ -552,6 +532,40 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
         momentum_scale,
         separated_at_s,
     })
+}
+
+/// The contact forces of one step, applied to the bodies: the barrier's on the one body, or
+/// the two front ends' at the interface `plane` (moved to where they balance). Returns the
+/// contact force on the first body, N.
+fn apply_contact(bodies: &mut [Body], setup: Setup, plane: &mut f64, dt: f64) -> f64 {
+    match setup {
+        Setup::Barrier => bodies[0].apply(0.0, 1.0, dt),
+        Setup::HeadOn => {
+            let (a, b) = bodies.split_at_mut(1);
+            let (a, b) = (&mut a[0], &mut b[0]);
+            *plane = balance_plane(a, b, *plane, dt);
+            let fa = a.wall_force(*plane, dt);
+            let fb = b.wall_force(-*plane, dt);
+            // Apply exactly equal and opposite interface forces: the root finder leaves a
+            // residual near rounding, and momentum must be conserved to rounding.
+            let target = 0.5 * (fa + fb);
+            let sa = if fa > 0.0 { target / fa } else { 0.0 };
+            let sb = if fb > 0.0 { target / fb } else { 0.0 };
+            let ca = a.apply(*plane, sa, dt);
+            b.apply(-*plane, sb, dt);
+            ca
+        }
+    }
+}
+
+/// Whether the crash is over: every body free of its springs for the `time_left`, and the
+/// bodies no longer approaching the barrier or each other.
+fn separated(bodies: &[Body], setup: Setup, time_left: f64) -> bool {
+    bodies.iter().all(|b| b.internally_free(time_left))
+        && match setup {
+            Setup::Barrier => bodies[0].approach_speed() <= 0.0,
+            Setup::HeadOn => bodies[0].approach_speed() + bodies[1].approach_speed() <= 0.0,
+        }
 }
 
 /// Position of the interface plane (in `a`'s coordinate; `b` sees it at the negative) where the
