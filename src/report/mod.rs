@@ -147,6 +147,48 @@ pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, 
         },
         ..Default::default()
     };
+    let verdicts = verdict::evaluate(&ctx.verdict, &src);
+    front_matter(&mut doc, ctx, &src, &verdicts);
+    doc.h(2, "Findings");
+    let findings_at = doc.blocks.len();
+    let findings = sections(&mut doc, &src);
+    let findings_block = if findings.is_empty() {
+        Block::Note("No findings: the harm and validation tables are missing.".into())
+    } else {
+        Block::List(findings)
+    };
+    doc.blocks.insert(findings_at, findings_block);
+    let mut outputs = vec![
+        layout::REPORT_HTML.to_string(),
+        layout::REPORT_MD.to_string(),
+        layout::SUMMARY_JSON.to_string(),
+    ];
+    outputs.extend(doc.svgs.iter().map(|(f, _)| f.clone()));
+    let mut extra = Vec::new();
+    if let Ok(mut ledger) = src.table(layout::LEDGER) {
+        if let Ok(csv) = crate::table::csv_bytes(&mut ledger) {
+            outputs.push(layout::LEDGER_CSV.to_string());
+            extra.push((layout::LEDGER_CSV.to_string(), csv));
+        }
+    }
+    let summary = summary::build(&src, ctx, verdicts, outputs);
+    Ok(Report {
+        html: html::render(&doc),
+        md: markdown::render(&doc),
+        svgs: doc.svgs,
+        summary,
+        extra,
+    })
+}
+
+/// What comes before the findings: the synthetic-data banner, the verdict panel, the links to
+/// `summary.json` (and the what-if page), the contents and what the model is.
+fn front_matter(
+    doc: &mut Document,
+    ctx: &ReportContext,
+    src: &Sources,
+    verdicts: &[verdict::Verdict],
+) {
     if ctx.synthetic {
         doc.blocks.push(Block::Banner(
             "SYNTHETIC DATA. This run reads the synthetic sample that `fsm synth` writes (drawn from \
@@ -156,7 +198,6 @@ pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, 
                 .into(),
         ));
     }
-    let verdicts = verdict::evaluate(&ctx.verdict, &src);
     let overall = if verdicts.iter().any(|v| v.fails_check()) {
         verdict::Status::Fail
     } else {
@@ -198,76 +239,51 @@ pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, 
          weights p_i from NASS CDS field statistics and harm vectors s_i from crash simulation, \
          occupant approximating functions and injury risk curves."
     });
-    doc.h(2, "Findings");
-    let findings_at = doc.blocks.len();
-    let mut findings: Vec<String> = Vec::new();
+}
 
+/// The report's sections after the findings, in order; returns their finding lines.
+fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
+    let mut findings: Vec<String> = Vec::new();
     let rows = src
         .table(layout::VALIDATION)
         .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
     match &rows {
-        Ok(rows) => findings.extend(validation::section(&mut doc, rows)),
+        Ok(rows) => findings.extend(validation::section(doc, rows)),
         Err(e) => {
             doc.h(2, "Model against field");
             doc.note(format!("No validation: {e}"));
         }
     }
-    findings.extend(dose::section(&mut doc, &src));
-    findings.extend(dose::belt_ratio_section(&mut doc, &src));
-    dose::regions_section(&mut doc, &src);
-    findings.extend(loyo::section(&mut doc, &src));
-    findings.extend(loyo::curve_sets_section(&mut doc, &src));
-    dose::field_terms_section(&mut doc, &src);
-    dose::convergence_section(&mut doc, &src);
+    findings.extend(dose::section(doc, src));
+    findings.extend(dose::belt_ratio_section(doc, src));
+    dose::regions_section(doc, src);
+    findings.extend(loyo::section(doc, src));
+    findings.extend(loyo::curve_sets_section(doc, src));
+    dose::field_terms_section(doc, src);
+    dose::convergence_section(doc, src);
     match src.table(layout::HARM).and_then(|df| harm_view::read(&df)) {
-        Ok(h) => findings.extend(aggressivity::section(&mut doc, &h)),
+        Ok(h) => findings.extend(aggressivity::section(doc, &h)),
         Err(e) => {
             doc.h(2, "Car and LTV occupants in car–LTV head-on crashes");
             doc.note(format!("No harm table: {e}"));
         }
     }
-    findings.extend(fleet_mix::section(&mut doc, src.table(layout::FLEET_MIX)));
-    findings.extend(scenarios::section(&mut doc, &src));
+    findings.extend(fleet_mix::section(doc, src.table(layout::FLEET_MIX)));
+    findings.extend(scenarios::section(doc, src));
     match &rows {
-        Ok(rows) => validation::limitations(&mut doc, rows),
+        Ok(rows) => validation::limitations(doc, rows),
         Err(e) => {
             doc.h(2, "What the model is not yet good at");
             doc.note(format!("Cannot say without the validation table: {e}"));
         }
     }
-    provenance::occupant(&mut doc, &src);
-    provenance::pdf_fits(&mut doc, &src);
-    provenance::ledger(&mut doc, &src);
-    provenance::stage_figures(&mut doc, &src);
-    provenance::manifest(&mut doc, &src);
+    provenance::occupant(doc, src);
+    provenance::pdf_fits(doc, src);
+    provenance::ledger(doc, src);
+    provenance::stage_figures(doc, src);
+    provenance::manifest(doc, src);
 
-    let findings_block = if findings.is_empty() {
-        Block::Note("No findings: the harm and validation tables are missing.".into())
-    } else {
-        Block::List(findings)
-    };
-    doc.blocks.insert(findings_at, findings_block);
-    let mut outputs = vec![
-        layout::REPORT_HTML.to_string(),
-        layout::REPORT_MD.to_string(),
-        layout::SUMMARY_JSON.to_string(),
-    ];
-    outputs.extend(doc.svgs.iter().map(|(f, _)| f.clone()));
-    let mut extra = Vec::new();
-    if let Ok(mut ledger) = src.table(layout::LEDGER) {
-        if let Ok(csv) = crate::table::csv_bytes(&mut ledger) {
-            outputs.push(layout::LEDGER_CSV.to_string());
-            extra.push((layout::LEDGER_CSV.to_string(), csv));
-        }
-    }
-    let summary = summary::build(&src, ctx, verdicts, outputs);
-    Ok(Report {
-        html: html::render(&doc),
-        md: markdown::render(&doc),
-        svgs: doc.svgs,
-        summary,
-        extra,
-    })
+    findings
 }
 
 /// The panel's detail of a verdict: counts, and the worst comparisons outside.
