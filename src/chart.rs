@@ -309,6 +309,26 @@ fn layout<'a>(
 }
 
 impl LineChart {
+    /// The legend's entries: every labelled series with its glyph, then the markers.
+    fn legend(&self) -> Vec<(String, Glyph)> {
+        let mut legend: Vec<(String, Glyph)> = self
+            .series
+            .iter()
+            .filter(|s| !s.label.is_empty())
+            .map(|s| {
+                let c = color(s.color);
+                let g = match s.kind {
+                    SeriesKind::Line | SeriesKind::Steps => Glyph::Line(c),
+                    SeriesKind::Dashed => Glyph::Dashed(c),
+                    SeriesKind::Points => Glyph::Point(c),
+                };
+                (s.label.clone(), g)
+            })
+            .collect();
+        legend.extend(self.markers.iter().map(|(_, c)| (c.clone(), Glyph::Marker)));
+        legend
+    }
+
     /// Render as an SVG document.
     pub(crate) fn to_svg(&self, width: u32, height: u32) -> Result<String, ChartError> {
         self.to_svg_styled(width, height, &Style::default())
@@ -350,21 +370,7 @@ impl LineChart {
             let hi = all().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
             padded(lo, hi, lo >= 0.0)
         });
-        let mut legend: Vec<(String, Glyph)> = self
-            .series
-            .iter()
-            .filter(|s| !s.label.is_empty())
-            .map(|s| {
-                let c = color(s.color);
-                let g = match s.kind {
-                    SeriesKind::Line | SeriesKind::Steps => Glyph::Line(c),
-                    SeriesKind::Dashed => Glyph::Dashed(c),
-                    SeriesKind::Points => Glyph::Point(c),
-                };
-                (s.label.clone(), g)
-            })
-            .collect();
-        legend.extend(self.markers.iter().map(|(_, c)| (c.clone(), Glyph::Marker)));
+        let legend = self.legend();
         let (xspan, yspan) = (x1 - x0, y1 - y0);
         let mut buf = String::new();
         {
