@@ -70,10 +70,28 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         (None, None) => p.base_dir.join("tables").join("field_calibration.toml"),
     };
     crate::table::write_text(&out, &cal.to_toml()?)?;
+    print_death_table(&cal, &fit_years, t.occupants.height(), files.len())?;
+    if let Some(r) = &cal.other_regions {
+        print_other_regions(r)?;
+    }
+    if let Some(u) = &cal.unknown_delta_v {
+        print_unknown_delta_v(u)?;
+    }
+    outln!("wrote {}", out.display())?;
+    Ok(())
+}
+
+/// P(death | MAIS, band) as fitted: one row a MAIS level, one column a band.
+fn print_death_table(
+    cal: &crate::field_fit::FieldCalibration,
+    fit_years: &Years,
+    occupants: usize,
+    files: usize,
+) -> anyhow::Result<()> {
     outln!(
         "P(death | MAIS, delta-V band), fitted on {fit_years} ({} occupants, {} files):",
-        t.occupants.height(),
-        files.len()
+        occupants,
+        files
     )?;
     let bands = cal.death.bands();
     let labels: Vec<String> = (0..bands.len()).map(|b| bands.label(b)).collect();
@@ -113,65 +131,70 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         "(deaths/rows; * = pooled over bands, fewer than {} rows)",
         cal.death.min_rows
     )?;
-    if let Some(r) = &cal.other_regions {
+    Ok(())
+}
+
+/// The unsimulated regions' term: q by band and belt, and the level shares by band.
+fn print_other_regions(r: &crate::field_fit::regions::OtherRegions) -> anyhow::Result<()> {
+    outln!(
+        "\nUnsimulated regions: P(serious injury) by delta-V band and belt (field / physics MAIS 3+, rows):"
+    )?;
+    for c in &r.cell {
         outln!(
-            "\nUnsimulated regions: P(serious injury) by delta-V band and belt (field / physics MAIS 3+, rows):"
-        )?;
-        for c in &r.cell {
-            outln!(
-                "{:>8} {:>9}  q {:.4}  (field {:.4} / physics {:.4}, {} rows){}",
-                c.band,
-                c.belt,
-                c.q,
-                c.field_share,
-                c.physics_share,
-                c.field_rows,
-                if c.pooled { " pooled over belts" } else { "" }
-            )?;
-        }
-        outln!(
-            "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries, all bands: {:.3}, {:.3}, {:.3}",
-            r.given_serious[0],
-            r.given_serious[1],
-            r.given_serious[2]
-        )?;
-        for sv in &r.severity {
-            let level = |i: usize| {
-                format!(
-                    "{:.3}{}",
-                    sv.given_serious[i],
-                    if sv.pooled[i] { "*" } else { "" }
-                )
-            };
-            outln!(
-                "{:>8}: {}, {}, {}  (field MAIS 4+/5+/6+ rows {}/{}/{})",
-                sv.band,
-                level(0),
-                level(1),
-                level(2),
-                sv.field_events[0],
-                sv.field_events[1],
-                sv.field_events[2]
-            )?;
-        }
-        outln!(
-            "(* = the all-band value, fewer than {} field rows at that level)",
-            r.min_events
+            "{:>8} {:>9}  q {:.4}  (field {:.4} / physics {:.4}, {} rows){}",
+            c.band,
+            c.belt,
+            c.q,
+            c.field_share,
+            c.physics_share,
+            c.field_rows,
+            if c.pooled { " pooled over belts" } else { "" }
         )?;
     }
-    if let Some(u) = &cal.unknown_delta_v {
+    outln!(
+        "P(AIS >= 4, 5, 6 | AIS 3+) of those injuries, all bands: {:.3}, {:.3}, {:.3}",
+        r.given_serious[0],
+        r.given_serious[1],
+        r.given_serious[2]
+    )?;
+    for sv in &r.severity {
+        let level = |i: usize| {
+            format!(
+                "{:.3}{}",
+                sv.given_serious[i],
+                if sv.pooled[i] { "*" } else { "" }
+            )
+        };
         outln!(
-            "\nCrashes without a delta-V ({:.1}% of the weight; field MAIS 3+ {:.2}% against {:.2}% with one):\n\
-             severity scale {:.3}: model MAIS 3+ of all occupants {:.2}% (scale 1: {:.2}%), field {:.2}%",
-            100.0 * u.unknown_share,
-            100.0 * u.unknown_mais3plus,
-            100.0 * u.known_mais3plus,
-            u.scale,
-            100.0 * u.model_share,
-            100.0 * u.model_share_unscaled,
-            100.0 * u.field_share
+            "{:>8}: {}, {}, {}  (field MAIS 4+/5+/6+ rows {}/{}/{})",
+            sv.band,
+            level(0),
+            level(1),
+            level(2),
+            sv.field_events[0],
+            sv.field_events[1],
+            sv.field_events[2]
         )?;
     }
-    outln!("wrote {}", out.display())?;
+    outln!(
+        "(* = the all-band value, fewer than {} field rows at that level)",
+        r.min_events
+    )?;
+    Ok(())
+}
+
+/// The severity scale of the crashes without a delta-V, with the evidence behind it.
+fn print_unknown_delta_v(u: &crate::field_fit::UnknownDeltaV) -> anyhow::Result<()> {
+    outln!(
+        "\nCrashes without a delta-V ({:.1}% of the weight; field MAIS 3+ {:.2}% against {:.2}% with one):\n\
+         severity scale {:.3}: model MAIS 3+ of all occupants {:.2}% (scale 1: {:.2}%), field {:.2}%",
+        100.0 * u.unknown_share,
+        100.0 * u.unknown_mais3plus,
+        100.0 * u.known_mais3plus,
+        u.scale,
+        100.0 * u.model_share,
+        100.0 * u.model_share_unscaled,
+        100.0 * u.field_share
+    )?;
     Ok(())
 }

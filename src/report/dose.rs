@@ -159,18 +159,35 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     doc.p(
         "Share of occupants with MAIS ≥ k and of deaths in each GV.DVTOTAL band, by belt use, air \
          bag availability and vehicle class: the field's design-weighted share with its 95% \
-         design-based interval (the design is stated under the model-against-field section), against the model's share from the cases whose severity \
-         interval overlaps the band, each weighted by the part of its probability inside the band \
+         design-based interval (the design is stated under the model-against-field section), \
+         against the model's share from the cases whose severity interval overlaps the band, each weighted by the part of its probability inside the band \
          (the fitted delta-V PDF integrated over the overlap). A case's severity is its \
          crash-phase velocity change, the quantity DVTOTAL reconstructs. Deaths: the model's MAIS \
          distribution times P(death | MAIS, band) fitted on the fit years. Each sample is marked \
          in or out of sample with respect to the fit years of the field-fitted quantities.",
     );
-    let mut findings = Vec::new();
     let samples = samples(&rows);
     let bands = bands(&rows);
+    let mut findings = verdict_counts(doc, &rows, &samples);
+    mais3_figures(doc, &rows, &samples, &bands);
+    mais3_table(doc, &rows, &samples, &bands);
+    findings.extend(belt_ratio_table(doc, &rows, &samples, &bands));
+    deaths_table(doc, &rows, &samples, &bands);
+    doc.p(format!(
+        "`dose_response.parquet` holds every cell (band × belt × air bag × vehicle, with `all` \
+         margins) and outcome (MAIS 1+ … 6+, death) for each sample; verdicts count cells with at \
+         least {MIN_ROWS} field rows."
+    ));
+    findings
+}
 
-    // Verdict counts.
+/// The verdict counts of each sample (cells inside the field's interval); the findings' lines.
+fn verdict_counts(
+    doc: &mut Document,
+    rows: &[Row],
+    samples: &[(String, String, String)],
+) -> Vec<String> {
+    let mut findings = Vec::new();
     let mut t = Table::new(
         format!(
             "Cells inside the field's 95% interval (cells with at least {} field rows)",
@@ -184,8 +201,8 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             "deaths by band",
         ],
     );
-    for (s, y, rel) in &samples {
-        let mais3 = inside_count(&rows, |r| {
+    for (s, y, rel) in samples {
+        let mais3 = inside_count(rows, |r| {
             r.sample == *s
                 && r.outcome == "mais3plus"
                 && r.band != ALL
@@ -193,8 +210,8 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
                 && r.airbag == ALL
                 && r.vehicle == ALL
         });
-        let every = inside_count(&rows, |r| r.sample == *s && r.outcome.starts_with("mais"));
-        let deaths = inside_count(&rows, |r| {
+        let every = inside_count(rows, |r| r.sample == *s && r.outcome.starts_with("mais"));
+        let deaths = inside_count(rows, |r| {
             r.sample == *s
                 && r.outcome == "death"
                 && r.band != ALL
@@ -221,13 +238,22 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     }
     doc.table(t);
 
-    // Figure and table of MAIS 3+ by band × belt, per sample.
-    for (s, y, rel) in &samples {
+    findings
+}
+
+/// One figure a sample: MAIS 3+ by band × belt, field with its interval against model.
+fn mais3_figures(
+    doc: &mut Document,
+    rows: &[Row],
+    samples: &[(String, String, String)],
+    bands: &[String],
+) {
+    for (s, y, rel) in samples {
         let mut cats = Vec::new();
         let (mut field, mut iv, mut model) = (Vec::new(), Vec::new(), Vec::new());
-        for b in &bands {
+        for b in bands {
             for belt in ["belted", "unbelted"] {
-                if let Some(r) = find(&rows, s, b, belt, "mais3plus") {
+                if let Some(r) = find(rows, s, b, belt, "mais3plus") {
                     cats.push(format!("{b} {belt}"));
                     field.push(r.field.unwrap_or(f64::NAN));
                     iv.push((r.lo.unwrap_or(f64::NAN), r.hi.unwrap_or(f64::NAN)));
@@ -275,6 +301,15 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             Err(e) => doc.note(format!("{file} could not be drawn: {e}")),
         }
     }
+}
+
+/// The MAIS 3+ share by band and belt use, every sample.
+fn mais3_table(
+    doc: &mut Document,
+    rows: &[Row],
+    samples: &[(String, String, String)],
+    bands: &[String],
+) {
     let mut t = Table::new(
         "MAIS 3+ share by band and belt use (all air bag states and vehicles)",
         &[
@@ -288,10 +323,10 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             "field rows",
         ],
     );
-    for (s, _, _) in &samples {
-        for b in &bands {
+    for (s, _, _) in samples {
+        for b in bands {
             for belt in ["belted", "unbelted", ALL] {
-                if let Some(r) = find(&rows, s, b, belt, "mais3plus") {
+                if let Some(r) = find(rows, s, b, belt, "mais3plus") {
                     t.row_flagged(
                         vec![
                             s.clone(),
@@ -310,17 +345,25 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
         }
     }
     doc.table(t);
+}
 
-    // Restraint: unbelted over belted MAIS 3+.
+/// The unbelted / belted MAIS 3+ ratio by band; the finding of all years and bands.
+fn belt_ratio_table(
+    doc: &mut Document,
+    rows: &[Row],
+    samples: &[(String, String, String)],
+    bands: &[String],
+) -> Vec<String> {
+    let mut findings = Vec::new();
     let mut t = Table::new(
         "Unbelted / belted MAIS 3+ ratio",
         &["sample", "band km/h", "model", "field"],
     );
-    for (s, _, _) in &samples {
-        for b in &bands {
+    for (s, _, _) in samples {
+        for b in bands {
             let ratio = |f: &dyn Fn(&Row) -> Option<f64>| {
-                let u = find(&rows, s, b, "unbelted", "mais3plus").and_then(f)?;
-                let k = find(&rows, s, b, "belted", "mais3plus").and_then(f)?;
+                let u = find(rows, s, b, "unbelted", "mais3plus").and_then(f)?;
+                let k = find(rows, s, b, "belted", "mais3plus").and_then(f)?;
                 (k > 0.0).then(|| u / k)
             };
             let m = ratio(&|r| r.model);
@@ -340,14 +383,23 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
     }
     doc.table(t);
 
-    // Deaths by band.
+    findings
+}
+
+/// Deaths a year by band: the model's expected deaths against the field's.
+fn deaths_table(
+    doc: &mut Document,
+    rows: &[Row],
+    samples: &[(String, String, String)],
+    bands: &[String],
+) {
     let mut t = Table::new(
         "Deaths a year by band (all occupants): model (MAIS distribution × P(death | MAIS, band)) against field (OA.DEATH 1–95)",
         &["sample", "band km/h", "model deaths", "field deaths", "model / field", "field death rows", "inside"],
     );
-    for (s, _, _) in &samples {
-        for b in &bands {
-            if let Some(r) = find(&rows, s, b, ALL, "death") {
+    for (s, _, _) in samples {
+        for b in bands {
+            if let Some(r) = find(rows, s, b, ALL, "death") {
                 let fd = r.field.map(|f| f * r.field_occupants);
                 let ratio = match (r.model_occupants, fd) {
                     (Some(m), Some(f)) if f > 0.0 => format!("{:.2}", m / f),
@@ -369,12 +421,6 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
         }
     }
     doc.table(t);
-    doc.p(format!(
-        "`dose_response.parquet` holds every cell (band × belt × air bag × vehicle, with `all` \
-         margins) and outcome (MAIS 1+ … 6+, death) for each sample; verdicts count cells with at \
-         least {MIN_ROWS} field rows."
-    ));
-    findings
 }
 
 /// How much of the field's MAIS k+ the simulated regions explain, and how much the

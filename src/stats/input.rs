@@ -141,6 +141,57 @@ fn req_int(cols: &Columns, name: &str) -> Result<Vec<i64>, TableError> {
         .collect()
 }
 
+/// The design's strata and clusters as the rows meet them, each numbered in order of first
+/// appearance.
+#[derive(Default)]
+struct DesignIndex {
+    stratum_of: HashMap<(i64, Option<String>), usize>,
+    strata: Vec<String>,
+    cluster_of: HashMap<Cluster, usize>,
+    clusters: Vec<Cluster>,
+}
+
+impl DesignIndex {
+    /// The cluster of a row of accident year `year`, PSU `psu` and known OA.STRATIF `stratif`:
+    /// with strata, (year, PSU) within the stratum year × STRATIF (rows of unknown STRATIF in
+    /// their year's own stratum); without, (year, PSU) in one stratum.
+    fn cluster(
+        &mut self,
+        strata: VarianceStrata,
+        year: i64,
+        psu: i64,
+        stratif: Option<&str>,
+    ) -> usize {
+        let stratum = match strata {
+            VarianceStrata::None => {
+                if self.strata.is_empty() {
+                    self.strata.push("all".to_string());
+                }
+                0
+            }
+            VarianceStrata::YearStratif => {
+                let next = self.strata.len();
+                let h = *self
+                    .stratum_of
+                    .entry((year, stratif.map(str::to_string)))
+                    .or_insert(next);
+                if h == next {
+                    self.strata
+                        .push(format!("{} {}", year, stratif.unwrap_or(UNKNOWN_STRATIF)));
+                }
+                h
+            }
+        };
+        let key = Cluster { year, psu, stratum };
+        let next = self.clusters.len();
+        let cluster = *self.cluster_of.entry(key.clone()).or_insert(next);
+        if cluster == next {
+            self.clusters.push(key);
+        }
+        cluster
+    }
+}
+
 impl Occupants {
     /// Validate an occupants table (schema of the ingest stage), with the default design
     /// (strata year × STRATIF, single-cluster strata adjusted); the stages pass the run's.
@@ -175,10 +226,7 @@ impl Occupants {
         let extent = cols.i64("crush_extent")?;
         let stratif = cols.str("stratif")?;
 
-        let mut stratum_of: HashMap<(i64, Option<String>), usize> = HashMap::new();
-        let mut strata: Vec<String> = Vec::new();
-        let mut cluster_of: HashMap<Cluster, usize> = HashMap::new();
-        let mut clusters = Vec::new();
+        let mut index = DesignIndex::default();
         let mut rows = Vec::with_capacity(df.height());
         for i in 0..df.height() {
             let r = i + 1;
@@ -237,38 +285,7 @@ impl Occupants {
                 .as_deref()
                 .map(str::trim)
                 .filter(|s| !s.is_empty());
-            let stratum = match design.strata {
-                VarianceStrata::None => {
-                    if strata.is_empty() {
-                        strata.push("all".to_string());
-                    }
-                    0
-                }
-                VarianceStrata::YearStratif => {
-                    let next = strata.len();
-                    let h = *stratum_of
-                        .entry((year[i], known_stratif.map(str::to_string)))
-                        .or_insert(next);
-                    if h == next {
-                        strata.push(format!(
-                            "{} {}",
-                            year[i],
-                            known_stratif.unwrap_or(UNKNOWN_STRATIF)
-                        ));
-                    }
-                    h
-                }
-            };
-            let key = Cluster {
-                year: year[i],
-                psu: psu[i],
-                stratum,
-            };
-            let next = clusters.len();
-            let cluster = *cluster_of.entry(key.clone()).or_insert(next);
-            if cluster == next {
-                clusters.push(key);
-            }
+            let cluster = index.cluster(design.strata, year[i], psu[i], known_stratif);
             rows.push(Occ {
                 cluster,
                 weight: w,
@@ -290,6 +307,9 @@ impl Occupants {
                 stratif_known: known_stratif.is_some(),
             });
         }
+        let DesignIndex {
+            strata, clusters, ..
+        } = index;
         Ok(Occupants {
             rows,
             clusters,

@@ -297,26 +297,7 @@ pub fn run(
     let samples = dose::samples(inputs.years, inputs.validation);
     progress.set_length(2 + samples.len() as u64);
     progress.set_message("case severities");
-    let (mut dvs, dv_source) = match (settings.delta_v_source, inputs.pulse_features) {
-        (DeltaVSource::PulseFeatures | DeltaVSource::Auto, Some(df)) => (
-            speed::from_pulse_features(df, grid, settings.severity)?,
-            "pulse_features",
-        ),
-        (DeltaVSource::PulseFeatures, None) => {
-            return Err(StatsError::Settings(
-                "delta_v_source = \"pulse_features\" but the run has no pulse_features.parquet (run the vehicle stage, or use \"auto\" / \"momentum\")".into(),
-            ))
-        }
-        (DeltaVSource::Momentum | DeltaVSource::Auto, _) => (
-            t.standin
-                .delta_vs(grid, settings.severity, inputs.impact_speeds)?,
-            "momentum_standin",
-        ),
-    };
-    // The field scale: a named correction of the recorded delta-V (1 by default).
-    for d in &mut dvs {
-        d.delta_v_kph *= factor;
-    }
+    let (dvs, dv_source) = case_delta_vs(settings, grid, inputs, &t, factor)?;
     progress.inc(1);
 
     let mut estimates = Vec::new();
@@ -367,6 +348,67 @@ pub fn run(
     )?;
 
     progress.set_message("charts");
+    let charts = fit_charts(settings, grid, all, &t)?;
+    progress.inc(1);
+
+    let mut tables: Vec<&FactorTable> = all.discrete.iter().collect();
+    tables.insert(2, &all.speed.table);
+    tables.insert(4, &all.size.table);
+    let all_rows: Vec<&CptRow> = tables.iter().flat_map(|t| t.rows.iter()).collect();
+    let fits: Vec<&GroupFit> = all.speed.fits.iter().chain(&all.size.fits).collect();
+    Ok(StatsTables {
+        cpt: cpt_frame(&all_rows)?,
+        pdf_fits: pdf_frame(&fits)?,
+        case_weights,
+        field_mais,
+        field_dose,
+        case_bands,
+        field_belt_ratio,
+        field_design,
+        charts,
+    })
+}
+
+/// Each case's delta-V on the field's scale: from the vehicle stage's pulse features or the
+/// momentum stand-in (as `delta_v_source` says), times the named correction `factor`; and
+/// which source gave it.
+fn case_delta_vs(
+    settings: &StatsSettings,
+    grid: &GridLevels,
+    inputs: &StatsInputs,
+    t: &Tables,
+    factor: f64,
+) -> Result<(Vec<speed::SubjectDv>, &'static str), StatsError> {
+    let (mut dvs, dv_source) = match (settings.delta_v_source, inputs.pulse_features) {
+        (DeltaVSource::PulseFeatures | DeltaVSource::Auto, Some(df)) => (
+            speed::from_pulse_features(df, grid, settings.severity)?,
+            "pulse_features",
+        ),
+        (DeltaVSource::PulseFeatures, None) => {
+            return Err(StatsError::Settings(
+                "delta_v_source = \"pulse_features\" but the run has no pulse_features.parquet (run the vehicle stage, or use \"auto\" / \"momentum\")".into(),
+            ))
+        }
+        (DeltaVSource::Momentum | DeltaVSource::Auto, _) => (
+            t.standin
+                .delta_vs(grid, settings.severity, inputs.impact_speeds)?,
+            "momentum_standin",
+        ),
+    };
+    // The field scale: a named correction of the recorded delta-V (1 by default).
+    for d in &mut dvs {
+        d.delta_v_kph *= factor;
+    }
+    Ok((dvs, dv_source))
+}
+
+/// The fit figures of the `all` sample: each delta-V group's and each seat's stature fit.
+fn fit_charts(
+    settings: &StatsSettings,
+    grid: &GridLevels,
+    all: &Estimate,
+    t: &Tables,
+) -> Result<Vec<(String, String)>, StatsError> {
     let mut charts = Vec::new();
     for g in &all.speed.fits {
         charts.push((
@@ -387,24 +429,7 @@ pub fn run(
             charts::fit_chart(g, settings.histogram_bin_cm, None, markers)?,
         ));
     }
-    progress.inc(1);
-
-    let mut tables: Vec<&FactorTable> = all.discrete.iter().collect();
-    tables.insert(2, &all.speed.table);
-    tables.insert(4, &all.size.table);
-    let all_rows: Vec<&CptRow> = tables.iter().flat_map(|t| t.rows.iter()).collect();
-    let fits: Vec<&GroupFit> = all.speed.fits.iter().chain(&all.size.fits).collect();
-    Ok(StatsTables {
-        cpt: cpt_frame(&all_rows)?,
-        pdf_fits: pdf_frame(&fits)?,
-        case_weights,
-        field_mais,
-        field_dose,
-        case_bands,
-        field_belt_ratio,
-        field_design,
-        charts,
-    })
+    Ok(charts)
 }
 
 /// `cpt.parquet`, long format.
