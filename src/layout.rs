@@ -49,6 +49,15 @@ pub(crate) const HARM_CASE_WEIGHTS: &str = "harm_case_weights.parquet";
 /// Every case as the harm stage sums it (weights, harm vector, P(death | MAIS)).
 pub(crate) const HARM_CASES: &str = "harm_cases.parquet";
 
+// ---- uncertainty stage ----
+/// Every harm, validation, dose-response, fleet-mix and scenario-change figure with its
+/// survey-design replicate SE and interval (long).
+pub const UNCERTAINTY: &str = "uncertainty.parquet";
+/// How the replicates were drawn: method, count, seed, level, clusters and strata.
+pub const UNCERTAINTY_JSON: &str = "uncertainty.json";
+/// Each scenario's change table with its paired interval (wide).
+pub const SCENARIO_INTERVALS: &str = "scenario_intervals.parquet";
+
 // ---- commands that add to a run ----
 /// Harm totals on other speed grids (`fsm converge`).
 pub(crate) const CONVERGENCE: &str = "convergence.parquet";

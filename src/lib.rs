@@ -26,5 +26,6 @@ pub mod pipeline;
 pub mod report;
 pub mod stats;
 pub mod table;
+pub mod uncertainty;
 pub mod vehicle;
 pub mod years;

@@ -19,11 +19,18 @@ pub struct RunArgs {
     /// Print `summary.json` (verdicts and headline figures) on stdout.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Survey-design replicates for the intervals (overrides `[uncertainty] replicates`; 0 turns
+    /// the uncertainty stage off).
+    #[arg(long, value_name = "N")]
+    pub(crate) replicates: Option<usize>,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let p = args.pipeline.load()?;
+    let mut p = args.pipeline.load()?;
+    if let Some(n) = args.replicates {
+        p.set_replicates(n)?;
+    }
     let opts = args.pipeline.run_options(args.force);
     let reports = match pipeline::run_all(&p, opts) {
         Ok(r) => r,

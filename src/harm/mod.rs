@@ -110,10 +110,22 @@ fn adjusted(settings: &HarmSettings, cw: &DataFrame) -> Result<(DataFrame, DataF
     Ok((rated, out))
 }
 
-/// The harm stage: apply the weight settings, compute harm (and expected deaths) by group,
-/// validate every sample against its field tables, the dose-response table, and the fleet-mix
-/// sweep.
-pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, HarmError> {
+/// What every table of the stage starts from: the samples' band weights, the harm vectors
+/// with the unsimulated regions' term and death columns, the case weights with the rates
+/// applied (`rated`) and with every weight setting (`cw`), those joined with the vectors, and
+/// the harm table.
+struct Summed {
+    samples: Vec<dose::SampleCases>,
+    raw_hv: Option<DataFrame>,
+    hv: DataFrame,
+    checked: DataFrame,
+    rated: DataFrame,
+    cw: DataFrame,
+    joined: DataFrame,
+    harm: DataFrame,
+}
+
+fn summed(settings: &HarmSettings, inputs: &HarmInputs) -> Result<Summed, HarmError> {
     settings.validate()?;
     let cw = inputs::check_case_weights(inputs.case_weights)?;
     let samples = dose::read_case_bands(inputs.case_bands)?;
@@ -145,13 +157,48 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
         (false, Some(term)) => Some(all.with_other_regions(inputs.harm_vectors, term)?),
         _ => None,
     };
-    let raw_hv = with_term.as_ref().unwrap_or(inputs.harm_vectors);
-    let hv = dose::with_death_columns(&inputs::check_harm_vectors(raw_hv)?, &death)?;
+    let raw = with_term.as_ref().unwrap_or(inputs.harm_vectors);
+    let hv = dose::with_death_columns(&inputs::check_harm_vectors(raw)?, &death)?;
     let checked = cw;
     let (rated, cw) = adjusted(settings, &checked)?;
     let joined = inputs::join_cases(&cw, &hv)?;
     let harm = harm_table(&joined)?;
+    Ok(Summed {
+        samples,
+        raw_hv: with_term,
+        hv,
+        checked,
+        rated,
+        cw,
+        joined,
+        harm,
+    })
+}
 
+/// The harm table alone (`harm.parquet` without fatal equivalents): what a scenario's change
+/// needs, without the validation, dose-response and fleet-mix tables.
+pub(crate) fn harm_only(
+    settings: &HarmSettings,
+    inputs: &HarmInputs,
+) -> Result<DataFrame, HarmError> {
+    Ok(summed(settings, inputs)?.harm)
+}
+
+/// The harm stage: apply the weight settings, compute harm (and expected deaths) by group,
+/// validate every sample against its field tables, the dose-response table, and the fleet-mix
+/// sweep.
+pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, HarmError> {
+    let Summed {
+        samples,
+        raw_hv,
+        hv,
+        checked,
+        rated,
+        cw,
+        joined,
+        harm,
+    } = summed(settings, inputs)?;
+    let raw_hv = raw_hv.as_ref().unwrap_or(inputs.harm_vectors);
     let mut validation = Vec::new();
     let mut joined_by_sample = Vec::new();
     for sc in &samples {

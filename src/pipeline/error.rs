@@ -32,6 +32,8 @@ pub enum PipelineError {
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
     #[error(transparent)]
+    Uncertainty(#[from] crate::uncertainty::UncertaintyError),
+    #[error(transparent)]
     Years(#[from] crate::years::YearsError),
     #[error(transparent)]
     DataTable(#[from] crate::stats::DataTableError),

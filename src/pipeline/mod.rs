@@ -12,6 +12,7 @@ pub(crate) mod outputs;
 pub(crate) mod runner;
 pub mod scenarios;
 pub mod settings;
+pub mod uncertainty;
 pub(crate) mod whatif;
 
 pub use crate::years::Years;
@@ -252,92 +253,147 @@ pub fn run_harm(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErro
     })
 }
 
+/// What the statistics stage reads in one output folder, and how: its settings, input files,
+/// the accident years that have data, the vehicle stage's impact speeds and the severity scale
+/// of crashes without a delta-V. The stats stage and the uncertainty stage's replicates share it.
+pub(crate) struct StatsJob {
+    pub(crate) settings: stats::StatsSettings,
+    pub(crate) occupants: PathBuf,
+    /// `pulse_features.parquet`, when the stage reads it.
+    pub(crate) pulses: Option<PathBuf>,
+    /// Every input file (for the stage fingerprint).
+    pub(crate) files_in: Vec<PathBuf>,
+    pub(crate) data_years: Years,
+    pub(crate) speeds: stats::speed::Speeds,
+    pub(crate) unknown_scale: f64,
+    /// Said when some of the run's years have no in-scope occupant.
+    pub(crate) note: Option<String>,
+}
+
+impl StatsJob {
+    /// The job of pipeline `p` in the output folder `dir`.
+    pub(crate) fn new(dir: &Path, p: &Pipeline) -> Result<StatsJob, PipelineError> {
+        let occupants = dir.join(layout::OCCUPANTS);
+        let pulses = dir.join(layout::PULSE_FEATURES);
+        let settings = stats_settings(p);
+        let (calibration, cal_file) = field_calibration(p)?;
+        let unknown_scale = unknown_delta_v_scale(p, &calibration);
+        let mut files_in = vec![occupants.clone()];
+        files_in.extend(cal_file);
+        let use_pulses =
+            pulses.is_file() && settings.delta_v_source != stats::DeltaVSource::Momentum;
+        if use_pulses {
+            files_in.push(pulses.clone());
+        }
+        files_in.extend(
+            [
+                &settings.standin_file,
+                &settings.dvest_bands_file,
+                &settings.dummies_file,
+                &settings.corrections_file,
+            ]
+            .into_iter()
+            .flatten()
+            .cloned(),
+        );
+        // Annual figures average over the years that have in-scope occupants: all of them,
+        // unless `input.allow_empty_years` let some be empty (then the run says so).
+        let with_data = years_with_data(&occupants)?;
+        let n_years = with_data.len();
+        if n_years == 0 {
+            return Err(PipelineError::Stage {
+                stage: "stats".into(),
+                message: format!(
+                    "{}: no accident year of {} has an in-scope occupant: nothing to estimate",
+                    occupants.display(),
+                    p.years
+                ),
+            });
+        }
+        let note = (n_years < p.years.len()).then(|| {
+            let empty: Vec<String> = p
+                .years
+                .as_slice()
+                .iter()
+                .filter(|y| !with_data.contains(y))
+                .map(u16::to_string)
+                .collect();
+            format!(
+                "annual figures are averaged over {n_years} of the run's {} accident years, those \
+                 with in-scope occupants ({}); {} had none (allowed by `input.allow_empty_years`)",
+                p.years.len(),
+                Years::new(with_data.clone())
+                    .map(|y| y.to_string())
+                    .unwrap_or_else(|_| "none".into()),
+                empty.join(", ")
+            )
+        });
+        let data_years = Years::new(with_data.clone()).map_err(PipelineError::stage_fn("stats"))?;
+        let speeds = stats::speed::Speeds {
+            single: p.vehicle.barrier_speeds_kph.clone(),
+            headon: p.vehicle.headon_speeds_kph.clone(),
+        };
+        Ok(StatsJob {
+            settings,
+            occupants,
+            pulses: use_pulses.then_some(pulses),
+            files_in,
+            data_years,
+            speeds,
+            unknown_scale,
+            note,
+        })
+    }
+
+    /// The input tables, read.
+    fn read(&self) -> Result<(DataFrame, Option<DataFrame>), PipelineError> {
+        let occ = crate::table::read_parquet(&self.occupants)?;
+        let pf = match &self.pulses {
+            Some(p) => Some(crate::table::read_parquet(p)?),
+            None => None,
+        };
+        Ok((occ, pf))
+    }
+
+    /// The stage's view of the tables `occ` and `pf` read by [`StatsJob::read`].
+    fn inputs<'a>(
+        &'a self,
+        p: &'a Pipeline,
+        (occ, pf): &'a (DataFrame, Option<DataFrame>),
+    ) -> stats::StatsInputs<'a> {
+        stats::StatsInputs {
+            occupants: occ,
+            pulse_features: pf.as_ref(),
+            years: &self.data_years,
+            validation: &p.validation,
+            impact_speeds: &self.speeds,
+            unknown_delta_v_scale: self.unknown_scale,
+        }
+    }
+
+    /// The statistics stage prepared for re-estimation (the uncertainty stage's replicates).
+    pub(crate) fn prepare(&self, p: &Pipeline) -> Result<stats::Prepared, PipelineError> {
+        let tables = self.read()?;
+        stats::Prepared::new(&self.settings, &p.grid, &self.inputs(p, &tables))
+            .map_err(PipelineError::stage_fn("uncertainty"))
+    }
+}
+
 /// The statistics stage: `occupants.parquet` (and `pulse_features.parquet` when the run has it)
 /// → `cpt`, `pdf_fits`, `case_weights`, `field_mais` and one SVG per fit group.
 pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
-    let occupants = run.path(layout::OCCUPANTS);
-    let pulses = run.path(layout::PULSE_FEATURES);
-    let settings = stats_settings(p);
-    let (calibration, cal_file) = field_calibration(p)?;
-    let unknown_scale = unknown_delta_v_scale(p, &calibration);
-    let mut inputs = vec![occupants.clone()];
-    inputs.extend(cal_file);
-    let use_pulses = pulses.is_file() && settings.delta_v_source != stats::DeltaVSource::Momentum;
-    if use_pulses {
-        inputs.push(pulses.clone());
-    }
-    inputs.extend(
-        [
-            &settings.standin_file,
-            &settings.dvest_bands_file,
-            &settings.dummies_file,
-            &settings.corrections_file,
-        ]
-        .into_iter()
-        .flatten()
-        .cloned(),
-    );
-    // Annual figures average over the years that have in-scope occupants: all of them, unless
-    // `input.allow_empty_years` let some be empty (then the run says so).
-    let with_data = years_with_data(&occupants)?;
-    let n_years = with_data.len();
-    if n_years == 0 {
-        return Err(PipelineError::Stage {
-            stage: "stats".into(),
-            message: format!(
-                "{}: no accident year of {} has an in-scope occupant: nothing to estimate",
-                occupants.display(),
-                p.years
-            ),
-        });
-    }
-    let note = (n_years < p.years.len()).then(|| {
-        let empty: Vec<String> = p
-            .years
-            .as_slice()
-            .iter()
-            .filter(|y| !with_data.contains(y))
-            .map(u16::to_string)
-            .collect();
-        format!(
-            "annual figures are averaged over {n_years} of the run's {} accident years, those \
-             with in-scope occupants ({}); {} had none (allowed by `input.allow_empty_years`)",
-            p.years.len(),
-            Years::new(with_data.clone())
-                .map(|y| y.to_string())
-                .unwrap_or_else(|_| "none".into()),
-            empty.join(", ")
-        )
-    });
-    let data_years = Years::new(with_data.clone()).map_err(PipelineError::stage_fn("stats"))?;
-    let speeds = stats::speed::Speeds {
-        single: p.vehicle.barrier_speeds_kph.clone(),
-        headon: p.vehicle.headon_speeds_kph.clone(),
-    };
+    let job = StatsJob::new(run.out_dir(), p)?;
     let fingerprint = (
-        &settings,
+        &job.settings,
         &p.grid,
         p.years.to_string(),
         &p.validation,
-        (&speeds.single, &speeds.headon),
-        unknown_scale,
+        (&job.speeds.single, &job.speeds.headon),
+        job.unknown_scale,
     );
-    let report = run.stage("stats", &inputs, &fingerprint, |bar| {
-        let occ = crate::table::read_parquet(&occupants)?;
-        let pf = if use_pulses {
-            Some(crate::table::read_parquet(&pulses)?)
-        } else {
-            None
-        };
-        let inputs = stats::StatsInputs {
-            occupants: &occ,
-            pulse_features: pf.as_ref(),
-            years: &data_years,
-            validation: &p.validation,
-            impact_speeds: &speeds,
-            unknown_delta_v_scale: unknown_scale,
-        };
-        let t = stats::run(&settings, &p.grid, &inputs, bar)?;
+    let report = run.stage("stats", &job.files_in, &fingerprint, |bar| {
+        let tables = job.read()?;
+        let t = stats::run(&job.settings, &p.grid, &job.inputs(p, &tables), bar)?;
         let mut out = vec![
             (layout::CPT.into(), Output::Table(t.cpt)),
             (layout::PDF_FITS.into(), Output::Table(t.pdf_fits)),
@@ -358,9 +414,9 @@ pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineErr
         );
         Ok(out)
     })?;
-    if let Some(n) = note {
+    if let Some(n) = &job.note {
         eprintln!("note: {n}");
-        return Ok(run.annotate("stats", vec![n]));
+        return Ok(run.annotate("stats", vec![n.clone()]));
     }
     Ok(report)
 }
@@ -642,6 +698,7 @@ pub(crate) fn run_all(p: &Pipeline, opts: RunOptions) -> Result<Vec<StageReport>
         physics_same_fits: &physics_stages_same_fits,
     };
     let scenario_reports = scenarios::run_scenarios(&mut run, p, opts, &upstream)?;
+    uncertainty::run_uncertainty(&mut run, p)?;
     whatif::run_whatif(&mut run, p)?;
     // Once exported as CSV, the copies follow the tables.
     if run.recorded("export") {

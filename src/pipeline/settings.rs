@@ -28,6 +28,8 @@ pub enum SectionError {
     Verdict(#[from] crate::report::verdict::InvalidCriterion),
     #[error(transparent)]
     Speed(#[from] crate::vehicle::simulate::SpeedOutOfRange),
+    #[error("[uncertainty] {0}")]
+    Uncertainty(String),
 }
 
 /// Errors loading a pipeline file.
@@ -125,6 +127,9 @@ pub struct Pipeline {
     /// The validation criteria the report's verdicts judge (and `fsm run --check` gates on).
     #[serde(default)]
     pub(crate) verdict: crate::report::verdict::VerdictSettings,
+    /// Survey-design replicates: intervals on the harm figures (`uncertainty.parquet`).
+    #[serde(default)]
+    pub uncertainty: crate::uncertainty::UncertaintySettings,
     /// Folder of the pipeline file; relative paths in the file resolve against it.
     #[serde(skip)]
     pub(crate) base_dir: PathBuf,
@@ -158,6 +163,17 @@ impl Pipeline {
         self.overrides = o.clone();
     }
 
+    /// The number of survey-design replicates (`fsm run --replicates N`), checked.
+    pub fn set_replicates(&mut self, n: usize) -> Result<(), SettingsError> {
+        self.uncertainty.replicates = n;
+        self.uncertainty
+            .validate()
+            .map_err(|e| SettingsError::Section {
+                path: self.source.clone(),
+                source: Box::new(SectionError::Uncertainty(format!("--replicates: {e}"))),
+            })
+    }
+
     /// Read and validate a pipeline file, following its `base` chain.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SettingsError> {
         let path = path.as_ref();
@@ -189,6 +205,9 @@ impl Pipeline {
             .map_err(|e| section(e.into()))?;
         self.harm.validate().map_err(|e| section(e.into()))?;
         self.verdict.validate().map_err(|e| section(e.into()))?;
+        self.uncertainty
+            .validate()
+            .map_err(|e| section(SectionError::Uncertainty(e)))?;
         let design = &self.occupant.design;
         for (key, list) in [
             ("barrier_speeds_kph", &design.barrier_speeds_kph),

@@ -15,6 +15,7 @@ pub(crate) mod provenance;
 pub(crate) mod scenarios;
 pub(crate) mod sources;
 pub mod summary;
+pub(crate) mod uncertainty;
 pub(crate) mod validation;
 pub mod verdict;
 pub(crate) mod whatif;
@@ -244,6 +245,7 @@ fn front_matter(
 /// The report's sections after the findings, in order; returns their finding lines.
 fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
     let mut findings: Vec<String> = Vec::new();
+    let intervals = uncertainty::Intervals::read(src);
     let rows = src
         .table(layout::VALIDATION)
         .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
@@ -260,7 +262,12 @@ fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
                     "The design of the field intervals is unavailable: {e}"
                 )),
             };
-            findings.extend(validation::section(doc, rows, design.as_deref()))
+            findings.extend(validation::section(
+                doc,
+                rows,
+                design.as_deref(),
+                &intervals,
+            ))
         }
         Err(e) => {
             doc.h(2, "Model against field");
@@ -282,7 +289,8 @@ fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
         }
     }
     findings.extend(fleet_mix::section(doc, src.table(layout::FLEET_MIX)));
-    findings.extend(scenarios::section(doc, src));
+    findings.extend(scenarios::section(doc, src, &intervals));
+    findings.extend(uncertainty::section(doc, src, &intervals));
     match &rows {
         Ok(rows) => validation::limitations(doc, rows),
         Err(e) => {

@@ -51,7 +51,11 @@ const COLUMN_TITLES: [&str; 7] = [
 ];
 
 /// Every scenario under `scenarios/`; returns the finding lines.
-pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
+pub(crate) fn section(
+    doc: &mut Document,
+    src: &Sources,
+    intervals: &super::uncertainty::Intervals,
+) -> Vec<String> {
     doc.h(2, "Scenarios");
     let dirs = src.scenario_dirs();
     if dirs.is_empty() {
@@ -83,8 +87,33 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             .filter(|c| c.reference == reference)
             .collect();
         let get = |col: &str, lo: i32, hi: i32| band_total(&chosen, col, lo, hi);
-        doc.table(change_table(&info, table_no, reference, &chosen));
+        let iv = |col: &str, ais: &str| {
+            intervals.get("change", &info.name, &[reference, col, ais], "change")
+        };
+        doc.table(change_table(&info, table_no, reference, &chosen, &iv));
+        if !intervals.is_empty() {
+            doc.p(format!(
+                "Beneath each row: the paired 95% interval of {} survey-design replicates (baseline \
+                 and scenario on the same resample); ‡ marks a change not distinguishable from zero \
+                 (its interval covers 0).",
+                intervals.replicates
+            ));
+        }
         table_no += 1;
+        let serious_iv = |col: &str| {
+            iv(col, "3-6").map_or_else(String::new, |i| {
+                format!(
+                    " (95% interval {} to {}{})",
+                    signed_count(i.lo),
+                    signed_count(i.hi),
+                    if i.lo <= 0.0 && i.hi >= 0.0 {
+                        ": not distinguishable from zero"
+                    } else {
+                        ""
+                    }
+                )
+            })
+        };
         if info.resimulated {
             let serious = |c: &str| get(c, SERIOUS_MIN_AIS, 6);
             if let (Some(cl), Some(ll), Some(tot)) =
@@ -92,20 +121,24 @@ pub(crate) fn section(doc: &mut Document, src: &Sources) -> Vec<String> {
             {
                 let helps = cl < 0.0 && ll < 0.0;
                 findings.push(format!(
-                    "Scenario `{}` helping the LTV's partners: {} — AIS 3–6 change {} for car occupants hit by LTVs, {} in LTV–LTV crashes; {} in the whole environment (the paper: reductions in both, −3,476 AIS 3–5 overall).",
+                    "Scenario `{}` helping the LTV's partners: {} — AIS 3–6 change {}{} for car occupants hit by LTVs, {}{} in LTV–LTV crashes; {}{} in the whole environment (the paper: reductions in both, −3,476 AIS 3–5 overall).",
                     info.name,
                     if helps { "holds" } else { "does not hold" },
                     signed_count(cl),
+                    serious_iv("car_ltv"),
                     signed_count(ll),
-                    signed_count(tot)
+                    serious_iv("ltv_ltv"),
+                    signed_count(tot),
+                    serious_iv("total")
                 ));
             }
             pulses(doc, src, &d, &info.name);
         } else if let Some(tot) = get("total", SERIOUS_MIN_AIS, 6) {
             findings.push(format!(
-                "Scenario `{}`: AIS 3–6 change {} occupants a year against the baseline.",
+                "Scenario `{}`: AIS 3–6 change {} occupants a year against the baseline{}.",
                 info.name,
-                signed_count(tot)
+                signed_count(tot),
+                serious_iv("total")
             ));
             if let Some(line) = shift(doc, src, &rel(layout::SHIFT), &info.name) {
                 findings.push(line);
@@ -169,6 +202,7 @@ fn change_table(
     table_no: usize,
     reference: &str,
     chosen: &[&Change],
+    interval: &dyn Fn(&str, &str) -> Option<super::uncertainty::Iv>,
 ) -> Table {
     let mut header = vec!["AIS".to_string()];
     for (i, (label, ..)) in TABLE2_COLUMNS.iter().enumerate() {
@@ -206,15 +240,31 @@ fn change_table(
         ("3–6", SERIOUS_MIN_AIS, 6),
     ];
     for (label, lo, hi) in bands {
+        // The uncertainty stage's name for the row: a level, or the band it sums.
+        let ais = match (lo, hi) {
+            (l, h) if l == h => l.to_string(),
+            (l, h) => format!("{l}-{h}"),
+        };
         let mut row = vec![label.to_string()];
+        let mut under = vec!["  95% interval".to_string()];
         for (c, ..) in TABLE2_COLUMNS {
+            let iv = interval(c, &ais);
+            let zero = iv.is_some_and(|i| i.lo <= 0.0 && i.hi >= 0.0);
             row.push(
                 band_total(chosen, c, lo, hi)
-                    .map(signed_count)
+                    .map(|x| format!("{}{}", signed_count(x), if zero { " ‡" } else { "" }))
                     .unwrap_or_else(|| "—".into()),
             );
+            under.push(iv.map_or_else(
+                || "—".into(),
+                |i| format!("{} to {}", signed_count(i.lo), signed_count(i.hi)),
+            ));
         }
+        let any = under.iter().skip(1).any(|c| c != "—");
         t.row(row);
+        if any {
+            t.row(under);
+        }
     }
     t
 }

@@ -272,7 +272,12 @@ pub(crate) fn design_text(df: &DataFrame) -> Res<String> {
 
 /// Figures 5–9 and the tables; returns the AIS 3+ summary lines for the findings. `design`
 /// says what the field intervals are ([`design_text`]; `None` for a run without the table).
-pub(crate) fn section(doc: &mut Document, rows: &[Row], design: Option<&str>) -> Vec<String> {
+pub(crate) fn section(
+    doc: &mut Document,
+    rows: &[Row],
+    design: Option<&str>,
+    intervals: &super::uncertainty::Intervals,
+) -> Vec<String> {
     doc.h(2, "Model against field");
     doc.p(format!(
         "Share of occupants at each maximum AIS level, model (Harm = N Σ p_i s_i) against the weighted \
@@ -282,7 +287,7 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row], design: Option<&str>) ->
     if let Some(d) = design {
         doc.p(d);
     }
-    let lines = group_figures(doc, rows);
+    let lines = group_figures(doc, rows, intervals);
     serious_table(doc, rows);
     level_table(doc, rows);
     lines
@@ -290,7 +295,11 @@ pub(crate) fn section(doc: &mut Document, rows: &[Row], design: Option<&str>) ->
 
 /// Figures 5–9, one a group: the AIS 3–6 shares of field (with its interval) and model; returns
 /// each group's AIS 3+ line for the findings.
-fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
+fn group_figures(
+    doc: &mut Document,
+    rows: &[Row],
+    intervals: &super::uncertainty::Intervals,
+) -> Vec<String> {
     let mut lines = Vec::new();
     for (m, v, w, file, title) in FIGURE_GROUPS {
         let g = of_group(rows, m, v, w);
@@ -320,7 +329,7 @@ fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
                         .iter()
                         .map(|r| r.model.unwrap_or(f64::NAN))
                         .collect(),
-                    intervals: None,
+                    intervals: model_whiskers(&serious_rows, intervals),
                 },
             ],
         };
@@ -328,8 +337,13 @@ fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         let style = crate::chart::Style {
             y_percent: true,
             note: Some(doc.figure_note(&format!(
-                "field n = {} occupants a year; whiskers: design-based 95% interval of the field share",
-                count(n)
+                "field n = {} occupants a year; whiskers: design-based 95% interval of the field share{}",
+                count(n),
+                if intervals.is_empty() {
+                    ""
+                } else {
+                    ", and the model share's replicate interval"
+                }
             ))),
             ..Default::default()
         };
@@ -343,8 +357,17 @@ fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         }
         if let Some(s) = serious(&g) {
             let inside = s.model.map(|m| m >= s.lo && m <= s.hi);
+            let model_iv = intervals
+                .of_run(
+                    "validation",
+                    &["all", m, v, w, &SERIOUS_MIN_AIS.to_string()],
+                    "model_at_least",
+                )
+                .map_or_else(String::new, |iv| {
+                    format!(" (replicates {} – {})", pct(iv.lo), pct(iv.hi))
+                });
             lines.push(format!(
-                "AIS {SERIOUS_MIN_AIS}+ share, {}: model {} against field {} (interval {} – {}): {}.",
+                "AIS {SERIOUS_MIN_AIS}+ share, {}: model {}{model_iv} against field {} (interval {} – {}): {}.",
                 group_label(m, v, w),
                 opt_pct(s.model),
                 pct(s.field),
@@ -359,6 +382,26 @@ fn group_figures(doc: &mut Document, rows: &[Row]) -> Vec<String> {
         }
     }
     lines
+}
+
+/// The model shares' replicate intervals (sample `all`), when the uncertainty stage ran for every
+/// level drawn.
+fn model_whiskers(
+    rows: &[&&Row],
+    intervals: &super::uncertainty::Intervals,
+) -> Option<Vec<(f64, f64)>> {
+    rows.iter()
+        .map(|r| {
+            let mais = r.mais.to_string();
+            intervals
+                .of_run(
+                    "validation",
+                    &["all", &r.mode, &r.vehicle, &r.partner, &mais],
+                    "model_share",
+                )
+                .map(|iv| (iv.lo, iv.hi))
+        })
+        .collect()
 }
 
 /// The AIS 3+ share of every group, those of figures 5–9 first, against the field's interval;

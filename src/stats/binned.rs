@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use super::cpt::{given_string, grid_cells, resolve, CptRow, FactorTable};
 use super::dose::DoseBands;
-use super::fit::{bin_probabilities, fit_delta_v, DvBands, GroupFit};
+use super::fit::{bin_probabilities, fit_delta_v, DvBands, Fitting, GroupFit};
 use super::input::Occ;
 use super::settings::{Factor, StatsSettings, Var};
 use super::speed::{bins_around, SubjectDv};
@@ -163,6 +163,7 @@ pub(crate) fn speed_factor(
     bands: &DvBands,
     dose: &DoseBands,
     unknown_scale: f64,
+    fitting: Fitting,
 ) -> Result<Fitted, StatsError> {
     let vars = &s.conditioning.speed;
     let key_vars = vec![Var::Mode, Var::Vehicle, Var::Partner];
@@ -186,7 +187,14 @@ pub(crate) fn speed_factor(
         let r = resolve(occ, vars, &values, usable, s.min_fit_rows);
         let group = given_string(&vars[..r.kept], &values[..r.kept]);
         let g = cache.get_or_fit(group.clone(), |grp| {
-            fit_delta_v(grp, &r.rows, bands, &s.delta_v_families, s.delta_v_missing)
+            fit_delta_v(
+                grp,
+                &r.rows,
+                bands,
+                &s.delta_v_families,
+                s.delta_v_missing,
+                fitting,
+            )
         })?;
         let dist = &g.best().fit.dist;
         let mix = SeverityMix {
@@ -248,6 +256,7 @@ pub(crate) fn size_factor(
     occ: &[Occ],
     dummies: &DummyTable,
     grid_sizes: &[Size],
+    fitting: Fitting,
 ) -> Result<Fitted, StatsError> {
     let vars = &s.conditioning.size;
     let in_grid = DummyTable {
@@ -268,7 +277,7 @@ pub(crate) fn size_factor(
         let r = resolve(occ, vars, &values, usable, s.min_fit_rows);
         let group = given_string(&vars[..r.kept], &values[..r.kept]);
         let g = cache.get_or_fit(group.clone(), |grp| {
-            fit_stature(grp, &r.rows, &s.stature_families, range)
+            fit_stature(grp, &r.rows, &s.stature_families, range, fitting)
         })?;
         let dist = &g.best().fit.dist;
         let probs = bin_probabilities(dist, &bins, s.quadrature_check)?;

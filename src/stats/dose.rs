@@ -345,28 +345,25 @@ pub(crate) fn field_dose_rows(
     let banded = BandedRows::new(occ, bands, dvest, settings.dvest_rows);
     let (design, band, weight) = (banded.design(), &banded.band, &banded.rows.weight);
     let n_years = sample.years.len().max(1) as f64;
+    let years = sample.years.to_string();
     let mut out = Vec::new();
     for cell in Cell::all(bands.len(), vehicles) {
-        let member: Vec<bool> = occ
-            .rows
-            .iter()
-            .zip(band)
-            .map(|(o, b)| cell.contains(o, *b))
+        // The cell's rows alone: a row outside adds exactly 0 to every sum and cluster total,
+        // so the design of the members gives the same estimate and SE as the whole sample's.
+        let members: Vec<usize> = (0..occ.rows.len())
+            .filter(|&i| cell.contains(&occ.rows[i], band[i]))
             .collect();
-        let w_cell: f64 = occ
-            .rows
-            .iter()
-            .zip(&member)
-            .filter(|(_, m)| **m)
-            .map(|(o, _)| o.weight)
-            .sum();
+        let w_cell: f64 = members.iter().map(|&i| occ.rows[i].weight).sum();
+        let cluster: Vec<usize> = members.iter().map(|&i| design.cluster[i]).collect();
+        let w: Vec<f64> = members.iter().map(|&i| weight[i]).collect();
+        let cell_design = Design {
+            cluster: &cluster,
+            weight: &w,
+            strata: design.strata,
+        };
         for outcome in Outcome::all() {
-            let status: Vec<Option<bool>> = occ
-                .rows
-                .iter()
-                .zip(&member)
-                .map(|(o, &m)| if m { outcome.of(o) } else { None })
-                .collect();
+            let status: Vec<Option<bool>> =
+                members.iter().map(|&i| outcome.of(&occ.rows[i])).collect();
             let x: Vec<f64> = status
                 .iter()
                 .map(|s| f64::from(u8::from(s.is_some())))
@@ -377,13 +374,13 @@ pub(crate) fn field_dose_rows(
                 .collect();
             let rows = status.iter().filter(|s| s.is_some()).count();
             let events = status.iter().filter(|s| **s == Some(true)).count();
-            let w_known: f64 = weight.iter().zip(&x).map(|(w, k)| w * k).sum();
-            let r = design.ratio(&y, &x);
+            let w_known: f64 = w.iter().zip(&x).map(|(w, k)| w * k).sum();
+            let r = cell_design.ratio(&y, &x);
             let share = (w_known > 0.0).then_some(r.estimate);
             let ci = r.interval(confidence);
             out.push(FieldDoseRow {
                 sample: sample.name,
-                years: sample.years.to_string(),
+                years: years.clone(),
                 cell,
                 outcome,
                 share,

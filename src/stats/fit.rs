@@ -3,6 +3,7 @@
 //! interval-censored by the band table).
 
 use serde::Deserialize;
+use std::collections::HashMap;
 use std::path::Path;
 
 use super::family::{Dist, Family};
@@ -213,7 +214,57 @@ pub enum GroupFitError {
     NotStature { group: String, model: &'static str },
 }
 
-/// Attach statistics to fits and choose the lowest AIC.
+/// Where a replicate's fits start: the full sample's optimum of the same variable, group and
+/// family, which a resample's lies near. A replicate also skips the goodness-of-fit
+/// statistics, which only the full sample's tables report.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct WarmStarts {
+    by: HashMap<(&'static str, String, Family), Dist>,
+}
+
+impl WarmStarts {
+    /// The chosen and candidate fits of `groups`.
+    pub(crate) fn of<'a>(groups: impl IntoIterator<Item = &'a GroupFit>) -> WarmStarts {
+        let mut by = HashMap::new();
+        for g in groups {
+            for f in &g.fits {
+                by.insert(
+                    (g.variable, g.group.clone(), f.fit.dist.family()),
+                    f.fit.dist.clone(),
+                );
+            }
+        }
+        WarmStarts { by }
+    }
+
+    pub(crate) fn get(&self, variable: &'static str, group: &str, family: Family) -> Option<&Dist> {
+        self.by.get(&(variable, group.to_string(), family))
+    }
+}
+
+/// How a group is fitted: from scratch with its statistics (the stage), or warm-started
+/// without them (a replicate).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Fitting<'a> {
+    pub(crate) warm: Option<&'a WarmStarts>,
+}
+
+impl Fitting<'_> {
+    pub(crate) fn start(
+        &self,
+        variable: &'static str,
+        group: &str,
+        family: Family,
+    ) -> Option<&Dist> {
+        self.warm.and_then(|w| w.get(variable, group, family))
+    }
+    fn gof(&self) -> bool {
+        self.warm.is_none()
+    }
+}
+
+/// Attach statistics to fits (unless `fitting` is a replicate's) and choose the lowest AIC.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn choose(
     group: String,
     variable: &'static str,
@@ -222,11 +273,18 @@ pub(crate) fn choose(
     gof_edges: Vec<f64>,
     rows: usize,
     unknown_share: f64,
+    fitting: Fitting,
 ) -> Result<GroupFit, GroupFitError> {
     let mut out = Vec::with_capacity(fits.len());
     for fit in fits {
-        let ks = super::gof::weighted_ks(&sample, &fit.dist);
-        let chi2 = binned_chi_square(&sample, &fit.dist, &gof_edges, fit.dist.family().n_params())?;
+        let (ks, chi2) = if fitting.gof() {
+            (
+                super::gof::weighted_ks(&sample, &fit.dist),
+                binned_chi_square(&sample, &fit.dist, &gof_edges, fit.dist.family().n_params())?,
+            )
+        } else {
+            (None, ChiSquare::default())
+        };
         out.push(FamilyFit { fit, ks, chi2 });
     }
     let chosen = out
@@ -254,6 +312,7 @@ pub(crate) fn fit_delta_v(
     bands: &DvBands,
     families: &[Family],
     missing: DeltaVMissing,
+    fitting: Fitting,
 ) -> Result<GroupFit, GroupFitError> {
     let sample = delta_v_sample(rows, bands, missing);
     let total: f64 = rows.iter().map(|o| o.weight).sum();
@@ -269,7 +328,7 @@ pub(crate) fn fit_delta_v(
     };
     let fits = families
         .iter()
-        .map(|&f| mle::fit(f, &sample))
+        .map(|&f| mle::fit_from(f, &sample, fitting.start("delta_v_kph", &group, f)))
         .collect::<Result<Vec<_>, MleError>>()
         .map_err(|source| GroupFitError::Mle {
             group: group.clone(),
@@ -283,6 +342,7 @@ pub(crate) fn fit_delta_v(
         bands.edges(),
         rows.len(),
         unknown_share.max(0.0),
+        fitting,
     )
 }
 

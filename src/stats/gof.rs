@@ -32,8 +32,9 @@ pub(crate) fn weighted_ks(s: &Sample, d: &Dist) -> Option<f64> {
     Some(dmax)
 }
 
-/// A binned chi-square statistic.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A binned chi-square statistic. `Default`: not computed (statistic 0, df 0, no p-value), as
+/// in a replicate's fits.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct ChiSquare {
     pub(crate) statistic: f64,
     pub(crate) df: usize,

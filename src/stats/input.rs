@@ -352,6 +352,28 @@ impl Occupants {
         }
     }
 
+    /// The rows with each weight times its cluster's factor; rows of clusters with factor 0 (not
+    /// drawn into a replicate) leave. Clusters and strata keep their numbering.
+    pub(crate) fn reweighted(&self, factors: &[f64]) -> Occupants {
+        let rows = self
+            .rows
+            .iter()
+            .filter_map(|o| {
+                let f = factors[o.cluster];
+                (f > 0.0).then(|| Occ {
+                    weight: o.weight * f,
+                    ..o.clone()
+                })
+            })
+            .collect();
+        Occupants {
+            rows,
+            clusters: self.clusters.clone(),
+            strata: self.strata.clone(),
+            design: self.design,
+        }
+    }
+
     /// The clusters' strata, for the design-based variances.
     pub(crate) fn strata(&self) -> Strata {
         Strata {

@@ -197,20 +197,37 @@ fn derivatives(c: &Cost, x: &[f64]) -> (Vector2<f64>, Matrix2<f64>) {
     (g, Matrix2::new(hxx, hxy, hxy, hyy))
 }
 
-/// Weighted MLE of a two-parameter family.
+/// Weighted MLE of a two-parameter family, from moment-based starting values.
+#[cfg(test)]
 pub(crate) fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
+    fit_from(family, s, None)
+}
+
+/// Weighted MLE of a two-parameter family; with `warm` (a nearby sample's optimum) Newton's
+/// method starts there, and the simplex search runs only if that does not converge.
+pub(crate) fn fit_from(family: Family, s: &Sample, warm: Option<&Dist>) -> Result<Fit, MleError> {
     let name = family.as_str();
+    let cost = Cost {
+        family,
+        sample: s,
+        scale: 1.0 / s.effective_n.max(1e-300),
+    };
+    if let Some(d) = warm.filter(|d| d.family() == family) {
+        let x = d.to_free();
+        let fx = cost.eval(&x);
+        if fx < f64::MAX {
+            let f = finish(&cost, x, fx)?;
+            if f.converged {
+                return Ok(f);
+            }
+        }
+    }
     let d0 = start(family, s).ok_or(MleError::Start {
         family: name,
         n: s.obs.len(),
         w: s.total_weight,
     })?;
     let x0 = d0.to_free();
-    let cost = Cost {
-        family,
-        sample: s,
-        scale: 1.0 / s.effective_n.max(1e-300),
-    };
     let setup = crate::optim::NelderMeadSetup {
         steps: vec![0.1 * x0[0].abs().max(0.1), 0.1],
         start: x0,
@@ -222,11 +239,18 @@ pub(crate) fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
             family: name,
             message: e.to_string(),
         })?;
-    let mut x = best.point;
-    let mut fx = cost.eval(&x);
+    let x = best.point;
+    let fx = cost.eval(&x);
+    finish(&cost, x, fx)
+}
+
+/// Newton's method from `x` (cost `fx`) to the optimum, and the fit there.
+fn finish(cost: &Cost, mut x: Vec<f64>, mut fx: f64) -> Result<Fit, MleError> {
+    let (family, s) = (cost.family, cost.sample);
+    let name = family.as_str();
     // Newton polish: accept a (possibly halved) step only if it lowers the cost.
     for _ in 0..30 {
-        let (g, hm) = derivatives(&cost, &x);
+        let (g, hm) = derivatives(cost, &x);
         if g.norm() < 1e-11 {
             break;
         }
@@ -250,7 +274,7 @@ pub(crate) fn fit(family: Family, s: &Sample) -> Result<Fit, MleError> {
             break;
         }
     }
-    let (g, _) = derivatives(&cost, &x);
+    let (g, _) = derivatives(cost, &x);
     let dist = Dist::from_free(family, &x).ok_or(MleError::NotFinite { family: name })?;
     let ll = s.log_likelihood(&dist);
     if !ll.is_finite() {

@@ -38,7 +38,7 @@ use crate::dummy::DummyTable;
 use crate::table::TableError;
 use crate::years::Years;
 use cpt::{CptRow, FactorTable};
-use fit::{DvBands, GroupFit};
+use fit::{DvBands, Fitting, GroupFit, WarmStarts};
 use input::Occupants;
 
 /// Errors reading one of the stage's data tables (speed bands, stand-in, corrections).
@@ -202,6 +202,7 @@ fn estimate(
     t: &Tables,
     validation: &ValidationSettings,
     unknown_scale: f64,
+    fitting: Fitting,
 ) -> Result<Estimate, StatsError> {
     if occ.rows.is_empty() {
         return Err(StatsError::EmptySample {
@@ -233,9 +234,10 @@ fn estimate(
         &t.bands,
         &dose_bands,
         unknown_scale,
+        fitting,
     )?;
     let sizes: Vec<Size> = grid.sizes.clone();
-    let size = binned::size_factor(settings, &cases, &occ.rows, &t.dummies, &sizes)?;
+    let size = binned::size_factor(settings, &cases, &occ.rows, &t.dummies, &sizes, fitting)?;
     let mut tables: Vec<&FactorTable> = discrete.iter().collect();
     tables.insert(2, &speed.table);
     tables.insert(4, &size.table);
@@ -281,74 +283,23 @@ pub fn run(
     inputs: &StatsInputs,
     progress: &ProgressBar,
 ) -> Result<StatsTables, StatsError> {
-    settings.validate()?;
-    inputs.validation.validate()?;
-    if inputs.years.is_empty() {
-        return Err(StatsError::Settings("no accident years".into()));
-    }
-    let t = load_tables(settings)?;
-    let factor = t
-        .corrections
-        .factor(&settings.delta_v_correction, settings.severity)?;
-    let occ = Occupants::from_frame_with(inputs.occupants, inputs.validation.design())?;
-    if occ.rows.is_empty() {
-        return Err(StatsError::NoRows);
-    }
-    let samples = dose::samples(inputs.years, inputs.validation);
-    progress.set_length(2 + samples.len() as u64);
-    progress.set_message("case severities");
-    let (dvs, dv_source) = case_delta_vs(settings, grid, inputs, &t, factor)?;
+    let prepared = Prepared::new(settings, grid, inputs)?;
+    progress.set_length(2 + prepared.samples.len() as u64);
     progress.inc(1);
-
-    let mut estimates = Vec::new();
-    for sample in &samples {
+    let estimates = prepared.estimates(&prepared.occ, None, |sample| {
         progress.set_message(format!("{} years {}", sample.name, sample.years));
-        let occ_s = if sample.name == "all" {
-            occ.clone()
-        } else {
-            occ.of_years(sample.years.as_slice())
-        };
-        estimates.push(estimate(
-            settings,
-            grid,
-            sample,
-            &occ_s,
-            &dvs,
-            dv_source,
-            &t,
-            inputs.validation,
-            inputs.unknown_delta_v_scale,
-        )?);
         progress.inc(1);
-    }
+    })?;
+    let core = prepared.core_tables(&estimates)?;
     let all = &estimates[0];
-    let case_weights = weights::to_frame(&all.weights, &all.speed, all.annual)?;
-    let field_rows: Vec<field::FieldRow> = estimates.iter().flat_map(|e| e.field.clone()).collect();
-    let field_mais = field::to_frame(&field_rows)?;
-    let dose_rows: Vec<dose::FieldDoseRow> =
-        estimates.iter().flat_map(|e| e.dose.clone()).collect();
-    let dose_bands = inputs.validation.bands();
-    let field_dose = dose::field_dose_frame(&dose_rows, &dose_bands)?;
     let ratio_rows: Vec<dose::BeltRatioRow> =
         estimates.iter().flat_map(|e| e.ratio.clone()).collect();
-    let field_belt_ratio = dose::field_belt_ratio_frame(&ratio_rows, &dose_bands)?;
+    let field_belt_ratio = dose::field_belt_ratio_frame(&ratio_rows, &prepared.dose_bands)?;
     let design_rows: Vec<design::DesignRow> = estimates.iter().map(|e| e.design.clone()).collect();
     let field_design = design::to_frame(&design_rows)?;
-    let case_bands = weights::case_bands_frame(
-        samples
-            .iter()
-            .zip(&estimates)
-            .map(|(s, e)| weights::SampleWeights {
-                sample: s,
-                weights: &e.weights,
-                fractions: &e.speed.band_fractions,
-                annual: e.annual,
-            }),
-        &dose_bands,
-    )?;
 
     progress.set_message("charts");
-    let charts = fit_charts(settings, grid, all, &t)?;
+    let charts = fit_charts(settings, grid, all, &prepared.t)?;
     progress.inc(1);
 
     let mut tables: Vec<&FactorTable> = all.discrete.iter().collect();
@@ -359,14 +310,205 @@ pub fn run(
     Ok(StatsTables {
         cpt: cpt_frame(&all_rows)?,
         pdf_fits: pdf_frame(&fits)?,
-        case_weights,
-        field_mais,
-        field_dose,
-        case_bands,
+        case_weights: core.case_weights,
+        field_mais: core.field_mais,
+        field_dose: core.field_dose,
+        case_bands: core.case_bands,
         field_belt_ratio,
         field_design,
         charts,
     })
+}
+
+/// The four tables the harm stage reads: what a replicate of the stage re-estimates.
+#[derive(Debug, Clone)]
+pub struct CoreTables {
+    pub case_weights: DataFrame,
+    pub field_mais: DataFrame,
+    pub field_dose: DataFrame,
+    pub case_bands: DataFrame,
+}
+
+/// The stage with its inputs parsed and checked, its data tables loaded and the cases'
+/// severities computed: what stays the same when only the occupants' weights change, so that
+/// survey-design replicates ([`Prepared::replicate`]) re-estimate without re-reading anything.
+pub struct Prepared {
+    settings: StatsSettings,
+    grid: GridLevels,
+    validation: ValidationSettings,
+    unknown_scale: f64,
+    t: Tables,
+    occ: Occupants,
+    samples: Vec<dose::Sample>,
+    dose_bands: dose::DoseBands,
+    dvs: Vec<speed::SubjectDv>,
+    dv_source: &'static str,
+    /// After [`Prepared::warm_up`]: each sample's fits, where a replicate's start.
+    warm: Option<Vec<WarmStarts>>,
+    /// After [`Prepared::warm_up`]: the full sample's tables.
+    full: Option<CoreTables>,
+}
+
+impl Prepared {
+    /// Check the settings, read the occupants and compute the cases' delta-Vs.
+    pub fn new(
+        settings: &StatsSettings,
+        grid: &GridLevels,
+        inputs: &StatsInputs,
+    ) -> Result<Prepared, StatsError> {
+        settings.validate()?;
+        inputs.validation.validate()?;
+        if inputs.years.is_empty() {
+            return Err(StatsError::Settings("no accident years".into()));
+        }
+        let t = load_tables(settings)?;
+        let factor = t
+            .corrections
+            .factor(&settings.delta_v_correction, settings.severity)?;
+        let occ = Occupants::from_frame_with(inputs.occupants, inputs.validation.design())?;
+        if occ.rows.is_empty() {
+            return Err(StatsError::NoRows);
+        }
+        let samples = dose::samples(inputs.years, inputs.validation);
+        let (dvs, dv_source) = case_delta_vs(settings, grid, inputs, &t, factor)?;
+        Ok(Prepared {
+            settings: settings.clone(),
+            grid: grid.clone(),
+            validation: inputs.validation.clone(),
+            unknown_scale: inputs.unknown_delta_v_scale,
+            t,
+            occ,
+            samples,
+            dose_bands: inputs.validation.bands(),
+            dvs,
+            dv_source,
+            warm: None,
+            full: None,
+        })
+    }
+
+    /// Estimate on the full sample (fitted from scratch, as the stage does) and keep its fits
+    /// as the replicates' warm starts, and its tables ([`Prepared::full`]).
+    pub fn warm_up(&mut self) -> Result<(), StatsError> {
+        let estimates = self.estimates(&self.occ, None, |_| {})?;
+        self.warm = Some(
+            estimates
+                .iter()
+                .map(|e| WarmStarts::of(e.speed.fits.iter().chain(&e.size.fits)))
+                .collect(),
+        );
+        self.full = Some(self.core_tables(&estimates)?);
+        Ok(())
+    }
+
+    /// The full sample's tables, once [`Prepared::warm_up`] has run.
+    pub fn full(&self) -> Option<&CoreTables> {
+        self.full.as_ref()
+    }
+
+    /// The design's clusters: each cluster's stratum (indices into [`Prepared::strata`]).
+    pub fn cluster_strata(&self) -> Vec<usize> {
+        self.occ.clusters.iter().map(|c| c.stratum).collect()
+    }
+
+    /// Each cluster's identity across runs, `<stratum> / <year> / <PSU>`: a scenario with its own
+    /// statistics takes the factor of the baseline's cluster of the same key.
+    pub fn cluster_keys(&self) -> Vec<String> {
+        self.occ
+            .clusters
+            .iter()
+            .map(|c| format!("{} / {} / {}", self.occ.strata[c.stratum], c.year, c.psu))
+            .collect()
+    }
+
+    /// The design's strata labels (`<year> <STRATIF>`, or `all` without strata).
+    pub fn strata(&self) -> &[String] {
+        &self.occ.strata
+    }
+
+    /// Every sample's estimate from the rows `occ` (the stage's own, or a replicate's with
+    /// each sample's `warm` starts).
+    fn estimates(
+        &self,
+        occ: &Occupants,
+        warm: Option<&[WarmStarts]>,
+        mut each: impl FnMut(&dose::Sample),
+    ) -> Result<Vec<Estimate>, StatsError> {
+        let mut estimates = Vec::with_capacity(self.samples.len());
+        for (i, sample) in self.samples.iter().enumerate() {
+            let fitting = Fitting {
+                warm: warm.and_then(|w| w.get(i)),
+            };
+            each(sample);
+            let occ_s = if sample.name == "all" {
+                occ.clone()
+            } else {
+                occ.of_years(sample.years.as_slice())
+            };
+            estimates.push(estimate(
+                &self.settings,
+                &self.grid,
+                sample,
+                &occ_s,
+                &self.dvs,
+                self.dv_source,
+                &self.t,
+                &self.validation,
+                self.unknown_scale,
+                fitting,
+            )?);
+        }
+        Ok(estimates)
+    }
+
+    /// The harm stage's four input tables from every sample's estimate.
+    fn core_tables(&self, estimates: &[Estimate]) -> Result<CoreTables, StatsError> {
+        let all = &estimates[0];
+        let case_weights = weights::to_frame(&all.weights, &all.speed, all.annual)?;
+        let field_rows: Vec<field::FieldRow> =
+            estimates.iter().flat_map(|e| e.field.clone()).collect();
+        let field_mais = field::to_frame(&field_rows)?;
+        let dose_rows: Vec<dose::FieldDoseRow> =
+            estimates.iter().flat_map(|e| e.dose.clone()).collect();
+        let field_dose = dose::field_dose_frame(&dose_rows, &self.dose_bands)?;
+        let case_bands = weights::case_bands_frame(
+            self.samples
+                .iter()
+                .zip(estimates)
+                .map(|(s, e)| weights::SampleWeights {
+                    sample: s,
+                    weights: &e.weights,
+                    fractions: &e.speed.band_fractions,
+                    annual: e.annual,
+                }),
+            &self.dose_bands,
+        )?;
+        Ok(CoreTables {
+            case_weights,
+            field_mais,
+            field_dose,
+            case_bands,
+        })
+    }
+
+    /// The harm stage's input tables re-estimated with every occupant's weight times its
+    /// cluster's factor (`factors[c]` for cluster `c`, as [`Prepared::cluster_strata`] numbers
+    /// them): one survey-design replicate. Rows of a cluster with factor 0 leave the sample.
+    pub fn replicate(&self, factors: &[f64]) -> Result<CoreTables, StatsError> {
+        if factors.len() != self.occ.clusters.len() {
+            return Err(StatsError::Settings(format!(
+                "replicate factors: {} for {} clusters",
+                factors.len(),
+                self.occ.clusters.len()
+            )));
+        }
+        let occ = self.occ.reweighted(factors);
+        if occ.rows.is_empty() {
+            return Err(StatsError::NoRows);
+        }
+        let estimates = self.estimates(&occ, self.warm.as_deref(), |_| {})?;
+        self.core_tables(&estimates)
+    }
 }
 
 /// Each case's delta-V on the field's scale: from the vehicle stage's pulse features or the

@@ -4,7 +4,7 @@
 //! known stature, whether or not sex is known) so their AICs compare; the lowest AIC is used.
 
 use super::family::{Dist, Family};
-use super::fit::{choose, GroupFit, GroupFitError};
+use super::fit::{choose, Fitting, GroupFit, GroupFitError};
 use super::gof::decile_edges;
 use super::input::{Occ, Sex};
 use super::mle::{Fit, Obs, Sample, Value};
@@ -33,8 +33,25 @@ fn scored(dist: Dist, s: &Sample, converged: bool) -> Fit {
     }
 }
 
-/// Weighted EM for a two-normal mixture, started from `start`; components ordered by mean.
-fn em(s: &Sample, start: Dist) -> (Dist, bool, u64) {
+/// EM's stopping rule: the log-likelihood's relative rise in one step. A replicate's fit, which
+/// starts at the full sample's optimum and only feeds the AIC choice and the bins, stops at a
+/// looser one: a rise of 1e-9 |ℓ| (about 2e-5 for 5,000 rows) moves an AIC by far less than
+/// the differences the choice turns on.
+const EM_TOLERANCE: f64 = 1e-11;
+const EM_TOLERANCE_WARM: f64 = 1e-9;
+
+/// The weighted normal density without its 1/√(2π) (which cancels in the E-step's posterior
+/// and is added back in the log-likelihood).
+fn kernel(x: f64, mu: f64, sigma: f64) -> f64 {
+    let z = (x - mu) / sigma;
+    (-0.5 * z * z).exp() / sigma
+}
+
+/// Weighted EM for a two-normal mixture, started from `start`, stopping when the
+/// log-likelihood rises by at most `tolerance` × |ℓ| in a step; components ordered by mean.
+/// Each E-step also gives the log-likelihood of the parameters it is taken at (Σ w ln f(x)),
+/// so no separate pass computes it.
+fn em(s: &Sample, start: Dist, tolerance: f64) -> (Dist, bool, u64) {
     let xs: Vec<(f64, f64)> = s
         .obs
         .iter()
@@ -45,30 +62,38 @@ fn em(s: &Sample, start: Dist) -> (Dist, bool, u64) {
         })
         .collect();
     let sw: f64 = xs.iter().map(|p| p.1).sum();
+    let ln_root_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
     let mut p = start.params();
     let mut d = start;
-    let mut ll = s.log_likelihood(&d);
+    let mut ll_prev = f64::NEG_INFINITY;
     let floor = 1e-3 * p[2].max(p[4]);
     for it in 1..=MAX_EM_ITERATIONS {
-        let (mut r1, mut m1, mut q1, mut m2, mut q2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        let (n1, n2) = match (
-            statrs::distribution::Normal::new(p[1], p[2]),
-            statrs::distribution::Normal::new(p[3], p[4]),
-        ) {
-            (Ok(a), Ok(b)) => (a, b),
-            _ => return (d, false, it),
-        };
-        use statrs::distribution::Continuous;
+        let (mut r1, mut m1, mut q1, mut m2, mut q2, mut ll) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        if !(p[2] > 0.0 && p[4] > 0.0) {
+            return (d, false, it);
+        }
         for &(x, w) in &xs {
-            let a = p[0] * n1.pdf(x);
-            let b = (1.0 - p[0]) * n2.pdf(x);
+            let a = p[0] * kernel(x, p[1], p[2]);
+            let b = (1.0 - p[0]) * kernel(x, p[3], p[4]);
             let t = if a + b > 0.0 { a / (a + b) } else { 0.5 };
+            ll += w * ((a + b).ln() - ln_root_2pi);
             r1 += w * t;
             m1 += w * t * x;
             q1 += w * t * x * x;
             m2 += w * (1.0 - t) * x;
             q2 += w * (1.0 - t) * x * x;
         }
+        // `ll` is the log-likelihood at `p` (= `d`): stop there once the last step rose little.
+        if (ll - ll_prev).abs() <= tolerance * ll.abs().max(1.0) {
+            if p[1] > p[3] {
+                let swapped = [1.0 - p[0], p[3], p[4], p[1], p[2]];
+                if let Some(sw) = Dist::new(Family::NormalMixture, &swapped) {
+                    d = sw;
+                }
+            }
+            return (d, true, it);
+        }
+        ll_prev = ll;
         let r2 = sw - r1;
         if r1 <= 0.0 || r2 <= 0.0 {
             return (d, false, it);
@@ -80,19 +105,7 @@ fn em(s: &Sample, start: Dist) -> (Dist, bool, u64) {
         let Some(next) = Dist::new(Family::NormalMixture, &p) else {
             return (d, false, it);
         };
-        let ll_next = s.log_likelihood(&next);
         d = next;
-        let done = (ll_next - ll).abs() <= 1e-11 * ll.abs().max(1.0);
-        ll = ll_next;
-        if done {
-            if p[1] > p[3] {
-                let swapped = [1.0 - p[0], p[3], p[4], p[1], p[2]];
-                if let Some(sw) = Dist::new(Family::NormalMixture, &swapped) {
-                    d = sw;
-                }
-            }
-            return (d, true, it);
-        }
     }
     (d, false, MAX_EM_ITERATIONS)
 }
@@ -104,6 +117,7 @@ pub(crate) fn fit_stature(
     rows: &[&Occ],
     families: &[Family],
     range: [f64; 2],
+    fitting: Fitting,
 ) -> Result<GroupFit, GroupFitError> {
     let in_range = |h: f64| h >= range[0] && h <= range[1];
     let known: Vec<&Occ> = rows
@@ -166,19 +180,31 @@ pub(crate) fn fit_stature(
                 }
             }
             Family::NormalMixture => {
-                // Start from the sex mixture where there is one, else split at the mean.
+                // Start from a replicate's warm start, else the sex mixture where there is
+                // one, else split at the mean.
                 let p = normal.params();
-                let start = sex_mixture.as_ref().map(|d| d.params()).unwrap_or_else(|| {
-                    vec![
-                        0.5,
-                        p[0] - 0.5 * p[1],
-                        p[1] * 0.8,
-                        p[0] + 0.5 * p[1],
-                        p[1] * 0.8,
-                    ]
-                });
+                let warm = fitting
+                    .start("height_cm", &group, Family::NormalMixture)
+                    .map(|d| d.params());
+                let warm_started = warm.is_some();
+                let start = warm
+                    .or_else(|| sex_mixture.as_ref().map(|d| d.params()))
+                    .unwrap_or_else(|| {
+                        vec![
+                            0.5,
+                            p[0] - 0.5 * p[1],
+                            p[1] * 0.8,
+                            p[0] + 0.5 * p[1],
+                            p[1] * 0.8,
+                        ]
+                    });
                 if let Some(d0) = Dist::new(Family::NormalMixture, &start) {
-                    let (d, converged, _iterations) = em(&sample, d0);
+                    let tolerance = if warm_started {
+                        EM_TOLERANCE_WARM
+                    } else {
+                        EM_TOLERANCE
+                    };
+                    let (d, converged, _iterations) = em(&sample, d0, tolerance);
                     fits.push(scored(d, &sample, converged));
                 }
             }
@@ -199,6 +225,7 @@ pub(crate) fn fit_stature(
         edges,
         rows.len(),
         unknown_share,
+        fitting,
     )?;
     g.excluded_rows = excluded;
     Ok(g)
@@ -244,6 +271,7 @@ mod tests {
             &refs,
             &[Family::Normal, Family::SexMixture, Family::NormalMixture],
             [100.0, 250.0],
+            Fitting::default(),
         )
         .unwrap();
         let sexm = g

@@ -141,6 +141,7 @@ pub(crate) fn case_bands_frame<'a>(
 ) -> PolarsResult<DataFrame> {
     let (mut sample, mut years, mut id, mut band) = (vec![], vec![], vec![], vec![]);
     let (mut p, mut n, mut frac, mut pb) = (vec![], vec![], vec![], vec![]);
+    let labels: Vec<String> = (0..bands.len()).map(|b| bands.label(b)).collect();
     for s in samples {
         let f: HashMap<CrashKey, &Vec<f64>> = s.fractions.iter().map(|(k, v)| (*k, v)).collect();
         let years_s = s.sample.years.to_string();
@@ -152,7 +153,7 @@ pub(crate) fn case_bands_frame<'a>(
                 sample.push(s.sample.name);
                 years.push(years_s.clone());
                 id.push(w.case.case_id as i32);
-                band.push(bands.label(b));
+                band.push(labels.get(b).cloned().unwrap_or_default());
                 p.push(w.p);
                 n.push(s.annual);
                 frac.push(x);

@@ -1,0 +1,555 @@
+//! Uncertainty stage: intervals from the survey design on every harm figure.
+//!
+//! NASS CDS is a stratified cluster sample. [`replicates`] draws Rao–Wu bootstrap replicates of
+//! its clusters; each replicate re-runs the statistics stage's estimates (CPTs, delta-V and
+//! stature fits, case weights, field tables: [`crate::stats::Prepared::replicate`]) with every
+//! occupant's weight times its cluster's factor, and the harm stage on them with the run's harm
+//! vectors unchanged (the physics does not depend on the field sample). [`summary`] matches the
+//! replicates' rows to the full sample's and gives each figure an SE and a percentile interval.
+//!
+//! A scenario is evaluated on the same replicate as the baseline, so its change is paired: the
+//! sampling noise common to both cancels. The field calibration table (`fsm calibrate`) is held
+//! fixed: the intervals are those of the field sample given the calibration.
+
+pub mod replicates;
+pub(crate) mod settings;
+pub(crate) mod summary;
+
+use polars::prelude::*;
+use rayon::prelude::*;
+
+pub use settings::UncertaintySettings;
+
+use crate::field_fit::FieldCalibration;
+use crate::harm::{self, HarmSettings};
+use crate::stats::{CoreTables, Prepared};
+use summary::{Aligned, Interval, Spec, Summary, KEY_COLUMNS};
+
+/// Errors of the uncertainty stage.
+#[derive(Debug, thiserror::Error)]
+pub enum UncertaintyError {
+    #[error("[uncertainty] settings: {0}")]
+    Settings(String),
+    #[error("replicate {replicate}: statistics: {source}")]
+    Stats {
+        replicate: usize,
+        #[source]
+        source: crate::stats::StatsError,
+    },
+    #[error("replicate {replicate}: {name}: harm: {source}")]
+    Harm {
+        replicate: usize,
+        name: String,
+        #[source]
+        source: harm::HarmError,
+    },
+    #[error("uncertainty tables: {0}")]
+    Polars(#[from] PolarsError),
+}
+
+/// `harm.parquet`'s figures.
+const HARM: Spec = Spec {
+    table: "harm",
+    keys: &["mode", "vehicle", "partner", "mais"],
+    measures: &[
+        "expected_occupants",
+        "share",
+        "expected_deaths",
+        "harm_fatal_equivalents",
+    ],
+};
+/// `validation.parquet`: the model side moves with the weights, the field side too.
+const VALIDATION: Spec = Spec {
+    table: "validation",
+    keys: &["sample", "mode", "vehicle", "partner", "mais"],
+    measures: &[
+        "model_share",
+        "model_occupants",
+        "field_share",
+        "difference",
+        "model_at_least",
+        "field_at_least",
+    ],
+};
+const DOSE: Spec = Spec {
+    table: "dose_response",
+    keys: &["sample", "band", "belt", "airbag", "vehicle", "outcome"],
+    measures: &[
+        "model_share",
+        "model_occupants",
+        "field_share",
+        "difference",
+    ],
+};
+const FLEET_MIX: Spec = Spec {
+    table: "fleet_mix",
+    keys: &["ltv_share", "mode", "vehicle", "partner", "mais"],
+    measures: &[
+        "expected_occupants",
+        "share",
+        "expected_deaths",
+        "harm_fatal_equivalents",
+    ],
+};
+/// The headline totals of `summary.json` and the report by group: MAIS 3+ occupants, deaths,
+/// fatal equivalents, occupants (sums over levels of `harm.parquet`).
+const HARM_TOTALS: Spec = Spec {
+    table: "harm_totals",
+    keys: &["mode", "vehicle", "partner"],
+    measures: &[
+        "mais3plus_occupants",
+        "expected_deaths",
+        "harm_fatal_equivalents",
+        "group_occupants",
+    ],
+};
+/// A scenario's change table (`change.parquet`), one per reference, by AIS level and by the
+/// bands of Table 2's rows (`0-2`, `3-6`).
+const CHANGE: Spec = Spec {
+    table: "change",
+    keys: &["reference", "column", "ais"],
+    measures: &["change", "scenario_occupants", "reference_occupants"],
+};
+
+/// A scenario as the replicates evaluate it.
+pub struct ScenarioJob<'a> {
+    pub name: String,
+    pub harm: &'a HarmSettings,
+    /// Its harm vectors: the baseline's unless it re-simulated.
+    pub harm_vectors: &'a DataFrame,
+    pub calibration: &'a FieldCalibration,
+    /// It re-simulated: its change is also taken against the unmodified vehicles under its own
+    /// weights (the `unmodified` reference).
+    pub physics: bool,
+    /// Its own statistics (it changes the statistics stage's inputs or settings): the prepared
+    /// stage and, for each of its clusters, the baseline cluster whose factor it takes (`None`:
+    /// a cluster the baseline lacks, factor 1).
+    pub stats: Option<(&'a Prepared, Vec<Option<usize>>)>,
+}
+
+/// Everything a replicate evaluates.
+pub struct Job<'a> {
+    pub name: String,
+    pub stats: &'a Prepared,
+    pub harm: &'a HarmSettings,
+    pub harm_vectors: &'a DataFrame,
+    pub calibration: &'a FieldCalibration,
+    /// The harm weights by AIS level (fatal equivalents).
+    pub harm_weights: &'a [f64],
+    pub scenarios: Vec<ScenarioJob<'a>>,
+}
+
+/// The harm stage's view of a replicate's statistics with `harm_vectors` and `calibration`.
+fn inputs<'a>(
+    c: &'a CoreTables,
+    harm_vectors: &'a DataFrame,
+    calibration: &'a FieldCalibration,
+) -> harm::HarmInputs<'a> {
+    harm::HarmInputs {
+        case_weights: &c.case_weights,
+        harm_vectors,
+        field_mais: &c.field_mais,
+        field_dose: &c.field_dose,
+        case_bands: &c.case_bands,
+        calibration,
+    }
+}
+
+/// One evaluation's tables, by spec.
+struct Evaluated {
+    tables: Vec<(usize, DataFrame)>,
+}
+
+/// How the replicates were drawn (`uncertainty.json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Design {
+    /// `rao_wu_bootstrap`.
+    pub method: String,
+    pub replicates: usize,
+    pub seed: u64,
+    pub confidence: f64,
+    pub clusters: usize,
+    pub strata: usize,
+    /// Strata with a single cluster: factor 1 in every replicate.
+    pub lonely_strata: usize,
+    /// What the intervals leave out.
+    pub held_fixed: String,
+}
+
+/// The stage's result.
+pub struct Uncertainty {
+    pub design: Design,
+    /// `uncertainty.parquet`.
+    pub table: DataFrame,
+    /// `scenario_intervals.parquet`: each scenario's change table with its paired interval.
+    pub scenario_intervals: DataFrame,
+}
+
+impl Job<'_> {
+    /// The tables (by index of [`Job::targets`]) of one replicate whose baseline statistics are
+    /// `core` and whose scenarios' own statistics are `scenario_core`.
+    fn evaluate(
+        &self,
+        replicate: usize,
+        core: &CoreTables,
+        scenario_core: &[Option<CoreTables>],
+    ) -> Result<Evaluated, UncertaintyError> {
+        let harm_err = |name: &str| {
+            let name = name.to_string();
+            move |source| UncertaintyError::Harm {
+                replicate,
+                name: name.clone(),
+                source,
+            }
+        };
+        let fe = |df| {
+            harm::outputs::with_fatal_equivalents(df, self.harm_weights)
+                .map_err(harm_err(&self.name))
+        };
+        let base = harm::run(
+            self.harm,
+            &inputs(core, self.harm_vectors, self.calibration),
+        )
+        .map_err(harm_err(&self.name))?;
+        let base_harm = fe(base.harm)?;
+        let mut tables = vec![
+            (0, base_harm.clone()),
+            (1, base.validation),
+            (2, base.dose_response),
+            (4, harm_totals(&base_harm)?),
+        ];
+        if let Some(fm) = base.fleet_mix {
+            tables.push((
+                3,
+                fleet_mix_steps(fe(fm)?, &self.harm.fleet_mix.ltv_shares)?,
+            ));
+        }
+        for (k, s) in self.scenarios.iter().enumerate() {
+            let c = scenario_core[k].as_ref().unwrap_or(core);
+            let h = harm::harm_only(s.harm, &inputs(c, s.harm_vectors, s.calibration))
+                .map_err(harm_err(&s.name))?;
+            let mut change = tag(
+                harm::change_table(&h, &base_harm).map_err(harm_err(&s.name))?,
+                crate::report::scenarios::REF_BASELINE,
+            )?;
+            if s.physics {
+                let r = harm::harm_only(s.harm, &inputs(c, self.harm_vectors, s.calibration))
+                    .map_err(harm_err(&s.name))?;
+                change.vstack_mut(&tag(
+                    harm::change_table(&h, &r).map_err(harm_err(&s.name))?,
+                    crate::report::scenarios::REF_UNMODIFIED,
+                )?)?;
+            }
+            tables.push((FIRST_CHANGE + k, with_ais_bands(change)?));
+        }
+        Ok(Evaluated { tables })
+    }
+
+    /// The full sample's evaluation, from the tables [`Prepared::warm_up`] kept.
+    fn full(&self) -> Result<Evaluated, UncertaintyError> {
+        let cold = |p: &Prepared| {
+            p.full().cloned().ok_or_else(|| {
+                UncertaintyError::Settings("the statistics were not warmed up".into())
+            })
+        };
+        let core = cold(self.stats)?;
+        let scenario_core = self
+            .scenarios
+            .iter()
+            .map(|s| s.stats.as_ref().map(|(p, _)| cold(p)).transpose())
+            .collect::<Result<Vec<_>, _>>()?;
+        self.evaluate(usize::MAX, &core, &scenario_core)
+    }
+
+    /// One replicate from its cluster factors.
+    fn replicate(&self, r: usize, factors: &[f64]) -> Result<Evaluated, UncertaintyError> {
+        let stats_err = |source| UncertaintyError::Stats {
+            replicate: r,
+            source,
+        };
+        let core = self.stats.replicate(factors).map_err(stats_err)?;
+        let scenario_core = self
+            .scenarios
+            .iter()
+            .map(|s| {
+                s.stats
+                    .as_ref()
+                    .map(|(p, map)| {
+                        let f: Vec<f64> =
+                            map.iter().map(|c| c.map_or(1.0, |c| factors[c])).collect();
+                        p.replicate(&f).map_err(stats_err)
+                    })
+                    .transpose()
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        self.evaluate(r, &core, &scenario_core)
+    }
+
+    /// The spec and scenario name of each table index an evaluation fills.
+    fn targets(&self) -> Vec<(Spec, String)> {
+        let mut t = vec![
+            (HARM, self.name.clone()),
+            (VALIDATION, self.name.clone()),
+            (DOSE, self.name.clone()),
+            (FLEET_MIX, self.name.clone()),
+            (HARM_TOTALS, self.name.clone()),
+        ];
+        t.extend(self.scenarios.iter().map(|s| (CHANGE, s.name.clone())));
+        t
+    }
+
+    /// Run `settings.replicates` replicates (in parallel) and summarise every table.
+    /// `progress` is called once per finished replicate.
+    pub fn run(
+        &self,
+        settings: &UncertaintySettings,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Uncertainty, UncertaintyError> {
+        settings.validate().map_err(UncertaintyError::Settings)?;
+        let strata = self.stats.cluster_strata();
+        let design = replicates::rao_wu(&strata, settings.replicates, settings.seed);
+        let full = self.full()?;
+        let targets = self.targets();
+        let mut aligned: Vec<Option<Aligned>> = targets.iter().map(|_| None).collect();
+        for (i, df) in &full.tables {
+            let (spec, name) = &targets[*i];
+            aligned[*i] = Some(Aligned::new(*spec, name, df)?);
+        }
+        let values: Vec<Vec<(usize, Vec<Vec<Option<f64>>>)>> = design
+            .factors
+            .par_iter()
+            .enumerate()
+            .map(|(r, f)| {
+                let e = self.replicate(r, f)?;
+                let mut out = Vec::with_capacity(e.tables.len());
+                for (i, df) in &e.tables {
+                    if let Some(a) = &aligned[*i] {
+                        out.push((*i, a.align(df)?));
+                    }
+                }
+                progress();
+                Ok(out)
+            })
+            .collect::<Result<_, UncertaintyError>>()?;
+        for rep in values {
+            for (i, v) in rep {
+                if let Some(a) = aligned[i].as_mut() {
+                    a.push(v);
+                }
+            }
+        }
+        let aligned: Vec<Aligned> = aligned.into_iter().flatten().collect();
+        let mut rows: Vec<(Summary, Option<f64>)> = Vec::new();
+        for a in &aligned {
+            let s = a.summaries(settings.confidence);
+            // A change's unpaired SE: the scenario's and the reference's replicate SEs as if
+            // they came from independent samples, √(se_s² + se_r²).
+            let unpaired = unpaired_se(a, &s);
+            rows.extend(s.into_iter().zip(unpaired));
+        }
+        Ok(Uncertainty {
+            design: Design {
+                method: "rao_wu_bootstrap".into(),
+                replicates: settings.replicates,
+                seed: settings.seed,
+                confidence: settings.confidence,
+                clusters: strata.len(),
+                strata: self.stats.strata().len(),
+                lonely_strata: design.lonely_strata,
+                held_fixed: "the field calibration table (fsm calibrate) and the harm vectors"
+                    .into(),
+            },
+            table: uncertainty_frame(&rows, settings)?,
+            scenario_intervals: scenario_frame(&rows)?,
+        })
+    }
+}
+
+/// The fleet-mix sweep keyed by step: a share of the sweep, or `baseline` for the baseline share
+/// added to it (whose value moves from replicate to replicate).
+fn fleet_mix_steps(df: DataFrame, sweep: &[f64]) -> PolarsResult<DataFrame> {
+    let share = df.column("ltv_share")?.f64()?.clone();
+    let base = df.column("is_baseline")?.bool()?.clone();
+    let steps: Vec<String> = share
+        .iter()
+        .zip(base.iter())
+        .map(|(s, b)| {
+            let s = s.unwrap_or(f64::NAN);
+            if b == Some(true) && !sweep.iter().any(|x| (x - s).abs() < 1e-12) {
+                "baseline".to_string()
+            } else {
+                format!("{s}")
+            }
+        })
+        .collect();
+    let mut df = df;
+    df.with_column(Column::new("ltv_share".into(), steps))?;
+    Ok(df)
+}
+
+/// Index of the first scenario's change table among [`Job::targets`].
+const FIRST_CHANGE: usize = 5;
+
+/// Each group's totals over levels: MAIS 3+ occupants, deaths, fatal equivalents, occupants.
+fn harm_totals(harm: &DataFrame) -> PolarsResult<DataFrame> {
+    harm.clone()
+        .lazy()
+        .group_by_stable([col("mode"), col("vehicle"), col("partner")])
+        .agg([
+            col("expected_occupants")
+                .filter(col("mais").gt_eq(lit(harm::SERIOUS_MIN_AIS)))
+                .sum()
+                .alias("mais3plus_occupants"),
+            col("expected_deaths").sum(),
+            col("harm_fatal_equivalents").sum(),
+            col("group_occupants").first(),
+        ])
+        .collect()
+}
+
+/// The AIS bands the report's Table 2 rows sum, besides the single levels.
+pub(crate) const AIS_BANDS: [(&str, i32, i32); 2] = [("0-2", 0, 2), ("3-6", 3, 6)];
+
+/// A change table by `ais`: each level (`"0"` … `"6"`) and each band of [`AIS_BANDS`] summed.
+fn with_ais_bands(df: DataFrame) -> PolarsResult<DataFrame> {
+    let values = || {
+        [
+            col("change"),
+            col("scenario_occupants"),
+            col("reference_occupants"),
+        ]
+    };
+    let order = || {
+        [
+            col("reference"),
+            col("column"),
+            col("ais"),
+            col("change"),
+            col("scenario_occupants"),
+            col("reference_occupants"),
+        ]
+    };
+    let mut parts = vec![df
+        .clone()
+        .lazy()
+        .with_column(col("mais").cast(DataType::String).alias("ais"))
+        .select(order())];
+    for (label, lo, hi) in AIS_BANDS {
+        parts.push(
+            df.clone()
+                .lazy()
+                .filter(col("mais").gt_eq(lit(lo)).and(col("mais").lt_eq(lit(hi))))
+                .group_by_stable([col("reference"), col("column")])
+                .agg(values().map(|c| c.sum()))
+                .with_column(lit(label).alias("ais"))
+                .select(order()),
+        );
+    }
+    concat(parts, UnionArgs::default())?.collect()
+}
+
+fn tag(df: DataFrame, reference: &str) -> PolarsResult<DataFrame> {
+    let n = df.height();
+    let mut df = df;
+    df.insert_column(0, Column::new("reference".into(), vec![reference; n]))?;
+    Ok(df)
+}
+
+/// For a change table's `change` rows, the unpaired SE; None elsewhere.
+fn unpaired_se(a: &Aligned, s: &[Summary]) -> Vec<Option<f64>> {
+    if a.spec.table != CHANGE.table {
+        return vec![None; s.len()];
+    }
+    // Summaries come row by row, measures in spec order: change, scenario, reference.
+    let per_row = a.spec.measures.len();
+    s.iter()
+        .enumerate()
+        .map(|(i, x)| {
+            if x.measure != "change" {
+                return None;
+            }
+            let row = i - i % per_row;
+            let se_s = s.get(row + 1)?.interval.se?;
+            let se_r = s.get(row + 2)?.interval.se?;
+            Some((se_s * se_s + se_r * se_r).sqrt())
+        })
+        .collect()
+}
+
+/// `uncertainty.parquet`, long: one row per table row and measure.
+fn uncertainty_frame(
+    rows: &[(Summary, Option<f64>)],
+    settings: &UncertaintySettings,
+) -> PolarsResult<DataFrame> {
+    let mut cols: Vec<Column> = vec![
+        Column::new(
+            "table".into(),
+            rows.iter().map(|(s, _)| s.table).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "scenario".into(),
+            rows.iter()
+                .map(|(s, _)| s.scenario.as_str())
+                .collect::<Vec<_>>(),
+        ),
+    ];
+    for k in KEY_COLUMNS {
+        let v: Vec<Option<&str>> = rows.iter().map(|(s, _)| s.key(k)).collect();
+        let c = Column::new(k.into(), v);
+        cols.push(match k {
+            "mais" => c.cast(&DataType::Int32)?,
+            _ => c,
+        });
+    }
+    let iv = |f: fn(&Interval) -> Option<f64>| {
+        rows.iter().map(|(s, _)| f(&s.interval)).collect::<Vec<_>>()
+    };
+    cols.extend([
+        Column::new(
+            "measure".into(),
+            rows.iter().map(|(s, _)| s.measure).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "estimate".into(),
+            rows.iter().map(|(s, _)| s.estimate).collect::<Vec<_>>(),
+        ),
+        Column::new("se".into(), iv(|i| i.se)),
+        Column::new("lo".into(), iv(|i| i.lo)),
+        Column::new("hi".into(), iv(|i| i.hi)),
+        Column::new(
+            "replicates".into(),
+            rows.iter()
+                .map(|(s, _)| s.interval.replicates as i64)
+                .collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "unpaired_se".into(),
+            rows.iter().map(|(_, u)| *u).collect::<Vec<_>>(),
+        ),
+        Column::new("confidence".into(), vec![settings.confidence; rows.len()]),
+    ]);
+    DataFrame::new_infer_height(cols)
+}
+
+/// The change rows of every scenario, wide: change, SE, interval, unpaired SE and whether the
+/// interval covers zero.
+fn scenario_frame(rows: &[(Summary, Option<f64>)]) -> PolarsResult<DataFrame> {
+    let ch: Vec<&(Summary, Option<f64>)> = rows
+        .iter()
+        .filter(|(s, _)| s.table == CHANGE.table && s.measure == "change")
+        .collect();
+    let key = |k: &'static str| ch.iter().map(|(s, _)| s.key(k)).collect::<Vec<_>>();
+    df!(
+        "scenario" => ch.iter().map(|(s, _)| s.scenario.as_str()).collect::<Vec<_>>(),
+        "reference" => key("reference"),
+        "column" => key("column"),
+        "ais" => key("ais"),
+        "change" => ch.iter().map(|(s, _)| s.estimate).collect::<Vec<_>>(),
+        "se" => ch.iter().map(|(s, _)| s.interval.se).collect::<Vec<_>>(),
+        "lo" => ch.iter().map(|(s, _)| s.interval.lo).collect::<Vec<_>>(),
+        "hi" => ch.iter().map(|(s, _)| s.interval.hi).collect::<Vec<_>>(),
+        "unpaired_se" => ch.iter().map(|(_, u)| *u).collect::<Vec<_>>(),
+        "distinguishable_from_zero" => ch.iter().map(|(s, _)| s.interval.covers_zero().map(|c| !c)).collect::<Vec<_>>(),
+        "replicates" => ch.iter().map(|(s, _)| s.interval.replicates as i64).collect::<Vec<_>>(),
+    )
+}
