@@ -48,6 +48,8 @@ pub(crate) enum Command {
     Loyo(cmd::loyo::LoyoArgs),
     /// Compare the chest risk-curve sets out of sample (fit years against check years).
     Curves(cmd::curves::CurvesArgs),
+    /// The stiffness factor(s) minimising harm, each design re-simulated (grid, then optimiser).
+    Optimise(cmd::optimise::OptimiseArgs),
     /// A run's tables as CSV files, with the data dictionary, for readers without Parquet.
     Export(cmd::export::ExportArgs),
 }
@@ -68,5 +70,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Loyo(a) => cmd::loyo::run(a),
         Command::Curves(a) => cmd::curves::run(a),
         Command::Export(a) => cmd::export::run(a),
+        Command::Optimise(a) => cmd::optimise::run(a),
     }
 }

@@ -59,6 +59,13 @@ pub(crate) const LOYO: &str = "loyo.parquet";
 pub(crate) const CURVE_SETS: &str = "curve_sets.parquet";
 /// The data dictionary as CSV (`fsm export`).
 pub(crate) const DICTIONARY_CSV: &str = "dictionary.csv";
+/// The harm-minimising stiffness search (`fsm optimise`): its grid, path and optimum, the
+/// optimum's change table against the baseline, its figure, and the folder of evaluated designs
+/// (one sub-folder per point, `optimise/ltv_stiffness=0.850000/`).
+pub const OPTIMISE: &str = "optimise.parquet";
+pub const OPTIMISE_CHANGE: &str = "optimise_change.parquet";
+pub const OPTIMISE_FIGURE: &str = "figures/optimise.svg";
+pub(crate) const OPTIMISE_DIR: &str = "optimise";
 
 // ---- scenarios ----
 /// Folder of scenario outputs inside a run's output folder, one sub-folder per scenario.

@@ -106,6 +106,14 @@ fn every_output_is_documented_typed_and_described() {
         &["run", "--quiet"][..],
         &["loyo", "--quiet"],
         &["curves", "--quiet"],
+        &[
+            "optimise",
+            "--quiet",
+            "--vary",
+            "ltv_stiffness=0.8..1.2",
+            "--grid",
+            "3",
+        ],
     ] {
         let status = std::process::Command::new(env!("CARGO_BIN_EXE_fsm"))
             .args(command)
@@ -169,7 +177,8 @@ fn every_output_is_documented_typed_and_described() {
         }
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
-    // the run and `fsm loyo` / `fsm curves` write every documented table but `fsm converge`'s
+    // the run and `fsm loyo` / `fsm curves` / `fsm optimise` write every documented table but
+    // `fsm converge`'s
     let unseen: Vec<&str> = d
         .tables
         .iter()

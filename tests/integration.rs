@@ -26,6 +26,7 @@ mod malformed_inputs;
 mod occupant_cli;
 mod occupant_plausibility;
 mod occupant_stage;
+mod optimise;
 mod reading_examples;
 mod report;
 mod run_kill;

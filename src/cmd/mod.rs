@@ -40,6 +40,7 @@ pub(crate) mod fit_occupant;
 pub(crate) mod ingest;
 pub(crate) mod loyo;
 pub(crate) mod metrics;
+pub(crate) mod optimise;
 pub(crate) mod pipeline_args;
 pub(crate) mod report;
 pub mod run;

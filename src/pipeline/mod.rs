@@ -8,6 +8,7 @@ pub(crate) mod convergence;
 pub(crate) mod error;
 pub mod export;
 pub(crate) mod lock;
+pub mod optimise;
 pub(crate) mod outputs;
 pub(crate) mod runner;
 pub mod scenarios;

@@ -1,0 +1,695 @@
+//! The search of `fsm optimise`, free of any simulation: an objective is a closure over the
+//! varied factors, so the search can be tested on planted curves.
+//!
+//! 1. **Grid.** The objective on `n` evenly spaced points per axis (both ends included), so the
+//!    table shows the whole curve (or surface), whatever the optimiser then does.
+//! 2. **Optimiser.** 1-D: Brent's method (argmin's `BrentOpt`: golden section with parabolic
+//!    steps) on the bracket of the grid's lowest point and its two neighbours. 2-D: Nelder–Mead
+//!    ([`crate::optim`]) from the grid's lowest point with one grid step per axis; a vertex
+//!    outside the box is evaluated at its projection onto the box plus a quadratic penalty, so
+//!    the simplex is pushed back inside and never simulates outside the range.
+//! 3. **Optimum.** The lowest of every evaluated point (grid and path): the optimiser refines,
+//!    it can never report a point worse than the grid found.
+//!
+//! Points are quantised to [`QUANTUM`] before they are evaluated, so a point's folder name (and
+//! its cached stages) stands for exactly the value simulated.
+//!
+//! The replicate interval ([`interpolated_minimum`]) minimises a smooth interpolant of a
+//! replicate's curve through the evaluated points: see that function.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+use argmin::core::{CostFunction, Executor, State, TerminationReason, TerminationStatus};
+use argmin::solver::brent::BrentOpt;
+
+use super::OptimiseError;
+use crate::optim::{nelder_mead, NelderMeadSetup};
+
+/// The resolution of an evaluated factor: far below any stiffness difference that matters,
+/// far above the optimiser's floating-point noise.
+pub const QUANTUM: f64 = 1e-6;
+
+/// Points closer than this on every axis are one point.
+const SAME_POINT: f64 = QUANTUM / 2.0;
+
+/// Penalty weight of a Nelder–Mead vertex outside the box, per squared span outside.
+const OUTSIDE_PENALTY: f64 = 10.0;
+
+/// A factor's value on the quantum grid.
+pub fn quantise(x: f64) -> f64 {
+    (x / QUANTUM).round() * QUANTUM
+}
+
+/// One axis of the search.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Bounds {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Bounds {
+    fn span(&self) -> f64 {
+        self.hi - self.lo
+    }
+    fn clamp(&self, x: f64) -> f64 {
+        x.clamp(self.lo, self.hi)
+    }
+}
+
+/// What the search is asked to do.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SearchSetup {
+    /// One or two axes.
+    pub bounds: Vec<Bounds>,
+    /// Grid points per axis (≥ 3).
+    pub grid: usize,
+    /// The optimiser stops when it knows the optimum to this fraction of each axis's span.
+    pub x_tolerance: f64,
+    /// Iteration cap of the optimiser.
+    pub max_iters: u64,
+}
+
+impl SearchSetup {
+    /// Check the axes, grid and tolerances.
+    pub fn validate(&self) -> Result<(), OptimiseError> {
+        let bad = |m: String| Err(OptimiseError::Settings(m));
+        if !(1..=2).contains(&self.bounds.len()) {
+            return bad(format!(
+                "{} factors to vary: one or two are searched",
+                self.bounds.len()
+            ));
+        }
+        for b in &self.bounds {
+            if !(b.lo.is_finite() && b.hi.is_finite() && b.lo < b.hi) {
+                return bad(format!(
+                    "the range {}..{} is not LO..HI with LO < HI",
+                    b.lo, b.hi
+                ));
+            }
+        }
+        if self.grid < 3 {
+            return bad(format!(
+                "{} grid points per axis: at least 3 are needed to bracket a minimum",
+                self.grid
+            ));
+        }
+        if !(self.x_tolerance > 0.0 && self.x_tolerance < 1.0) {
+            return bad(format!(
+                "x tolerance {} is not a fraction of the span in (0, 1)",
+                self.x_tolerance
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One evaluated point.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Evaluated {
+    pub x: Vec<f64>,
+    pub value: f64,
+}
+
+/// Everything the search evaluated and what it found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchTrace {
+    /// The grid, first axis outermost.
+    pub grid: Vec<Evaluated>,
+    /// The optimiser's requests, in order (a repeated point appears again; it is evaluated once).
+    pub path: Vec<Evaluated>,
+    /// The lowest evaluated point.
+    pub best: Evaluated,
+    /// The optimiser's iterations.
+    pub iterations: u64,
+    /// Whether the optimiser met its tolerance (else it stopped at the iteration cap).
+    pub converged: bool,
+}
+
+impl SearchTrace {
+    /// Whether the optimum lies on a bound of axis `i` (within the optimiser's tolerance): the
+    /// objective falls towards the edge of the range, and the minimum may lie beyond it.
+    pub fn at_bound(&self, setup: &SearchSetup, i: usize) -> bool {
+        let b = &setup.bounds[i];
+        let tol = 3.0 * setup.x_tolerance * b.span();
+        let x = self.best.x[i];
+        x - b.lo <= tol || b.hi - x <= tol
+    }
+}
+
+/// Why a search stopped without a result: the objective failed (its own error), or the search.
+#[derive(Debug)]
+pub enum SearchFailure<E> {
+    Objective(E),
+    Search(OptimiseError),
+}
+
+/// The grid points of `bounds`, `n` per axis, first axis outermost, quantised.
+pub fn grid_points(bounds: &[Bounds], n: usize) -> Vec<Vec<f64>> {
+    let axis = |b: &Bounds| -> Vec<f64> {
+        (0..n)
+            .map(|i| quantise(b.lo + b.span() * i as f64 / (n - 1).max(1) as f64))
+            .collect()
+    };
+    let mut out: Vec<Vec<f64>> = vec![Vec::new()];
+    for b in bounds {
+        out = out
+            .into_iter()
+            .flat_map(|p| {
+                axis(b).into_iter().map(move |x| {
+                    let mut q = p.clone();
+                    q.push(x);
+                    q
+                })
+            })
+            .collect();
+    }
+    out
+}
+
+/// The objective behind a memo: each quantised point is evaluated once; the first error stops
+/// the search and is kept for the caller.
+struct Memo<F, E> {
+    f: F,
+    seen: HashMap<Vec<i64>, f64>,
+    path: Vec<Evaluated>,
+    recording: bool,
+    error: Option<E>,
+}
+
+impl<F: FnMut(&[f64]) -> Result<f64, E>, E> Memo<F, E> {
+    fn eval(&mut self, x: &[f64]) -> Option<f64> {
+        if self.error.is_some() {
+            return None;
+        }
+        let q: Vec<f64> = x.iter().map(|v| quantise(*v)).collect();
+        let key: Vec<i64> = q.iter().map(|v| (v / QUANTUM).round() as i64).collect();
+        let value = match self.seen.get(&key) {
+            Some(v) => *v,
+            None => match (self.f)(&q) {
+                Ok(v) => {
+                    self.seen.insert(key, v);
+                    v
+                }
+                Err(e) => {
+                    self.error = Some(e);
+                    return None;
+                }
+            },
+        };
+        if self.recording {
+            self.path.push(Evaluated { x: q, value });
+        }
+        Some(value)
+    }
+}
+
+/// The memoised objective as argmin's 1-D problem.
+struct Line<'a, F, E>(&'a RefCell<Memo<F, E>>);
+
+impl<F: FnMut(&[f64]) -> Result<f64, E>, E> CostFunction for Line<'_, F, E> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, x: &f64) -> Result<f64, argmin::core::Error> {
+        self.0
+            .borrow_mut()
+            .eval(&[*x])
+            .ok_or_else(|| argmin::core::Error::msg("the objective failed"))
+    }
+}
+
+/// Minimise `f` over the box of `setup`: the grid, then the optimiser (module doc).
+pub fn minimise<F, E>(setup: &SearchSetup, f: F) -> Result<SearchTrace, SearchFailure<E>>
+where
+    F: FnMut(&[f64]) -> Result<f64, E>,
+{
+    setup.validate().map_err(SearchFailure::Search)?;
+    let memo = RefCell::new(Memo {
+        f,
+        seen: HashMap::new(),
+        path: Vec::new(),
+        recording: false,
+        error: None,
+    });
+    let failed = |memo: &RefCell<Memo<F, E>>| memo.borrow_mut().error.take();
+    let mut grid = Vec::new();
+    for x in grid_points(&setup.bounds, setup.grid) {
+        let value = memo.borrow_mut().eval(&x);
+        let Some(value) = value else {
+            return Err(match failed(&memo) {
+                Some(e) => SearchFailure::Objective(e),
+                None => SearchFailure::Search(OptimiseError::Solver(
+                    "the objective gave no value".into(),
+                )),
+            });
+        };
+        grid.push(Evaluated { x, value });
+    }
+    let lowest = lowest(&grid).ok_or(SearchFailure::Search(OptimiseError::Solver(
+        "the objective is not finite at any grid point".into(),
+    )))?;
+    memo.borrow_mut().recording = true;
+    let solved = if setup.bounds.len() == 1 {
+        brent(setup, &grid, lowest, &memo)
+    } else {
+        simplex(setup, &grid[lowest], &memo)
+    };
+    if let Some(e) = failed(&memo) {
+        return Err(SearchFailure::Objective(e));
+    }
+    let (iterations, converged) = solved.map_err(SearchFailure::Search)?;
+    let path = std::mem::take(&mut memo.borrow_mut().path);
+    let best = grid
+        .iter()
+        .chain(&path)
+        .filter(|e| e.value.is_finite())
+        .min_by(|a, b| a.value.total_cmp(&b.value))
+        .cloned()
+        .unwrap_or_else(|| grid[lowest].clone());
+    Ok(SearchTrace {
+        grid,
+        path,
+        best,
+        iterations,
+        converged,
+    })
+}
+
+/// Index of the lowest finite value (the first of equals).
+fn lowest(points: &[Evaluated]) -> Option<usize> {
+    points
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.value.is_finite())
+        .min_by(|a, b| a.1.value.total_cmp(&b.1.value))
+        .map(|(i, _)| i)
+}
+
+/// Brent on the grid bracket around point `j`.
+fn brent<F, E>(
+    setup: &SearchSetup,
+    grid: &[Evaluated],
+    j: usize,
+    memo: &RefCell<Memo<F, E>>,
+) -> Result<(u64, bool), OptimiseError>
+where
+    F: FnMut(&[f64]) -> Result<f64, E>,
+{
+    let a = grid[j.saturating_sub(1)].x[0];
+    let b = grid[(j + 1).min(grid.len() - 1)].x[0];
+    // Absolute tolerance only: the factors are of order 1, and Brent's relative term
+    // (√ε |x|) is far below it.
+    let solver = BrentOpt::new(a, b).set_tolerance(
+        f64::EPSILON.sqrt(),
+        setup.x_tolerance * setup.bounds[0].span(),
+    );
+    let res = Executor::new(Line(memo), solver)
+        .configure(|s| s.max_iters(setup.max_iters))
+        .run()
+        .map_err(|e| OptimiseError::Solver(e.to_string()))?;
+    let state = res.state();
+    let converged = matches!(
+        state.get_termination_status(),
+        TerminationStatus::Terminated(TerminationReason::SolverConverged)
+    );
+    Ok((state.get_iter(), converged))
+}
+
+/// Nelder–Mead from the grid's lowest point.
+fn simplex<F, E>(
+    setup: &SearchSetup,
+    start: &Evaluated,
+    memo: &RefCell<Memo<F, E>>,
+) -> Result<(u64, bool), OptimiseError>
+where
+    F: FnMut(&[f64]) -> Result<f64, E>,
+{
+    let steps: Vec<f64> = setup
+        .bounds
+        .iter()
+        .zip(&start.x)
+        .map(|(b, x)| {
+            let h = b.span() / (setup.grid - 1) as f64;
+            // towards the inside, so the first simplex lies in the box
+            if x + h <= b.hi {
+                h
+            } else {
+                -h
+            }
+        })
+        .collect();
+    // Near the minimum f ≈ f* + c·dx²: a spread of costs of tol²·|f*| leaves dx of order the
+    // x tolerance for a curvature of order the objective itself.
+    let scale = start.value.abs().max(f64::MIN_POSITIVE);
+    let nm = NelderMeadSetup {
+        start: start.x.clone(),
+        steps,
+        sd_tolerance: setup.x_tolerance.powi(2) * scale,
+        max_iters: setup.max_iters,
+    };
+    let cost = |x: &[f64]| -> f64 {
+        let inside: Vec<f64> = setup
+            .bounds
+            .iter()
+            .zip(x)
+            .map(|(b, v)| b.clamp(*v))
+            .collect();
+        let outside: f64 = setup
+            .bounds
+            .iter()
+            .zip(x.iter().zip(&inside))
+            .map(|(b, (v, c))| ((v - c) / b.span()).powi(2))
+            .sum();
+        match memo.borrow_mut().eval(&inside) {
+            Some(f) if outside > 0.0 => f + (f.abs() + 1.0) * OUTSIDE_PENALTY * outside,
+            Some(f) => f,
+            // A failed evaluation: stop climbing; the error is reported after the run.
+            None => f64::MAX,
+        }
+    };
+    let m = nelder_mead(cost, &nm).map_err(|e| OptimiseError::Solver(e.to_string()))?;
+    Ok((
+        m.iterations,
+        m.termination == crate::optim::Termination::Converged,
+    ))
+}
+
+/// The minimum of a smooth interpolant through evaluated points (`x`, value), used to
+/// re-optimise a replicate's curve from the points already simulated:
+///
+/// - **1-D**: the points sorted by x (duplicates merged); through the lowest point and its two
+///   neighbours (at an end of the range, the three end points) a parabola; its vertex when the
+///   parabola is convex and the vertex lies between the three points, else the lowest point.
+///   Exact for a quadratic curve; on a smooth curve its error is of the cube of the spacing,
+///   which around the optimum is the optimiser's path spacing, much finer than the grid's.
+/// - **2-D**: a quadratic surface fitted by least squares to the lowest point and its 8 nearest
+///   neighbours (in units of each axis's span); its stationary point when the surface is convex
+///   there and the point lies inside the box of those neighbours, else the lowest point.
+///
+/// Returns the minimiser and the interpolant's value there; `None` without a finite point.
+pub fn interpolated_minimum(points: &[Evaluated], bounds: &[Bounds]) -> Option<Evaluated> {
+    let pts = distinct(points);
+    let j = lowest(&pts)?;
+    let fallback = pts[j].clone();
+    let found = match bounds.len() {
+        1 => parabola_vertex(&pts, j),
+        2 => quadratic_surface_vertex(&pts, j, bounds),
+        _ => None,
+    };
+    Some(found.unwrap_or(fallback))
+}
+
+/// Points with finite values, duplicates (closer than [`SAME_POINT`] on every axis) merged,
+/// sorted by x.
+fn distinct(points: &[Evaluated]) -> Vec<Evaluated> {
+    let mut out: Vec<Evaluated> = Vec::with_capacity(points.len());
+    for p in points.iter().filter(|p| p.value.is_finite()) {
+        let dup = out.iter().any(|q| {
+            q.x.iter()
+                .zip(&p.x)
+                .all(|(a, b)| (a - b).abs() < SAME_POINT)
+        });
+        if !dup {
+            out.push(p.clone());
+        }
+    }
+    out.sort_by(|a, b| {
+        a.x.iter()
+            .zip(&b.x)
+            .map(|(u, v)| u.total_cmp(v))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    out
+}
+
+fn parabola_vertex(pts: &[Evaluated], j: usize) -> Option<Evaluated> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let mid = j.clamp(1, pts.len() - 2);
+    let (x0, x1, x2) = (pts[mid - 1].x[0], pts[mid].x[0], pts[mid + 1].x[0]);
+    let (f0, f1, f2) = (pts[mid - 1].value, pts[mid].value, pts[mid + 1].value);
+    // Newton's divided differences: f = f0 + d1 (x − x0) + a (x − x0)(x − x1).
+    let d1 = (f1 - f0) / (x1 - x0);
+    let d2 = (f2 - f1) / (x2 - x1);
+    let a = (d2 - d1) / (x2 - x0);
+    if !(a > 0.0 && a.is_finite()) {
+        return None;
+    }
+    let v = (x0 + x1) / 2.0 - d1 / (2.0 * a);
+    if !(x0..=x2).contains(&v) {
+        return None;
+    }
+    let value = f0 + d1 * (v - x0) + a * (v - x0) * (v - x1);
+    Some(Evaluated { x: vec![v], value })
+}
+
+/// Points of the least-squares quadratic surface around the lowest point.
+const SURFACE_POINTS: usize = 9;
+
+fn quadratic_surface_vertex(pts: &[Evaluated], j: usize, bounds: &[Bounds]) -> Option<Evaluated> {
+    let c = &pts[j].x;
+    let scaled = |p: &Evaluated| -> (f64, f64) {
+        (
+            (p.x[0] - c[0]) / bounds[0].span(),
+            (p.x[1] - c[1]) / bounds[1].span(),
+        )
+    };
+    let mut near: Vec<(f64, &Evaluated)> = pts
+        .iter()
+        .map(|p| {
+            let (u, v) = scaled(p);
+            (u * u + v * v, p)
+        })
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0));
+    near.truncate(SURFACE_POINTS);
+    if near.len() < 6 {
+        return None;
+    }
+    let rows: Vec<[f64; 6]> = near
+        .iter()
+        .map(|(_, p)| {
+            let (u, v) = scaled(p);
+            [1.0, u, v, u * u, u * v, v * v]
+        })
+        .collect();
+    let a = nalgebra::DMatrix::from_fn(rows.len(), 6, |r, k| rows[r][k]);
+    let y = nalgebra::DVector::from_iterator(rows.len(), near.iter().map(|(_, p)| p.value));
+    let beta = a.svd(true, true).solve(&y, 1e-12).ok()?;
+    // f = b0 + g·z + ½ zᵀ H z with H = [[2 b3, b4], [b4, 2 b5]].
+    let (h11, h12, h22) = (2.0 * beta[3], beta[4], 2.0 * beta[5]);
+    let det = h11 * h22 - h12 * h12;
+    if !(h11 > 0.0 && det > 0.0) {
+        return None;
+    }
+    let (g1, g2) = (beta[1], beta[2]);
+    let u = -(h22 * g1 - h12 * g2) / det;
+    let v = -(h11 * g2 - h12 * g1) / det;
+    let (lo_u, hi_u, lo_v, hi_v) = near.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |acc, (_, p)| {
+            let (a, b) = scaled(p);
+            (acc.0.min(a), acc.1.max(a), acc.2.min(b), acc.3.max(b))
+        },
+    );
+    if !((lo_u..=hi_u).contains(&u) && (lo_v..=hi_v).contains(&v)) {
+        return None;
+    }
+    let value = beta[0] + g1 * u + g2 * v + 0.5 * (h11 * u * u + 2.0 * h12 * u * v + h22 * v * v);
+    Some(Evaluated {
+        x: vec![c[0] + u * bounds[0].span(), c[1] + v * bounds[1].span()],
+        value,
+    })
+}
+
+/// The `q` quantile of sorted values, linear between order statistics (R's type 7).
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        1 => sorted[0],
+        n => {
+            let h = (n - 1) as f64 * q.clamp(0.0, 1.0);
+            let (lo, frac) = (h.floor() as usize, h - h.floor());
+            let hi = (lo + 1).min(n - 1);
+            sorted[lo] + frac * (sorted[hi] - sorted[lo])
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::convert::Infallible;
+
+    fn setup(bounds: Vec<Bounds>, grid: usize) -> SearchSetup {
+        SearchSetup {
+            bounds,
+            grid,
+            x_tolerance: 1e-4,
+            max_iters: 200,
+        }
+    }
+
+    #[test]
+    fn brent_finds_the_minimum_of_a_planted_convex_curve() {
+        let s = setup(vec![Bounds { lo: 0.6, hi: 1.4 }], 9);
+        let mut calls = 0;
+        let t = minimise(&s, |x: &[f64]| {
+            calls += 1;
+            Ok::<_, Infallible>((x[0] - 1.13).powi(2) + 2.0)
+        })
+        .unwrap();
+        assert!((t.best.x[0] - 1.13).abs() < 1e-3, "{:?}", t.best);
+        assert!((t.best.value - 2.0).abs() < 1e-6);
+        assert!(t.converged);
+        assert_eq!(t.grid.len(), 9);
+        assert!(!t.path.is_empty());
+        // No point is evaluated twice, and the optimum is no worse than any grid point.
+        assert_eq!(calls, 9 + t.path.len() - repeated(&t.path));
+        assert!(t.grid.iter().all(|g| t.best.value <= g.value));
+        assert!(!t.at_bound(&s, 0));
+    }
+
+    fn repeated(path: &[Evaluated]) -> usize {
+        let mut seen: Vec<&Vec<f64>> = Vec::new();
+        let mut n = 0;
+        for p in path {
+            if seen.contains(&&p.x) {
+                n += 1;
+            } else {
+                seen.push(&p.x);
+            }
+        }
+        n
+    }
+
+    #[test]
+    fn a_monotone_curve_ends_at_its_bound() {
+        let s = setup(vec![Bounds { lo: 0.6, hi: 1.4 }], 5);
+        let t = minimise(&s, |x: &[f64]| Ok::<_, Infallible>(3.0 - x[0])).unwrap();
+        assert!((t.best.x[0] - 1.4).abs() < 1e-9, "{:?}", t.best);
+        assert!(t.at_bound(&s, 0));
+    }
+
+    #[test]
+    fn nelder_mead_finds_the_minimum_of_a_planted_bowl() {
+        let s = setup(
+            vec![Bounds { lo: 0.6, hi: 1.4 }, Bounds { lo: 0.5, hi: 1.5 }],
+            5,
+        );
+        let t = minimise(&s, |x: &[f64]| {
+            Ok::<_, Infallible>(
+                5.0 + 3.0 * (x[0] - 0.93).powi(2)
+                    + (x[0] - 0.93) * (x[1] - 1.21)
+                    + 2.0 * (x[1] - 1.21).powi(2),
+            )
+        })
+        .unwrap();
+        assert!((t.best.x[0] - 0.93).abs() < 1e-3, "{:?}", t.best);
+        assert!((t.best.x[1] - 1.21).abs() < 1e-3, "{:?}", t.best);
+        assert_eq!(t.grid.len(), 25);
+        // A bowl whose minimum lies outside the box: the optimum is on its edge, never outside.
+        let t = minimise(&s, |x: &[f64]| {
+            Ok::<_, Infallible>((x[0] - 2.0).powi(2) + (x[1] - 1.0).powi(2))
+        })
+        .unwrap();
+        assert!(
+            (t.best.x[0] - 1.4).abs() < 1e-3 && (t.best.x[1] - 1.0).abs() < 1e-2,
+            "{:?}",
+            t.best
+        );
+        assert!(t
+            .path
+            .iter()
+            .all(|p| (0.6..=1.4).contains(&p.x[0]) && (0.5..=1.5).contains(&p.x[1])));
+    }
+
+    #[test]
+    fn an_objective_error_stops_the_search_and_is_returned() {
+        let s = setup(vec![Bounds { lo: 0.6, hi: 1.4 }], 3);
+        let r = minimise(&s, |x: &[f64]| {
+            if x[0] > 1.2 {
+                Err("simulation failed")
+            } else {
+                Ok(x[0])
+            }
+        });
+        assert!(matches!(
+            r,
+            Err(SearchFailure::Objective("simulation failed"))
+        ));
+        let bad = setup(vec![Bounds { lo: 1.4, hi: 0.6 }], 3);
+        assert!(matches!(
+            minimise(&bad, |x: &[f64]| Ok::<_, Infallible>(x[0])),
+            Err(SearchFailure::Search(OptimiseError::Settings(_)))
+        ));
+    }
+
+    #[test]
+    fn the_interpolant_recovers_a_quadratic_minimum() {
+        let b = [Bounds { lo: 0.6, hi: 1.4 }];
+        let pts: Vec<Evaluated> = [0.6, 0.8, 1.0, 1.2, 1.4, 1.0]
+            .iter()
+            .map(|&x| Evaluated {
+                x: vec![x],
+                value: 4.0 * (x - 1.07_f64).powi(2) + 1.0,
+            })
+            .collect();
+        let m = interpolated_minimum(&pts, &b).unwrap();
+        assert!(
+            (m.x[0] - 1.07).abs() < 1e-12 && (m.value - 1.0).abs() < 1e-12,
+            "{m:?}"
+        );
+        // Falling to the end: the end point itself.
+        let down: Vec<Evaluated> = [0.6, 1.0, 1.4]
+            .iter()
+            .map(|&x| Evaluated {
+                x: vec![x],
+                value: 2.0 - x,
+            })
+            .collect();
+        assert_eq!(interpolated_minimum(&down, &b).unwrap().x, vec![1.4]);
+        // 2-D: a bowl sampled on a grid.
+        let b2 = [Bounds { lo: 0.6, hi: 1.4 }, Bounds { lo: 0.6, hi: 1.4 }];
+        let pts: Vec<Evaluated> = grid_points(&b2, 5)
+            .into_iter()
+            .map(|x| Evaluated {
+                value: 1.0 + (x[0] - 0.9).powi(2) + 2.0 * (x[1] - 1.1).powi(2),
+                x,
+            })
+            .collect();
+        let m = interpolated_minimum(&pts, &b2).unwrap();
+        assert!(
+            (m.x[0] - 0.9).abs() < 1e-9 && (m.x[1] - 1.1).abs() < 1e-9,
+            "{m:?}"
+        );
+    }
+
+    #[test]
+    fn quantiles_are_type_7() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.25), 2.0);
+        assert!((quantile(&v, 0.1) - 1.4).abs() < 1e-12);
+        assert_eq!(quantile(&[7.0], 0.9), 7.0);
+    }
+
+    #[test]
+    fn grid_points_cover_the_box_first_axis_outermost() {
+        let g = grid_points(
+            &[Bounds { lo: 0.6, hi: 1.4 }, Bounds { lo: 1.0, hi: 2.0 }],
+            3,
+        );
+        assert_eq!(g.len(), 9);
+        assert_eq!(g[0], vec![0.6, 1.0]);
+        assert_eq!(g[1], vec![0.6, 1.5]);
+        assert_eq!(g[8], vec![1.4, 2.0]);
+    }
+}

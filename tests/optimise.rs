@@ -1,0 +1,149 @@
+//! `fsm optimise` through the binary on the embedded synthetic default (`pipelines/baseline.toml`
+//! without `--raw`): a 3-point grid of LTV stiffness and the optimiser's path, each design
+//! re-simulated in its own folder; the optimum lies in the range and is no worse than any grid
+//! point; re-simulating the baseline design reproduces the run's own harm; a second run reuses
+//! every design; a bad `--vary` or `--grid` is a bad input (exit 4) naming its flag.
+
+use crate::common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn fsm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fsm"))
+        .args(args)
+        .current_dir(common::project_path("."))
+        .output()
+        .unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn optimise(out: &Path) -> Output {
+    let out = out.to_string_lossy().into_owned();
+    fsm(&[
+        "optimise",
+        "pipelines/baseline.toml",
+        "--vary",
+        "ltv_stiffness=0.6..1.4",
+        "--grid",
+        "3",
+        "--out",
+        &out,
+        "--quiet",
+    ])
+}
+
+#[test]
+fn optimise_finds_an_optimum_in_range_no_worse_than_the_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("opt");
+    let r = optimise(&out);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+    let stdout = text(&r.stdout);
+    assert!(stdout.contains("optimum: ltv_stiffness = "), "{stdout}");
+    assert!(stdout.contains("interval: none"), "{stdout}");
+    assert!(out.join("figures/optimise.svg").is_file());
+
+    let t = fsm::table::read_parquet(out.join("optimise.parquet")).unwrap();
+    let kind = common::columns::all_strs(&t, "kind");
+    let x = common::columns::all_f64s(&t, "ltv_stiffness");
+    let value = common::columns::all_f64s(&t, "value");
+    let own = common::columns::all_f64s(&t, "self_protection");
+    let partner = common::columns::all_f64s(&t, "partner_protection");
+    let rows = |k: &str| -> Vec<usize> { (0..t.height()).filter(|&i| kind[i] == k).collect() };
+    let (grid, path, optimum, baseline) = (
+        rows("grid"),
+        rows("path"),
+        rows("optimum"),
+        rows("baseline"),
+    );
+    assert_eq!((grid.len(), optimum.len(), baseline.len()), (3, 1, 1));
+    assert!(!path.is_empty());
+    let o = optimum[0];
+    assert!((0.6..=1.4).contains(&x[o]), "optimum at {}", x[o]);
+    for &g in &grid {
+        assert!(
+            value[o] <= value[g],
+            "optimum {} worse than grid {} at {}",
+            value[o],
+            value[g],
+            x[g]
+        );
+    }
+    for &p in &path {
+        assert!(value[o] <= value[p]);
+        assert!((0.6..=1.4).contains(&x[p]));
+    }
+    // The grid's middle point is the baseline design: re-simulated with the baseline's
+    // approximating functions it gives the run's own harm.
+    let b = baseline[0];
+    let mid = grid
+        .iter()
+        .copied()
+        .find(|&g| (x[g] - 1.0).abs() < 1e-9)
+        .unwrap();
+    assert!(
+        (value[mid] - value[b]).abs() <= 1e-9 * value[b],
+        "{} vs {}",
+        value[mid],
+        value[b]
+    );
+    for i in 0..t.height() {
+        assert!(own[i] > 0.0 && partner[i] > 0.0 && own[i] + partner[i] < value[i]);
+    }
+    // No replicate weights: the interval columns are empty.
+    assert_eq!(t.column("value_lo").unwrap().null_count(), t.height());
+
+    // The change table: LTV stiffness does not touch a car alone or two cars.
+    let c = fsm::table::read_parquet(out.join("optimise_change.parquet")).unwrap();
+    let col = common::columns::all_strs(&c, "column");
+    let change = common::columns::all_f64s(&c, "change");
+    for (k, d) in col.iter().zip(&change) {
+        if k == "single_car" || k == "car_car" {
+            assert!(d.abs() < 1e-6, "{k}: {d}");
+        }
+    }
+    assert!(col.iter().any(|k| k == "total"));
+
+    // Again: every design is reused from its folder.
+    let r = optimise(&out);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+    let again = text(&r.stdout);
+    assert!(again.contains("(0 simulated now,"), "{again}");
+}
+
+#[test]
+fn a_bad_vary_or_grid_is_a_bad_input_naming_its_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("opt").to_string_lossy().into_owned();
+    for (args, flag) in [
+        (vec!["--vary", "stiffness=0.6..1.4"], "--vary"),
+        (vec!["--vary", "ltv_stiffness=1.4..0.6"], "--vary"),
+        (vec!["--vary", "ltv_stiffness=0.6"], "--vary"),
+        (
+            vec![
+                "--vary",
+                "ltv_stiffness=0.6..1.4",
+                "--vary",
+                "ltv_stiffness=0.8..1.2",
+            ],
+            "--vary",
+        ),
+        (
+            vec!["--vary", "ltv_stiffness=0.6..1.4", "--grid", "2"],
+            "--grid",
+        ),
+    ] {
+        let mut a = vec!["optimise", "pipelines/baseline.toml", "--out", &out];
+        a.extend(args.iter().copied());
+        let r = fsm(&a);
+        let err = text(&r.stderr);
+        assert_eq!(r.status.code(), Some(4), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
+    // Nothing was run for them.
+    assert!(!Path::new(&out).exists());
+}
