@@ -147,3 +147,58 @@ fn a_bad_vary_or_grid_is_a_bad_input_naming_its_flag() {
     // Nothing was run for them.
     assert!(!Path::new(&out).exists());
 }
+
+/// The library call the replicate wiring makes: `run_optimise` with replicate case weights fills
+/// the optimum's interval, re-scoring the designs already simulated (none simulated again).
+#[test]
+fn replicate_case_weights_fill_the_optimum_interval() {
+    use fsm::pipeline::optimise::{run_optimise, ObjectiveKind, OptimiseSettings};
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = common::small_pipeline(dir.path(), 300);
+    let p = fsm::pipeline::Pipeline::load(&pipeline).unwrap();
+    let s = OptimiseSettings::new(
+        vec!["ltv_stiffness=0.8..1.2".parse().unwrap()],
+        ObjectiveKind::Harm,
+        3,
+    )
+    .unwrap();
+    let opts = fsm::pipeline::RunOptions::default();
+    let first = run_optimise(&p, &s, opts, None).unwrap();
+    assert!(first.interval.is_none());
+    assert!(first
+        .notes
+        .iter()
+        .any(|n| n.contains("no replicate case weights")));
+    // Planted replicates: the run's weights with each case's occupants scaled by a factor in
+    // [0.7, 1.3] that differs from replicate to replicate.
+    let cw = fsm::table::read_parquet(first.out_dir.join("harm_case_weights.parquet")).unwrap();
+    let ids = common::columns::all_i64s(&cw, "case_id");
+    let n = common::columns::all_f64s(&cw, "annual_occupants");
+    let reps: Vec<polars::prelude::DataFrame> = (1..=4)
+        .map(|r| {
+            let scaled: Vec<f64> = ids
+                .iter()
+                .zip(&n)
+                .map(|(id, x)| x * (1.0 + 0.3 * ((*id * r) as f64).sin()))
+                .collect();
+            polars::df!("case_id" => ids.clone(), "annual_occupants" => scaled).unwrap()
+        })
+        .collect();
+    let again = run_optimise(&p, &s, opts, Some(&reps)).unwrap();
+    assert_eq!(again.simulated, 0, "every design is reused");
+    let iv = again.interval.expect("an interval");
+    assert_eq!((iv.replicates, iv.optima.len()), (4, 4));
+    let (lo, hi) = iv.x[0];
+    assert!(0.8 <= lo && lo <= hi && hi <= 1.2, "{iv:?}");
+    assert!(iv.value.0 <= iv.value.1);
+    let t = &again.table;
+    let last = t.height() - 1;
+    let at = |c: &str| common::columns::f64s(t, c)[last];
+    assert_eq!(common::columns::all_strs(t, "kind")[last], "optimum");
+    assert_eq!(
+        (at("ltv_stiffness_lo"), at("ltv_stiffness_hi")),
+        (Some(lo), Some(hi))
+    );
+    assert_eq!(at("car_stiffness_lo"), None);
+    assert_eq!(at("value_lo"), Some(iv.value.0));
+}
