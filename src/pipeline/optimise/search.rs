@@ -7,7 +7,8 @@
 //!    steps) on the bracket of the grid's lowest point and its two neighbours. 2-D: Nelder–Mead
 //!    ([`crate::optim`]) from the grid's lowest point with one grid step per axis; a vertex
 //!    outside the box is evaluated at its projection onto the box plus a quadratic penalty, so
-//!    the simplex is pushed back inside and never simulates outside the range.
+//!    the simplex is pushed back inside and never simulates outside the range; vertices are
+//!    evaluated on a lattice of the x tolerance, so the simplex stops once it lies in one cell.
 //! 3. **Optimum.** The lowest of every evaluated point (grid and path): the optimiser refines,
 //!    it can never report a point worse than the grid found.
 //!
@@ -360,7 +361,19 @@ where
             .zip(x.iter().zip(&inside))
             .map(|(b, (v, c))| ((v - c) / b.span()).powi(2))
             .sum();
-        match memo.borrow_mut().eval(&inside) {
+        // Evaluated on a lattice of the x tolerance: a simplex shrunk inside one cell has equal
+        // costs and stops, where a simulated objective's jitter (finer than any cost tolerance
+        // one could set) would keep it shrinking towards nothing.
+        let snapped: Vec<f64> = setup
+            .bounds
+            .iter()
+            .zip(&inside)
+            .map(|(b, v)| {
+                let h = setup.x_tolerance * b.span();
+                b.clamp(b.lo + ((v - b.lo) / h).round() * h)
+            })
+            .collect();
+        match memo.borrow_mut().eval(&snapped) {
             Some(f) if outside > 0.0 => f + (f.abs() + 1.0) * OUTSIDE_PENALTY * outside,
             Some(f) => f,
             // A failed evaluation: stop climbing; the error is reported after the run.
