@@ -36,6 +36,7 @@ mod sas_ingest;
 mod sas_read;
 mod stats;
 mod stats_real;
+mod uncertainty;
 mod vehicle_calibration;
 mod vehicle_extract;
 mod vehicle_filter;

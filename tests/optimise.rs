@@ -152,7 +152,7 @@ fn a_bad_vary_or_grid_is_a_bad_input_naming_its_flag() {
 /// the optimum's interval, re-scoring the designs already simulated (none simulated again).
 #[test]
 fn replicate_case_weights_fill_the_optimum_interval() {
-    use fsm::pipeline::optimise::{run_optimise, ObjectiveKind, OptimiseSettings};
+    use fsm::pipeline::optimise::{run_optimise, ObjectiveKind, OptimiseSettings, Replicates};
     let dir = tempfile::tempdir().unwrap();
     let pipeline = common::small_pipeline(dir.path(), 300);
     let p = fsm::pipeline::Pipeline::load(&pipeline).unwrap();
@@ -163,7 +163,7 @@ fn replicate_case_weights_fill_the_optimum_interval() {
     )
     .unwrap();
     let opts = fsm::pipeline::RunOptions::default();
-    let first = run_optimise(&p, &s, opts, None).unwrap();
+    let first = run_optimise(&p, &s, opts, Replicates::None).unwrap();
     assert!(first.interval.is_none());
     assert!(first
         .notes
@@ -184,7 +184,7 @@ fn replicate_case_weights_fill_the_optimum_interval() {
             polars::df!("case_id" => ids.clone(), "annual_occupants" => scaled).unwrap()
         })
         .collect();
-    let again = run_optimise(&p, &s, opts, Some(&reps)).unwrap();
+    let again = run_optimise(&p, &s, opts, Replicates::Given(&reps)).unwrap();
     assert_eq!(again.simulated, 0, "every design is reused");
     let iv = again.interval.expect("an interval");
     assert_eq!((iv.replicates, iv.optima.len()), (4, 4));

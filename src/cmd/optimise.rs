@@ -44,6 +44,10 @@ pub(crate) struct OptimiseArgs {
     /// Grid points per axis (3 to 41), before the optimiser refines.
     #[arg(long, default_value_t = 9)]
     pub(crate) grid: usize,
+    /// Survey-design replicates for the optimum's interval, each re-optimised (default
+    /// `[uncertainty] replicates`; 0: no interval).
+    #[arg(long, value_name = "N")]
+    pub(crate) replicates: Option<usize>,
 }
 
 /// The flags as validated settings; a bad value is a bad input (exit 4) naming its flag.
@@ -80,10 +84,13 @@ fn settings(args: &OptimiseArgs) -> anyhow::Result<OptimiseSettings> {
 pub fn run(args: OptimiseArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let s = settings(&args)?;
-    let p = args.pipeline.load()?;
+    let mut p = args.pipeline.load()?;
+    if let Some(n) = args.replicates {
+        p.set_replicates(n)?;
+    }
     let opts = args.pipeline.run_options(false);
-    // Replicate case weights are not built yet: the optimum is reported without an interval.
-    let outcome = optimise::run_optimise(&p, &s, opts, None)?;
+    let replicates = optimise::Replicates::Design(p.uncertainty.replicates);
+    let outcome = optimise::run_optimise(&p, &s, opts, replicates)?;
     print(&outcome, &s, t0.elapsed().as_secs_f64())
 }
 

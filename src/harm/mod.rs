@@ -94,6 +94,15 @@ pub struct HarmInputs<'a> {
     pub calibration: &'a crate::field_fit::FieldCalibration,
 }
 
+/// Case weights (`case_weights.parquet`) with the `[harm.weights]` changes applied, as the harm
+/// stage sums them.
+pub(crate) fn adjusted_case_weights(
+    settings: &HarmSettings,
+    cw: &DataFrame,
+) -> Result<DataFrame, HarmError> {
+    Ok(adjusted(settings, &inputs::check_case_weights(cw)?)?.1)
+}
+
 /// The weight settings applied to checked case weights: rates, then the fleet share.
 fn adjusted(settings: &HarmSettings, cw: &DataFrame) -> Result<(DataFrame, DataFrame), HarmError> {
     let rated = apply_rates(cw, &settings.weights)?;
@@ -188,6 +197,17 @@ pub(crate) fn harm_only(
 /// validate every sample against its field tables, the dose-response table, and the fleet-mix
 /// sweep.
 pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, HarmError> {
+    let (mut t, fleet_mix) = run_parts(settings, inputs)?;
+    t.fleet_mix = fleet_mix?;
+    Ok(t)
+}
+
+/// [`run`] with the fleet-mix sweep's own result apart: a survey replicate can lack a vehicle
+/// pairing the sweep needs (a small sample's resample), which loses that replicate's sweep only.
+pub(crate) fn run_parts(
+    settings: &HarmSettings,
+    inputs: &HarmInputs,
+) -> Result<(HarmTables, Result<Option<DataFrame>, HarmError>), HarmError> {
     let Summed {
         samples,
         raw_hv,
@@ -229,20 +249,23 @@ pub fn run(settings: &HarmSettings, inputs: &HarmInputs) -> Result<HarmTables, H
     let region_coverage = regions::region_coverage(&cw, raw_hv, inputs.field_mais)?;
     // The sweep starts from the baseline fleet (rates applied, fleet share not).
     let fleet_mix = if settings.fleet_mix.ltv_shares.is_empty() {
-        None
+        Ok(None)
     } else {
-        Some(fleet_mix_sweep(&rated, &hv, &settings.fleet_mix)?)
+        fleet_mix_sweep(&rated, &hv, &settings.fleet_mix).map(Some)
     };
     let applied = !settings.simulated_regions_only;
     let field_terms = inputs.calibration.parameters(applied, false)?;
-    Ok(HarmTables {
-        harm,
-        validation,
-        dose_response,
-        region_coverage,
+    Ok((
+        HarmTables {
+            harm,
+            validation,
+            dose_response,
+            region_coverage,
+            fleet_mix: None,
+            case_weights: cw,
+            field_terms,
+            cases: outputs::cases_table(&joined)?,
+        },
         fleet_mix,
-        case_weights: cw,
-        field_terms,
-        cases: outputs::cases_table(&joined)?,
-    })
+    ))
 }

@@ -114,6 +114,7 @@ pub fn run_uncertainty(run: &mut Run, p: &Pipeline) -> Result<Option<StageReport
             calibration: &calibration,
             harm_weights: &weights,
             scenarios: scenario_jobs,
+            lost_fleet_mix: Default::default(),
         };
         bar.inc(1);
         bar.set_message(format!("{replicates} replicates"));
@@ -185,4 +186,30 @@ fn scenario_inputs(
         });
     }
     Ok(out)
+}
+
+/// The case weights of `n` survey-design replicates of the run in `dir` (the uncertainty
+/// stage's replicates: same design, seed and warm-started statistics), each with the pipeline's
+/// `[harm.weights]` changes applied as the harm stage applies them.
+pub(crate) fn replicate_case_weights(
+    dir: &std::path::Path,
+    p: &Pipeline,
+    n: usize,
+) -> Result<Vec<DataFrame>, PipelineError> {
+    use rayon::prelude::*;
+    let mut prepared = StatsJob::new(dir, p)?.prepare(p)?;
+    prepared.warm_up().map_err(PipelineError::stage_fn(STAGE))?;
+    let design =
+        crate::uncertainty::replicates::rao_wu(&prepared.cluster_strata(), n, p.uncertainty.seed);
+    design
+        .factors
+        .par_iter()
+        .map(|f| {
+            let core = prepared
+                .replicate(f)
+                .map_err(PipelineError::stage_fn(STAGE))?;
+            crate::harm::adjusted_case_weights(&p.harm, &core.case_weights)
+                .map_err(PipelineError::stage_fn(STAGE))
+        })
+        .collect()
 }

@@ -215,6 +215,13 @@ pub(crate) fn section(doc: &mut Document, src: &Sources, iv: &Intervals) -> Vec<
         100.0 * d.confidence,
         d.held_fixed
     ));
+    if d.replicates_without_fleet_mix > 0 {
+        doc.note(format!(
+            "{} of {} replicates have no fleet-mix sweep: their resample has no occupant in a \
+             vehicle pairing the sweep reweights; the fleet-mix intervals use the others.",
+            d.replicates_without_fleet_mix, d.replicates
+        ));
+    }
     let mut t = Table::new(
         "Annual totals with their replicate intervals",
         &[

@@ -137,6 +137,8 @@ pub struct Job<'a> {
     /// The harm weights by AIS level (fatal equivalents).
     pub harm_weights: &'a [f64],
     pub scenarios: Vec<ScenarioJob<'a>>,
+    /// Replicates whose fleet-mix sweep could not be computed (counted by [`Job::run`]).
+    pub lost_fleet_mix: std::sync::atomic::AtomicUsize,
 }
 
 /// The harm stage's view of a replicate's statistics with `harm_vectors` and `calibration`.
@@ -172,6 +174,9 @@ pub struct Design {
     pub strata: usize,
     /// Strata with a single cluster: factor 1 in every replicate.
     pub lonely_strata: usize,
+    /// Replicates without a fleet-mix sweep: a resample with no occupant in a vehicle pairing
+    /// the sweep reweights (small samples); those rows' `replicates` count them out.
+    pub replicates_without_fleet_mix: usize,
     /// What the intervals leave out.
     pub held_fixed: String,
 }
@@ -206,7 +211,7 @@ impl Job<'_> {
             harm::outputs::with_fatal_equivalents(df, self.harm_weights)
                 .map_err(harm_err(&self.name))
         };
-        let base = harm::run(
+        let (base, fleet_mix) = harm::run_parts(
             self.harm,
             &inputs(core, self.harm_vectors, self.calibration),
         )
@@ -218,7 +223,17 @@ impl Job<'_> {
             (2, base.dose_response),
             (4, harm_totals(&base_harm)?),
         ];
-        if let Some(fm) = base.fleet_mix {
+        // The full sample's sweep must work (the harm stage ran it); a replicate's may not.
+        let fleet_mix = match fleet_mix {
+            Ok(fm) => fm,
+            Err(e) if replicate == usize::MAX => return Err(harm_err(&self.name)(e)),
+            Err(_) => {
+                self.lost_fleet_mix
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                None
+            }
+        };
+        if let Some(fm) = fleet_mix {
             tables.push((
                 3,
                 fleet_mix_steps(fe(fm)?, &self.harm.fleet_mix.ltv_shares)?,
@@ -356,6 +371,9 @@ impl Job<'_> {
                 clusters: strata.len(),
                 strata: self.stats.strata().len(),
                 lonely_strata: design.lonely_strata,
+                replicates_without_fleet_mix: self
+                    .lost_fleet_mix
+                    .load(std::sync::atomic::Ordering::Relaxed),
                 held_fixed: "the field calibration table (fsm calibrate) and the harm vectors"
                     .into(),
             },
@@ -391,61 +409,143 @@ fn fleet_mix_steps(df: DataFrame, sweep: &[f64]) -> PolarsResult<DataFrame> {
 const FIRST_CHANGE: usize = 5;
 
 /// Each group's totals over levels: MAIS 3+ occupants, deaths, fatal equivalents, occupants.
+/// Summed in row order (not by a parallel group-by), so the bytes do not depend on the threads.
 fn harm_totals(harm: &DataFrame) -> PolarsResult<DataFrame> {
-    harm.clone()
-        .lazy()
-        .group_by_stable([col("mode"), col("vehicle"), col("partner")])
-        .agg([
-            col("expected_occupants")
-                .filter(col("mais").gt_eq(lit(harm::SERIOUS_MIN_AIS)))
-                .sum()
-                .alias("mais3plus_occupants"),
-            col("expected_deaths").sum(),
-            col("harm_fatal_equivalents").sum(),
-            col("group_occupants").first(),
-        ])
-        .collect()
+    let s = |c: &str| -> PolarsResult<Vec<String>> {
+        Ok(harm
+            .column(c)?
+            .str()?
+            .iter()
+            .map(|v| v.unwrap_or("").to_string())
+            .collect())
+    };
+    let f = |c: &str| -> PolarsResult<Vec<f64>> {
+        Ok(harm
+            .column(c)?
+            .cast(&DataType::Float64)?
+            .f64()?
+            .iter()
+            .map(|v| v.unwrap_or(0.0))
+            .collect())
+    };
+    let (m, v, p) = (s("mode")?, s("vehicle")?, s("partner")?);
+    let mais = f("mais")?;
+    let (occ, deaths, fe, group) = (
+        f("expected_occupants")?,
+        f("expected_deaths")?,
+        f("harm_fatal_equivalents")?,
+        f("group_occupants")?,
+    );
+    let mut order: Vec<(String, String, String)> = Vec::new();
+    let mut sums: std::collections::HashMap<(String, String, String), [f64; 4]> =
+        std::collections::HashMap::new();
+    for i in 0..harm.height() {
+        let k = (m[i].clone(), v[i].clone(), p[i].clone());
+        let e = sums.entry(k.clone()).or_insert_with(|| {
+            order.push(k);
+            [0.0, 0.0, 0.0, group[i]]
+        });
+        if mais[i] >= f64::from(harm::SERIOUS_MIN_AIS) {
+            e[0] += occ[i];
+        }
+        e[1] += deaths[i];
+        e[2] += fe[i];
+    }
+    let col = |j: usize| order.iter().map(|k| sums[k][j]).collect::<Vec<_>>();
+    df!(
+        "mode" => order.iter().map(|k| k.0.as_str()).collect::<Vec<_>>(),
+        "vehicle" => order.iter().map(|k| k.1.as_str()).collect::<Vec<_>>(),
+        "partner" => order.iter().map(|k| k.2.as_str()).collect::<Vec<_>>(),
+        "mais3plus_occupants" => col(0),
+        "expected_deaths" => col(1),
+        "harm_fatal_equivalents" => col(2),
+        "group_occupants" => col(3),
+    )
 }
 
 /// The AIS bands the report's Table 2 rows sum, besides the single levels.
 pub(crate) const AIS_BANDS: [(&str, i32, i32); 2] = [("0-2", 0, 2), ("3-6", 3, 6)];
 
-/// A change table by `ais`: each level (`"0"` … `"6"`) and each band of [`AIS_BANDS`] summed.
+/// A change table by `ais`: each level (`"0"` … `"6"`) and each band of [`AIS_BANDS`] summed
+/// in row order (deterministic whatever the thread count).
 fn with_ais_bands(df: DataFrame) -> PolarsResult<DataFrame> {
-    let values = || {
-        [
-            col("change"),
-            col("scenario_occupants"),
-            col("reference_occupants"),
-        ]
+    let s = |c: &str| -> PolarsResult<Vec<String>> {
+        Ok(df
+            .column(c)?
+            .str()?
+            .iter()
+            .map(|v| v.unwrap_or("").to_string())
+            .collect())
     };
-    let order = || {
-        [
-            col("reference"),
-            col("column"),
-            col("ais"),
-            col("change"),
-            col("scenario_occupants"),
-            col("reference_occupants"),
-        ]
+    let f = |c: &str| -> PolarsResult<Vec<Option<f64>>> {
+        Ok(df
+            .column(c)?
+            .cast(&DataType::Float64)?
+            .f64()?
+            .iter()
+            .collect())
     };
-    let mut parts = vec![df
-        .clone()
-        .lazy()
-        .with_column(col("mais").cast(DataType::String).alias("ais"))
-        .select(order())];
-    for (label, lo, hi) in AIS_BANDS {
-        parts.push(
-            df.clone()
-                .lazy()
-                .filter(col("mais").gt_eq(lit(lo)).and(col("mais").lt_eq(lit(hi))))
-                .group_by_stable([col("reference"), col("column")])
-                .agg(values().map(|c| c.sum()))
-                .with_column(lit(label).alias("ais"))
-                .select(order()),
-        );
+    let (reference, column) = (s("reference")?, s("column")?);
+    let mais: Vec<Option<i64>> = df
+        .column("mais")?
+        .cast(&DataType::Int64)?
+        .i64()?
+        .iter()
+        .collect();
+    let values = [
+        f("change")?,
+        f("scenario_occupants")?,
+        f("reference_occupants")?,
+    ];
+    let mut out: (Vec<String>, Vec<String>, Vec<String>) = Default::default();
+    let mut v: [Vec<Option<f64>>; 3] = Default::default();
+    for i in 0..df.height() {
+        out.0.push(reference[i].clone());
+        out.1.push(column[i].clone());
+        out.2
+            .push(mais[i].map_or_else(String::new, |k| k.to_string()));
+        for j in 0..3 {
+            v[j].push(values[j][i]);
+        }
     }
-    concat(parts, UnionArgs::default())?.collect()
+    for (label, lo, hi) in AIS_BANDS {
+        let mut order: Vec<(String, String)> = Vec::new();
+        let mut sums: std::collections::HashMap<(String, String), [Option<f64>; 3]> =
+            std::collections::HashMap::new();
+        for i in 0..df.height() {
+            if !mais[i].is_some_and(|k| (i64::from(lo)..=i64::from(hi)).contains(&k)) {
+                continue;
+            }
+            let key = (reference[i].clone(), column[i].clone());
+            let e = sums.entry(key.clone()).or_insert_with(|| {
+                order.push(key);
+                [Some(0.0); 3]
+            });
+            for j in 0..3 {
+                e[j] = match (e[j], values[j][i]) {
+                    (Some(a), Some(b)) => Some(a + b),
+                    _ => None,
+                };
+            }
+        }
+        for key in &order {
+            out.0.push(key.0.clone());
+            out.1.push(key.1.clone());
+            out.2.push(label.to_string());
+            for j in 0..3 {
+                v[j].push(sums[key][j]);
+            }
+        }
+    }
+    let [change, scenario, reference_occ] = v;
+    df!(
+        "reference" => out.0,
+        "column" => out.1,
+        "ais" => out.2,
+        "change" => change,
+        "scenario_occupants" => scenario,
+        "reference_occupants" => reference_occ,
+    )
 }
 
 fn tag(df: DataFrame, reference: &str) -> PolarsResult<DataFrame> {

@@ -98,8 +98,8 @@ pub fn stats_with_validation(
 }
 
 /// A small but complete pipeline in `dir`: the synthetic sample of 2005–2006 (`cases` a year)
-/// in `dir/raw`, a reduced occupant design, a weights-only and a re-simulated scenario, so a
-/// run writes every table of a real one in seconds. Outputs go to `dir/out`. Returns the
+/// in `dir/raw`, a reduced occupant design, a weights-only and a re-simulated scenario, and 20
+/// survey-design replicates, so a run writes every table of a real one in seconds. Outputs go to `dir/out`. Returns the
 /// pipeline file.
 pub fn small_pipeline(dir: &std::path::Path, cases: usize) -> PathBuf {
     let raw = dir.join("raw");
@@ -121,7 +121,8 @@ pub fn small_pipeline(dir: &std::path::Path, cases: usize) -> PathBuf {
         "name = \"small\"\nyears = \"2005-2006\"\noutput = \"out\"\n\n[input]\nraw = \"raw\"\n\n\
          [harm]\nscenarios = [\"belts.toml\", \"stiff.toml\"]\n\n[occupant.design]\n\
          stiffness_factors = [1.0]\nbarrier_speeds_kph = [16.0, 32.0, 48.0, 64.0, 80.0, 88.0]\n\
-         headon_speeds_kph = [16.0, 32.0, 48.0, 68.0, 84.0]\n",
+         headon_speeds_kph = [16.0, 32.0, 48.0, 68.0, 84.0]\n\n\
+         [uncertainty]\nreplicates = 20\n",
     );
     w(
         "belts.toml",

@@ -292,15 +292,27 @@ pub struct OptimiseOutcome {
     pub reports: Vec<StageReport>,
 }
 
+/// Where the optimum's interval comes from.
+#[derive(Debug, Clone, Copy)]
+pub enum Replicates<'a> {
+    /// No interval.
+    None,
+    /// These replicate case-weight tables (`case_id`, `annual_occupants`).
+    Given(&'a [DataFrame]),
+    /// This many survey-design replicates of the run's statistics (`[uncertainty] seed`), the
+    /// uncertainty stage's Rao–Wu bootstrap; 0: no interval.
+    Design(usize),
+}
+
 /// Run the baseline stages up to harm (reusing cached ones), search the design that minimises
-/// the objective, and write the outputs (module doc). `replicate_case_weights` (one case-weight
-/// table per survey replicate: `case_id`, `annual_occupants`) gives the optimum its interval
+/// the objective, and write the outputs (module doc). `replicates` (one case-weight table per
+/// survey replicate: `case_id`, `annual_occupants`) gives the optimum its interval
 /// ([`interval`]); without them the interval columns stay empty and a note says so.
 pub fn run_optimise(
     p: &Pipeline,
     settings: &OptimiseSettings,
     opts: RunOptions,
-    replicate_case_weights: Option<&[DataFrame]>,
+    replicates: Replicates,
 ) -> Result<OptimiseOutcome, PipelineError> {
     let mut run = Run::open(p, opts)?;
     super::prepare_raw(p)?;
@@ -367,6 +379,16 @@ pub fn run_optimise(
             "the optimum was not evaluated".into(),
         ))
     })?;
+    let drawn;
+    let replicate_case_weights = match replicates {
+        Replicates::None => None,
+        Replicates::Given(r) => Some(r),
+        Replicates::Design(0) => None,
+        Replicates::Design(n) => {
+            drawn = super::uncertainty::replicate_case_weights(&base_dir, p, n)?;
+            Some(drawn.as_slice())
+        }
+    };
     let interval = match replicate_case_weights {
         Some(reps) => {
             let scored: Vec<(Vec<f64>, CaseVectors)> = points
