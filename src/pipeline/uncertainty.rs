@@ -196,20 +196,17 @@ pub(crate) fn replicate_case_weights(
     p: &Pipeline,
     n: usize,
 ) -> Result<Vec<DataFrame>, PipelineError> {
-    use rayon::prelude::*;
     let mut prepared = StatsJob::new(dir, p)?.prepare(p)?;
     prepared.warm_up().map_err(PipelineError::stage_fn(STAGE))?;
     let design =
         crate::uncertainty::replicates::rao_wu(&prepared.cluster_strata(), n, p.uncertainty.seed);
-    design
-        .factors
-        .par_iter()
-        .map(|f| {
-            let core = prepared
-                .replicate(f)
-                .map_err(PipelineError::stage_fn(STAGE))?;
-            crate::harm::adjusted_case_weights(&p.harm, &core.case_weights)
-                .map_err(PipelineError::stage_fn(STAGE))
-        })
-        .collect()
+    crate::uncertainty::each_replicate(design.factors.len(), |r| {
+        let core = prepared
+            .replicate(&design.factors[r])
+            .map_err(PipelineError::stage_fn(STAGE))?;
+        crate::harm::adjusted_case_weights(&p.harm, &core.case_weights)
+            .map_err(PipelineError::stage_fn(STAGE))
+    })
+    .into_iter()
+    .collect()
 }

@@ -16,7 +16,6 @@ pub(crate) mod settings;
 pub(crate) mod summary;
 
 use polars::prelude::*;
-use rayon::prelude::*;
 
 pub use settings::UncertaintySettings;
 
@@ -330,12 +329,9 @@ impl Job<'_> {
             let (spec, name) = &targets[*i];
             aligned[*i] = Some(Aligned::new(*spec, name, df)?);
         }
-        let values: Vec<Vec<(usize, Vec<Vec<Option<f64>>>)>> = design
-            .factors
-            .par_iter()
-            .enumerate()
-            .map(|(r, f)| {
-                let e = self.replicate(r, f)?;
+        let values: Vec<Vec<(usize, Vec<Vec<Option<f64>>>)>> =
+            each_replicate(design.factors.len(), |r| {
+                let e = self.replicate(r, &design.factors[r])?;
                 let mut out = Vec::with_capacity(e.tables.len());
                 for (i, df) in &e.tables {
                     if let Some(a) = &aligned[*i] {
@@ -345,6 +341,7 @@ impl Job<'_> {
                 progress();
                 Ok(out)
             })
+            .into_iter()
             .collect::<Result<_, UncertaintyError>>()?;
         for rep in values {
             for (i, v) in rep {
@@ -381,6 +378,46 @@ impl Job<'_> {
             scenario_intervals: scenario_frame(&rows)?,
         })
     }
+}
+
+/// Stack of a replicate's thread: the statistics and harm stages run whole on it.
+const REPLICATE_STACK_BYTES: usize = 64 << 20;
+
+/// `f(r)` for every replicate r < n, on as many threads as rayon's pool has, in order of r.
+///
+/// Plain scoped threads, not rayon tasks: Polars runs its work on its own pool, and a rayon worker
+/// waiting on another pool runs its own pool's queued tasks meanwhile, so replicates as rayon
+/// tasks nest inside one another on one stack (400 of them overflowed it). A thread outside
+/// every pool just waits.
+pub(crate) fn each_replicate<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let threads = rayon::current_num_threads().clamp(1, n.max(1));
+    let work = || loop {
+        let r = next.fetch_add(1, Ordering::Relaxed);
+        if r >= n {
+            break;
+        }
+        let value = f(r);
+        if let Ok(mut slot) = slots[r].lock() {
+            *slot = Some(value);
+        }
+    };
+    std::thread::scope(|scope| {
+        // The calling thread works too, so every replicate is done even if no helper starts.
+        for _ in 1..threads {
+            let _ = std::thread::Builder::new()
+                .stack_size(REPLICATE_STACK_BYTES)
+                .spawn_scoped(scope, work);
+        }
+        work();
+    });
+    slots
+        .into_iter()
+        .filter_map(|m| m.into_inner().ok().flatten())
+        .collect()
 }
 
 /// The fleet-mix sweep keyed by step: a share of the sweep, or `baseline` for the baseline share
@@ -652,4 +689,63 @@ fn scenario_frame(rows: &[(Summary, Option<f64>)]) -> PolarsResult<DataFrame> {
         "distinguishable_from_zero" => ch.iter().map(|(s, _)| s.interval.covers_zero().map(|c| !c)).collect::<Vec<_>>(),
         "replicates" => ch.iter().map(|(s, _)| s.interval.replicates as i64).collect::<Vec<_>>(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_replicate_runs_every_index_once_in_order() {
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let out = each_replicate(257, |r| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            r * r
+        });
+        assert_eq!(calls.into_inner(), 257);
+        assert_eq!(out, (0..257).map(|r| r * r).collect::<Vec<_>>());
+        assert!(each_replicate(0, |r| r).is_empty());
+    }
+
+    #[test]
+    fn ais_bands_sum_their_levels_in_row_order() {
+        let df = df!(
+            "reference" => ["baseline"; 7],
+            "column" => ["total"; 7],
+            "mais" => [0i32, 1, 2, 3, 4, 5, 6],
+            "change" => [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0],
+            "scenario_occupants" => [1.0; 7],
+            "reference_occupants" => [0.5; 7],
+        )
+        .unwrap();
+        let out = with_ais_bands(df).unwrap();
+        let ais: Vec<&str> = out
+            .column("ais")
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        assert_eq!(ais, ["0", "1", "2", "3", "4", "5", "6", "0-2", "3-6"]);
+        let ch: Vec<f64> = out
+            .column("change")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        assert_eq!(ch[7], 7.0);
+        assert_eq!(ch[8], 120.0);
+        let r: Vec<f64> = out
+            .column("reference_occupants")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        assert_eq!((r[7], r[8]), (1.5, 2.0));
+    }
 }
