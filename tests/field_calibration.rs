@@ -430,7 +430,12 @@ fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    fsm_on_baseline(&raw, &["run", "--years", "2005-2011"], &out);
+    // The replicate intervals are checked by CI's real run (`.ci/run`), not here.
+    fsm_on_baseline(
+        &raw,
+        &["run", "--years", "2005-2011", "--replicates", "0"],
+        &out,
+    );
     for scenario in ["belt-use-90", "airbags-everywhere"] {
         let c =
             fsm::table::read_parquet(out.join("scenarios").join(scenario).join("change.parquet"))
