@@ -29,6 +29,7 @@ const FLOORS: &[(&str, u8)] = &[
     ("vehicle", 4),
     ("injury", 4),
     ("occupant", 5),
+    ("uncertainty", 5),
     ("report", 6),
     ("pipeline", 7),
     ("cmd", 8),

@@ -18,6 +18,11 @@ pub const TABLE2_COLUMNS: [(&str, &str, &str, &str); 7] = [
     ("ltv_car", "headon", "ltv", "car"),
 ];
 
+/// Reference of a change table: the baseline as it is, or the baseline's vehicles under the
+/// scenario's own case weights (isolates a design change from its weight changes).
+pub(crate) const REF_BASELINE: &str = "baseline";
+pub(crate) const REF_UNMODIFIED: &str = "unmodified_vehicles";
+
 /// Columns of a change table, in order.
 pub(crate) const CHANGE_COLUMNS: [&str; 10] = [
     "column",

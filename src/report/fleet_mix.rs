@@ -10,7 +10,11 @@ use crate::chart::{LineChart, Series, SeriesKind};
 use crate::harm::{ALL, SERIOUS_MIN_AIS};
 
 /// Figure 11 and its table; returns the finding line.
-pub(crate) fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> {
+pub(crate) fn section(
+    doc: &mut Document,
+    fm: Res<DataFrame>,
+    intervals: &super::uncertainty::Intervals,
+) -> Option<String> {
     doc.h(2, "Fleet mix");
     let fm = match fm {
         Ok(df) => df,
@@ -58,7 +62,44 @@ pub(crate) fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> 
                 .collect(),
             i,
         ));
+        // The replicate interval of each step, as a dashed band edge below and above.
+        let band: Vec<(f64, f64, f64)> = sweep
+            .iter()
+            .filter_map(|s| {
+                let level = k.to_string();
+                let keys = |step: &str| {
+                    [
+                        step.to_string(),
+                        "all".into(),
+                        "all".into(),
+                        "all".into(),
+                        level.clone(),
+                    ]
+                };
+                let get = |step: &str| {
+                    let k = keys(step);
+                    let k: Vec<&str> = k.iter().map(String::as_str).collect();
+                    intervals.of_run("fleet_mix", &k, "expected_occupants")
+                };
+                let iv = get(&format!("{}", s.share))
+                    .or_else(|| s.is_baseline.then(|| get("baseline")).flatten())?;
+                Some((100.0 * s.share, iv.lo, iv.hi))
+            })
+            .collect();
+        if band.len() == sweep.len() && !band.is_empty() {
+            for edge in [1, 2] {
+                series.push(Series::new(
+                    "",
+                    SeriesKind::Dashed,
+                    band.iter()
+                        .map(|b| (b.0, if edge == 1 { b.1 } else { b.2 }))
+                        .collect(),
+                    i,
+                ));
+            }
+        }
     }
+    let banded = series.iter().any(|s| matches!(s.kind, SeriesKind::Dashed));
     let chart = LineChart {
         title: "Figure 11. Serious injuries as a function of LTV/car fleet mix".into(),
         x_label: "LTV share of the fleet (%)".into(),
@@ -77,9 +118,11 @@ pub(crate) fn section(doc: &mut Document, fm: Res<DataFrame>) -> Option<String> 
     };
     let style =
         crate::chart::Style {
-            note: Some(doc.figure_note(
-                "model; whole subset environment; dashed line: the baseline's LTV share",
-            )),
+            note: Some(doc.figure_note(if banded {
+                "model; whole subset environment; thin dashed lines: each level's 95% replicate interval; vertical: the baseline's LTV share"
+            } else {
+                "model; whole subset environment; dashed line: the baseline's LTV share"
+            })),
             ..Default::default()
         };
     match chart.to_svg_styled(760, 440, &style) {

@@ -288,7 +288,11 @@ fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
             doc.note(format!("No harm table: {e}"));
         }
     }
-    findings.extend(fleet_mix::section(doc, src.table(layout::FLEET_MIX)));
+    findings.extend(fleet_mix::section(
+        doc,
+        src.table(layout::FLEET_MIX),
+        &intervals,
+    ));
     findings.extend(scenarios::section(doc, src, &intervals));
     findings.extend(uncertainty::section(doc, src, &intervals));
     match &rows {

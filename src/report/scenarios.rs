@@ -10,10 +10,7 @@ use crate::chart::{LineChart, Series, SeriesKind};
 use crate::harm::{SERIOUS_MIN_AIS, TABLE2_COLUMNS};
 use crate::layout;
 
-/// Reference of a change table: the baseline as it is, or the baseline's vehicles under the
-/// scenario's own case weights (isolates a design change from its weight changes).
-pub(crate) const REF_BASELINE: &str = "baseline";
-pub(crate) const REF_UNMODIFIED: &str = "unmodified_vehicles";
+pub(crate) use crate::harm::compare::{REF_BASELINE, REF_UNMODIFIED};
 
 struct Change {
     reference: String,

@@ -50,7 +50,7 @@ fn key_columns(table: &str) -> &'static [&'static str] {
         "harm_totals" => &["mode", "vehicle", "partner"],
         "validation" => &["sample", "mode", "vehicle", "partner", "mais"],
         "dose_response" => &["sample", "band", "belt", "airbag", "vehicle", "outcome"],
-        "fleet_mix" => &["ltv_share", "mode", "vehicle", "partner", "mais"],
+        "fleet_mix" => &["fleet_step", "mode", "vehicle", "partner", "mais"],
         "change" => &["reference", "column", "ais"],
         _ => &[],
     }
@@ -86,7 +86,7 @@ impl Intervals {
             "reference",
             "sample",
             "column",
-            "ltv_share",
+            "fleet_step",
             "mode",
             "vehicle",
             "partner",
@@ -204,7 +204,7 @@ pub(crate) fn section(doc: &mut Document, src: &Sources, iv: &Intervals) -> Vec<
          unchanged. Intervals are the replicates' {:.0}% percentile intervals; scenario changes are \
          paired (baseline and scenario on the same replicate). Held fixed: {}.",
         d.replicates,
-        d.clusters,
+        count(d.clusters as f64),
         d.strata,
         if d.lonely_strata > 0 {
             format!("; {} single-cluster strata keep factor 1", d.lonely_strata)
@@ -276,13 +276,16 @@ pub(crate) fn section(doc: &mut Document, src: &Sources, iv: &Intervals) -> Vec<
     findings
 }
 
+/// A group (mode, vehicle, partner) with its field MAIS 3+ share and linearised SE.
+type FieldSe = (String, String, String, f64, f64);
+
 /// The field's MAIS 3+ shares: the replicates' SE against the linearised (Taylor) SE of
 /// `validation.parquet`, which should agree within about 10% when there are enough replicates.
 fn se_check(doc: &mut Document, src: &Sources, iv: &Intervals) {
     let Ok(v) = src.table(layout::VALIDATION) else {
         return;
     };
-    let rows = (|| -> PolarsResult<Vec<(String, String, String, f64, f64)>> {
+    let rows = (|| -> PolarsResult<Vec<FieldSe>> {
         let f = v
             .clone()
             .lazy()

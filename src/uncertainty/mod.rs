@@ -82,7 +82,7 @@ const DOSE: Spec = Spec {
 };
 const FLEET_MIX: Spec = Spec {
     table: "fleet_mix",
-    keys: &["ltv_share", "mode", "vehicle", "partner", "mais"],
+    keys: &["fleet_step", "mode", "vehicle", "partner", "mais"],
     measures: &[
         "expected_occupants",
         "share",
@@ -155,6 +155,9 @@ fn inputs<'a>(
         calibration,
     }
 }
+
+/// One replicate's values of a table, aligned to the full sample's rows: `[measure][row]`.
+type AlignedValues = Vec<Vec<Option<f64>>>;
 
 /// One evaluation's tables, by spec.
 struct Evaluated {
@@ -244,14 +247,14 @@ impl Job<'_> {
                 .map_err(harm_err(&s.name))?;
             let mut change = tag(
                 harm::change_table(&h, &base_harm).map_err(harm_err(&s.name))?,
-                crate::report::scenarios::REF_BASELINE,
+                harm::compare::REF_BASELINE,
             )?;
             if s.physics {
                 let r = harm::harm_only(s.harm, &inputs(c, self.harm_vectors, s.calibration))
                     .map_err(harm_err(&s.name))?;
                 change.vstack_mut(&tag(
                     harm::change_table(&h, &r).map_err(harm_err(&s.name))?,
-                    crate::report::scenarios::REF_UNMODIFIED,
+                    harm::compare::REF_UNMODIFIED,
                 )?)?;
             }
             tables.push((FIRST_CHANGE + k, with_ais_bands(change)?));
@@ -329,20 +332,19 @@ impl Job<'_> {
             let (spec, name) = &targets[*i];
             aligned[*i] = Some(Aligned::new(*spec, name, df)?);
         }
-        let values: Vec<Vec<(usize, Vec<Vec<Option<f64>>>)>> =
-            each_replicate(design.factors.len(), |r| {
-                let e = self.replicate(r, &design.factors[r])?;
-                let mut out = Vec::with_capacity(e.tables.len());
-                for (i, df) in &e.tables {
-                    if let Some(a) = &aligned[*i] {
-                        out.push((*i, a.align(df)?));
-                    }
+        let values: Vec<Vec<(usize, AlignedValues)>> = each_replicate(design.factors.len(), |r| {
+            let e = self.replicate(r, &design.factors[r])?;
+            let mut out = Vec::with_capacity(e.tables.len());
+            for (i, df) in &e.tables {
+                if let Some(a) = &aligned[*i] {
+                    out.push((*i, a.align(df)?));
                 }
-                progress();
-                Ok(out)
-            })
-            .into_iter()
-            .collect::<Result<_, UncertaintyError>>()?;
+            }
+            progress();
+            Ok(out)
+        })
+        .into_iter()
+        .collect::<Result<_, UncertaintyError>>()?;
         for rep in values {
             for (i, v) in rep {
                 if let Some(a) = aligned[i].as_mut() {
@@ -420,8 +422,8 @@ pub(crate) fn each_replicate<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -
         .collect()
 }
 
-/// The fleet-mix sweep keyed by step: a share of the sweep, or `baseline` for the baseline share
-/// added to it (whose value moves from replicate to replicate).
+/// The fleet-mix sweep keyed by `fleet_step`: a share of the sweep as text, or `baseline` for the
+/// baseline share added to it (whose value moves from replicate to replicate).
 fn fleet_mix_steps(df: DataFrame, sweep: &[f64]) -> PolarsResult<DataFrame> {
     let share = df.column("ltv_share")?.f64()?.clone();
     let base = df.column("is_baseline")?.bool()?.clone();
@@ -438,7 +440,7 @@ fn fleet_mix_steps(df: DataFrame, sweep: &[f64]) -> PolarsResult<DataFrame> {
         })
         .collect();
     let mut df = df;
-    df.with_column(Column::new("ltv_share".into(), steps))?;
+    df.with_column(Column::new("fleet_step".into(), steps))?;
     Ok(df)
 }
 

@@ -26,7 +26,7 @@ pub(crate) const KEY_COLUMNS: [&str; 13] = [
     "reference",
     "sample",
     "column",
-    "ltv_share",
+    "fleet_step",
     "mode",
     "vehicle",
     "partner",
