@@ -30,6 +30,8 @@ fn optimise(out: &Path) -> Output {
         "ltv_stiffness=0.6..1.4",
         "--grid",
         "3",
+        "--replicates",
+        "10",
         "--out",
         &out,
         "--quiet",
@@ -44,7 +46,8 @@ fn optimise_finds_an_optimum_in_range_no_worse_than_the_grid() {
     assert!(r.status.success(), "{}", text(&r.stderr));
     let stdout = text(&r.stdout);
     assert!(stdout.contains("optimum: ltv_stiffness = "), "{stdout}");
-    assert!(stdout.contains("interval: none"), "{stdout}");
+    // Ten survey-design replicates, each re-optimised: the optimum has an interval in range.
+    assert!(!stdout.contains("interval: none"), "{stdout}");
     assert!(out.join("figures/optimise.svg").is_file());
 
     let t = fsm::table::read_parquet(out.join("optimise.parquet")).unwrap();
@@ -64,6 +67,11 @@ fn optimise_finds_an_optimum_in_range_no_worse_than_the_grid() {
     assert!(!path.is_empty());
     let o = optimum[0];
     assert!((0.6..=1.4).contains(&x[o]), "optimum at {}", x[o]);
+    let (lo, hi) = (
+        common::columns::f64s(&t, "ltv_stiffness_lo")[o].expect("interval low end"),
+        common::columns::f64s(&t, "ltv_stiffness_hi")[o].expect("interval high end"),
+    );
+    assert!(0.6 <= lo && lo <= hi && hi <= 1.4, "interval {lo}..{hi}");
     for &g in &grid {
         assert!(
             value[o] <= value[g],
