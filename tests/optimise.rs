@@ -102,8 +102,9 @@ fn optimise_finds_an_optimum_in_range_no_worse_than_the_grid() {
     for i in 0..t.height() {
         assert!(own[i] > 0.0 && partner[i] > 0.0 && own[i] + partner[i] < value[i]);
     }
-    // No replicate weights: the interval columns are empty.
-    assert_eq!(t.column("value_lo").unwrap().null_count(), t.height());
+    // The interval is the optimum's alone: every other row's interval columns are empty.
+    assert_eq!(t.column("value_lo").unwrap().null_count(), t.height() - 1);
+    assert!(common::columns::f64s(&t, "value_lo")[o].is_some());
 
     // The change table: LTV stiffness does not touch a car alone or two cars.
     let c = fsm::table::read_parquet(out.join("optimise_change.parquet")).unwrap();

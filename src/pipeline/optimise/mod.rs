@@ -903,7 +903,7 @@ impl Rows<'_> {
                     .map(|i| {
                         interval
                             .filter(|_| i + 1 == n)
-                            .map(|iv| iv.replicates as i32)
+                            .map(|iv| iv.replicates as i64)
                     })
                     .collect::<Vec<_>>(),
             ),
