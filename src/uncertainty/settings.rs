@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UncertaintySettings {
-    /// Rao–Wu bootstrap replicates; 0 turns the stage off (`fsm run --replicates N` overrides).
+    /// Rao–Wu bootstrap replicates; 0 (the default) turns the stage off (`fsm run --replicates N`
+    /// overrides). Off by default because a replicate costs about 0.3 s (docs/uncertainty.md):
+    /// 200 would add a minute to a run that otherwise takes seconds.
     pub replicates: usize,
     /// Seed of the replicates' draws: the same seed gives the same replicates.
     pub seed: u64,
@@ -17,7 +19,7 @@ pub struct UncertaintySettings {
 impl Default for UncertaintySettings {
     fn default() -> Self {
         UncertaintySettings {
-            replicates: 200,
+            replicates: 0,
             seed: 20_050_101,
             confidence: 0.95,
         }
