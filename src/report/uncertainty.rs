@@ -82,21 +82,7 @@ impl Intervals {
         let (lo, hi, se, est) = (f("lo")?, f("hi")?, f("se")?, f("estimate")?);
         let reps: Vec<Option<i64>> = df.column("replicates")?.i64()?.iter().collect();
         let mut cols: HashMap<&str, Vec<Option<String>>> = HashMap::new();
-        for c in [
-            "reference",
-            "sample",
-            "column",
-            "fleet_step",
-            "mode",
-            "vehicle",
-            "partner",
-            "band",
-            "belt",
-            "airbag",
-            "outcome",
-            "mais",
-            "ais",
-        ] {
+        for c in crate::uncertainty::KEY_COLUMNS {
             cols.insert(c, s(c)?);
         }
         let mut out = Intervals::default();

@@ -18,11 +18,12 @@ pub(crate) mod summary;
 use polars::prelude::*;
 
 pub use settings::UncertaintySettings;
+pub(crate) use summary::KEY_COLUMNS;
 
 use crate::field_fit::FieldCalibration;
 use crate::harm::{self, HarmSettings};
 use crate::stats::{CoreTables, Prepared};
-use summary::{Aligned, Interval, Spec, Summary, KEY_COLUMNS};
+use summary::{Aligned, Interval, Spec, Summary};
 
 /// Errors of the uncertainty stage.
 #[derive(Debug, thiserror::Error)]
