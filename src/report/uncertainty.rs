@@ -43,19 +43,6 @@ fn key(table: &str, scenario: &str, keys: &[(&str, &str)], measure: &str) -> Str
     k
 }
 
-/// The key columns each table's rows are identified by (as the uncertainty stage writes them).
-fn key_columns(table: &str) -> &'static [&'static str] {
-    match table {
-        "harm" => &["mode", "vehicle", "partner", "mais"],
-        "harm_totals" => &["mode", "vehicle", "partner"],
-        "validation" => &["sample", "mode", "vehicle", "partner", "mais"],
-        "dose_response" => &["sample", "band", "belt", "airbag", "vehicle", "outcome"],
-        "fleet_mix" => &["fleet_step", "mode", "vehicle", "partner", "mais"],
-        "change" => &["reference", "column", "ais"],
-        _ => &[],
-    }
-}
-
 impl Intervals {
     /// The run's intervals; empty when the stage did not run.
     pub(crate) fn read(src: &Sources) -> Intervals {
@@ -90,7 +77,7 @@ impl Intervals {
             let (Some(t), Some(sc), Some(m)) = (&table[i], &scenario[i], &measure[i]) else {
                 continue;
             };
-            let kv: Vec<(&str, &str)> = key_columns(t)
+            let kv: Vec<(&str, &str)> = crate::uncertainty::key_columns(t)
                 .iter()
                 .map(|c| (*c, cols[c][i].as_deref().unwrap_or("")))
                 .collect();
@@ -122,7 +109,7 @@ impl Intervals {
         keys: &[&str],
         measure: &str,
     ) -> Option<Iv> {
-        let kv: Vec<(&str, &str)> = key_columns(table)
+        let kv: Vec<(&str, &str)> = crate::uncertainty::key_columns(table)
             .iter()
             .copied()
             .zip(keys.iter().copied())
@@ -136,7 +123,7 @@ impl Intervals {
     }
 
     fn estimate(&self, table: &str, scenario: &str, keys: &[&str], measure: &str) -> Option<f64> {
-        let kv: Vec<(&str, &str)> = key_columns(table)
+        let kv: Vec<(&str, &str)> = crate::uncertainty::key_columns(table)
             .iter()
             .copied()
             .zip(keys.iter().copied())

@@ -111,6 +111,18 @@ const CHANGE: Spec = Spec {
     measures: &["change", "scenario_occupants", "reference_occupants"],
 };
 
+/// Every table the stage summarises.
+const SPECS: [Spec; 6] = [HARM, VALIDATION, DOSE, FLEET_MIX, HARM_TOTALS, CHANGE];
+
+/// The key columns that identify a row of `table` in `uncertainty.parquet` (empty for a table
+/// the stage does not write): what a reader joins on.
+pub(crate) fn key_columns(table: &str) -> &'static [&'static str] {
+    SPECS
+        .iter()
+        .find(|s| s.table == table)
+        .map_or(&[], |s| s.keys)
+}
+
 /// A scenario as the replicates evaluate it.
 pub struct ScenarioJob<'a> {
     pub name: String,
