@@ -569,8 +569,11 @@ fn separated(bodies: &[Body], setup: Setup, time_left: f64) -> bool {
 }
 
 /// Position of the interface plane (in `a`'s coordinate; `b` sees it at the negative) where the
-/// two front-end forces balance. Both forces are monotone in the plane position, so the root is
-/// bracketed between the positions where either side goes slack; Illinois regula falsi finds it.
+/// two front-end forces balance. Both forces are monotone in the plane position (a's falls, b's
+/// rises), so the root is bracketed between the positions where either side goes slack. The
+/// search starts from the previous step's root: the plane moves about a front's speed times the
+/// step, so a bracket grown outward from there is a few millionths of [`lo`, `hi`] wide and
+/// Illinois regula falsi closes it in a few evaluations (about 11 from the whole span before).
 fn balance_plane(a: &Body, b: &Body, previous: f64, dt: f64) -> f64 {
     // a carries no load for p ≥ hi; b carries none for p ≤ lo (b's wall is at −p).
     let hi = a.free_wall();
@@ -580,15 +583,88 @@ fn balance_plane(a: &Body, b: &Body, previous: f64, dt: f64) -> f64 {
         return previous.clamp(hi, lo);
     }
     let g = |p: f64| a.wall_force(p, dt) - b.wall_force(-p, dt);
-    let (mut x0, mut g0) = (lo, g(lo));
-    let (mut x1, mut g1) = (hi, g(hi));
-    if g0 <= 0.0 {
+    let p0 = previous.clamp(lo, hi);
+    let (fa, fb) = (a.wall_force(p0, dt), b.wall_force(-p0, dt));
+    let gp = fa - fb;
+    if gp == 0.0 {
+        return p0;
+    }
+    // The tolerance is relative to the interface force itself, not to the residuals at the
+    // bracket's ends (which shrink with the bracket).
+    let scale = fa.max(fb);
+    // Grow a bracket from p0 toward the root (g falls with p: the root lies above p0 where
+    // g(p0) > 0), first by about one step's travel of the fronts.
+    let up = gp > 0.0;
+    // A side slack at p0 may stay slack over the whole span (the fronts parting): then the
+    // span's end answers at once, as it did before the warm start.
+    if !up && fa == 0.0 {
+        let gl = g(lo);
+        if gl <= 0.0 {
+            return lo;
+        }
+    }
+    if up && fb == 0.0 {
+        let gh = g(hi);
+        if gh >= 0.0 {
+            return hi;
+        }
+    }
+    let mut h = (a.approach_speed().abs() + b.approach_speed().abs()) * dt + BRACKET_FLOOR_M;
+    let (mut x0, mut g0, mut x1, mut g1) = (p0, gp, p0, gp);
+    loop {
+        let x = if up { p0 + h } else { p0 - h };
+        if up && x >= hi {
+            (x1, g1) = (hi, g(hi));
+            if g1 >= 0.0 {
+                return hi;
+            }
+            break;
+        }
+        if !up && x <= lo {
+            (x0, g0) = (lo, g(lo));
+            if g0 <= 0.0 {
+                return lo;
+            }
+            break;
+        }
+        let gx = g(x);
+        if up {
+            if gx <= 0.0 {
+                (x1, g1) = (x, gx);
+                break;
+            }
+            (x0, g0) = (x, gx);
+        } else {
+            if gx >= 0.0 {
+                (x0, g0) = (x, gx);
+                break;
+            }
+            (x1, g1) = (x, gx);
+        }
+        h *= BRACKET_GROWTH;
+    }
+    if g0 == 0.0 {
         return x0;
     }
-    if g1 >= 0.0 {
+    if g1 == 0.0 {
         return x1;
     }
-    let scale = g0.max(-g1);
+    illinois(&g, (x0, g0), (x1, g1), scale)
+}
+
+/// Smallest first step of the bracket search, m (fronts at rest).
+const BRACKET_FLOOR_M: f64 = 1e-9;
+/// Factor by which the bracket search's step grows.
+const BRACKET_GROWTH: f64 = 4.0;
+
+/// The root of a decreasing `g` inside the bracket x0 < x1 with g(x0) > 0 > g(x1), to about
+/// 1e-13 of the force `scale` (Illinois regula falsi).
+fn illinois(
+    g: &impl Fn(f64) -> f64,
+    (mut x0, mut g0): (f64, f64),
+    (mut x1, mut g1): (f64, f64),
+    scale: f64,
+) -> f64 {
     let mut side = 0i8;
     for _ in 0..200 {
         let mut x = (x0 * g1 - x1 * g0) / (g1 - g0);
@@ -616,4 +692,71 @@ fn balance_plane(a: &Body, b: &Body, previous: f64, dt: f64) -> f64 {
         }
     }
     0.5 * (x0 + x1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::sweep::{CAR_TOML, LTV_TOML};
+    use std::path::Path;
+
+    fn model(text: &str) -> VehicleModel {
+        VehicleModel::from_toml(text, Path::new("embedded")).expect("embedded model")
+    }
+
+    /// The warm-started plane is the root of the force balance wherever the search starts:
+    /// from the last step's plane, from either end of the span, from a point far off. Checked
+    /// at every 50th step of a car–LTV head-on, against the interface force.
+    #[test]
+    fn the_plane_balances_the_fronts_from_any_start() {
+        let (car, ltv) = (model(CAR_TOML), model(LTV_TOML));
+        let mut bodies = vec![Body::new(&car, 58.0 / 3.6), Body::new(&ltv, 58.0 / 3.6)];
+        let dt = 1e-5;
+        let mut plane = 0.0;
+        let mut checked = 0;
+        for step in 1..=12_000 {
+            for b in bodies.iter_mut() {
+                b.kick(dt);
+                b.drift(dt);
+            }
+            if step % 50 == 0 {
+                let (a, b) = (&bodies[0], &bodies[1]);
+                let (lo, hi) = (-b.free_wall(), a.free_wall());
+                if lo < hi {
+                    for start in [plane, lo, hi, 0.5 * (lo + hi), plane + 1.0, plane - 1.0] {
+                        let p = balance_plane(a, b, start, dt);
+                        assert!((lo..=hi).contains(&p), "plane {p} outside [{lo}, {hi}]");
+                        let (fa, fb) = (a.wall_force(p, dt), b.wall_force(-p, dt));
+                        // from the last plane the tolerance is the interface force's; from
+                        // elsewhere, the larger force at the start
+                        let scale = if start == plane {
+                            fa.max(fb)
+                        } else {
+                            let s = start.clamp(lo, hi);
+                            a.wall_force(s, dt).max(b.wall_force(-s, dt))
+                        }
+                        .max(1.0);
+                        // the rate term makes the balance steep in p: where the residual is
+                        // not small, the sign must change within a few ulps of p
+                        let g = |x: f64| a.wall_force(x, dt) - b.wall_force(-x, dt);
+                        let eps = 1e-14 * (1.0 + p.abs());
+                        let balanced = (fa - fb).abs() <= 1e-12 * scale
+                            || (g(p - eps) >= 0.0 && g(p + eps) <= 0.0);
+                        // a slack end is a root only where the other side is slack there too
+                        let slack_end = (p == lo && fa <= fb) || (p == hi && fb <= fa);
+                        assert!(
+                            balanced || slack_end,
+                            "step {step}, start {start}: fa {fa} N, fb {fb} N at {p}"
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+            let _ = apply_contact(&mut bodies, Setup::HeadOn, &mut plane, dt);
+            for b in bodies.iter_mut() {
+                b.kick(dt);
+            }
+        }
+        assert!(checked > 100, "only {checked} steps in contact");
+    }
 }
