@@ -98,6 +98,13 @@ pub(crate) struct Criterion {
     /// dose_response: cells with fewer field rows are shown but not judged.
     #[serde(default = "hundred")]
     pub(crate) min_rows: f64,
+    /// dose_response: cells with fewer field events (rows with the outcome) are not judged.
+    #[serde(default)]
+    pub(crate) min_events: f64,
+    /// dose_response: judge the model against [field / f, field × f] instead of the field's
+    /// interval (a target stated as a ratio, such as deaths within a factor of 2).
+    #[serde(default)]
+    pub(crate) within_factor: Option<f64>,
 }
 
 fn one() -> f64 {
@@ -152,6 +159,8 @@ fn default_criteria() -> Vec<Criterion> {
         airbag: margin(),
         vehicle: margin(),
         min_rows: 100.0,
+        min_events: 0.0,
+        within_factor: None,
     };
     vec![
         Criterion {
@@ -206,6 +215,16 @@ fn default_criteria() -> Vec<Criterion> {
             ..base(
                 "deaths-by-band",
                 "Death share inside the field's interval in every delta-V band (≥ 100 field rows)",
+                CriterionTable::DoseResponse,
+            )
+        },
+        Criterion {
+            outcomes: vec!["death".into()],
+            min_events: 20.0,
+            within_factor: Some(2.0),
+            ..base(
+                "deaths-within-factor-2",
+                "Deaths within a factor of 2 of the field's in every delta-V band with ≥ 20 field deaths",
                 CriterionTable::DoseResponse,
             )
         },
@@ -338,8 +357,23 @@ impl VerdictSettings {
                             }
                         }
                     }
+                    if let Some(f) = c.within_factor {
+                        if !(f.is_finite() && f > 1.0) {
+                            return Err(at(format!("within_factor = {f} must be above 1")));
+                        }
+                    }
+                    if !(c.min_events.is_finite() && c.min_events >= 0.0) {
+                        return Err(at(format!("min_events = {} must be ≥ 0", c.min_events)));
+                    }
                 }
                 CriterionTable::OccupantChecks => {}
+            }
+            if c.table != CriterionTable::DoseResponse
+                && (c.within_factor.is_some() || c.min_events != 0.0)
+            {
+                return Err(at(
+                    "within_factor and min_events apply to dose_response criteria only".into(),
+                ));
             }
         }
         Ok(())
@@ -583,6 +617,7 @@ fn dose_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
         f64s(df, "field_rows")?,
     );
     let inside = bools(df, "in_interval")?;
+    let events = f64s(df, "field_events")?;
     let mut out = Vec::new();
     for o in &c.outcomes {
         for i in 0..df.height() {
@@ -592,9 +627,19 @@ fn dose_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
                 && c.belt.admits(&belt[i])
                 && c.airbag.admits(&bag[i])
                 && c.vehicle.admits(&veh[i])
-                && rows[i].unwrap_or(0.0) >= c.min_rows;
+                && rows[i].unwrap_or(0.0) >= c.min_rows
+                && events[i].unwrap_or(0.0) >= c.min_events;
             let Some(m) = model[i].filter(|_| keep) else {
                 continue;
+            };
+            // a ratio target: the band [field / f, field × f] in place of the interval
+            let (lo, hi, inside) = match (c.within_factor, field[i]) {
+                (Some(f), Some(x)) => {
+                    let (a, b) = (x / f, x * f);
+                    (Some(a), Some(b), x > 0.0 && (a..=b).contains(&m))
+                }
+                (Some(_), None) => (None, None, false),
+                (None, _) => (lo[i], hi[i], inside[i] == Some(true)),
             };
             let mut cell: Vec<String> = vec![format!("{o}, band {} km/h", band[i])];
             for (name, x) in [
@@ -610,9 +655,9 @@ fn dose_comparisons(c: &Criterion, df: &DataFrame) -> Res<Vec<Comparison>> {
                 label: cell.join(", "),
                 model: Some(m),
                 field: field[i],
-                lo: lo[i],
-                hi: hi[i],
-                inside: inside[i] == Some(true),
+                lo,
+                hi,
+                inside,
             });
         }
     }
@@ -699,6 +744,55 @@ mod tests {
             "at_least_in_interval" => model.map(|m| (0.04..=0.06).contains(&m)),
         )
         .unwrap()
+    }
+
+    fn death_table(model: [f64; 3], events: [i64; 3]) -> DataFrame {
+        df!(
+            "sample" => ["all", "all", "all"],
+            "band" => ["0-24", "25-39", "55+"],
+            "belt" => ["all", "all", "all"],
+            "airbag" => ["all", "all", "all"],
+            "vehicle" => ["all", "all", "all"],
+            "outcome" => ["death", "death", "death"],
+            "model_share" => model,
+            "field_share" => [0.001, 0.003, 0.07],
+            "ci_lo" => [0.0009, 0.0029, 0.069],
+            "ci_hi" => [0.0011, 0.0031, 0.071],
+            "in_interval" => [false, false, false],
+            "field_rows" => [2000i64, 1700, 480],
+            "field_events" => events,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_ratio_target_judges_the_factor_band_of_cells_with_enough_events() {
+        let c = default_criteria()
+            .into_iter()
+            .find(|c| c.name == "deaths-within-factor-2")
+            .unwrap();
+        // 0-24 has 15 deaths: not judged, however far off; 25-39 at ×1.9 and 55+ at ×0.6 inside
+        let v = judge(&c, Ok(death_table([0.01, 0.0057, 0.042], [15, 34, 64])));
+        assert_eq!((v.status, v.inside, v.judged), (Status::Pass, 2, 2));
+        // 25-39 at ×2.1: outside, and the band shown is [field / 2, field × 2]
+        let v = judge(&c, Ok(death_table([0.01, 0.0063, 0.042], [15, 34, 64])));
+        assert_eq!((v.status, v.inside, v.judged), (Status::Fail, 1, 2));
+        let o = &v.outside[0];
+        assert!(o.label.contains("25-39"), "{o:?}");
+        assert!((o.lo.unwrap() - 0.0015).abs() < 1e-15 && (o.hi.unwrap() - 0.006).abs() < 1e-15);
+        // with 20 deaths in 0-24 too, its ×10 counts
+        let v = judge(&c, Ok(death_table([0.01, 0.0057, 0.042], [20, 34, 64])));
+        assert_eq!((v.inside, v.judged), (2, 3));
+        let mut s = VerdictSettings::default();
+        s.criteria.last_mut().unwrap().within_factor = Some(1.0);
+        assert!(s.validate().unwrap_err().0.contains("within_factor"));
+        let mut s = VerdictSettings::default();
+        s.criteria[0].min_events = 5.0;
+        assert!(s
+            .validate()
+            .unwrap_err()
+            .0
+            .contains("dose_response criteria only"));
     }
 
     #[test]
