@@ -60,6 +60,16 @@ fn replicates_give_every_table_intervals_around_its_own_values() {
     assert_eq!(design["replicates"], 20);
     assert_eq!(design["method"], "rao_wu_bootstrap");
 
+    // The replicates' lean evaluator reproduces the harm stage's tables of the full sample
+    // (harm, validation, dose-response, fleet mix, totals and both scenarios' change tables,
+    // the re-simulated one against both references): it adds the same numbers in the same
+    // order, so to the bit.
+    let p = fsm::pipeline::Pipeline::load(&dir.join("small.toml")).unwrap();
+    let diff = fsm::pipeline::uncertainty::lean_check(&out, &p)
+        .unwrap()
+        .expect("the small pipeline takes the lean path");
+    assert_eq!(diff, 0.0, "largest relative difference {diff:e}");
+
     // The estimate of each harm row is harm.parquet's value; its interval is a real spread.
     let harm = fsm::table::read_parquet(out.join("harm.parquet")).unwrap();
     let key = |df: &DataFrame, i: usize| {

@@ -53,8 +53,10 @@ pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmEr
             column: col.into(),
             problem: format!("row {}: {what}", r + 1),
         };
-        let s = sample[r].clone().ok_or_else(|| bad("sample", "is null"))?;
-        let b = band[r].clone().ok_or_else(|| bad("band", "is null"))?;
+        let s = sample[r]
+            .as_deref()
+            .ok_or_else(|| bad("sample", "is null"))?;
+        let b = band[r].as_deref().ok_or_else(|| bad("band", "is null"))?;
         let i = id[r].ok_or_else(|| bad("case_id", "is null"))?;
         if !(frac[r].is_finite() && (0.0..=1.0 + 1e-12).contains(&frac[r])) {
             return Err(bad("fraction", "is not a share in [0, 1]"));
@@ -64,7 +66,7 @@ pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmEr
                 return Err(bad("sample", "sample rows are not contiguous"));
             }
             out.push(SampleCases {
-                sample: s.clone(),
+                sample: s.to_string(),
                 years: years[r].clone().unwrap_or_default(),
                 environment_occupants: n[r],
                 cases: BTreeMap::new(),
@@ -72,8 +74,8 @@ pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmEr
             });
         }
         let sc = out.last_mut().expect("pushed above");
-        if !sc.bands.contains(&b) {
-            sc.bands.push(b.clone());
+        if !sc.bands.iter().any(|x| x == b) {
+            sc.bands.push(b.to_string());
         }
         let entry = sc.cases.entry(i).or_insert((p[r], Vec::new()));
         entry.1.push(frac[r]);
@@ -264,7 +266,10 @@ fn model_cells(
         ),
         _ => None,
     };
-    let mut out: HashMap<CellKey, Sums> = HashMap::new();
+    // Cells keyed by borrowed labels while summing (a case adds to 16 cells per band: owned keys
+    // cost an allocation per label per addition), owned once at the end. Each cell's additions
+    // run in the same case and band order either way.
+    let mut cells: HashMap<(&str, &str, &str, &str), Sums> = HashMap::new();
     for r in 0..cases.height() {
         let i = id[r].unwrap_or_default();
         let (_, f) = sc.cases.get(&i).ok_or_else(|| {
@@ -274,7 +279,9 @@ fn model_cells(
             )
         })?;
         let own: [f64; 7] = std::array::from_fn(|k| s[k][r]);
-        let labels = |v: &Option<String>| [v.clone().unwrap_or_default(), ALL.to_string()];
+        fn labels(v: &Option<String>) -> [&str; 2] {
+            [v.as_deref().unwrap_or_default(), ALL]
+        }
         for (b, fb) in f.iter().enumerate() {
             let pb = p[r] * fb;
             if pb == 0.0 {
@@ -294,13 +301,11 @@ fn model_cells(
                 ge[k] = acc;
             }
             let death: f64 = (0..7).map(|k| sk[k] * table.p(k as u8, b)).sum();
-            for band in [sc.bands[b].clone(), ALL.to_string()] {
+            for band in [sc.bands[b].as_str(), ALL] {
                 for bl in labels(&belt[r]) {
                     for ab in labels(&bag[r]) {
                         for vh in labels(&veh[r]) {
-                            let e = out
-                                .entry((band.clone(), bl.clone(), ab.clone(), vh))
-                                .or_default();
+                            let e = cells.entry((band, bl, ab, vh)).or_default();
                             e.weight += pb;
                             for (acc, g) in e.at_least.iter_mut().zip(&ge) {
                                 *acc += pb * g;
@@ -312,7 +317,10 @@ fn model_cells(
             }
         }
     }
-    Ok(out)
+    Ok(cells
+        .into_iter()
+        .map(|((b, l, a, v), sums)| ((b.into(), l.into(), a.into(), v.into()), sums))
+        .collect())
 }
 
 /// Columns of `dose_response.parquet`, in order.

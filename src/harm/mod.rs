@@ -9,6 +9,7 @@ pub(crate) mod compare;
 pub(crate) mod dose;
 pub(crate) mod fleet_mix;
 pub mod inputs;
+pub(crate) mod lean;
 pub(crate) mod outputs;
 pub(crate) mod regions;
 pub(crate) mod settings;

@@ -80,13 +80,21 @@ fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
     let (m, v, w) = (c.str("mode")?, c.str("vehicle")?, c.str("partner")?);
     let mais = c.i64("mais")?;
     let share = c.f64("model_share")?;
-    let group = |i: usize| (m[i].clone(), v[i].clone(), w[i].clone());
+    // Each group's rows in row order, found once (not by comparing every pair's labels).
+    let mut groups: std::collections::HashMap<
+        (&Option<String>, &Option<String>, &Option<String>),
+        Vec<usize>,
+    > = std::collections::HashMap::new();
+    for i in 0..df.height() {
+        groups.entry((&m[i], &v[i], &w[i])).or_default().push(i);
+    }
     Ok((0..df.height())
         .map(|i| {
             let level = mais[i]?;
-            let terms = (0..df.height())
-                .filter(|&j| group(j) == group(i) && mais[j].is_some_and(|k| k >= level))
-                .map(|j| share[j])
+            let terms = groups[&(&m[i], &v[i], &w[i])]
+                .iter()
+                .filter(|&&j| mais[j].is_some_and(|k| k >= level))
+                .map(|&j| share[j])
                 .collect::<Option<Vec<f64>>>()?;
             Some(crate::table::stable_sum(terms))
         })

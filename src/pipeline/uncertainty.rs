@@ -45,7 +45,7 @@ pub fn run_uncertainty(run: &mut Run, p: &Pipeline) -> Result<Option<StageReport
     }
     let dir = run.out_dir().to_path_buf();
     let job = StatsJob::new(&dir, p)?;
-    let (calibration, cal_file) = super::field_calibration(p)?;
+    let (_, cal_file) = super::field_calibration(p)?;
     let (weights, weights_file) = super::outputs::harm_weights(p)?;
     let scenarios = load_scenarios(p)?;
     let mut files_in = job.files_in.clone();
@@ -83,44 +83,12 @@ pub fn run_uncertainty(run: &mut Run, p: &Pipeline) -> Result<Option<StageReport
         let t0 = Instant::now();
         bar.set_length(replicates as u64 + 1);
         bar.set_message("preparing");
-        let mut prepared = job.prepare(p)?;
-        prepared.warm_up().map_err(PipelineError::stage_fn(STAGE))?;
-        let harm_vectors = read_parquet(dir.join(layout::HARM_VECTORS))?;
-        let inputs = scenario_inputs(&dir, p, &scenarios)?;
-        let keys = cluster_index(&prepared);
-        let scenario_jobs = inputs
-            .iter()
-            .map(|si| ScenarioJob {
-                name: si.pipeline.name.clone(),
-                harm: &si.pipeline.harm,
-                harm_vectors: si.harm_vectors.as_ref().unwrap_or(&harm_vectors),
-                calibration: &si.calibration,
-                physics: si.physics,
-                stats: si.stats.as_ref().map(|sp| {
-                    let map = sp
-                        .cluster_keys()
-                        .iter()
-                        .map(|k| keys.get(k).copied())
-                        .collect();
-                    (sp, map)
-                }),
-            })
-            .collect();
-        let job = Job {
-            name: p.name.clone(),
-            stats: &prepared,
-            harm: &p.harm,
-            harm_vectors: &harm_vectors,
-            calibration: &calibration,
-            harm_weights: &weights,
-            scenarios: scenario_jobs,
-            lost_fleet_mix: Default::default(),
-        };
-        bar.inc(1);
-        bar.set_message(format!("{replicates} replicates"));
-        let u = job
-            .run(&p.uncertainty, &|| bar.inc(1))
-            .map_err(PipelineError::stage_fn(STAGE))?;
+        let u = with_job(&dir, p, |job| {
+            bar.inc(1);
+            bar.set_message(format!("{replicates} replicates"));
+            job.run(&p.uncertainty, &|| bar.inc(1))
+                .map_err(PipelineError::stage_fn(STAGE))
+        })?;
         let secs = t0.elapsed().as_secs_f64();
         if !bar.is_hidden() {
             bar.set_message(format!(
@@ -142,6 +110,62 @@ pub fn run_uncertainty(run: &mut Run, p: &Pipeline) -> Result<Option<StageReport
         ])
     })
     .map(Some)
+}
+
+/// Build the stage's [`Job`] for the run in `dir` (its statistics prepared and warmed up, its
+/// and its scenarios' harm vectors read) and call `f` with it.
+fn with_job<R>(
+    dir: &std::path::Path,
+    p: &Pipeline,
+    f: impl FnOnce(&Job) -> Result<R, PipelineError>,
+) -> Result<R, PipelineError> {
+    let (calibration, _) = super::field_calibration(p)?;
+    let (weights, _) = super::outputs::harm_weights(p)?;
+    let scenarios = load_scenarios(p)?;
+    let mut prepared = StatsJob::new(dir, p)?.prepare(p)?;
+    prepared.warm_up().map_err(PipelineError::stage_fn(STAGE))?;
+    let harm_vectors = read_parquet(dir.join(layout::HARM_VECTORS))?;
+    let inputs = scenario_inputs(dir, p, &scenarios)?;
+    let keys = cluster_index(&prepared);
+    let scenario_jobs = inputs
+        .iter()
+        .map(|si| ScenarioJob {
+            name: si.pipeline.name.clone(),
+            harm: &si.pipeline.harm,
+            harm_vectors: si.harm_vectors.as_ref().unwrap_or(&harm_vectors),
+            calibration: &si.calibration,
+            physics: si.physics,
+            stats: si.stats.as_ref().map(|sp| {
+                let map = sp
+                    .cluster_keys()
+                    .iter()
+                    .map(|k| keys.get(k).copied())
+                    .collect();
+                (sp, map)
+            }),
+        })
+        .collect();
+    let job = Job {
+        name: p.name.clone(),
+        stats: &prepared,
+        harm: &p.harm,
+        harm_vectors: &harm_vectors,
+        calibration: &calibration,
+        harm_weights: &weights,
+        scenarios: scenario_jobs,
+        lost_fleet_mix: Default::default(),
+    };
+    f(&job)
+}
+
+/// For the run in `dir` (its stages up to harm done): the largest difference, relative to
+/// max(1, |value|), between the harm stage's tables of the full sample and the uncertainty
+/// stage's lean evaluation of them (`None`: the lean path does not apply to this pipeline).
+/// The stage itself refuses to run replicates if it exceeds 10⁻¹².
+pub fn lean_check(dir: &std::path::Path, p: &Pipeline) -> Result<Option<f64>, PipelineError> {
+    with_job(dir, p, |job| {
+        job.lean_check().map_err(PipelineError::stage_fn(STAGE))
+    })
 }
 
 /// Each baseline cluster's index by its key.

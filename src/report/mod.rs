@@ -152,7 +152,7 @@ pub(crate) fn build_with(out_dir: &Path, ctx: &ReportContext) -> Result<Report, 
     front_matter(&mut doc, ctx, &src, &verdicts);
     doc.h(2, "Findings");
     let findings_at = doc.blocks.len();
-    let findings = sections(&mut doc, &src);
+    let findings = sections(&mut doc, &src)?;
     let findings_block = if findings.is_empty() {
         Block::Note("No findings: the harm and validation tables are missing.".into())
     } else {
@@ -243,9 +243,9 @@ fn front_matter(
 }
 
 /// The report's sections after the findings, in order; returns their finding lines.
-fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
+fn sections(doc: &mut Document, src: &Sources) -> Result<Vec<String>, ReportError> {
     let mut findings: Vec<String> = Vec::new();
-    let intervals = uncertainty::Intervals::read(src);
+    let intervals = uncertainty::Intervals::read(src)?;
     let rows = src
         .table(layout::VALIDATION)
         .and_then(|df| validation::read_rows(&validation::sample_all(df)?));
@@ -308,7 +308,7 @@ fn sections(doc: &mut Document, src: &Sources) -> Vec<String> {
     provenance::stage_figures(doc, src);
     provenance::manifest(doc, src);
 
-    findings
+    Ok(findings)
 }
 
 /// The panel's detail of a verdict: counts, and the worst comparisons outside.

@@ -44,12 +44,23 @@ fn key(table: &str, scenario: &str, keys: &[(&str, &str)], measure: &str) -> Str
 }
 
 impl Intervals {
-    /// The run's intervals; empty when the stage did not run.
-    pub(crate) fn read(src: &Sources) -> Intervals {
-        src.table(layout::UNCERTAINTY)
-            .ok()
-            .and_then(|df| Intervals::from_frame(&df).ok())
-            .unwrap_or_default()
+    /// The run's intervals; empty when the stage did not run (no `uncertainty.parquet`). A file
+    /// that is there but cannot be read, or lacks the stage's columns, is an error naming it:
+    /// a report silently without its intervals would read as a run without the stage.
+    pub(crate) fn read(src: &Sources) -> Result<Intervals, crate::table::TableError> {
+        let path = src.dir.join(layout::UNCERTAINTY);
+        match src.table(layout::UNCERTAINTY) {
+            Err(super::frame::Unavailable::Missing { .. }) => Ok(Intervals::default()),
+            Err(super::frame::Unavailable::Unreadable { source, .. }) => Err(source),
+            Err(other) => Err(crate::table::TableError::Column {
+                path,
+                column: String::new(),
+                problem: other.to_string(),
+            }),
+            Ok(df) => {
+                Intervals::from_frame(&df).map_err(|e| crate::table::TableError::polars(path, e))
+            }
+        }
     }
 
     fn from_frame(df: &DataFrame) -> PolarsResult<Intervals> {
@@ -324,5 +335,26 @@ fn se_check(doc: &mut Document, src: &Sources, iv: &Intervals) {
             "{} of {} groups have the two SEs within 10% of each other.",
             within.0, within.1
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_table_means_no_intervals_and_a_corrupt_one_is_an_error_naming_it() {
+        let d = tempfile::tempdir().unwrap();
+        let src = Sources::new(d.path());
+        assert!(Intervals::read(&src).unwrap().is_empty());
+        // Present but not Parquet.
+        std::fs::write(d.path().join(layout::UNCERTAINTY), b"not a parquet file").unwrap();
+        let e = Intervals::read(&src).unwrap_err().to_string();
+        assert!(e.contains(layout::UNCERTAINTY), "{e}");
+        // Parquet, but without the stage's columns.
+        let mut df = df!("table" => ["harm"], "estimate" => [1.0]).unwrap();
+        crate::table::write_parquet(d.path().join(layout::UNCERTAINTY), &mut df).unwrap();
+        let e = Intervals::read(&src).unwrap_err().to_string();
+        assert!(e.contains(layout::UNCERTAINTY), "{e}");
     }
 }

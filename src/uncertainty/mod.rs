@@ -21,7 +21,7 @@ pub use settings::UncertaintySettings;
 pub(crate) use summary::KEY_COLUMNS;
 
 use crate::field_fit::FieldCalibration;
-use crate::harm::{self, HarmSettings};
+use crate::harm::{self, lean, HarmSettings};
 use crate::stats::{CoreTables, Prepared};
 use summary::{Aligned, Interval, Spec, Summary};
 
@@ -275,6 +275,151 @@ impl Job<'_> {
         Ok(Evaluated { tables })
     }
 
+    /// The lean plans of the baseline and every scenario, from the full sample's tables; `None`
+    /// where the lean path does not apply (the baseline adjusts its case weights, or harm
+    /// vectors already carry a combined term): the replicates then take the Polars path.
+    fn plans(&self) -> Result<Option<Plans>, UncertaintyError> {
+        fn cold(p: &Prepared) -> Result<&CoreTables, UncertaintyError> {
+            p.full().ok_or_else(|| {
+                UncertaintyError::Settings("the statistics were not warmed up".into())
+            })
+        }
+        let err = |name: &str| {
+            let name = name.to_string();
+            move |source| UncertaintyError::Harm {
+                replicate: usize::MAX,
+                name: name.clone(),
+                source,
+            }
+        };
+        let core = cold(self.stats)?;
+        let plan = |settings: &HarmSettings,
+                    hv: &DataFrame,
+                    cal: &FieldCalibration,
+                    c: &CoreTables,
+                    name: &str| {
+            lean::Plan::new(settings, hv, cal, &c.case_weights, &c.case_bands).map_err(err(name))
+        };
+        let Some(base) = plan(
+            self.harm,
+            self.harm_vectors,
+            self.calibration,
+            core,
+            &self.name,
+        )?
+        else {
+            return Ok(None);
+        };
+        if !base.takes_weights_as_they_are() {
+            return Ok(None);
+        }
+        let mut scenarios = Vec::with_capacity(self.scenarios.len());
+        for s in &self.scenarios {
+            let c = match &s.stats {
+                Some((p, _)) => cold(p)?,
+                None => core,
+            };
+            let Some(own) = plan(s.harm, s.harm_vectors, s.calibration, c, &s.name)? else {
+                return Ok(None);
+            };
+            let unmodified = if s.physics {
+                match plan(s.harm, self.harm_vectors, s.calibration, c, &s.name)? {
+                    Some(u) => Some(u),
+                    None => return Ok(None),
+                }
+            } else {
+                None
+            };
+            scenarios.push((own, unmodified));
+        }
+        Ok(Some(Plans { base, scenarios }))
+    }
+
+    /// [`Job::evaluate`] by the lean plans: the same tables from arrays.
+    fn evaluate_lean(
+        &self,
+        plans: &Plans,
+        replicate: usize,
+        core: &CoreTables,
+        scenario_core: &[Option<CoreTables>],
+    ) -> Result<Evaluated, UncertaintyError> {
+        let harm_err = |name: &str| {
+            let name = name.to_string();
+            move |source| UncertaintyError::Harm {
+                replicate,
+                name: name.clone(),
+                source,
+            }
+        };
+        let fe = |df| {
+            harm::outputs::with_fatal_equivalents(df, self.harm_weights)
+                .map_err(harm_err(&self.name))
+        };
+        let base_plan = &plans.base;
+        let rows = base_plan
+            .read(&core.case_weights, &core.case_bands)
+            .map_err(harm_err(&self.name))?;
+        let parsed = base_plan.parse(&rows).map_err(harm_err(&self.name))?;
+        let base_sums = base_plan.harm(&parsed, parsed.weights().annual());
+        let base_harm = fe(base_plan.harm_frame(&base_sums)?)?;
+        let mut tables = vec![
+            (0, base_harm.clone()),
+            (
+                1,
+                base_plan
+                    .validation(&parsed, &base_sums, &core.field_mais)
+                    .map_err(harm_err(&self.name))?,
+            ),
+            (
+                2,
+                base_plan
+                    .dose(&parsed, &core.field_dose)
+                    .map_err(harm_err(&self.name))?,
+            ),
+            (4, harm_totals(&base_harm)?),
+        ];
+        // The full sample's sweep must work (the harm stage ran it); a replicate's may not.
+        let fleet_mix = match base_plan.fleet_mix(&parsed, parsed.weights()) {
+            Ok(fm) => fm,
+            Err(e) if replicate == usize::MAX => return Err(harm_err(&self.name)(e)),
+            Err(_) => {
+                self.lost_fleet_mix
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                None
+            }
+        };
+        if let Some(fm) = fleet_mix {
+            tables.push((
+                3,
+                fleet_mix_steps(fe(fm)?, &self.harm.fleet_mix.ltv_shares)?,
+            ));
+        }
+        for (k, (s, (own, unmodified))) in self.scenarios.iter().zip(&plans.scenarios).enumerate() {
+            let e = harm_err(&s.name);
+            let own_rows;
+            let (c, rows) = match &scenario_core[k] {
+                Some(c) => {
+                    own_rows = own.read(&c.case_weights, &c.case_bands).map_err(&e)?;
+                    (c, &own_rows)
+                }
+                None => (core, &rows),
+            };
+            let sums = |plan: &lean::Plan| -> Result<lean::HarmSums, UncertaintyError> {
+                let parsed = plan.parse(rows).map_err(&e)?;
+                let w = plan.adjusted(&parsed, &c.case_weights).map_err(&e)?;
+                Ok(plan.harm(&parsed, w.annual()))
+            };
+            let h = sums(own)?;
+            let mut change = own.change(&h, base_plan, &base_sums, harm::compare::REF_BASELINE)?;
+            if let Some(u) = unmodified {
+                let r = sums(u)?;
+                change.vstack_mut(&own.change(&h, u, &r, harm::compare::REF_UNMODIFIED)?)?;
+            }
+            tables.push((FIRST_CHANGE + k, with_ais_bands(change)?));
+        }
+        Ok(Evaluated { tables })
+    }
+
     /// The full sample's evaluation, from the tables [`Prepared::warm_up`] kept.
     fn full(&self) -> Result<Evaluated, UncertaintyError> {
         let cold = |p: &Prepared| {
@@ -291,8 +436,13 @@ impl Job<'_> {
         self.evaluate(usize::MAX, &core, &scenario_core)
     }
 
-    /// One replicate from its cluster factors.
-    fn replicate(&self, r: usize, factors: &[f64]) -> Result<Evaluated, UncertaintyError> {
+    /// One replicate from its cluster factors (by the lean plans when there are).
+    fn replicate(
+        &self,
+        plans: Option<&Plans>,
+        r: usize,
+        factors: &[f64],
+    ) -> Result<Evaluated, UncertaintyError> {
         let stats_err = |source| UncertaintyError::Stats {
             replicate: r,
             source,
@@ -312,7 +462,43 @@ impl Job<'_> {
                     .transpose()
             })
             .collect::<Result<Vec<_>, _>>()?;
-        self.evaluate(r, &core, &scenario_core)
+        match plans {
+            Some(plans) => self.evaluate_lean(plans, r, &core, &scenario_core),
+            None => self.evaluate(r, &core, &scenario_core),
+        }
+    }
+
+    /// The full sample's evaluation by the lean plans.
+    fn full_lean(&self, plans: &Plans) -> Result<Evaluated, UncertaintyError> {
+        let cold = |p: &Prepared| {
+            p.full().cloned().ok_or_else(|| {
+                UncertaintyError::Settings("the statistics were not warmed up".into())
+            })
+        };
+        let core = cold(self.stats)?;
+        let scenario_core = self
+            .scenarios
+            .iter()
+            .map(|s| s.stats.as_ref().map(|(p, _)| cold(p)).transpose())
+            .collect::<Result<Vec<_>, _>>()?;
+        self.evaluate_lean(plans, usize::MAX, &core, &scenario_core)
+    }
+
+    /// The full sample's tables by the Polars path and by the lean one, and the largest
+    /// difference between them over every measure (relative to max(1, |value|)).
+    pub fn lean_check(&self) -> Result<Option<f64>, UncertaintyError> {
+        let Some(plans) = self.plans()? else {
+            return Ok(None);
+        };
+        let full = self.full()?;
+        let targets = self.targets();
+        let mut aligned: Vec<Option<Aligned>> = targets.iter().map(|_| None).collect();
+        for (i, df) in &full.tables {
+            let (spec, name) = &targets[*i];
+            aligned[*i] = Some(Aligned::new(*spec, name, df)?);
+        }
+        let lean = self.full_lean(&plans)?;
+        lean_difference(&aligned, &full, &lean, f64::INFINITY).map(Some)
     }
 
     /// The spec and scenario name of each table index an evaluation fills.
@@ -345,8 +531,15 @@ impl Job<'_> {
             let (spec, name) = &targets[*i];
             aligned[*i] = Some(Aligned::new(*spec, name, df)?);
         }
+        let plans = self.plans()?;
+        if let Some(plans) = &plans {
+            // The lean path must reproduce the harm stage's tables on the full sample before it
+            // stands in for it on the replicates.
+            let lean = self.full_lean(plans)?;
+            lean_difference(&aligned, &full, &lean, LEAN_TOLERANCE)?;
+        }
         let values: Vec<Vec<(usize, AlignedValues)>> = each_replicate(design.factors.len(), |r| {
-            let e = self.replicate(r, &design.factors[r])?;
+            let e = self.replicate(plans.as_ref(), r, &design.factors[r])?;
             let mut out = Vec::with_capacity(e.tables.len());
             for (i, df) in &e.tables {
                 if let Some(a) = &aligned[*i] {
@@ -393,6 +586,66 @@ impl Job<'_> {
             scenario_intervals: scenario_frame(&rows)?,
         })
     }
+}
+
+/// The lean plans of a run: the baseline's and, per scenario, its own and (re-simulated) the
+/// unmodified vehicles' under its weights.
+struct Plans {
+    base: lean::Plan,
+    scenarios: Vec<(lean::Plan, Option<lean::Plan>)>,
+}
+
+/// How far the lean path may stray from the Polars path on the full sample, relative to
+/// max(1, |value|): both add the same numbers in the same order, so they agree to the bit; a
+/// difference means the two paths no longer compute the same thing.
+const LEAN_TOLERANCE: f64 = 1e-12;
+
+/// The largest difference between the Polars path's tables (`full`, aligned as `aligned`) and
+/// the lean path's, relative to max(1, |value|); an error naming the first figure off by more
+/// than `tolerance`, or a row or table only one of them has.
+fn lean_difference(
+    aligned: &[Option<Aligned>],
+    full: &Evaluated,
+    lean: &Evaluated,
+    tolerance: f64,
+) -> Result<f64, UncertaintyError> {
+    let mismatch = |m: String| UncertaintyError::Settings(format!("lean evaluator: {m}"));
+    let tables = |e: &Evaluated| {
+        e.tables
+            .iter()
+            .map(|(i, df)| (*i, df.height()))
+            .collect::<Vec<_>>()
+    };
+    if tables(full) != tables(lean) {
+        return Err(mismatch(format!(
+            "tables (index, rows) {:?}, the harm stage's {:?}",
+            tables(lean),
+            tables(full)
+        )));
+    }
+    let mut worst = 0.0f64;
+    for (i, df) in &lean.tables {
+        let Some(a) = &aligned[*i] else { continue };
+        let got = a.align(df)?;
+        for (m, (want, got)) in a.estimates().iter().zip(&got).enumerate() {
+            for (row, (w, g)) in want.iter().zip(got).enumerate() {
+                let d = match (w, g) {
+                    (Some(w), Some(g)) if w.is_nan() && g.is_nan() => 0.0,
+                    (Some(w), Some(g)) => (w - g).abs() / w.abs().max(1.0),
+                    (None, None) => 0.0,
+                    _ => f64::INFINITY,
+                };
+                if d > tolerance {
+                    return Err(mismatch(format!(
+                        "{} row {row}, {}: {g:?}, the harm stage's {w:?}",
+                        a.spec.table, a.spec.measures[m]
+                    )));
+                }
+                worst = worst.max(d);
+            }
+        }
+    }
+    Ok(worst)
 }
 
 /// Stack of a replicate's thread: the statistics and harm stages run whole on it.

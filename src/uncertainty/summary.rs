@@ -132,6 +132,11 @@ impl Aligned {
         Ok(out)
     }
 
+    /// The full sample's values, `[measure][row]`.
+    pub(crate) fn estimates(&self) -> &[Vec<Option<f64>>] {
+        &self.estimate
+    }
+
     pub(crate) fn push(&mut self, replicate: Vec<Vec<Option<f64>>>) {
         self.replicates.push(replicate);
     }

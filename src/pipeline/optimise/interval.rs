@@ -2,9 +2,10 @@
 //!
 //! Every evaluated point (grid and path) keeps its per-case vectors, so a replicate's curve is
 //! the same points re-scored with that replicate's case weights ([`super::objective`]) — no
-//! simulation. Its optimum is the minimum of the interpolant through those points
-//! ([`super::search::interpolated_minimum`]: a parabola through the lowest point and its
-//! neighbours in 1-D, a least-squares quadratic surface in 2-D). The interval is the percentile
+//! simulation. Its optimum is the minimum of a least-squares quadratic (a parabola in 1-D, a
+//! surface in 2-D) over the designs within a grid step of its lowest point
+//! ([`super::search::fitted_minimum`]); a replicate whose fit is not convex refuses the
+//! interval with an error naming it. The interval is the percentile
 //! interval of the replicate optima, and of the objective at each replicate's own optimum: the
 //! (1 − c)/2 and (1 + c)/2 quantiles (type 7), as for bootstrap replicates. The replicate
 //! weights are used as given: a pipeline whose `[harm.weights]` adjusts the case weights must
@@ -13,7 +14,7 @@
 use polars::prelude::DataFrame;
 
 use super::objective::{CaseVectors, CaseWeights, ObjectiveSpec};
-use super::search::{interpolated_minimum, quantile, Bounds, Evaluated};
+use super::search::{fitted_minimum, quantile, Bounds, Evaluated};
 use super::OptimiseError;
 
 /// The percentile interval of the optimum over replicates.
@@ -31,12 +32,14 @@ pub struct OptimumInterval {
 
 /// Re-optimise over every replicate: `points` are the evaluated points (factor values and their
 /// per-case vectors, as `harm_cases.parquet`), `replicate_case_weights` one case-weight table per
-/// replicate (`case_id`, `annual_occupants`), `bounds` the search box. See the module doc.
+/// replicate (`case_id`, `annual_occupants`), `bounds` the search box and `grid` its grid
+/// points per axis (the fit's neighbourhood spans a grid step each side). See the module doc.
 pub fn optimum_interval(
     points: &[(Vec<f64>, DataFrame)],
     replicate_case_weights: &[DataFrame],
     spec: &ObjectiveSpec,
     bounds: &[Bounds],
+    grid: usize,
     confidence: f64,
 ) -> Result<OptimumInterval, OptimiseError> {
     let scored: Vec<(Vec<f64>, CaseVectors)> = points
@@ -47,7 +50,14 @@ pub fn optimum_interval(
             Ok((x.clone(), v))
         })
         .collect::<Result<_, OptimiseError>>()?;
-    optimum_interval_of(&scored, replicate_case_weights, spec, bounds, confidence)
+    optimum_interval_of(
+        &scored,
+        replicate_case_weights,
+        spec,
+        bounds,
+        grid,
+        confidence,
+    )
 }
 
 /// [`optimum_interval`] on vectors already read.
@@ -56,6 +66,7 @@ pub(crate) fn optimum_interval_of(
     replicate_case_weights: &[DataFrame],
     spec: &ObjectiveSpec,
     bounds: &[Bounds],
+    grid: usize,
     confidence: f64,
 ) -> Result<OptimumInterval, OptimiseError> {
     if !(confidence > 0.0 && confidence < 1.0) {
@@ -87,9 +98,9 @@ pub(crate) fn optimum_interval_of(
                 })
             })
             .collect::<Result<_, OptimiseError>>()?;
-        let m = interpolated_minimum(&curve, bounds).ok_or_else(|| {
+        let m = fitted_minimum(&curve, bounds, grid).map_err(|e| {
             OptimiseError::Solver(format!(
-                "replicate {}: no finite objective at any point",
+                "replicate {} of the optimum's interval: {e}",
                 r + 1
             ))
         })?;
@@ -125,10 +136,18 @@ mod tests {
     /// and 1.2 (case 2): under weights (a, b) the curve is a·((x−0.8)²+1) + b·((x−1.2)²+1)
     /// (over 10), whose minimum lies at (0.8 a + 1.2 b)/(a + b).
     fn planted_points(xs: &[f64]) -> Vec<(Vec<f64>, DataFrame)> {
+        noisy_points(xs, 0.0)
+    }
+
+    /// [`planted_points`] with each design's death probabilities off the parabolas by a
+    /// deterministic jitter of up to ±`noise` (the same for both cases), as a simulated
+    /// objective scatters around its smooth curve.
+    fn noisy_points(xs: &[f64], noise: f64) -> Vec<(Vec<f64>, DataFrame)> {
         let keys = [("single", "ltv", "none"), ("headon", "car", "ltv")];
         xs.iter()
             .map(|&x| {
-                let h = |c: f64| ((x - c).powi(2) + 1.0) / 10.0;
+                let jitter = noise * (x * 7919.0).sin();
+                let h = |c: f64| ((x - c).powi(2) + 1.0) / 10.0 + jitter;
                 let s = [
                     [1.0 - h(0.8), 0.0, 0.0, 0.0, 0.0, 0.0, h(0.8)],
                     [1.0 - h(1.2), 0.0, 0.0, 0.0, 0.0, 0.0, h(1.2)],
@@ -160,7 +179,7 @@ mod tests {
             .map(|(a, b)| weights(&[1, 2], &[*a, *b]))
             .collect();
         let bounds = [Bounds { lo: 0.6, hi: 1.4 }];
-        let iv = optimum_interval(&points, &reps, &spec(), &bounds, 0.8).unwrap();
+        let iv = optimum_interval(&points, &reps, &spec(), &bounds, 9, 0.8).unwrap();
         let planted: Vec<f64> = ab
             .iter()
             .map(|(a, b)| (0.8 * a + 1.2 * b) / (a + b))
@@ -186,14 +205,73 @@ mod tests {
         assert_eq!((iv.replicates, iv.confidence), (5, 0.8));
     }
 
+    /// A 9-point grid on 0.6..1.4 and an optimiser's path clustered within 0.001 of the full
+    /// sample's optimum 1.0, the curve jittered by up to 2·10⁻⁵ (its rise one path step from
+    /// the vertex is 2·10⁻⁹: the jitter dominates between path points). Replicate weights
+    /// a = 1 + 0.1 z, b = 1 − 0.1 z put the planted optima at 1 − 0.02 z, z from −2 to 2: the
+    /// interval must recover their spread, not the path's.
+    #[test]
+    fn replicate_optima_of_a_noisy_curve_recover_the_planted_spread() {
+        let mut xs: Vec<f64> = (0..9).map(|i| 0.6 + 0.1 * f64::from(i)).collect();
+        xs.extend((0..10).map(|i| 0.9995 + 0.0001 * f64::from(i)));
+        let points = noisy_points(&xs, 1e-5);
+        let z: Vec<f64> = (0..41).map(|i| -2.0 + 0.1 * f64::from(i)).collect();
+        let reps: Vec<DataFrame> = z
+            .iter()
+            .map(|z| weights(&[1, 2], &[1.0 + 0.1 * z, 1.0 - 0.1 * z]))
+            .collect();
+        let bounds = [Bounds { lo: 0.6, hi: 1.4 }];
+        let iv = optimum_interval(&points, &reps, &spec(), &bounds, 9, 0.9).unwrap();
+        let planted: Vec<f64> = z.iter().map(|z| 1.0 - 0.02 * z).collect();
+        let worst = iv
+            .optima
+            .iter()
+            .zip(&planted)
+            .map(|(m, want)| (m.x[0] - want).abs())
+            .fold(0.0, f64::max);
+        // The fit's error from the jitter: ~ 10⁻⁵ / (curvature 0.2 × a grid step 0.1).
+        assert!(worst < 2e-3, "worst replicate optimum off by {worst}");
+        let mut sorted = planted.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (lo, hi) = (quantile(&sorted, 0.05), quantile(&sorted, 0.95));
+        assert!(
+            (iv.x[0].0 - lo).abs() < 2e-3 && (iv.x[0].1 - hi).abs() < 2e-3,
+            "{:?} vs planted ({lo}, {hi})",
+            iv.x[0]
+        );
+        // The planted interval is ±0.036: far wider than the path's 0.001.
+        assert!(iv.x[0].1 - iv.x[0].0 > 0.06, "{:?}", iv.x[0]);
+    }
+
+    #[test]
+    fn a_replicate_whose_fit_is_not_convex_refuses_the_interval() {
+        // A curve falling towards both ends of the window: concave around its lowest point.
+        let keys = [("single", "ltv", "none")];
+        let points: Vec<(Vec<f64>, DataFrame)> = [0.6, 1.0, 1.4]
+            .iter()
+            .map(|&x: &f64| {
+                let h = 0.5 - (x - 1.1).powi(2);
+                (
+                    vec![x],
+                    vectors(&[1], &keys, &[[1.0 - h, 0.0, 0.0, 0.0, 0.0, 0.0, h]], 1.0),
+                )
+            })
+            .collect();
+        let reps = [weights(&[1], &[1.0]), weights(&[1], &[2.0])];
+        let bounds = [Bounds { lo: 0.6, hi: 1.4 }];
+        let e = optimum_interval(&points, &reps, &spec(), &bounds, 3, 0.9).unwrap_err();
+        let e = e.to_string();
+        assert!(e.contains("replicate 1") && e.contains("not convex"), "{e}");
+    }
+
     #[test]
     fn an_interval_needs_replicates_that_cover_the_cases() {
         let points = planted_points(&[0.6, 1.0, 1.4]);
         let bounds = [Bounds { lo: 0.6, hi: 1.4 }];
         let one = [weights(&[1, 2], &[1.0, 1.0])];
-        assert!(optimum_interval(&points, &one, &spec(), &bounds, 0.95).is_err());
+        assert!(optimum_interval(&points, &one, &spec(), &bounds, 3, 0.95).is_err());
         let short = [weights(&[1], &[1.0]), weights(&[1], &[2.0])];
-        let e = optimum_interval(&points, &short, &spec(), &bounds, 0.95).unwrap_err();
+        let e = optimum_interval(&points, &short, &spec(), &bounds, 3, 0.95).unwrap_err();
         assert!(e.to_string().contains("replicate 1"), "{e}");
     }
 }

@@ -401,6 +401,7 @@ pub fn run_optimise(
                     reps,
                     &spec,
                     &setup.bounds,
+                    setup.grid,
                     p.stats.confidence,
                 )
                 .map_err(stage_err)?,

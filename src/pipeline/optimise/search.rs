@@ -15,8 +15,8 @@
 //! Points are quantised to [`QUANTUM`] before they are evaluated, so a point's folder name (and
 //! its cached stages) stands for exactly the value simulated.
 //!
-//! The replicate interval ([`interpolated_minimum`]) minimises a smooth interpolant of a
-//! replicate's curve through the evaluated points: see that function.
+//! The replicate interval ([`fitted_minimum`]) minimises a least-squares quadratic through a
+//! replicate's evaluated points around its lowest one: see that function.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -387,29 +387,152 @@ where
     ))
 }
 
-/// The minimum of a smooth interpolant through evaluated points (`x`, value), used to
-/// re-optimise a replicate's curve from the points already simulated:
+/// The minimum of a least-squares quadratic through the evaluated points around the lowest
+/// one, used to re-optimise a replicate's curve from the points already simulated.
 ///
-/// - **1-D**: the points sorted by x (duplicates merged); through the lowest point and its two
-///   neighbours (at an end of the range, the three end points) a parabola; its vertex when the
-///   parabola is convex and the vertex lies between the three points, else the lowest point.
-///   Exact for a quadratic curve; on a smooth curve its error is of the cube of the spacing,
-///   which around the optimum is the optimiser's path spacing, much finer than the grid's.
-/// - **2-D**: a quadratic surface fitted by least squares to the lowest point and its 8 nearest
-///   neighbours (in units of each axis's span); its stationary point when the surface is convex
-///   there and the point lies inside the box of those neighbours, else the lowest point.
+/// The **neighbourhood** spans two grid steps per axis (h = span / (grid − 1)): the window
+/// [g − h, g + h] around the grid point g nearest the lowest point x* (at an end of the range,
+/// the end's inner neighbour), so it always holds three grid points per axis (three in 1-D,
+/// nine in 2-D) besides the optimiser's path points inside it. The grid points fix the curvature at the grid's scale;
+/// the path points, dense near the full sample's optimum, weigh in as any other design (a fit
+/// through the lowest point and its two nearest neighbours — path points 10⁻³ apart — followed
+/// their jitter and kept every replicate at the full sample's path).
 ///
-/// Returns the minimiser and the interpolant's value there; `None` without a finite point.
-pub fn interpolated_minimum(points: &[Evaluated], bounds: &[Bounds]) -> Option<Evaluated> {
+/// The **fit** is f = b0 + b·z + zᵀ B z in z = (x − x*)/h (1-D: a parabola; 2-D: the six-term
+/// surface), by least squares (SVD). Its minimiser over the window is the replicate's optimum:
+/// the vertex, clamped to the window in 1-D, found by cyclic coordinate minimisation with
+/// clamping in 2-D (exact for a convex quadratic on a box). A fit that is not convex (curvature
+/// ≤ 0, or a Hessian not positive definite) is **refused** with an error saying so, as is a
+/// neighbourhood with too few distinct designs to fit.
+///
+/// Returns the minimiser and the fit's value there.
+pub fn fitted_minimum(
+    points: &[Evaluated],
+    bounds: &[Bounds],
+    grid: usize,
+) -> Result<Evaluated, String> {
+    let dim = bounds.len();
+    if !(1..=2).contains(&dim) || grid < 3 {
+        return Err(format!(
+            "a fit needs one or two axes and at least 3 grid points per axis ({dim} axes, {grid} points)"
+        ));
+    }
     let pts = distinct(points);
-    let j = lowest(&pts)?;
-    let fallback = pts[j].clone();
-    let found = match bounds.len() {
-        1 => parabola_vertex(&pts, j),
-        2 => quadratic_surface_vertex(&pts, j, bounds),
-        _ => None,
+    let j = lowest(&pts).ok_or("no finite objective at any point")?;
+    let centre = pts[j].x.clone();
+    let h: Vec<f64> = bounds
+        .iter()
+        .map(|b| b.span() / (grid - 1) as f64)
+        .collect();
+    // The window per axis: a grid step either side of the grid point nearest the lowest point
+    // (an end's inner neighbour at an end), so it holds three grid points.
+    let window: Vec<(f64, f64)> = (0..dim)
+        .map(|a| {
+            let g = ((centre[a] - bounds[a].lo) / h[a])
+                .round()
+                .clamp(1.0, (grid - 2) as f64);
+            (
+                bounds[a].lo + (g - 1.0) * h[a],
+                bounds[a].lo + (g + 1.0) * h[a],
+            )
+        })
+        .collect();
+    // Grid points sit on the quantum lattice: a point within a quantum of an edge is inside.
+    let near: Vec<&Evaluated> = pts
+        .iter()
+        .filter(|p| {
+            (0..dim).all(|a| p.x[a] >= window[a].0 - QUANTUM && p.x[a] <= window[a].1 + QUANTUM)
+        })
+        .collect();
+    let z = |x: &[f64]| -> Vec<f64> { (0..dim).map(|a| (x[a] - centre[a]) / h[a]).collect() };
+    let terms = |z: &[f64]| -> Vec<f64> {
+        if dim == 1 {
+            vec![1.0, z[0], z[0] * z[0]]
+        } else {
+            vec![1.0, z[0], z[1], z[0] * z[0], z[0] * z[1], z[1] * z[1]]
+        }
     };
-    Some(found.unwrap_or(fallback))
+    let k = if dim == 1 { 3 } else { 6 };
+    let describe = || {
+        window
+            .iter()
+            .map(|(lo, hi)| format!("[{lo:.4}, {hi:.4}]"))
+            .collect::<Vec<_>>()
+            .join(" × ")
+    };
+    if near.len() < k {
+        return Err(format!(
+            "{} distinct designs in the neighbourhood {}: a quadratic needs {k}",
+            near.len(),
+            describe()
+        ));
+    }
+    let rows: Vec<Vec<f64>> = near.iter().map(|p| terms(&z(&p.x))).collect();
+    let a = nalgebra::DMatrix::from_fn(rows.len(), k, |r, c| rows[r][c]);
+    let y = nalgebra::DVector::from_iterator(near.len(), near.iter().map(|p| p.value));
+    let beta = a
+        .svd(true, true)
+        .solve(&y, 1e-12)
+        .map_err(|e| format!("least-squares quadratic over {}: {e}", describe()))?;
+    let zw: Vec<(f64, f64)> = (0..dim)
+        .map(|a| {
+            (
+                (window[a].0 - centre[a]) / h[a],
+                (window[a].1 - centre[a]) / h[a],
+            )
+        })
+        .collect();
+    let not_convex = |what: String| {
+        format!(
+            "the least-squares quadratic over the {} designs in {} is not convex ({what}): no optimum",
+            near.len(),
+            describe()
+        )
+    };
+    let zmin: Vec<f64> = if dim == 1 {
+        let (b1, b2) = (beta[1], beta[2]);
+        if !(b2 > 0.0 && b2.is_finite()) {
+            return Err(not_convex(format!(
+                "curvature {:.3e}",
+                2.0 * b2 / (h[0] * h[0])
+            )));
+        }
+        vec![(-b1 / (2.0 * b2)).clamp(zw[0].0, zw[0].1)]
+    } else {
+        // f = b0 + g·z + ½ zᵀ H z with H = [[2 b3, b4], [b4, 2 b5]].
+        let (g1, g2) = (beta[1], beta[2]);
+        let (h11, h12, h22) = (2.0 * beta[3], beta[4], 2.0 * beta[5]);
+        let det = h11 * h22 - h12 * h12;
+        if !(h11 > 0.0 && det > 0.0 && det.is_finite()) {
+            return Err(not_convex(format!(
+                "Hessian [[{h11:.3e}, {h12:.3e}], [{h12:.3e}, {h22:.3e}]] in grid steps"
+            )));
+        }
+        let (mut u, mut v) = (-(h22 * g1 - h12 * g2) / det, -(h11 * g2 - h12 * g1) / det);
+        if !((zw[0].0..=zw[0].1).contains(&u) && (zw[1].0..=zw[1].1).contains(&v)) {
+            // The minimum over the window lies on its edge: coordinate descent converges to it.
+            (u, v) = (u.clamp(zw[0].0, zw[0].1), v.clamp(zw[1].0, zw[1].1));
+            for _ in 0..200 {
+                let u1 = (-(g1 + h12 * v) / h11).clamp(zw[0].0, zw[0].1);
+                let v1 = (-(g2 + h12 * u1) / h22).clamp(zw[1].0, zw[1].1);
+                let moved = (u1 - u).abs().max((v1 - v).abs());
+                (u, v) = (u1, v1);
+                if moved < 1e-15 {
+                    break;
+                }
+            }
+        }
+        vec![u, v]
+    };
+    let value: f64 = terms(&zmin)
+        .iter()
+        .zip(beta.iter())
+        .map(|(t, b)| t * b)
+        .sum();
+    Ok(Evaluated {
+        x: (0..dim).map(|a| centre[a] + zmin[a] * h[a]).collect(),
+        value,
+    })
 }
 
 /// Points with finite values, duplicates (closer than [`SAME_POINT`] on every axis) merged,
@@ -434,92 +557,6 @@ fn distinct(points: &[Evaluated]) -> Vec<Evaluated> {
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     out
-}
-
-fn parabola_vertex(pts: &[Evaluated], j: usize) -> Option<Evaluated> {
-    if pts.len() < 3 {
-        return None;
-    }
-    let mid = j.clamp(1, pts.len() - 2);
-    let (x0, x1, x2) = (pts[mid - 1].x[0], pts[mid].x[0], pts[mid + 1].x[0]);
-    let (f0, f1, f2) = (pts[mid - 1].value, pts[mid].value, pts[mid + 1].value);
-    // Newton's divided differences: f = f0 + d1 (x − x0) + a (x − x0)(x − x1).
-    let d1 = (f1 - f0) / (x1 - x0);
-    let d2 = (f2 - f1) / (x2 - x1);
-    let a = (d2 - d1) / (x2 - x0);
-    if !(a > 0.0 && a.is_finite()) {
-        return None;
-    }
-    let v = (x0 + x1) / 2.0 - d1 / (2.0 * a);
-    if !(x0..=x2).contains(&v) {
-        return None;
-    }
-    let value = f0 + d1 * (v - x0) + a * (v - x0) * (v - x1);
-    Some(Evaluated { x: vec![v], value })
-}
-
-/// Points of the least-squares quadratic surface around the lowest point.
-const SURFACE_POINTS: usize = 9;
-
-fn quadratic_surface_vertex(pts: &[Evaluated], j: usize, bounds: &[Bounds]) -> Option<Evaluated> {
-    let c = &pts[j].x;
-    let scaled = |p: &Evaluated| -> (f64, f64) {
-        (
-            (p.x[0] - c[0]) / bounds[0].span(),
-            (p.x[1] - c[1]) / bounds[1].span(),
-        )
-    };
-    let mut near: Vec<(f64, &Evaluated)> = pts
-        .iter()
-        .map(|p| {
-            let (u, v) = scaled(p);
-            (u * u + v * v, p)
-        })
-        .collect();
-    near.sort_by(|a, b| a.0.total_cmp(&b.0));
-    near.truncate(SURFACE_POINTS);
-    if near.len() < 6 {
-        return None;
-    }
-    let rows: Vec<[f64; 6]> = near
-        .iter()
-        .map(|(_, p)| {
-            let (u, v) = scaled(p);
-            [1.0, u, v, u * u, u * v, v * v]
-        })
-        .collect();
-    let a = nalgebra::DMatrix::from_fn(rows.len(), 6, |r, k| rows[r][k]);
-    let y = nalgebra::DVector::from_iterator(rows.len(), near.iter().map(|(_, p)| p.value));
-    let beta = a.svd(true, true).solve(&y, 1e-12).ok()?;
-    // f = b0 + g·z + ½ zᵀ H z with H = [[2 b3, b4], [b4, 2 b5]].
-    let (h11, h12, h22) = (2.0 * beta[3], beta[4], 2.0 * beta[5]);
-    let det = h11 * h22 - h12 * h12;
-    if !(h11 > 0.0 && det > 0.0) {
-        return None;
-    }
-    let (g1, g2) = (beta[1], beta[2]);
-    let u = -(h22 * g1 - h12 * g2) / det;
-    let v = -(h11 * g2 - h12 * g1) / det;
-    let (lo_u, hi_u, lo_v, hi_v) = near.iter().fold(
-        (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |acc, (_, p)| {
-            let (a, b) = scaled(p);
-            (acc.0.min(a), acc.1.max(a), acc.2.min(b), acc.3.max(b))
-        },
-    );
-    if !((lo_u..=hi_u).contains(&u) && (lo_v..=hi_v).contains(&v)) {
-        return None;
-    }
-    let value = beta[0] + g1 * u + g2 * v + 0.5 * (h11 * u * u + 2.0 * h12 * u * v + h22 * v * v);
-    Some(Evaluated {
-        x: vec![c[0] + u * bounds[0].span(), c[1] + v * bounds[1].span()],
-        value,
-    })
 }
 
 /// The `q` quantile of sorted values, linear between order statistics (R's type 7).
@@ -646,41 +683,73 @@ mod tests {
     }
 
     #[test]
-    fn the_interpolant_recovers_a_quadratic_minimum() {
+    fn the_fit_recovers_a_quadratic_minimum_and_refuses_a_concave_one() {
         let b = [Bounds { lo: 0.6, hi: 1.4 }];
-        let pts: Vec<Evaluated> = [0.6, 0.8, 1.0, 1.2, 1.4, 1.0]
+        let q = |x: f64| 4.0 * (x - 1.07_f64).powi(2) + 1.0;
+        let pts: Vec<Evaluated> = [0.6, 0.8, 1.0, 1.2, 1.4, 1.0, 1.0701]
             .iter()
             .map(|&x| Evaluated {
                 x: vec![x],
-                value: 4.0 * (x - 1.07_f64).powi(2) + 1.0,
+                value: q(x),
             })
             .collect();
-        let m = interpolated_minimum(&pts, &b).unwrap();
+        // Grid of 5: h = 0.2, the window around 1.0701 is [0.8, 1.2] (0.8, 1.0, 1.2, 1.0701).
+        let m = fitted_minimum(&pts, &b, 5).unwrap();
         assert!(
-            (m.x[0] - 1.07).abs() < 1e-12 && (m.value - 1.0).abs() < 1e-12,
+            (m.x[0] - 1.07).abs() < 1e-9 && (m.value - 1.0).abs() < 1e-9,
             "{m:?}"
         );
-        // Falling to the end: the end point itself.
+        // Too few designs in the window [1.0, 1.1] of a grid of 17 (its 1.05 and 1.1 missing).
+        let e = fitted_minimum(&pts, &b, 17).unwrap_err();
+        assert!(e.contains("a quadratic needs 3"), "{e}");
+        // Falling to the end: the window shifts inside the box and the vertex is clamped to it.
         let down: Vec<Evaluated> = [0.6, 1.0, 1.4]
             .iter()
             .map(|&x| Evaluated {
                 x: vec![x],
-                value: 2.0 - x,
+                value: (x - 1.6).powi(2),
             })
             .collect();
-        assert_eq!(interpolated_minimum(&down, &b).unwrap().x, vec![1.4]);
-        // 2-D: a bowl sampled on a grid.
+        let m = fitted_minimum(&down, &b, 3).unwrap();
+        assert!((m.x[0] - 1.4).abs() < 1e-12, "{m:?}");
+        let cap: Vec<Evaluated> = [0.6, 1.0, 1.4]
+            .iter()
+            .map(|&x| Evaluated {
+                x: vec![x],
+                value: -(x - 1.1).powi(2),
+            })
+            .collect();
+        let e = fitted_minimum(&cap, &b, 3).unwrap_err();
+        assert!(e.contains("not convex"), "{e}");
+        // 2-D: a tilted bowl sampled on a grid, with its minimum off the grid.
         let b2 = [Bounds { lo: 0.6, hi: 1.4 }, Bounds { lo: 0.6, hi: 1.4 }];
+        let bowl = |x: &[f64]| {
+            let (u, v) = (x[0] - 0.93, x[1] - 1.12);
+            1.0 + u * u + 0.5 * u * v + 2.0 * v * v
+        };
+        let pts: Vec<Evaluated> = grid_points(&b2, 5)
+            .into_iter()
+            .map(|x| Evaluated { value: bowl(&x), x })
+            .collect();
+        let m = fitted_minimum(&pts, &b2, 5).unwrap();
+        assert!(
+            (m.x[0] - 0.93).abs() < 1e-9 && (m.x[1] - 1.12).abs() < 1e-9,
+            "{m:?}"
+        );
+        // Its minimum (0.93, 1.62) outside the box: the fit's minimum over the window is the
+        // box-constrained one, on the edge x1 = 1.4.
+        let shifted = |x: &[f64]| bowl(&[x[0], x[1] - 0.5]);
         let pts: Vec<Evaluated> = grid_points(&b2, 5)
             .into_iter()
             .map(|x| Evaluated {
-                value: 1.0 + (x[0] - 0.9).powi(2) + 2.0 * (x[1] - 1.1).powi(2),
+                value: shifted(&x),
                 x,
             })
             .collect();
-        let m = interpolated_minimum(&pts, &b2).unwrap();
+        let m = fitted_minimum(&pts, &b2, 5).unwrap();
+        // On x1 = 1.4 (v = 1.4 − 1.62 = −0.22): ∂f/∂u = 2u + 0.5 v = 0, u = 0.055.
         assert!(
-            (m.x[0] - 0.9).abs() < 1e-9 && (m.x[1] - 1.1).abs() < 1e-9,
+            (m.x[1] - 1.4).abs() < 1e-12 && (m.x[0] - (0.93 + 0.055)).abs() < 1e-9,
             "{m:?}"
         );
     }
