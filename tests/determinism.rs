@@ -13,6 +13,8 @@ fn run(dir: &Path, out: &str, threads: Option<&str>) {
     c.args(["run", "small.toml", "--out", out]).current_dir(dir);
     c.env_remove("RAYON_NUM_THREADS")
         .env_remove("POLARS_MAX_THREADS");
+    // each run trains its occupant stage itself: a shared cache entry would be copied instead
+    c.env("FSM_CACHE_DIR", dir.join(format!(".cache-{out}")));
     if let Some(n) = threads {
         c.env("RAYON_NUM_THREADS", n).env("POLARS_MAX_THREADS", n);
     }

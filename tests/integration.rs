@@ -23,6 +23,7 @@ mod harm;
 mod injury_cli;
 mod injury_metrics;
 mod malformed_inputs;
+mod occupant_cache;
 mod occupant_cli;
 mod occupant_plausibility;
 mod occupant_stage;

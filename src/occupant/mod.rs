@@ -24,7 +24,7 @@ pub use params::SurrogateParams;
 pub use stage::{predict_cases, run, OccupantTables};
 
 /// `[occupant]` settings.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OccupantSettings {
     /// Surrogate parameter table; the embedded `pipelines/tables/occupant_surrogate.toml` when absent.
@@ -34,6 +34,20 @@ pub struct OccupantSettings {
     pub training: Option<PathBuf>,
     /// The designed training pulses (surrogate training only).
     pub design: DesignSettings,
+    /// Share the trained stage between run folders through the content-addressed cache
+    /// (`pipeline::run_occupant`); it changes no output, so it is not part of the fingerprint.
+    pub cache: bool,
+}
+
+impl Default for OccupantSettings {
+    fn default() -> Self {
+        OccupantSettings {
+            surrogate: None,
+            training: None,
+            design: DesignSettings::default(),
+            cache: true,
+        }
+    }
 }
 
 /// Errors of the occupant stage.

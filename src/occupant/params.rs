@@ -153,7 +153,7 @@ pub struct SurrogateParams {
     pub(crate) precrash: Option<Precrash>,
 }
 
-const EMBEDDED: &str = include_str!("../../pipelines/tables/occupant_surrogate.toml");
+pub(crate) const EMBEDDED: &str = include_str!("../../pipelines/tables/occupant_surrogate.toml");
 pub(crate) const EMBEDDED_PATH: &str = "pipelines/tables/occupant_surrogate.toml";
 
 impl SurrogateParams {

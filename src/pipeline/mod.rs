@@ -13,6 +13,7 @@ pub(crate) mod outputs;
 pub(crate) mod runner;
 pub mod scenarios;
 pub mod settings;
+pub(crate) mod shared_cache;
 pub mod uncertainty;
 pub(crate) mod whatif;
 
@@ -585,7 +586,8 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
             .map(|f| p.resolve(f)),
     );
     inputs.extend(crate::vehicle::model_files(&p.vehicle, &p.base_dir));
-    run.stage("occupant", &inputs, &(o, &p.vehicle, &p.grid), |bar| {
+    let content = occupant_content(p);
+    let body = |bar: &indicatif::ProgressBar| {
         let pf = crate::table::read_parquet(&features)?;
         let t = crate::occupant::run(o, &p.vehicle, &p.grid, &pf, &p.base_dir, bar)?;
         let summary = crate::occupant::approx::quality_markdown(&t.approx_fits)?;
@@ -611,6 +613,57 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
         .into_iter()
         .chain(figures)
         .collect())
+    };
+    if o.cache {
+        run.stage_shared("occupant", &inputs, &content, body)
+    } else {
+        run.stage("occupant", &inputs, &content, body)
+    }
+}
+
+/// What the occupant stage's outputs depend on, by value: the settings with every table named
+/// by its content's SHA-256 (an embedded table by the embedded bytes), never by its path, so the
+/// fingerprint is the same for any pipeline, folder or accident years with the same models,
+/// tables, design and grid. (`pulse_features` enters as an input hash; the code through the
+/// build id.)
+fn occupant_content(p: &Pipeline) -> serde_json::Value {
+    let hash = |bytes: &[u8]| {
+        use sha2::Digest;
+        let h = sha2::Sha256::digest(bytes);
+        format!(
+            "sha256:{}",
+            h.iter().map(|b| format!("{b:02x}")).collect::<String>()
+        )
+    };
+    // a missing named file fails the stage on its inputs before the fingerprint is used
+    let file = |path: &Path| std::fs::read(path).map_or_else(|_| "unreadable".into(), |b| hash(&b));
+    let o = &p.occupant;
+    let surrogate = o.surrogate.as_ref().map_or_else(
+        || hash(crate::occupant::params::EMBEDDED.as_bytes()),
+        |f| file(&p.resolve(f)),
+    );
+    // a vehicle model absent at its default path is the embedded one (`vehicle::sweep`)
+    let model = |f: &Path, embedded: &str| {
+        let path = p.resolve(f);
+        if path.is_file() {
+            file(&path)
+        } else {
+            hash(embedded.as_bytes())
+        }
+    };
+    let mut vehicle = serde_json::to_value(&p.vehicle).unwrap_or(serde_json::Value::Null);
+    if let Some(v) = vehicle.as_object_mut() {
+        let car = model(&p.vehicle.car_model, crate::vehicle::sweep::CAR_TOML);
+        let ltv = model(&p.vehicle.ltv_model, crate::vehicle::sweep::LTV_TOML);
+        v.insert("car_model".into(), car.into());
+        v.insert("ltv_model".into(), ltv.into());
+    }
+    serde_json::json!({
+        "surrogate": surrogate,
+        "training": o.training.as_ref().map(|f| file(&p.resolve(f))),
+        "design": o.design,
+        "vehicle": vehicle,
+        "grid": p.grid,
     })
 }
 

@@ -62,6 +62,9 @@ pub struct StageReport {
     /// A kept stage whose inputs have changed since it ran (its outputs may be out of date).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub(crate) stale: bool,
+    /// The shared cache entry the outputs were copied from ([`super::shared_cache`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cache: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -99,6 +102,8 @@ pub struct Run {
     source: PathBuf,
     started: u64,
     started_iso: String,
+    /// The shared cache folder of [`Run::stage_shared`] (none: every stage runs here).
+    cache_root: Option<PathBuf>,
 }
 
 impl Run {
@@ -112,7 +117,9 @@ impl Run {
         };
         let tx = Transaction::begin(&p.output_dir(), wait)?;
         let out = tx.staging().to_path_buf();
-        Self::with(p, out.clone(), out, Some(tx), opts)
+        let mut run = Self::with(p, out.clone(), out, Some(tx), opts)?;
+        run.cache_root = super::shared_cache::root_for(&p.output_dir());
+        Ok(run)
     }
 
     /// A run writing straight into `out` (no lock, no staging): a scenario's folder inside a
@@ -123,7 +130,9 @@ impl Run {
             path: out.clone(),
             source,
         })?;
-        Self::with(p, out.clone(), out, None, opts)
+        let mut run = Self::with(p, out.clone(), out.clone(), None, opts)?;
+        run.cache_root = super::shared_cache::root_for(&out);
+        Ok(run)
     }
 
     /// A run of pipeline `p` in the folder `rel` inside this run's folder (a scenario's own
@@ -140,6 +149,7 @@ impl Run {
             source,
         })?;
         let mut run = Self::with(p, out, self.root.clone(), None, opts)?;
+        run.cache_root = self.cache_root.clone();
         run.label = rel
             .rsplit('/')
             .next()
@@ -212,6 +222,7 @@ impl Run {
             source: p.source.clone(),
             started: unix_now(),
             started_iso: now_iso(),
+            cache_root: None,
         })
     }
 
@@ -238,6 +249,40 @@ impl Run {
         name: &str,
         inputs: &[PathBuf],
         settings: &S,
+        body: F,
+    ) -> Result<StageReport, PipelineError>
+    where
+        S: Serialize + ?Sized,
+        F: FnOnce(&ProgressBar) -> Result<Vec<(String, Output)>, PipelineError>,
+    {
+        self.stage_in(name, inputs, settings, false, body)
+    }
+
+    /// [`Run::stage`] through the shared cache ([`super::shared_cache`]): when this folder has
+    /// no outputs of the fingerprint, an entry with it is copied in (status `cached`, the entry
+    /// named in `cache` and a note); a stage that runs stores its outputs there. The fingerprint
+    /// must then depend on content only — `settings` holds no path, `inputs` are hashed by
+    /// content — as it never names the folder.
+    pub(crate) fn stage_shared<S, F>(
+        &mut self,
+        name: &str,
+        inputs: &[PathBuf],
+        settings: &S,
+        body: F,
+    ) -> Result<StageReport, PipelineError>
+    where
+        S: Serialize + ?Sized,
+        F: FnOnce(&ProgressBar) -> Result<Vec<(String, Output)>, PipelineError>,
+    {
+        self.stage_in(name, inputs, settings, true, body)
+    }
+
+    fn stage_in<S, F>(
+        &mut self,
+        name: &str,
+        inputs: &[PathBuf],
+        settings: &S,
+        shared: bool,
         body: F,
     ) -> Result<StageReport, PipelineError>
     where
@@ -275,6 +320,59 @@ impl Run {
                     self.stage_line(&r);
                     self.reports.push(r.clone());
                     return Ok(r);
+                }
+            }
+        }
+        let entry_dir = self
+            .cache_root
+            .as_ref()
+            .filter(|_| shared)
+            .map(|r| r.join(name).join(&fingerprint));
+        let mut notes = Vec::new();
+        if let Some(dir) = entry_dir.as_ref().filter(|_| !self.opts.force) {
+            match super::shared_cache::lookup(dir, name, &fingerprint) {
+                super::shared_cache::Lookup::Hit(entry, files) => {
+                    let mut set = OutputSet::new();
+                    for (rel, bytes) in &files {
+                        set.bytes(self.out.join(rel), bytes)?;
+                    }
+                    set.commit()?;
+                    if let Some(prev) = &previous {
+                        self.remove_outputs(prev, &entry.outputs)?;
+                    }
+                    let shown = dir.display().to_string();
+                    let report = StageReport {
+                        stage: name.to_string(),
+                        status: "cached".into(),
+                        seconds: entry.seconds,
+                        produced_at: entry.produced_at.clone(),
+                        notes: vec![format!(
+                            "reused from cache {shown} (fingerprint {fingerprint}; trained {} in {:.2} s)",
+                            entry.produced_at.as_deref().unwrap_or("?"),
+                            entry.seconds
+                        )],
+                        fingerprint,
+                        inputs,
+                        outputs: entry.outputs,
+                        stale: false,
+                        cache: Some(shown),
+                    };
+                    self.stage_line(&report);
+                    self.state.stages.insert(name.to_string(), report.clone());
+                    self.save_state()?;
+                    self.reports.push(report.clone());
+                    return Ok(report);
+                }
+                super::shared_cache::Lookup::Miss => {}
+                super::shared_cache::Lookup::Bad(why) => {
+                    let n = format!(
+                        "cache entry {} ignored ({why}); the stage ran and replaced it",
+                        dir.display()
+                    );
+                    if self.opts.stage_lines {
+                        self.print(format!("notice: {n}"));
+                    }
+                    notes.push(n);
                 }
             }
         }
@@ -338,9 +436,25 @@ impl Run {
             fingerprint,
             inputs,
             outputs,
-            notes: Vec::new(),
+            notes,
             stale: false,
+            cache: None,
         };
+        if let Some(dir) = &entry_dir {
+            let entry = super::shared_cache::Entry {
+                stage: report.stage.clone(),
+                fingerprint: report.fingerprint.clone(),
+                produced_at: report.produced_at.clone(),
+                seconds: report.seconds,
+                outputs: report.outputs.clone(),
+            };
+            // A cache that cannot be written costs the next run its reuse, not this run.
+            if let Err(e) = super::shared_cache::store(dir, &entry, &self.out) {
+                if self.opts.stage_lines {
+                    self.print(format!("notice: the shared cache was not written: {e}"));
+                }
+            }
+        }
         self.stage_line(&report);
         self.state.stages.insert(name.to_string(), report.clone());
         self.save_state()?;
@@ -395,6 +509,7 @@ impl Run {
             outputs: Vec::new(),
             notes,
             stale: false,
+            cache: None,
         })
     }
 
@@ -571,6 +686,9 @@ pub(crate) fn stage_line(r: &StageReport) -> String {
             "{files} file{}",
             if files == 1 { "" } else { "s" }
         ));
+    }
+    if let Some(c) = &r.cache {
+        what.push_str(&format!("; reused from cache {c}"));
     }
     format!(
         "{:>22}  {:<6} {:>7.2} s  {what}",
