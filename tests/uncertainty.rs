@@ -64,7 +64,7 @@ fn replicates_give_every_table_intervals_around_its_own_values() {
     // (harm, validation, dose-response, fleet mix, totals and both scenarios' change tables,
     // the re-simulated one against both references): it adds the same numbers in the same
     // order, so to the bit.
-    let p = fsm::pipeline::Pipeline::load(&dir.join("small.toml")).unwrap();
+    let p = fsm::pipeline::Pipeline::load(dir.join("small.toml")).unwrap();
     let diff = fsm::pipeline::uncertainty::lean_check(&out, &p)
         .unwrap()
         .expect("the small pipeline takes the lean path");

@@ -81,10 +81,9 @@ fn at_least(df: &DataFrame) -> Result<Vec<Option<f64>>, HarmError> {
     let mais = c.i64("mais")?;
     let share = c.f64("model_share")?;
     // Each group's rows in row order, found once (not by comparing every pair's labels).
-    let mut groups: std::collections::HashMap<
-        (&Option<String>, &Option<String>, &Option<String>),
-        Vec<usize>,
-    > = std::collections::HashMap::new();
+    type Labels<'a> = (&'a Option<String>, &'a Option<String>, &'a Option<String>);
+    let mut groups: std::collections::HashMap<Labels, Vec<usize>> =
+        std::collections::HashMap::new();
     for i in 0..df.height() {
         groups.entry((&m[i], &v[i], &w[i])).or_default().push(i);
     }
