@@ -149,18 +149,7 @@ impl SampleCases {
         hv: &DataFrame,
         term: &regions::OtherRegions,
     ) -> Result<DataFrame, HarmError> {
-        let tb = term.bands();
-        let labels: Vec<String> = (0..tb.len()).map(|b| tb.label(b)).collect();
-        if labels != self.bands {
-            return Err(HarmError::input(
-                layout::CASE_BANDS,
-                format!(
-                "bands {:?}, but the field calibration's other-regions term was fitted on {:?} \
-                 (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)",
-                self.bands, labels
-            ),
-            ));
-        }
+        check_term_bands(&self.bands, term)?;
         let path = Path::new("harm_vectors.parquet");
         let c = Columns::new(hv, path);
         let ids = c.i64("case_id")?;
@@ -198,6 +187,25 @@ impl SampleCases {
         }
         Ok(out)
     }
+}
+
+/// The case bands' labels must be the bands the other-regions term was fitted on.
+pub(crate) fn check_term_bands(
+    bands: &[String],
+    term: &regions::OtherRegions,
+) -> Result<(), HarmError> {
+    let tb = term.bands();
+    let labels: Vec<String> = (0..tb.len()).map(|b| tb.label(b)).collect();
+    if labels != bands {
+        return Err(HarmError::input(
+            layout::CASE_BANDS,
+            format!(
+                "bands {bands:?}, but the field calibration's other-regions term was fitted on \
+                 {labels:?} (rerun `fsm calibrate` with the run's [validation] delta_v_bands_kph)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Add `d0`..`d6` (P(death | MAIS k) of each case) to joined cases.

@@ -95,6 +95,20 @@ pub(crate) const FLEET_MIX_COLUMNS: [&str; 10] = [
     "expected_deaths",
 ];
 
+/// The sweep's LTV shares in order, each with whether it is the baseline share `s0` (added
+/// when the sweep does not hold it).
+pub(crate) fn sweep_steps(ltv_shares: &[f64], s0: f64) -> Vec<(f64, bool)> {
+    let mut steps: Vec<(f64, bool)> = ltv_shares
+        .iter()
+        .map(|&s| (s, (s - s0).abs() < 1e-12))
+        .collect();
+    if !steps.iter().any(|s| s.1) {
+        steps.push((s0, true));
+    }
+    steps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    steps
+}
+
 /// The harm table at every LTV share of the sweep, plus the baseline share itself (flagged
 /// `is_baseline`; if the sweep already holds it, that step is flagged instead of added).
 pub fn fleet_mix_sweep(
@@ -106,15 +120,7 @@ pub fn fleet_mix_sweep(
         Some(s) => s,
         None => baseline_ltv_share(cw)?,
     };
-    let mut steps: Vec<(f64, bool)> = settings
-        .ltv_shares
-        .iter()
-        .map(|&s| (s, (s - s0).abs() < 1e-12))
-        .collect();
-    if !steps.iter().any(|s| s.1) {
-        steps.push((s0, true));
-    }
-    steps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let steps = sweep_steps(&settings.ltv_shares, s0);
     let mut frames = Vec::with_capacity(steps.len());
     for (s, is_baseline) in steps {
         let w = reweight_fleet_mix(cw, s, s0)?;

@@ -232,17 +232,7 @@ impl Plan {
         let with_term = !settings.simulated_regions_only && calibration.other_regions.is_some();
         let term = match (&calibration.other_regions, with_term) {
             (Some(t), true) => {
-                let tb = t.bands();
-                let labels: Vec<String> = (0..tb.len()).map(|b| tb.label(b)).collect();
-                if labels != all.bands {
-                    return Err(HarmError::input(
-                        layout::CASE_BANDS,
-                        format!(
-                            "bands {:?}, but the field calibration's other-regions term was fitted on {labels:?}",
-                            all.bands
-                        ),
-                    ));
-                }
+                super::dose::check_term_bands(&all.bands, t)?;
                 Some(
                     belt_vocab
                         .labels
@@ -812,15 +802,7 @@ impl Plan {
                     .map(|&i| rated.p[i]),
             ),
         };
-        let mut steps: Vec<(f64, bool)> = settings
-            .ltv_shares
-            .iter()
-            .map(|&s| (s, (s - s0).abs() < 1e-12))
-            .collect();
-        if !steps.iter().any(|s| s.1) {
-            steps.push((s0, true));
-        }
-        steps.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let steps = super::fleet_mix::sweep_steps(&settings.ltv_shares, s0);
         let mut frames = Vec::with_capacity(steps.len());
         for (s, is_baseline) in steps {
             let annual = self.reweighted(rated, s, s0)?;

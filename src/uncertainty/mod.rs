@@ -205,6 +205,19 @@ pub struct Uncertainty {
     pub scenario_intervals: DataFrame,
 }
 
+/// The stage's error for a harm failure of `name` (the baseline or a scenario) in `replicate`.
+fn harm_error(
+    replicate: usize,
+    name: &str,
+) -> impl Fn(harm::HarmError) -> UncertaintyError + use<> {
+    let name = name.to_string();
+    move |source| UncertaintyError::Harm {
+        replicate,
+        name: name.clone(),
+        source,
+    }
+}
+
 impl Job<'_> {
     /// The tables (by index of [`Job::targets`]) of one replicate whose baseline statistics are
     /// `core` and whose scenarios' own statistics are `scenario_core`.
@@ -214,14 +227,7 @@ impl Job<'_> {
         core: &CoreTables,
         scenario_core: &[Option<CoreTables>],
     ) -> Result<Evaluated, UncertaintyError> {
-        let harm_err = |name: &str| {
-            let name = name.to_string();
-            move |source| UncertaintyError::Harm {
-                replicate,
-                name: name.clone(),
-                source,
-            }
-        };
+        let harm_err = |name: &str| harm_error(replicate, name);
         let fe = |df| {
             harm::outputs::with_fatal_equivalents(df, self.harm_weights)
                 .map_err(harm_err(&self.name))
@@ -343,14 +349,7 @@ impl Job<'_> {
         core: &CoreTables,
         scenario_core: &[Option<CoreTables>],
     ) -> Result<Evaluated, UncertaintyError> {
-        let harm_err = |name: &str| {
-            let name = name.to_string();
-            move |source| UncertaintyError::Harm {
-                replicate,
-                name: name.clone(),
-                source,
-            }
-        };
+        let harm_err = |name: &str| harm_error(replicate, name);
         let fe = |df| {
             harm::outputs::with_fatal_equivalents(df, self.harm_weights)
                 .map_err(harm_err(&self.name))
