@@ -5,8 +5,8 @@ use crate::common::closed_form::{constant_pulse_hic, HalfSine};
 
 use fsm::injury::DataTable;
 use fsm::injury::{
-    clip_continuous, clip_cumulative, hic, hic_reference, risk::Metric, RiskCurveFile, Signal,
-    HIC15_WINDOW_S, HIC36_WINDOW_S,
+    clip_continuous, clip_cumulative, hic, hic_reference, hic_short_long, risk::Metric,
+    RiskCurveFile, Signal, HIC15_WINDOW_S, HIC36_WINDOW_S,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -69,6 +69,74 @@ fn fast_hic_equals_the_reference_scan_on_random_signals() {
             let again = fsm::injury::hic::hic_of_window(&s, fast.t1_s, fast.t2_s).unwrap();
             assert!(rel(again, fast.value) <= 1e-12);
         }
+    }
+}
+
+#[test]
+fn hic15_and_hic36_together_equal_each_alone() {
+    // The joint search seeds HIC36 with HIC15's window; the values must be those of the
+    // separate searches to the bit, and each window must give its value.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for k in 0..300 {
+        let (t, a) = random_signal(&mut rng, k % 3 == 1);
+        let s = Signal::resultant(&t, &a).unwrap();
+        let (h15, h36) = hic_short_long(&s, HIC15_WINDOW_S, HIC36_WINDOW_S).unwrap();
+        for (h, w) in [(h15, HIC15_WINDOW_S), (h36, HIC36_WINDOW_S)] {
+            let alone = hic(&s, w).unwrap();
+            assert_eq!(h.value, alone.value, "signal {k}, W {w}");
+            assert!(h.t2_s - h.t1_s <= w * (1.0 + 1e-9) && h.t2_s > h.t1_s);
+            let again = fsm::injury::hic::hic_of_window(&s, h.t1_s, h.t2_s).unwrap();
+            assert!(rel(again, h.value) <= 1e-12);
+        }
+    }
+    let s = Signal::resultant(&[0.0, 0.01, 0.02], &[1.0, 2.0, 1.0]).unwrap();
+    assert!(hic_short_long(&s, HIC36_WINDOW_S, HIC15_WINDOW_S).is_err());
+}
+
+/// Time a linearly interpolated signal spends above `l`, written out afresh for the check.
+fn time_above_by_segments(t: &[f64], a: &[f64], l: f64) -> f64 {
+    let mut total = 0.0;
+    for k in 0..t.len() - 1 {
+        let (a0, a1, dt) = (a[k], a[k + 1], t[k + 1] - t[k]);
+        total += if a0 > l && a1 > l {
+            dt
+        } else if a0 > l {
+            dt * (a0 - l) / (a0 - a1)
+        } else if a1 > l {
+            dt * (a1 - l) / (a1 - a0)
+        } else {
+            0.0
+        };
+    }
+    total
+}
+
+#[test]
+fn cumulative_clip_is_where_the_time_above_falls_to_the_window() {
+    // Against a plain bisection of the time above the level, to the bisection's resolution.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for k in 0..300 {
+        let (t, a) = random_signal(&mut rng, k % 2 == 1);
+        let s = Signal::resultant(&t, &a).unwrap();
+        if s.duration() < 0.003 {
+            continue;
+        }
+        let got = clip_cumulative(&s, 0.003).unwrap();
+        let (mut lo, mut hi) = (0.0f64, s.peak());
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if time_above_by_segments(&t, &a, mid) <= 0.003 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let floor = a.iter().copied().fold(f64::INFINITY, f64::min);
+        let want = hi.max(floor);
+        assert!(
+            (got - want).abs() <= 1e-9 * want.max(1.0),
+            "signal {k}: {got} vs {want}"
+        );
     }
 }
 

@@ -48,8 +48,63 @@ pub fn clip(signal: &Signal, window_s: f64, kind: ClipKind) -> Result<f64, Signa
 /// Lowest level whose total exceedance time is at most `window_s`.
 pub fn clip_cumulative(signal: &Signal, window_s: f64) -> Result<f64, SignalError> {
     check_clip(signal, window_s)?;
-    // time_above is non-increasing in L: the answer is where it falls to the window.
-    Ok(bisect(signal, |l| time_above(signal, l) <= window_s))
+    // time_above(L) is non-increasing, and on the open interval between two neighbouring
+    // sample values it is linear in L (each segment's share above L is a fixed linear
+    // expression there). At a sample value it can drop: segments flat at exactly that level
+    // count fully just below it and not at all at it. So find the two neighbouring sample
+    // values lo < hi where it falls to the window, then solve the line from lo to hi's left
+    // limit, or answer hi when even that limit exceeds the window. The search halves the
+    // candidate values by selection (no sort), and drops the segments that lie wholly at or
+    // below lo: they add exactly 0 at every level above it.
+    let (t, a) = (signal.t(), signal.a());
+    let mut segments: Vec<usize> = (0..t.len() - 1).collect();
+    let above = |segments: &[usize], l: f64| -> f64 {
+        segments.iter().map(|&k| segment_above(t, a, k, l).0).sum()
+    };
+    let mut lo = a.iter().copied().fold(f64::INFINITY, f64::min);
+    if above(&segments, lo) <= window_s {
+        return Ok(lo);
+    }
+    // Invariant: lo is a sample value with time above > window, hi one with ≤ window (nothing
+    // lies above the peak), and `candidates` are the sample values strictly between them.
+    let mut hi = signal.peak();
+    let mut candidates: Vec<f64> = a.iter().copied().filter(|&x| x > lo && x < hi).collect();
+    while !candidates.is_empty() {
+        let m = candidates.len() / 2;
+        let (_, &mut x, _) = candidates.select_nth_unstable_by(m, f64::total_cmp);
+        if above(&segments, x) <= window_s {
+            hi = x;
+            candidates.retain(|&c| c < x);
+        } else {
+            lo = x;
+            candidates.retain(|&c| c > x);
+            segments.retain(|&k| a[k].max(a[k + 1]) > lo);
+        }
+    }
+    let t0 = above(&segments, lo);
+    // the left limit at hi: the same expressions, a sample at hi counted as above
+    let t1: f64 = segments
+        .iter()
+        .map(|&k| segment_at_least(t, a, k, hi))
+        .sum();
+    if t1 > window_s {
+        return Ok(hi);
+    }
+    // t0 > window ≥ t1, so the line crosses the window inside [lo, hi]
+    let l = lo + (t0 - window_s) / (t0 - t1) * (hi - lo);
+    Ok(l.clamp(lo, hi))
+}
+
+/// Time of segment k at or above `l`: the left limit of [`segment_above`] at `l`.
+fn segment_at_least(t: &[f64], a: &[f64], k: usize, l: f64) -> f64 {
+    let (a0, a1) = (a[k], a[k + 1]);
+    let dt = t[k + 1] - t[k];
+    match (a0 >= l, a1 >= l) {
+        (true, true) => dt,
+        (false, false) => 0.0,
+        (true, false) => dt * (a0 - l) / (a0 - a1),
+        (false, true) => dt * (a1 - l) / (a1 - a0),
+    }
 }
 
 /// Highest level held for one unbroken interval of `window_s`.
@@ -106,11 +161,6 @@ fn segment_above(t: &[f64], a: &[f64], k: usize, l: f64) -> (f64, bool, bool) {
         (false, true) => dt * (a1 - l) / (a1 - a0),
     };
     (time, above0, above1)
-}
-
-fn time_above(signal: &Signal, l: f64) -> f64 {
-    let (t, a) = (signal.t(), signal.a());
-    (0..t.len() - 1).map(|k| segment_above(t, a, k, l).0).sum()
 }
 
 /// Longest unbroken time at or above `l` (run lengths join across samples above `l`).

@@ -90,8 +90,44 @@ const BLOCK: usize = 16;
 pub fn hic(signal: &Signal, window_s: f64) -> Result<Hic, SignalError> {
     check_window(window_s)?;
     check_sampling(signal.t(), window_s)?;
+    let v = signal.cumulative_integral();
+    let best = search(signal.t(), signal.a(), &v, window_s, (0.0, 0, 1));
+    Ok(result(signal.t(), best.0, best.1, best.2))
+}
+
+/// HIC over a short and a long window at once (HIC15 and HIC36), exact as [`hic`] each.
+/// Every window of the short search is a window of the long one, so the short answer starts
+/// the long search as its best so far, and the running integral is computed once.
+pub fn hic_short_long(
+    signal: &Signal,
+    short_s: f64,
+    long_s: f64,
+) -> Result<(Hic, Hic), SignalError> {
+    check_window(short_s)?;
+    check_window(long_s)?;
+    if short_s > long_s {
+        return Err(SignalError::WindowOrder { short_s, long_s });
+    }
+    check_sampling(signal.t(), short_s)?;
     let (t, a) = (signal.t(), signal.a());
     let v = signal.cumulative_integral();
+    let short = search(t, a, &v, short_s, (0.0, 0, 1));
+    let long = search(t, a, &v, long_s, short);
+    Ok((
+        result(t, short.0, short.1, short.2),
+        result(t, long.0, long.1, long.2),
+    ))
+}
+
+/// The block-pair search for the best window of at most `window_s`, from `seed` (the best
+/// value and window known so far, (0, 0, 1) for none); returns (value, i, j).
+fn search(
+    t: &[f64],
+    a: &[f64],
+    v: &[f64],
+    window_s: f64,
+    seed: (f64, usize, usize),
+) -> (f64, usize, usize) {
     let n = t.len();
     let nb = n.div_ceil(BLOCK);
     let first = |k: usize| k * BLOCK;
@@ -100,46 +136,118 @@ pub fn hic(signal: &Signal, window_s: f64) -> Result<Hic, SignalError> {
         .map(|k| a[first(k)..=last(k)].iter().copied().fold(0.0, f64::max))
         .collect();
 
+    // A window starting at the largest sample is a real window: its best value is a floor
+    // that discards most block pairs before their bound is even computed.
+    let mut best = seed;
+    if let Some(peak) = (0..n).max_by(|&x, &y| a[x].total_cmp(&a[y])) {
+        if peak + 1 < n {
+            let (h, j) = scan_row(t, v, peak, window_s);
+            if h > best.0 {
+                best = (h, peak, j);
+            }
+        }
+    }
+    // a^1.5 of each block's largest sample: a pair's bound is at most ΔV times the largest
+    // of these over its blocks, a test with no root or division
+    let block_max_15: Vec<f64> = block_max.iter().map(|m| m * m.sqrt()).collect();
+
     // Bound every pair of blocks (starts in I, ends in J ≥ I) that can hold a window.
     let mut pairs = Vec::new();
     for bi in 0..nb {
-        let mut a_max = 0.0f64;
+        let (mut a_max, mut a_max_15) = (0.0f64, 0.0f64);
         for bj in bi..nb {
             let gap = t[first(bj)] - t[last(bi)];
             if bj > bi && !within(gap, window_s) {
                 break;
             }
             a_max = a_max.max(block_max[bj]);
+            a_max_15 = a_max_15.max(block_max_15[bj]);
             let dv = v[last(bj)] - v[first(bi)];
+            if dv * a_max_15 * (1.0 + BOUND_SLACK) <= best.0 {
+                continue;
+            }
             let mean = if gap > 0.0 {
                 a_max.min(dv / gap)
             } else {
                 a_max
             };
-            pairs.push((dv * mean.powf(1.5), bi, bj));
+            // m·√m rather than powf(1.5); the bound is widened by far more than the rounding
+            // of either, so it never falls below a pair's true best
+            pairs.push((dv * mean * mean.sqrt() * (1.0 + BOUND_SLACK), bi, bj));
         }
     }
+    // Scan the most promising pair first; its value then discards most pairs before the
+    // sort, which only orders the survivors (the scan order, and so the answer, is that of
+    // sorting them all).
+    pairs.retain(|p| p.0 > best.0);
+    let top = pairs
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1 .0.total_cmp(&y.1 .0))
+        .map(|(k, _)| k);
+    if let Some(k) = top {
+        let (_, bi, bj) = pairs.swap_remove(k);
+        scan_blocks(
+            t,
+            v,
+            first(bi)..=last(bi),
+            first(bj)..=last(bj),
+            window_s,
+            &mut best,
+        );
+    }
+    pairs.retain(|p| p.0 > best.0);
     pairs.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
-
-    let mut best = (0.0, 0usize, 1usize);
     for &(bound, bi, bj) in &pairs {
         if bound <= best.0 {
             break;
         }
-        for i in first(bi)..=last(bi) {
-            for j in first(bj).max(i + 1)..=last(bj) {
-                let dt = t[j] - t[i];
-                if !within(dt, window_s) {
-                    break;
-                }
-                let h = hic_of(v[j] - v[i], dt);
-                if h > best.0 {
-                    best = (h, i, j);
-                }
+        scan_blocks(
+            t,
+            v,
+            first(bi)..=last(bi),
+            first(bj)..=last(bj),
+            window_s,
+            &mut best,
+        );
+    }
+    best
+}
+
+/// Relative widening of the block-pair bounds.
+const BOUND_SLACK: f64 = 1e-9;
+
+/// Every window starting in `starts` and ending in `ends`, `best` updated in place.
+fn scan_blocks(
+    t: &[f64],
+    v: &[f64],
+    starts: std::ops::RangeInclusive<usize>,
+    ends: std::ops::RangeInclusive<usize>,
+    window_s: f64,
+    best: &mut (f64, usize, usize),
+) {
+    let (j_first, j_last) = (*ends.start(), *ends.end());
+    for i in starts {
+        let j0 = j_first.max(i + 1);
+        if j0 > j_last {
+            continue;
+        }
+        // every window of this row has ΔV ≤ V(j_last) − V(i) and Δt ≥ t(j0) − t(i)
+        let dv_max = v[j_last] - v[i];
+        if hic_of(dv_max, t[j0] - t[i]) * (1.0 + BOUND_SLACK) <= best.0 {
+            continue;
+        }
+        for j in j0..=j_last {
+            let dt = t[j] - t[i];
+            if !within(dt, window_s) {
+                break;
+            }
+            let h = hic_of(v[j] - v[i], dt);
+            if h > best.0 {
+                *best = (h, i, j);
             }
         }
     }
-    Ok(result(t, best.0, best.1, best.2))
 }
 
 /// The plain scan over every pair of samples within the window (the reference).

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub use chest::{clip, clip_continuous, clip_cumulative, ClipKind, CLIP_WINDOW_S};
 pub(crate) use cti::CtiTable;
 pub(crate) use harm_weights::HarmWeights;
-pub use hic::{hic, hic_reference, Hic};
+pub use hic::{hic, hic_reference, hic_short_long, Hic};
 pub use risk::{CurveSet, Metric, RiskCurveFile, AIS_LEVELS};
 pub use signal::{Signal, SignalError};
 pub(crate) use signal_file::{SignalFile, SignalFileError};
@@ -239,9 +239,10 @@ pub(crate) struct SignalMetrics {
 /// HIC15, HIC36, both 3 ms clips and the peak of a resultant acceleration signal.
 pub(crate) fn signal_metrics(t_s: &[f64], a_g: &[f64]) -> Result<SignalMetrics, SignalError> {
     let s = Signal::resultant(t_s, a_g)?;
+    let (hic15, hic36) = hic_short_long(&s, HIC15_WINDOW_S, HIC36_WINDOW_S)?;
     Ok(SignalMetrics {
-        hic15: hic(&s, HIC15_WINDOW_S)?,
-        hic36: hic(&s, HIC36_WINDOW_S)?,
+        hic15,
+        hic36,
         clip3ms_continuous: clip_continuous(&s, CLIP_WINDOW_S)?,
         clip3ms_cumulative: clip_cumulative(&s, CLIP_WINDOW_S)?,
         peak_g: s.peak(),

@@ -27,6 +27,8 @@ pub enum SignalError {
     CoarserThanWindow { window_s: f64, min_step_s: f64 },
     #[error("window {0} s must be a positive finite duration")]
     BadWindow(f64),
+    #[error("the short window {short_s} s is longer than the long window {long_s} s")]
+    WindowOrder { short_s: f64, long_s: f64 },
     #[error("the signal lasts {duration_s} s, shorter than the {window_s} s clip window")]
     ShorterThanWindow { duration_s: f64, window_s: f64 },
 }

@@ -23,6 +23,9 @@ pub(crate) struct Contact {
     /// Travel along the plateau before the element bottoms out and stiffens again at its
     /// loading stiffness (a collapsing column's stroke); infinite for none.
     pub(crate) stroke_m: f64,
+    /// Deflection at which the plateau is reached, `plateau_n / stiffness`, kept so the
+    /// per-step force does not divide (set by the builders, the only way to make a contact).
+    plateau_defl_m: f64,
 }
 
 /// Memory of a contact: the largest deflection and the force reached there.
@@ -42,6 +45,7 @@ impl Contact {
             damping_depth_m: 0.0,
             unload_ratio: 1.0,
             stroke_m: f64::INFINITY,
+            plateau_defl_m: f64::INFINITY / stiffness,
         }
     }
 
@@ -60,6 +64,7 @@ impl Contact {
         } else {
             f64::INFINITY
         };
+        self.plateau_defl_m = self.plateau_n / self.stiffness;
         self
     }
 
@@ -83,7 +88,7 @@ impl Contact {
             return 0.0;
         }
         let elastic = if d >= state.max_defl {
-            let bottomed = d - self.plateau_n / self.stiffness - self.stroke_m;
+            let bottomed = d - self.plateau_defl_m - self.stroke_m;
             let f = (self.stiffness * d).min(self.plateau_n) + self.stiffness * bottomed.max(0.0);
             state.max_defl = d;
             state.max_force = f;
@@ -93,8 +98,13 @@ impl Contact {
             let f = state.max_force - self.unload_ratio * self.stiffness * (state.max_defl - d);
             f.max(0.0)
         };
-        let ramp = if self.damping_depth_m > 0.0 {
-            (d / self.damping_depth_m).min(1.0)
+        if self.damping == 0.0 {
+            // c·v is ±0 here, and x + ±0 is x
+            return (engagement * elastic).max(0.0);
+        }
+        // d/depth is at least 1 exactly when d ≥ depth: skip the division there
+        let ramp = if self.damping_depth_m > 0.0 && d < self.damping_depth_m {
+            d / self.damping_depth_m
         } else {
             1.0
         };

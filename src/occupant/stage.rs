@@ -11,7 +11,7 @@ use std::path::Path;
 use super::approx::{self, ApproxFunctions, Observation, FEATURES};
 use super::calibrate::{self, CalibrationPulses, Check};
 use super::design::{self, TrainingPulse};
-use super::surrogate::{CompartmentPulse, Model, OccupantConfig};
+use super::surrogate::{CompartmentPulse, Model, OccupantConfig, PreparedPulse};
 use super::{training, OccupantError, OccupantSettings, SurrogateParams};
 use crate::domain::{CrashKey, GridLevels, Label, Mode, Partner, VehicleClass};
 use crate::dummy::DummyTable;
@@ -59,24 +59,35 @@ pub(crate) fn surrogate_observations(
             (*c, precrash.map_or(m.clone(), |b| m.after_precrash(b)))
         })
         .collect();
-    let jobs: Vec<(&OccupantConfig, &TrainingPulse)> = configs
+    let jobs: Vec<(&OccupantConfig, usize)> = configs
         .iter()
         .flat_map(|c| {
             pulses
                 .iter()
-                .filter(|p| p.vehicle == c.vehicle)
-                .map(move |p| (c, p))
+                .enumerate()
+                .filter(|(_, p)| p.vehicle == c.vehicle)
+                .map(move |(k, _)| (c, k))
         })
         .collect();
     progress.set_length(jobs.len() as u64);
     progress.set_position(0);
     progress.set_message("surrogate runs");
+    // every model of one parameter table shares the integration settings: prepare each pulse
+    // once for all the configurations that run on it
+    let Some(any_model) = models.values().next() else {
+        return Ok(Vec::new());
+    };
+    let prepared: Vec<PreparedPulse> = pulses
+        .par_iter()
+        .map(|p| PreparedPulse::new(&p.pulse, any_model))
+        .collect::<Result<_, _>>()?;
     jobs.par_iter()
-        .map(|(cfg, tp)| {
-            let r = models[*cfg].run(&tp.pulse)?;
+        .map(|&(cfg, k)| {
+            let tp = &pulses[k];
+            let r = models[cfg].run_prepared(&prepared[k])?;
             progress.inc(1);
             Ok(Observation {
-                cfg: **cfg,
+                cfg: *cfg,
                 x: tp.features,
                 hic15: r.hic15.value,
                 hic36: r.hic36.value,

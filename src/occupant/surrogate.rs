@@ -132,6 +132,46 @@ impl CompartmentPulse {
     }
 }
 
+/// A compartment pulse made ready for one integration setting: its deceleration (m/s²) at
+/// every integration step, its velocity change, and the steps to run. Every configuration of
+/// the training design runs on the same pulses with the same step, so the stage prepares each
+/// pulse once instead of interpolating it again in every run.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PreparedPulse<'a> {
+    pub(crate) pulse: &'a CompartmentPulse,
+    step_s: f64,
+    /// Deceleration at step k (time k·step_s), m/s².
+    decel: Vec<f64>,
+    delta_v_kph: f64,
+}
+
+impl<'a> PreparedPulse<'a> {
+    /// Prepare `pulse` for the integration settings of `model` (every model built from one
+    /// parameter table shares them).
+    pub(crate) fn new(pulse: &'a CompartmentPulse, model: &Model) -> Result<Self, OccupantError> {
+        pulse.check()?;
+        let t_end = (pulse.end() + model.after_pulse_s).min(model.max_duration_s);
+        let n_steps = (t_end / model.step_s).ceil() as usize;
+        let mut k_pulse = 0usize;
+        let decel = (0..=n_steps)
+            .map(|step| interp(pulse, &mut k_pulse, step as f64 * model.step_s) * G)
+            .collect();
+        Ok(PreparedPulse {
+            pulse,
+            step_s: model.step_s,
+            decel,
+            delta_v_kph: pulse.delta_v_kph(),
+        })
+    }
+
+    /// Whether it was prepared for the integration settings of `model`.
+    fn fits(&self, model: &Model) -> bool {
+        let t_end = (self.pulse.end() + model.after_pulse_s).min(model.max_duration_s);
+        self.step_s == model.step_s
+            && self.decel.len() == (t_end / model.step_s).ceil() as usize + 1
+    }
+}
+
 /// The spine between upper torso and lower body: hip flexion and the lumbar spine. Forward
 /// travel of the torso over the pelvis meets little resistance (`flexion_stiffness`) until the
 /// torso has pitched `flexion_travel_m` forward, then the stiff `stiffness` (the folded torso,
@@ -189,6 +229,18 @@ pub(crate) const PRECRASH_STEP_S: f64 = 1.0e-4;
 
 /// Speed over which seat friction builds up to its full value (regularised Coulomb friction).
 const FRICTION_SPEED_MPS: f64 = 0.01;
+
+/// tanh(v / FRICTION_SPEED_MPS), skipping the call where it is ±1 to the last bit (tanh
+/// rounds to exactly 1.0 from an argument of about 19.1; the surrogate calls this every step).
+#[inline]
+fn friction_ramp(v: f64) -> f64 {
+    let x = v / FRICTION_SPEED_MPS;
+    if x.abs() >= 20.0 {
+        x.signum()
+    } else {
+        x.tanh()
+    }
+}
 
 /// The assembled model of one occupant in one seat: every element optional, so analytic tests
 /// can switch parts off.
@@ -369,6 +421,7 @@ impl Model {
     }
 
     /// Every force on the three masses at state `st` with the bag `bag_e` deployed.
+    #[inline(always)]
     fn forces(&self, st: &mut State, bag_e: f64) -> Forces {
         let f = |c: &Option<Contact>, s: &mut ContactState, x: f64, v: f64, e: f64| {
             c.as_ref().map_or(0.0, |c| c.force(s, x, v, e))
@@ -381,7 +434,7 @@ impl Model {
         // spine tension pulls the upper torso back and the lower body forward
         let f_spine = self.spine.map_or(0.0, |s| s.force(ub - ul, vb - vl));
         // the seat holds the pelvis back while it slides forward over the cushion
-        let f_seat = self.seat_friction * self.lower_kg * G * (vl / FRICTION_SPEED_MPS).tanh();
+        let f_seat = self.seat_friction * self.lower_kg * G * friction_ramp(vl);
         let f_body = f(&self.body_contact, s_body, ub, vb, 1.0);
         let f_bag_b = f(&self.bag_body, s_bag_b, ub, vb, bag_e);
         let f_head = f(&self.head_contact, s_head, uh, vh, 1.0);
@@ -393,9 +446,9 @@ impl Model {
         // A bottomed-out bag passes the wheel's or panel's load on: the two act in series,
         // so the occupant feels the larger, not their sum.
         Forces {
-            decel_b: (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) / self.body_kg,
-            decel_l: (f_lap + f_knee + f_seat - f_spine) / self.lower_kg,
-            decel_h: (f_neck + f_head.max(f_bag_h)) / self.head_kg,
+            decel_b: (f_belt + f_body.max(f_bag_b) + f_spine - f_neck) * (1.0 / self.body_kg),
+            decel_l: (f_lap + f_knee + f_seat - f_spine) * (1.0 / self.lower_kg),
+            decel_h: (f_neck + f_head.max(f_bag_h)) * (1.0 / self.head_kg),
             chest_load: self.belt_share * f_belt
                 + (self.structure_share * f_body).max(self.bag_share * f_bag_b),
             knee: f_knee,
@@ -414,55 +467,62 @@ impl Model {
 
     /// Run the model through a compartment pulse.
     pub fn run(&self, pulse: &CompartmentPulse) -> Result<Response, OccupantError> {
-        pulse.check()?;
+        self.run_prepared(&PreparedPulse::new(pulse, self)?)
+    }
+
+    /// Run the model through a pulse prepared for its integration settings.
+    pub(crate) fn run_prepared(&self, prepared: &PreparedPulse) -> Result<Response, OccupantError> {
+        if !prepared.fits(self) {
+            return Err(OccupantError::BadPulse(
+                "the pulse was prepared for other integration settings".into(),
+            ));
+        }
+        let pulse = prepared.pulse;
         // a crash below the deployment threshold does not fire the bag
         let fire = self
             .fire_rule
-            .filter(|_| pulse.delta_v_kph() >= self.fire_threshold_kph)
+            .filter(|_| prepared.delta_v_kph >= self.fire_threshold_kph)
             .and_then(|(travel, lead, min, inflate)| {
                 pulse.fire_time(travel, lead, min).map(|t| (t, inflate))
             });
-        let t_end = (pulse.end() + self.after_pulse_s).min(self.max_duration_s);
-        let n_steps = (t_end / self.step_s).ceil() as usize;
+        let n_steps = prepared.decel.len() - 1;
         let every = ((self.output_step_s / self.step_s).round() as usize).max(1);
 
         let mut st = self.initial;
-        let mut k_pulse = 0usize;
         let mut out_t = Vec::with_capacity(n_steps / every + 2);
         let mut head_g = Vec::with_capacity(n_steps / every + 2);
         let mut body_g = Vec::with_capacity(n_steps / every + 2);
         let (mut chest_load_max, mut knee_max) = (0.0f64, 0.0f64);
         let (mut max_ub, mut max_uh) = (0.0f64, 0.0f64);
-        for step in 0..=n_steps {
+        let mut bag = BagDeployment::new(fire);
+        // steps until the next output sample (a countdown rather than a modulo every step)
+        let mut until_output = 0usize;
+        for (step, &d) in prepared.decel.iter().enumerate() {
             let t = step as f64 * self.step_s;
-            let d = interp(pulse, &mut k_pulse, t) * G;
-            let bag_e = fire.map_or(0.0, |(tf, inflate)| {
-                if inflate > 0.0 {
-                    ((t - tf) / inflate).clamp(0.0, 1.0)
-                } else if t >= tf {
-                    1.0
-                } else {
-                    0.0
-                }
-            });
+            let bag_e = bag.at(t);
             let f = self.forces(&mut st, bag_e);
             chest_load_max = chest_load_max.max(f.chest_load);
             knee_max = knee_max.max(f.knee);
             max_ub = max_ub.max(st.ub);
             max_uh = max_uh.max(st.uh);
-            if step % every == 0 {
+            if until_output == 0 {
                 out_t.push(t);
                 head_g.push(f.decel_h.abs() / G);
                 body_g.push(f.decel_b.abs() / G);
+                until_output = every;
             }
+            until_output -= 1;
             Self::advance(&mut st, d, &f, self.step_s);
         }
 
         let head = Signal::resultant(&out_t, &head_g).map_err(OccupantError::Signal)?;
         let body = Signal::resultant(&out_t, &body_g).map_err(OccupantError::Signal)?;
+        let (hic15, hic36) =
+            injury::hic_short_long(&head, injury::HIC15_WINDOW_S, injury::HIC36_WINDOW_S)
+                .map_err(OccupantError::Signal)?;
         Ok(Response {
-            hic15: injury::hic(&head, injury::HIC15_WINDOW_S).map_err(OccupantError::Signal)?,
-            hic36: injury::hic(&head, injury::HIC36_WINDOW_S).map_err(OccupantError::Signal)?,
+            hic15,
+            hic36,
             chest_g: injury::clip(&body, injury::CLIP_WINDOW_S, self.clip)
                 .map_err(OccupantError::Signal)?,
             // the sternum cannot travel further than the chest is deep
@@ -477,6 +537,39 @@ impl Model {
             head_g,
             body_g,
         })
+    }
+}
+
+/// The air bag's engagement over time: 0 before it fires, rising linearly over its inflation
+/// time, then 1. Time only moves forward, so once full it stays full without the division.
+struct BagDeployment {
+    fire: Option<(f64, f64)>,
+    full: bool,
+}
+
+impl BagDeployment {
+    fn new(fire: Option<(f64, f64)>) -> Self {
+        BagDeployment { fire, full: false }
+    }
+
+    #[inline]
+    fn at(&mut self, t: f64) -> f64 {
+        let Some((tf, inflate)) = self.fire else {
+            return 0.0;
+        };
+        if self.full {
+            return 1.0;
+        }
+        let e = if inflate > 0.0 {
+            ((t - tf) / inflate).clamp(0.0, 1.0)
+        } else if t >= tf {
+            1.0
+        } else {
+            0.0
+        };
+        // (t − tf)/inflate never falls as t grows, so 1 once is 1 from then on
+        self.full = e >= 1.0;
+        e
     }
 }
 
@@ -552,6 +645,60 @@ mod tests {
         // deflection reads the peak belt load through the chest stiffness
         let f_peak = exact * G * 45.0;
         assert!((r.chest_d_mm - 1000.0 * f_peak / 81e3).abs() / r.chest_d_mm < 2e-3);
+    }
+
+    #[test]
+    fn friction_ramp_is_tanh_to_the_bit() {
+        for k in -3000..=3000 {
+            let v = k as f64 * 1e-4; // ±0.3 m/s: arguments ±30 about the ±20 switch
+            assert_eq!(
+                friction_ramp(v).to_bits(),
+                (v / FRICTION_SPEED_MPS).tanh().to_bits(),
+                "v = {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn bag_engagement_is_the_clamped_ramp_at_every_step() {
+        for (tf, inflate) in [(0.012, 0.008), (0.02, 0.0), (0.0, 0.03)] {
+            let mut bag = BagDeployment::new(Some((tf, inflate)));
+            for step in 0..20_000 {
+                let t = step as f64 * 2e-5;
+                let direct = if inflate > 0.0 {
+                    ((t - tf) / inflate).clamp(0.0, 1.0)
+                } else if t >= tf {
+                    1.0
+                } else {
+                    0.0
+                };
+                assert_eq!(bag.at(t), direct, "t = {t}");
+            }
+        }
+        assert_eq!(BagDeployment::new(None).at(0.05), 0.0);
+    }
+
+    #[test]
+    fn a_pulse_prepared_for_another_step_is_refused() {
+        let pulse = CompartmentPulse {
+            t_s: vec![0.0, 0.05, 0.1],
+            decel_g: vec![0.0, 20.0, 0.0],
+        };
+        let fine = bare(45.0);
+        let coarse = Model {
+            step_s: 2e-6,
+            ..bare(45.0)
+        };
+        let prepared = PreparedPulse::new(&pulse, &fine).unwrap();
+        assert!(fine.run_prepared(&prepared).is_ok());
+        assert!(matches!(
+            coarse.run_prepared(&prepared),
+            Err(OccupantError::BadPulse(_))
+        ));
+        assert_eq!(
+            fine.run_prepared(&prepared).unwrap(),
+            fine.run(&pulse).unwrap()
+        );
     }
 
     #[test]
