@@ -81,11 +81,16 @@ impl OutputSet {
         let tmp = self.temp_for(path)?;
         let file = File::create(&tmp).map_err(|e| TableError::io(&tmp, e))?;
         let kv = (!metadata.is_empty()).then(|| KeyValueMetadata::from_static(metadata));
-        ParquetWriter::new(&file)
+        // The writer emits every page header and column chunk as its own small write: through
+        // a buffer they are a few system calls instead of thousands a file.
+        let mut buf = std::io::BufWriter::with_capacity(1 << 20, &file);
+        ParquetWriter::new(&mut buf)
             .with_statistics(StatisticsOptions::default())
             .with_key_value_metadata(kv)
             .finish(df)
             .map_err(|e| TableError::polars(path, e))?;
+        buf.flush().map_err(|e| TableError::io(&tmp, e))?;
+        drop(buf);
         file.sync_all().map_err(|e| TableError::io(&tmp, e))?;
         self.staged.push((tmp, path.to_path_buf()));
         Ok(())

@@ -2,7 +2,7 @@
 //! the trained outputs (byte-identical to training them there, and saying where they came
 //! from); a changed vehicle model or surrogate value misses it; a corrupt or partial entry is
 //! ignored with a notice, never used, and replaced; `[occupant] cache = false` neither reads
-//! nor writes it.
+//! nor writes it. The vehicle stage shares its simulations the same way (`[vehicle] cache`).
 
 use crate::common;
 
@@ -311,7 +311,11 @@ fn cache_false_neither_reads_nor_writes_the_cache() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let file = common::small_pipeline(dir, 50);
-    let off = derived(dir, "off", "[occupant]\ncache = false\n");
+    let off = derived(
+        dir,
+        "off",
+        "[occupant]\ncache = false\n[vehicle]\ncache = false\n",
+    );
     assert_eq!(physics(&off, dir, "a").status, "ran");
     assert!(!dir.join(".cache").exists());
     let on = Pipeline::load(&file).unwrap();
@@ -320,4 +324,68 @@ fn cache_false_neither_reads_nor_writes_the_cache() {
     let r = physics(&off, dir, "c");
     assert_eq!(r.status, "ran", "an entry exists, but the setting says no");
     assert!(r.cache.is_none());
+}
+
+/// The small pipeline's vehicle stage alone into `dir/<folder>`.
+fn vehicle_stage(p: &Pipeline, dir: &Path, folder: &str) -> fsm::pipeline::StageReport {
+    let mut p = p.clone();
+    p.output = Some(dir.join(folder));
+    let mut run = Run::open(&p, RunOptions::default()).unwrap();
+    let r = run_vehicle(&mut run, &p).unwrap();
+    run.finish().unwrap();
+    r
+}
+
+#[test]
+fn the_vehicle_stage_is_shared_by_content_as_the_occupant_stage() {
+    if std::env::var_os("FSM_CACHE_DIR").is_some() {
+        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let file = common::small_pipeline(dir, 50);
+    let p = Pipeline::load(&file).unwrap();
+    let fp = |folder: &str| {
+        stage(&manifest(&dir.join(folder)), "vehicle")["fingerprint"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let a = vehicle_stage(&p, dir, "a");
+    assert_eq!(a.status, "ran");
+    assert!(dir.join(".cache/vehicle").join(fp("a")).is_dir());
+    // another folder, other accident years: copied, byte for byte
+    let mut other_years = p.clone();
+    other_years.years = "2006".parse().unwrap();
+    let b = vehicle_stage(&other_years, dir, "b");
+    assert_eq!(b.status, "cached");
+    assert_eq!(fp("b"), fp("a"));
+    // switched off: simulated again, the same fingerprint and the same bytes
+    let off = derived(dir, "off", "[vehicle]\ncache = false\n");
+    let c = vehicle_stage(&off, dir, "c");
+    assert_eq!(c.status, "ran");
+    assert!(c.cache.is_none());
+    assert_eq!(fp("c"), fp("a"), "cache is no input");
+    assert!(!a.outputs.is_empty());
+    for o in &a.outputs {
+        let bytes = std::fs::read(dir.join("a").join(&o.path)).unwrap();
+        assert_eq!(
+            bytes,
+            std::fs::read(dir.join("b").join(&o.path)).unwrap(),
+            "{}",
+            o.path
+        );
+        assert_eq!(
+            bytes,
+            std::fs::read(dir.join("c").join(&o.path)).unwrap(),
+            "{}",
+            o.path
+        );
+    }
+    // a changed stiffness misses it
+    let stiff = derived(dir, "stiff", "[vehicle]\nltv_stiffness = 0.85\n");
+    let d = vehicle_stage(&stiff, dir, "d");
+    assert_eq!(d.status, "ran");
+    assert_ne!(fp("d"), fp("a"));
 }

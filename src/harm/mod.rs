@@ -185,6 +185,28 @@ fn summed(settings: &HarmSettings, inputs: &HarmInputs) -> Result<Summed, HarmEr
     })
 }
 
+/// The fleet-mix sweep by the replicates' array evaluator ([`lean::Plan::fleet_mix`]) where
+/// it applies: the case weights summed as they are. It adds the same numbers in the same order
+/// as [`fleet_mix_sweep`] (the uncertainty tests hold the two to the bit) without a Polars
+/// join and aggregation per step. `None` sends the caller to the Polars path — also on an
+/// error, so that the error a user sees is that path's.
+fn lean_fleet_mix(settings: &HarmSettings, inputs: &HarmInputs) -> Option<DataFrame> {
+    let plan = lean::Plan::new(
+        settings,
+        inputs.harm_vectors,
+        inputs.calibration,
+        inputs.case_weights,
+        inputs.case_bands,
+    )
+    .ok()??;
+    if !plan.takes_weights_as_they_are() {
+        return None;
+    }
+    let rows = plan.read(inputs.case_weights, inputs.case_bands).ok()?;
+    let parsed = plan.parse(&rows).ok()?;
+    plan.fleet_mix(&parsed, parsed.weights()).ok()?
+}
+
 /// The harm table alone (`harm.parquet` without fatal equivalents): what a scenario's change
 /// needs, without the validation, dose-response and fleet-mix tables.
 pub(crate) fn harm_only(
@@ -252,7 +274,10 @@ pub(crate) fn run_parts(
     let fleet_mix = if settings.fleet_mix.ltv_shares.is_empty() {
         Ok(None)
     } else {
-        fleet_mix_sweep(&rated, &hv, &settings.fleet_mix).map(Some)
+        match lean_fleet_mix(settings, inputs) {
+            Some(fm) => Ok(Some(fm)),
+            None => fleet_mix_sweep(&rated, &hv, &settings.fleet_mix).map(Some),
+        }
     };
     let applied = !settings.simulated_regions_only;
     let field_terms = inputs.calibration.parameters(applied, false)?;

@@ -557,7 +557,10 @@ pub(crate) fn report_context(p: &Pipeline) -> crate::report::ReportContext {
 pub fn run_vehicle(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {
     let v = &p.vehicle;
     let inputs = crate::vehicle::model_files(v, &p.base_dir);
-    run.stage("vehicle", &inputs, &(v, &p.grid), |bar| {
+    // by content, as the occupant stage's: the same models, speeds and grid give the same
+    // fingerprint from any pipeline file, folder or accident years
+    let content = serde_json::json!({ "vehicle": vehicle_content(p), "grid": p.grid });
+    let body = |bar: &indicatif::ProgressBar| {
         let t = crate::vehicle::run_sweep(v, &p.grid, &p.base_dir, bar)?;
         let mut out = vec![
             (layout::PULSES.into(), Output::Table(t.pulses)),
@@ -570,7 +573,12 @@ pub fn run_vehicle(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineE
             out.push((name, Output::File(svg.into_bytes())));
         }
         Ok(out)
-    })
+    };
+    if v.cache {
+        run.stage_shared("vehicle", &inputs, &content, body)
+    } else {
+        run.stage("vehicle", &inputs, &content, body)
+    }
 }
 
 /// The occupant stage: approximating functions fitted on the surrogate (or test results) and
@@ -628,28 +636,30 @@ pub fn run_occupant(run: &mut Run, p: &Pipeline) -> Result<StageReport, Pipeline
 /// tables, design and grid. (`pulse_features` enters as an input hash; the code through the
 /// build id.)
 fn occupant_content(p: &Pipeline) -> serde_json::Value {
-    let hash = |bytes: &[u8]| {
-        use sha2::Digest;
-        let h = sha2::Sha256::digest(bytes);
-        format!(
-            "sha256:{}",
-            h.iter().map(|b| format!("{b:02x}")).collect::<String>()
-        )
-    };
-    // a missing named file fails the stage on its inputs before the fingerprint is used
-    let file = |path: &Path| std::fs::read(path).map_or_else(|_| "unreadable".into(), |b| hash(&b));
     let o = &p.occupant;
     let surrogate = o.surrogate.as_ref().map_or_else(
-        || hash(crate::occupant::params::EMBEDDED.as_bytes()),
-        |f| file(&p.resolve(f)),
+        || content_hash(crate::occupant::params::EMBEDDED.as_bytes()),
+        |f| file_hash(&p.resolve(f)),
     );
+    serde_json::json!({
+        "surrogate": surrogate,
+        "training": o.training.as_ref().map(|f| file_hash(&p.resolve(f))),
+        "design": o.design,
+        "vehicle": vehicle_content(p),
+        "grid": p.grid,
+    })
+}
+
+/// `[vehicle]` by value: the settings with each model file named by its content's SHA-256 (an
+/// embedded model by the embedded bytes), and without `cache`, which changes no output.
+fn vehicle_content(p: &Pipeline) -> serde_json::Value {
     // a vehicle model absent at its default path is the embedded one (`vehicle::sweep`)
     let model = |f: &Path, embedded: &str| {
         let path = p.resolve(f);
         if path.is_file() {
-            file(&path)
+            file_hash(&path)
         } else {
-            hash(embedded.as_bytes())
+            content_hash(embedded.as_bytes())
         }
     };
     let mut vehicle = serde_json::to_value(&p.vehicle).unwrap_or(serde_json::Value::Null);
@@ -658,14 +668,25 @@ fn occupant_content(p: &Pipeline) -> serde_json::Value {
         let ltv = model(&p.vehicle.ltv_model, crate::vehicle::sweep::LTV_TOML);
         v.insert("car_model".into(), car.into());
         v.insert("ltv_model".into(), ltv.into());
+        v.remove("cache");
     }
-    serde_json::json!({
-        "surrogate": surrogate,
-        "training": o.training.as_ref().map(|f| file(&p.resolve(f))),
-        "design": o.design,
-        "vehicle": vehicle,
-        "grid": p.grid,
-    })
+    vehicle
+}
+
+/// `sha256:<hex>` of some bytes.
+fn content_hash(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    let h = sha2::Sha256::digest(bytes);
+    format!(
+        "sha256:{}",
+        h.iter().map(|b| format!("{b:02x}")).collect::<String>()
+    )
+}
+
+/// [`content_hash`] of a file; a missing named file fails its stage on the inputs before the
+/// fingerprint is used.
+fn file_hash(path: &Path) -> String {
+    std::fs::read(path).map_or_else(|_| "unreadable".into(), |b| content_hash(&b))
 }
 
 /// The occupant stage without refitting: every case predicted from `pulse_features` with the

@@ -226,11 +226,12 @@ fn change_tables(
             harm_vectors: &base_hv,
             ..t.inputs(calibration)
         };
-        let reference =
-            harm::run(&s.harm, &reference_inputs).map_err(|e| PipelineError::in_stage(stage, e))?;
+        // only its harm table: the validation, dose-response and coverage tables of the
+        // unmodified vehicles are no output
+        let reference = harm::harm_only(&s.harm, &reference_inputs)
+            .map_err(|e| PipelineError::in_stage(stage, e))?;
         let c = tag(
-            harm::change_table(harm, &reference.harm)
-                .map_err(|e| PipelineError::in_stage(stage, e))?,
+            harm::change_table(harm, &reference).map_err(|e| PipelineError::in_stage(stage, e))?,
             REF_UNMODIFIED,
         )?;
         change = change

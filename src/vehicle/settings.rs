@@ -37,6 +37,10 @@ pub struct VehicleSettings {
     pub figure_headon_kph: f64,
     /// LTV stiffness factor of the modified case in the head-on figure.
     pub figure_ltv_stiffness: f64,
+    /// Share the stage's simulations between run folders through the content-addressed cache
+    /// (`pipeline::run_vehicle`, as the occupant stage's); it changes no output, so it is not
+    /// part of the fingerprint.
+    pub cache: bool,
 }
 
 /// The default impact speeds of both modes (head-on: per vehicle), km/h.
@@ -62,6 +66,7 @@ impl Default for VehicleSettings {
             figure_barrier_kph: 56.0,
             figure_headon_kph: 58.0,
             figure_ltv_stiffness: 0.85,
+            cache: true,
         }
     }
 }
