@@ -10,6 +10,7 @@
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use polars::prelude::DataFrame;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -290,8 +291,9 @@ impl Run {
         F: FnOnce(&ProgressBar) -> Result<Vec<(String, Output)>, PipelineError>,
     {
         let t0 = Instant::now();
+        // hashed in parallel: the ingest's raw tables are tens of MB
         let inputs: Vec<FileEntry> = inputs
-            .iter()
+            .par_iter()
             .map(|p| {
                 let mut e = file_entry(p, None)?;
                 e.path = self.relative(p);

@@ -26,6 +26,7 @@ pub(crate) mod weights;
 
 use indicatif::ProgressBar;
 use polars::prelude::*;
+use rayon::prelude::*;
 use std::sync::OnceLock;
 
 pub use dose::ValidationSettings;
@@ -440,32 +441,36 @@ impl Prepared {
         warm: Option<&[WarmStarts]>,
         mut each: impl FnMut(&dose::Sample),
     ) -> Result<Vec<Estimate>, StatsError> {
-        let mut estimates = Vec::with_capacity(self.samples.len());
-        for (i, sample) in self.samples.iter().enumerate() {
-            let fitting = Fitting {
-                warm: warm.and_then(|w| w.get(i)),
-            };
-            each(sample);
-            let occ_s = if sample.name == "all" {
-                occ.clone()
-            } else {
-                occ.of_years(sample.years.as_slice())
-            };
-            estimates.push(estimate(
-                &self.settings,
-                &self.grid,
-                sample,
-                &occ_s,
-                &self.dvs,
-                self.dv_source,
-                &self.t,
-                &self.validation,
-                self.unknown_scale,
-                fitting,
-                &self.case_keys,
-            )?);
-        }
-        Ok(estimates)
+        self.samples.iter().for_each(&mut each);
+        // The samples (all years, fit years, check years) are independent estimates: in
+        // parallel, each giving exactly what it gives alone.
+        self.samples
+            .par_iter()
+            .enumerate()
+            .map(|(i, sample)| {
+                let fitting = Fitting {
+                    warm: warm.and_then(|w| w.get(i)),
+                };
+                let occ_s = if sample.name == "all" {
+                    occ.clone()
+                } else {
+                    occ.of_years(sample.years.as_slice())
+                };
+                estimate(
+                    &self.settings,
+                    &self.grid,
+                    sample,
+                    &occ_s,
+                    &self.dvs,
+                    self.dv_source,
+                    &self.t,
+                    &self.validation,
+                    self.unknown_scale,
+                    fitting,
+                    &self.case_keys,
+                )
+            })
+            .collect()
     }
 
     /// The harm stage's four input tables from every sample's estimate.
