@@ -1,0 +1,78 @@
+//! The harm stage's own work with and without the fleet-mix sweep, on a finished run's tables:
+//! the difference over the sweep's steps is the cost of one step (issue 15: ≤ 20 ms).
+//! Data: the run folder `$FSM_BENCH_RUN`, else `derived/cds-2005-2011` (the real-data run of
+//! `.ci/run`), else `derived/baseline` (the README's first command); without one the bench says
+//! so and skips.
+//!
+//!     cargo bench --bench fleet_mix
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fsm::field_fit::FieldCalibration;
+use fsm::harm::{self, HarmInputs};
+use fsm::pipeline::Pipeline;
+use fsm::table::read_parquet;
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn run_dir() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let candidates = std::env::var_os("FSM_BENCH_RUN")
+        .map(|d| vec![PathBuf::from(d)])
+        .unwrap_or_else(|| {
+            vec![
+                root.join("derived/cds-2005-2011"),
+                root.join("derived/baseline"),
+            ]
+        });
+    candidates.into_iter().find(|d| {
+        d.join("harm_vectors.parquet").is_file() && d.join("case_bands.parquet").is_file()
+    })
+}
+
+fn bench(c: &mut Criterion) {
+    let Some(dir) = run_dir() else {
+        eprintln!(
+            "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
+             skipping the fleet-mix bench"
+        );
+        return;
+    };
+    let read = |name: &str| read_parquet(dir.join(name)).unwrap();
+    let (cw, hv) = (read("case_weights.parquet"), read("harm_vectors.parquet"));
+    let (mais, dose, bands) = (
+        read("field_mais.parquet"),
+        read("field_dose.parquet"),
+        read("case_bands.parquet"),
+    );
+    let calibration = FieldCalibration::embedded();
+    let inputs = HarmInputs {
+        case_weights: &cw,
+        harm_vectors: &hv,
+        field_mais: &mais,
+        field_dose: &dose,
+        case_bands: &bands,
+        calibration: &calibration,
+    };
+    let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/baseline.toml");
+    let sweep = Pipeline::load(&base).unwrap().harm;
+    let mut none = sweep.clone();
+    none.fleet_mix.ltv_shares.clear();
+    let steps = sweep.fleet_mix.ltv_shares.len() + 1;
+    eprintln!(
+        "fleet-mix bench on {}: {steps} steps (the shares and the baseline); one step = \
+         (with − without) / {steps}",
+        dir.display()
+    );
+    let mut g = c.benchmark_group("harm_stage");
+    g.sample_size(20);
+    g.bench_function("without_fleet_mix", |b| {
+        b.iter(|| harm::run(black_box(&none), &inputs).unwrap())
+    });
+    g.bench_function("with_fleet_mix", |b| {
+        b.iter(|| harm::run(black_box(&sweep), &inputs).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
