@@ -146,6 +146,16 @@ fn a_run_on_other_years_into_a_fresh_folder_reuses_the_trained_stage() {
         .any(|f| f.contains(".cache")));
 }
 
+/// A temporary folder whose `.cache` is the runs' cache, or `None` (with the skip printed) when
+/// `FSM_CACHE_DIR` points every run elsewhere.
+fn own_cache_folder() -> Option<tempfile::TempDir> {
+    if std::env::var_os("FSM_CACHE_DIR").is_some() {
+        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+        return None;
+    }
+    Some(tempfile::tempdir().unwrap())
+}
+
 /// The small pipeline's vehicle and occupant stages into `dir/<folder>`; the occupant report.
 fn physics(p: &Pipeline, dir: &Path, folder: &str) -> fsm::pipeline::StageReport {
     let mut p = p.clone();
@@ -177,11 +187,9 @@ fn fingerprint(dir: &Path, folder: &str) -> String {
 
 #[test]
 fn a_changed_vehicle_model_or_surrogate_value_misses_the_cache() {
-    if std::env::var_os("FSM_CACHE_DIR").is_some() {
-        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+    let Some(tmp) = own_cache_folder() else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let dir = tmp.path();
     common::small_pipeline(dir, 50);
     // The surrogate table from a file; the same bytes under another name are the same content.
@@ -242,11 +250,9 @@ fn a_changed_vehicle_model_or_surrogate_value_misses_the_cache() {
 
 #[test]
 fn a_corrupt_or_partial_entry_is_ignored_with_a_notice_and_replaced() {
-    if std::env::var_os("FSM_CACHE_DIR").is_some() {
-        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+    let Some(tmp) = own_cache_folder() else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let dir = tmp.path();
     let file = common::small_pipeline(dir, 50);
     let p = Pipeline::load(&file).unwrap();
@@ -304,11 +310,9 @@ fn a_corrupt_or_partial_entry_is_ignored_with_a_notice_and_replaced() {
 
 #[test]
 fn cache_false_neither_reads_nor_writes_the_cache() {
-    if std::env::var_os("FSM_CACHE_DIR").is_some() {
-        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+    let Some(tmp) = own_cache_folder() else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let dir = tmp.path();
     let file = common::small_pipeline(dir, 50);
     let off = derived(
@@ -338,11 +342,9 @@ fn vehicle_stage(p: &Pipeline, dir: &Path, folder: &str) -> fsm::pipeline::Stage
 
 #[test]
 fn the_vehicle_stage_is_shared_by_content_as_the_occupant_stage() {
-    if std::env::var_os("FSM_CACHE_DIR").is_some() {
-        common::skipped("FSM_CACHE_DIR is set: the cache is not the test folder's own");
+    let Some(tmp) = own_cache_folder() else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let dir = tmp.path();
     let file = common::small_pipeline(dir, 50);
     let p = Pipeline::load(&file).unwrap();
