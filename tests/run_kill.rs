@@ -93,16 +93,16 @@ fn kill_b(dir: &Path, at: &KillAt) -> bool {
             }
         }
     }
-    let finished = child.try_wait().unwrap().is_some();
     let _ = child.kill(); // SIGKILL
     let status = child.wait().unwrap();
     use std::os::unix::process::ExitStatusExt;
-    if finished {
+    // Either the kill landed, or the run had finished first (it may finish between a last
+    // look and the kill): then it must have succeeded.
+    let killed = status.signal() == Some(9);
+    if !killed {
         assert!(status.success(), "run B failed on its own: {status:?}");
-    } else {
-        assert_eq!(status.signal(), Some(9), "{status:?}");
     }
-    !finished
+    killed
 }
 
 #[test]

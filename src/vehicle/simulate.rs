@@ -211,7 +211,7 @@ impl<'m> Body<'m> {
             // Trapezoidal work of the part of the force beyond the static curve.
             let dyn_old = self.fa[li] - self.fs[li];
             self.rate_work += 0.5 * (dyn_old + (f - fs)) * (d - self.delta[li]);
-            link.spring.commit(&mut self.state[li], d);
+            link.spring.commit_loaded(&mut self.state[li], d, fs);
             self.delta[li] = d;
             self.fs[li] = fs;
             self.fa[li] = f;
@@ -478,8 +478,15 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
     let mut n_recorded = 1;
 
     let mut step = 0;
+    // steps until the next recorded sample (a countdown, not a modulo every step)
+    let mut until_sample = per_sample;
     while step < n_steps {
         step += 1;
+        until_sample -= 1;
+        let at_sample = until_sample == 0;
+        if at_sample {
+            until_sample = per_sample;
+        }
         for b in bodies.iter_mut() {
             b.kick(dt);
             b.drift(dt);
@@ -494,12 +501,12 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
                 step as f64 * dt
             )));
         }
-        if step % per_sample == 0 {
+        if at_sample {
             record(&bodies, &mut rec, step as f64 * dt, contact);
             n_recorded += 1;
         }
-        let time_left = (n_steps - step) as f64 * dt;
-        if separated(&bodies, setup, time_left) && step % per_sample == 0 {
+        // separation ends the integration only on a recorded sample: test it only there
+        if at_sample && separated(&bodies, setup, (n_steps - step) as f64 * dt) {
             separated_at_s = Some(step as f64 * dt);
             break;
         }

@@ -313,6 +313,19 @@ impl Spring {
         }
     }
 
+    /// [`Spring::commit`] given the static force `fs` this step's [`Spring::force`] returned at
+    /// `delta`: on new crush that force is the loading curve's value there (`static_force`'s
+    /// first branch), so the curve is not evaluated a second time.
+    #[inline]
+    pub(crate) fn commit_loaded(&self, st: &mut SpringState, delta: f64, fs: f64) {
+        let e = delta - self.gap;
+        if e > st.e_max {
+            debug_assert_eq!(fs.to_bits(), self.load(e).to_bits());
+            st.e_max = e;
+            st.f_max = fs;
+        }
+    }
+
     /// The deflection beyond which the spring carries load again, given its history.
     pub(crate) fn engage_deflection(&self, st: &SpringState) -> f64 {
         self.gap + (st.e_max - st.f_max / self.k_u).max(0.0)
