@@ -303,19 +303,10 @@ impl Spring {
         (fs * self.magnifier.factor(rate), fs)
     }
 
-    /// Advance the history to deflection `delta` (called once per accepted step).
-    #[inline]
-    pub(crate) fn commit(&self, st: &mut SpringState, delta: f64) {
-        let e = delta - self.gap;
-        if e > st.e_max {
-            st.e_max = e;
-            st.f_max = self.load(e);
-        }
-    }
-
-    /// [`Spring::commit`] given the static force `fs` this step's [`Spring::force`] returned at
-    /// `delta`: on new crush that force is the loading curve's value there (`static_force`'s
-    /// first branch), so the curve is not evaluated a second time.
+    /// Advance the history to deflection `delta` (called once per accepted step), given the
+    /// static force `fs` this step's [`Spring::force`] returned there: on new crush that force
+    /// is the loading curve's value at `delta` (`static_force`'s first branch), so the curve is
+    /// not evaluated a second time.
     #[inline]
     pub(crate) fn commit_loaded(&self, st: &mut SpringState, delta: f64, fs: f64) {
         let e = delta - self.gap;
@@ -346,6 +337,12 @@ impl Spring {
 mod tests {
     use super::*;
 
+    /// Commit deflection `d` as the integrator does, with the static force there.
+    fn commit(s: &Spring, st: &mut SpringState, d: f64) {
+        let fs = s.static_force(st, d);
+        s.commit_loaded(st, d, fs);
+    }
+
     fn spec(curve: Vec<[f64; 2]>, unload: f64, gap: f64) -> SpringSpec {
         SpringSpec {
             name: "k".into(),
@@ -370,11 +367,11 @@ mod tests {
         let mut st = SpringState::default();
         assert_eq!(s.static_force(&st, 0.04), 0.0, "inside the gap");
         // Load to crush 0.2 m: 100 kN + 0.1·250 kN/m·1000 = 125 kN.
-        s.commit(&mut st, 0.25);
+        commit(&s, &mut st, 0.25);
         assert!((s.static_force(&st, 0.25) - 125e3).abs() < 1e-6);
         // Unload 0.01 m along 2000 kN/m: 105 kN; reload returns on the same line.
         assert!((s.static_force(&st, 0.24) - 105e3).abs() < 1e-6);
-        s.commit(&mut st, 0.24);
+        commit(&s, &mut st, 0.24);
         assert!((s.static_force(&st, 0.245) - 115e3).abs() < 1e-6);
         // Fully unloaded below the permanent set 0.2 − 125/2000 = 0.1375 m crush.
         assert_eq!(s.static_force(&st, 0.05 + 0.137), 0.0);
@@ -392,8 +389,8 @@ mod tests {
         let a = Spring::compile(&sp, &Magnifier::None, 1.0).unwrap();
         let b = Spring::compile(&sp, &Magnifier::None, 0.85).unwrap();
         let (mut sa, mut sb) = (SpringState::default(), SpringState::default());
-        a.commit(&mut sa, 0.15);
-        b.commit(&mut sb, 0.15);
+        commit(&a, &mut sa, 0.15);
+        commit(&b, &mut sb, 0.15);
         for d in [0.05, 0.1, 0.12, 0.15, 0.3] {
             let (fa, fb) = (a.static_force(&sa, d), b.static_force(&sb, d));
             assert!((fb - 0.85 * fa).abs() < 1e-6 * fa.max(1.0), "at {d}");
