@@ -8,8 +8,10 @@
 //!
 //! The continuous clip never exceeds the cumulative one. Both treat the signal as linear between
 //! samples, so crossing times are interpolated and the result does not depend on where samples
-//! fall; each level is found by bisection on L to rounding precision (the time above L and the
-//! longest run above L are both monotone in L).
+//! fall. The time above L is monotone and piecewise linear in L (breaks at the sample values),
+//! so the cumulative clip is solved on its bracket of neighbouring sample values; the longest
+//! run above L is monotone too, and the continuous clip is found by bisection on L to rounding
+//! precision.
 
 use super::signal::{check_window, Signal, SignalError};
 use serde::{Deserialize, Serialize};

@@ -9,8 +9,9 @@
 //! V(end of J) − V(start of I), and the mean ΔV/Δt is at most both the largest sample from I to
 //! J and that ΔV over the smallest gap between the blocks. Block pairs are scanned in decreasing
 //! order of that bound until it falls to the best value found, so only the block pairs near the
-//! peak are scanned sample by sample. [`hic_reference`] is the plain O(n·m) scan it is checked
-//! against.
+//! peak are scanned sample by sample; the windows starting at the largest sample give the first
+//! best value, and [`hic_short_long`] starts the long window's search from the short one's.
+//! [`hic_reference`] is the plain O(n·m) scan it is checked against.
 
 use super::signal::{check_window, Signal, SignalError};
 use serde::Serialize;
