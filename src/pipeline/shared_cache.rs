@@ -1,7 +1,7 @@
-//! The content-addressed cache of a stage's outputs, shared between run folders. The occupant
-//! stage uses it: its training depends on the vehicle models, the surrogate table, the design,
-//! the grid and the code, never on the accident years, so a run on other years or into another
-//! folder copies the trained outputs instead of training again.
+//! The content-addressed cache of a stage's outputs, shared between run folders. The vehicle
+//! and occupant stages use it: their simulations and training depend on the vehicle models, the
+//! surrogate table, the design, the grid and the code, never on the accident years, so a run on
+//! other years or into another folder copies their outputs instead of producing them again.
 //!
 //! An entry is the folder `<cache>/<stage>/<fingerprint>/`: the stage's outputs under their run
 //! folder names and [`ENTRY`] (their hashes and the run that produced them). It appears only by
