@@ -172,6 +172,25 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     assert!((u.unknown_mais3plus - s_u / m_u).abs() < 1e-12);
     assert!((u.known_mais3plus - s_k / m_k).abs() < 1e-12);
     assert_eq!(u.rows, occ.height());
+    // The minor-injury part, fitted last: where it is above 0, each crash mode's MAIS 1+ share
+    // of all its occupants is the field's, recomputed here from the rows; where it is 0 the
+    // model already reached the field. The recorded model share is the one it solved from.
+    assert_eq!(term.minor.len(), 2);
+    for m in &term.minor {
+        let model = mode_at_least(&with.validation, &m.mode, 1);
+        let field = field_mais1plus_by_rows(&occ, &m.mode);
+        eprintln!("{} MAIS 1+: model {model} field {field} p {}", m.mode, m.p);
+        if m.p > 0.0 {
+            assert!(
+                (model - field).abs() < 1e-9,
+                "{}: {model} vs {field}",
+                m.mode
+            );
+            assert!((m.model_share + m.p * (1.0 - m.model_share) - field).abs() < 1e-9);
+        } else {
+            assert!(m.model_share >= field - 1e-12, "{}", m.mode);
+        }
+    }
     let with_dose = with.dose_response.clone();
     let (with, without) = (
         mais3_cells(&with.dose_response),
@@ -230,7 +249,7 @@ fn calibrate_fits_the_fit_years_alone_and_its_term_reproduces_their_cells() {
     assert!(exact >= 3, "{exact} band levels fitted exactly");
     // the run records what it applied
     let terms = with_terms(&cal, &p, &occ, &physics);
-    assert_eq!(terms, (28 + 8 + 3 + 4 * 3, "2005-2006".to_string()));
+    assert_eq!(terms, (28 + 8 + 3 + 4 * 3 + 2, "2005-2006".to_string()));
 }
 
 /// (model, field) MAIS 3+ share of all occupants in a validation table (sample `all`).
@@ -250,6 +269,47 @@ fn all_occupants_mais3plus(v: &DataFrame) -> (f64, f64) {
         })
         .expect("the all-occupant MAIS 3+ row");
     (model.get(i).unwrap(), field.get(i).unwrap())
+}
+
+/// The model's MAIS k+ share of one crash mode's occupants (every vehicle and partner) in a
+/// validation table, sample `all`.
+fn mode_at_least(v: &DataFrame, mode: &str, k: i32) -> f64 {
+    let s = |c: &str| v.column(c).unwrap().str().unwrap().clone();
+    let (sample, m, vehicle, partner) = (s("sample"), s("mode"), s("vehicle"), s("partner"));
+    let mais = v.column("mais").unwrap().i32().unwrap().clone();
+    let model = v.column("model_at_least").unwrap().f64().unwrap().clone();
+    let i = (0..v.height())
+        .find(|&i| {
+            sample.get(i) == Some("all")
+                && m.get(i) == Some(mode)
+                && vehicle.get(i) == Some("all")
+                && partner.get(i) == Some("all")
+                && mais.get(i) == Some(k)
+        })
+        .expect("the mode's row");
+    model.get(i).unwrap()
+}
+
+/// The field's weighted MAIS 1+ share of one crash mode's occupants with a known MAIS (0–6),
+/// by a plain loop over the rows.
+fn field_mais1plus_by_rows(occ: &DataFrame, mode: &str) -> f64 {
+    let m = occ.column("mode").unwrap().str().unwrap().clone();
+    let mais = occ.column("mais").unwrap().i32().unwrap().clone();
+    let w = occ.column("ratwgt").unwrap().f64().unwrap().clone();
+    let (mut injured, mut known) = (0.0, 0.0);
+    for i in 0..occ.height() {
+        if m.get(i) != Some(mode) {
+            continue;
+        }
+        if let Some(level) = mais.get(i).filter(|l| *l <= 6) {
+            let wi = w.get(i).unwrap();
+            known += wi;
+            if level >= 1 {
+                injured += wi;
+            }
+        }
+    }
+    injured / known
 }
 
 /// Weights of the rows without a delta-V (no DVTOTAL, no DVEST band) and of all rows, then

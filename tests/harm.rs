@@ -627,10 +627,10 @@ fn dose_response_integrates_each_band_over_the_cases_severity_intervals() {
                 if b != "all" && BANDS[k] != b {
                     continue;
                 }
-                let outcome_p = if o == "death" {
-                    (0..7).map(|m| sv[m] * cal.death.p(m as u8, k)).sum::<f64>()
-                } else {
-                    sv[3..].iter().sum::<f64>()
+                let outcome_p = match o {
+                    "death" => (0..7).map(|m| sv[m] * cal.death.p(m as u8, k)).sum::<f64>(),
+                    "mais1plus" => sv[1..].iter().sum::<f64>(),
+                    _ => sv[3..].iter().sum::<f64>(),
                 };
                 num += p * fb * outcome_p;
                 den += p * fb;
@@ -646,7 +646,7 @@ fn dose_response_integrates_each_band_over_the_cases_severity_intervals() {
         assert_eq!(rel.get(i), Some("in_sample"));
         checked += 1;
     }
-    assert_eq!(checked, 5 * 3 * 2);
+    assert_eq!(checked, 5 * 3 * 3);
     // The fixture's harm worsens with speed: MAIS 3+ rises over the lower bands (it saturates
     // near 1 in the top two).
     let m3 = |b: &str| {
@@ -706,9 +706,9 @@ fn a_rate_scenarios_shift_table_explains_its_change_table() {
 }
 
 /// The unsimulated regions' term is one more independent region: each case's MAIS vector is
-/// its harm vector combined with P(AIS ≥ k) of the term at the case's band-weighted q (harm
-/// totals), and in a band × belt cell the part of a case in band b carries band b's q (dose
-/// response); both recomputed here by loops.
+/// its harm vector combined with P(AIS ≥ k) of the term at the case's band-weighted q and its
+/// crash mode's minor-injury probability (harm totals), and in a band × belt cell the part of a
+/// case in band b carries band b's q (dose response); both recomputed here by loops.
 #[test]
 fn the_unsimulated_regions_term_joins_as_an_independent_region() {
     use fsm::field_fit::regions::combine;
@@ -718,6 +718,11 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
         .other_regions
         .clone()
         .expect("the shipped table has the term");
+    assert!(
+        term.minor("headon") > 0.0,
+        "the shipped table has a head-on minor-injury part"
+    );
+    assert!(f.cases.iter().any(|c| c.crash.mode.as_str() == "headon"));
     let t = harm::run(&HarmSettings::default(), &f.tables(5).inputs(&cal)).unwrap();
     // totals of all occupants, by level
     let map = harm_map(&t.harm);
@@ -735,6 +740,9 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
                 *a += fb * if k < 3 { q } else { q * r[k - 3] };
             }
         }
+        // the minor injury of the case's mode: independent of the rest, at AIS 1 only
+        let m = term.minor(c.crash.mode.as_str());
+        added[0] = 1.0 - (1.0 - added[0]) * (1.0 - m);
         let v = combine(&std::array::from_fn(|k| sv[k]), &added);
         for k in 0..7 {
             want[k] += p * v[k];
@@ -790,7 +798,12 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
             belt.get(i).unwrap(),
             outcome.get(i).unwrap(),
         );
-        if o != "mais3plus" || bag.get(i) != Some("all") || veh.get(i) != Some("all") {
+        let from = match o {
+            "mais1plus" => 1,
+            "mais3plus" => 3,
+            _ => continue,
+        };
+        if bag.get(i) != Some("all") || veh.get(i) != Some("all") {
             continue;
         }
         let (mut num, mut den) = (0.0, 0.0);
@@ -802,11 +815,11 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
                 if b != "all" && BANDS[k] != b {
                     continue;
                 }
-                let v = combine(
-                    &std::array::from_fn(|m| sv[m]),
-                    &term.at_least(k, c.belt.as_str()),
-                );
-                num += p * fb * v[3..].iter().sum::<f64>();
+                let mut at = term.at_least(k, c.belt.as_str());
+                let m = term.minor(c.crash.mode.as_str());
+                at[0] = 1.0 - (1.0 - at[0]) * (1.0 - m);
+                let v = combine(&std::array::from_fn(|m| sv[m]), &at);
+                num += p * fb * v[from..].iter().sum::<f64>();
                 den += p * fb;
             }
         }
@@ -818,5 +831,5 @@ fn the_unsimulated_regions_term_joins_as_an_independent_region() {
         );
         checked += 1;
     }
-    assert_eq!(checked, 15);
+    assert_eq!(checked, 30);
 }

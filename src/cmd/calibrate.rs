@@ -180,6 +180,19 @@ fn print_other_regions(r: &crate::field_fit::regions::OtherRegions) -> anyhow::R
         "(* = the all-band value, fewer than {} field rows at that level)",
         r.min_events
     )?;
+    if !r.minor.is_empty() {
+        outln!("Minor (AIS 1) injury by crash mode (field / model MAIS 1+ before it, rows):")?;
+        for m in &r.minor {
+            outln!(
+                "{:>8}  p {:.4}  (field {:.4} / model {:.4}, {} rows)",
+                m.mode,
+                m.p,
+                m.field_share,
+                m.model_share,
+                m.field_rows
+            )?;
+        }
+    }
     Ok(())
 }
 

@@ -252,7 +252,10 @@ impl FieldCalibration {
              # under `min_rows` field rows take their band's value with belts pooled); `field_share`\n\
              # and `physics_share` are that cell's before the term. A band's level shares make its\n\
              # MAIS 4+, 5+, 6+ shares the field's; a level with fewer than `min_events` field rows in\n\
-             # the band takes the all-band value (`pooled`).\n\
+             # the band takes the all-band value (`pooled`). [[other_regions.minor]]: p, the\n\
+             # probability of a minor (AIS 1) injury to an unsimulated region by crash mode, fitted\n\
+             # last so that each mode's MAIS 1+ share of all occupants is the field's (`model_share`\n\
+             # is the model's before it, 0 where the model already reaches the field).\n\
              #\n\
              # [unknown_delta_v]: the crashes without a field delta-V (no DVTOTAL, no DVEST band) get\n\
              # their fit group's delta-V PDF on a scale `scale` times as severe, fitted so that the\n\
@@ -275,10 +278,11 @@ impl FieldCalibration {
 }
 
 /// Columns of `field_terms.parquet`, in order.
-pub const FIELD_TERMS_COLUMNS: [&str; 9] = [
+pub const FIELD_TERMS_COLUMNS: [&str; 10] = [
     "quantity",
     "band",
     "belt",
+    "mode",
     "mais",
     "value",
     "se",
@@ -291,7 +295,8 @@ impl FieldCalibration {
     /// Every parameter of the table as rows (`field_terms.parquet`): P(death | MAIS, band)
     /// (`death`), and, when `with_regions` and the table has them, the unsimulated regions'
     /// P(serious injury | band, belt) (`other_regions_q`) and P(AIS ≥ k | serious)
-    /// (`other_regions_given_serious`, k in `mais`); when `with_unknown_delta_v`, the severity
+    /// (`other_regions_given_serious`, k in `mais`) and P(minor injury | crash mode)
+    /// (`other_regions_minor`); when `with_unknown_delta_v`, the severity
     /// scale of the crashes without a delta-V (`unknown_delta_v_scale`).
     pub(crate) fn parameters(
         &self,
@@ -301,6 +306,7 @@ impl FieldCalibration {
         let mut quantity: Vec<&str> = Vec::new();
         let mut band: Vec<Option<String>> = Vec::new();
         let mut belt: Vec<Option<String>> = Vec::new();
+        let mut mode: Vec<Option<String>> = Vec::new();
         let mut mais: Vec<Option<i32>> = Vec::new();
         let mut value: Vec<f64> = Vec::new();
         let mut se: Vec<Option<f64>> = Vec::new();
@@ -310,6 +316,7 @@ impl FieldCalibration {
             quantity.push("death");
             band.push(Some(c.band.clone()));
             belt.push(None);
+            mode.push(None);
             mais.push(Some(i32::from(c.mais)));
             value.push(c.p);
             se.push(c.se);
@@ -321,6 +328,7 @@ impl FieldCalibration {
                 quantity.push("other_regions_q");
                 band.push(Some(c.band.clone()));
                 belt.push(Some(c.belt.clone()));
+                mode.push(None);
                 mais.push(Some(3));
                 value.push(c.q);
                 se.push(None);
@@ -331,6 +339,7 @@ impl FieldCalibration {
                 quantity.push("other_regions_given_serious");
                 band.push(None);
                 belt.push(None);
+                mode.push(None);
                 mais.push(Some(4 + i as i32));
                 value.push(*v);
                 se.push(None);
@@ -342,6 +351,7 @@ impl FieldCalibration {
                     quantity.push("other_regions_given_serious");
                     band.push(Some(sv.band.clone()));
                     belt.push(None);
+                    mode.push(None);
                     mais.push(Some(4 + i as i32));
                     value.push(*v);
                     se.push(None);
@@ -350,10 +360,24 @@ impl FieldCalibration {
                 }
             }
         }
+        if let (true, Some(r)) = (with_regions, &self.other_regions) {
+            for m in &r.minor {
+                quantity.push("other_regions_minor");
+                band.push(None);
+                belt.push(None);
+                mode.push(Some(m.mode.clone()));
+                mais.push(Some(1));
+                value.push(m.p);
+                se.push(None);
+                rows.push(Some(m.field_rows as i64));
+                pooled.push(None);
+            }
+        }
         if let (true, Some(u)) = (with_unknown_delta_v, &self.unknown_delta_v) {
             quantity.push("unknown_delta_v_scale");
             band.push(None);
             belt.push(None);
+            mode.push(None);
             mais.push(Some(3));
             value.push(u.scale);
             se.push(None);
@@ -365,6 +389,7 @@ impl FieldCalibration {
             "quantity" => quantity,
             "band" => band,
             "belt" => belt,
+            "mode" => mode,
             "mais" => mais,
             "value" => value,
             "se" => se,

@@ -7,6 +7,18 @@
 //! injuries of AIS 4–5 take a larger part. It adds no minor injury of its own
 //! (P(≥1) = P(≥2) = P(≥3) = q) — those the simulated regions already over-explain.
 //!
+//! Beside it, by crash mode (`minor`): the probability of a minor (AIS 1) injury to an
+//! unsimulated region — contusions, abrasions, lacerations, neck strain — beyond what the
+//! simulated regions and the serious term give. In the field, occupants of two-vehicle head-on
+//! crashes are far less often uninjured than single-vehicle occupants at the same delta-V and
+//! belt state (fit years, belted, 0–24 km/h: MAIS 0 36% against 59%; check years 53% against
+//! 63%), which the simulated regions do not reproduce. It moves occupants from MAIS 0 to MAIS 1
+//! only: every level from AIS 2 up is unchanged. Fitted last, on the fit years, so that each
+//! mode's MAIS 1+ share of all occupants (with and without a field delta-V) is the field's:
+//! the model's share with everything else in place, A, takes m(1 − A) more, so
+//! m = (F − A)/(1 − A), clamped at 0 where the model already reaches the field; a mode with
+//! fewer than `min_rows` field rows gets none.
+//!
 //! It enters a case's MAIS as one more independent region (the `independent_max` rule):
 //! P(MAIS ≥ k) = 1 − (1 − S_k)(1 − q_k), with S_k the simulated regions' combination. A case
 //! spanning several bands takes the band-weighted mean of q (the combination is linear in q).
@@ -64,6 +76,21 @@ pub struct BandSeverity {
     pub pooled: [bool; 3],
 }
 
+/// The minor-injury part of one crash mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModeMinor {
+    /// Crash mode (`single`, `headon`).
+    pub mode: String,
+    /// P(minor (AIS 1) injury to an unsimulated region, beyond the rest of the model).
+    pub p: f64,
+    /// The fit years' field MAIS 1+ share of the mode's occupants, the model's before this
+    /// part, and the field rows.
+    pub(crate) field_share: f64,
+    pub model_share: f64,
+    pub(crate) field_rows: usize,
+}
+
 /// The term: every band × belt cell and the level shares by band.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -81,6 +108,9 @@ pub struct OtherRegions {
     #[serde(default)]
     pub severity: Vec<BandSeverity>,
     pub cell: Vec<RegionCell>,
+    /// The minor-injury part by crash mode (none in a table fitted before it existed).
+    #[serde(default)]
+    pub minor: Vec<ModeMinor>,
 }
 
 /// The belt states of a cell.
@@ -117,6 +147,20 @@ impl OtherRegions {
                 "other_regions: band {}, {}: q = {} is not a probability",
                 c.band, c.belt, c.q
             )));
+        }
+        for m in &self.minor {
+            if !prob(m.p) {
+                return Err(InvalidTable(format!(
+                    "other_regions: minor injury of mode {}: p = {} is not a probability",
+                    m.mode, m.p
+                )));
+            }
+            if self.minor.iter().filter(|o| o.mode == m.mode).count() != 1 {
+                return Err(InvalidTable(format!(
+                    "other_regions: mode {} has more than one minor-injury row",
+                    m.mode
+                )));
+            }
         }
         let levels_ok = |r: &[f64; 3]| r.iter().all(|&x| prob(x)) && r[1] <= r[0] && r[2] <= r[1];
         let r = self.given_serious;
@@ -189,6 +233,20 @@ impl OtherRegions {
         [q, q, q, q * r[0], q * r[1], q * r[2]]
     }
 
+    /// P(minor injury) of crash mode `mode` (0 for a mode without a row).
+    pub fn minor(&self, mode: &str) -> f64 {
+        self.minor
+            .iter()
+            .find(|m| m.mode == mode)
+            .map_or(0.0, |m| m.p)
+    }
+
+    /// A term's P(AIS ≥ k), k = 1..6, with the minor-injury part of crash mode `mode`
+    /// combined in as one more independent region (it adds at AIS 1 only).
+    pub fn with_minor(&self, at_least: [f64; 6], mode: &str) -> [f64; 6] {
+        add_minor(at_least, self.minor(mode))
+    }
+
     /// The term's P(AIS ≥ k), k = 1..6, of a case whose severity falls in band b with
     /// probability `fractions[b]`: the band-weighted mean (each band's term is linear in its
     /// probabilities, and so is the combination with the simulated regions).
@@ -204,6 +262,15 @@ impl OtherRegions {
         }
         out
     }
+}
+
+/// A term's P(AIS ≥ k), k = 1..6, with an independent minor injury of probability `m` (AIS 1
+/// only) combined in.
+pub fn add_minor(mut at_least: [f64; 6], m: f64) -> [f64; 6] {
+    if m > 0.0 {
+        at_least[0] = 1.0 - (1.0 - at_least[0]) * (1.0 - m);
+    }
+    at_least
 }
 
 /// Combine one more independent region into a probability vector over MAIS 0..6: `s` the
@@ -313,9 +380,42 @@ pub(crate) fn fit(
         given_serious: given,
         severity,
         cell,
+        minor: Vec::new(),
     };
     t.check()?;
     Ok(t)
+}
+
+/// One crash mode's MAIS 1+ shares as the minor-injury fit reads them: the model's with the
+/// rest of the term in place, the field's, and the field rows.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ModeShares {
+    pub(crate) mode: String,
+    pub(crate) model: f64,
+    pub(crate) field: f64,
+    pub(crate) field_rows: usize,
+}
+
+/// The minor-injury part: per mode m = (F − A)/(1 − A), clamped to [0, 1]; none for a mode
+/// with fewer than `min_rows` field rows.
+pub(crate) fn fit_minor(modes: &[ModeShares], min_rows: usize) -> Vec<ModeMinor> {
+    modes
+        .iter()
+        .map(|s| {
+            let p = if s.field_rows < min_rows || s.model >= 1.0 {
+                0.0
+            } else {
+                ((s.field - s.model) / (1.0 - s.model)).clamp(0.0, 1.0)
+            };
+            ModeMinor {
+                mode: s.mode.clone(),
+                p,
+                field_share: s.field,
+                model_share: s.model,
+                field_rows: s.field_rows,
+            }
+        })
+        .collect()
 }
 
 /// P(AIS ≥ k | AIS ≥ 3), k = 4, 5, 6, for the `cells` (q_c, shares) of one band or of all
@@ -557,6 +657,74 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("severity row 1"));
+    }
+
+    #[test]
+    fn the_minor_part_reproduces_each_modes_share_and_adds_at_ais_1_only() {
+        let modes = [
+            ModeShares {
+                mode: "headon".into(),
+                model: 0.53,
+                field: 0.63,
+                field_rows: 2800,
+            },
+            ModeShares {
+                mode: "single".into(),
+                model: 0.47,
+                field: 0.44,
+                field_rows: 3600,
+            },
+            ModeShares {
+                mode: "rare".into(),
+                model: 0.2,
+                field: 0.9,
+                field_rows: 40,
+            },
+        ];
+        let cells = vec![
+            [shares(0.5, 0.02, 0.05, 500), shares(0.5, 0.1, 0.3, 200)],
+            [shares(0.5, 0.06, 0.04, 400), shares(0.5, 0.1, 0.3, 300)],
+        ];
+        let pooled = vec![shares(1.0, 0.05, 0.1, 700), shares(1.0, 0.08, 0.2, 700)];
+        let mut t = fit(
+            &bands(),
+            &cells,
+            &pooled,
+            ([0.01, 0.004, 0.001], [0.001; 3]),
+            100,
+            1,
+        )
+        .expect("fits");
+        t.minor = fit_minor(&modes, 100);
+        assert!(t.check().is_ok());
+        // A + m (1 − A) = F where the model is below the field; nothing where it is above, or
+        // where the rows are few
+        let m = t.minor("headon");
+        assert!((0.53 + m * (1.0 - 0.53) - 0.63).abs() < 1e-12, "{m}");
+        assert_eq!(t.minor("single"), 0.0);
+        assert_eq!(t.minor("rare"), 0.0);
+        assert_eq!(t.minor("unknown"), 0.0);
+        // combined into a case's vector: MAIS 0 loses m of itself to MAIS 1, the rest is kept
+        let s = [0.5, 0.3, 0.12, 0.05, 0.02, 0.008, 0.002];
+        let at = t.at_least(0, "belted");
+        let plain = combine(&s, &at);
+        let with = combine(&s, &t.with_minor(at, "headon"));
+        assert!((with[0] - plain[0] * (1.0 - m)).abs() < 1e-15);
+        assert!((with[1] - (plain[1] + m * plain[0])).abs() < 1e-15);
+        for k in 2..7 {
+            assert_eq!(with[k], plain[k], "MAIS {k}");
+        }
+        assert_eq!(t.with_minor(at, "single"), at);
+        // a bad row is refused
+        t.minor[0].p = 1.5;
+        assert!(t
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("not a probability"));
+        t.minor[0].p = 0.1;
+        t.minor[1].mode = "headon".into();
+        assert!(t.check().unwrap_err().to_string().contains("more than one"));
     }
 
     #[test]

@@ -140,7 +140,8 @@ impl SampleCases {
             .collect()
     }
     /// Harm vectors with the unsimulated regions' term combined in: per case the band-weighted
-    /// serious-injury probability q of its belt state (band fractions of this sample), combined
+    /// term of its belt state (band fractions of this sample) and the minor-injury part of its
+    /// crash mode, combined
     /// with the simulated regions' `s0..s6` as one more independent region. The simulated regions'
     /// vector stays beside it as `simulated_p0..6` and the term's own as `other_p0..6`, so the
     /// region-coverage table can tell them apart.
@@ -154,6 +155,7 @@ impl SampleCases {
         let c = Columns::new(hv, path);
         let ids = c.i64("case_id")?;
         let belt = c.str("belt")?;
+        let mode = c.str("mode")?;
         let s_cols = s_columns();
         let s: Vec<Vec<f64>> = s_cols
             .iter()
@@ -170,7 +172,10 @@ impl SampleCases {
                 )
             })?;
             let b = belt[r].as_deref().unwrap_or_default();
-            let at_least = term.at_least_over(f, b);
+            let at_least = term.with_minor(
+                term.at_least_over(f, b),
+                mode[r].as_deref().unwrap_or_default(),
+            );
             let sv: [f64; 7] = std::array::from_fn(|k| s[k][r]);
             let v = regions::combine(&sv, &at_least);
             let own = regions::combine(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], &at_least);
@@ -259,6 +264,7 @@ fn model_cells(
     let belt = c.str("belt")?;
     let bag = c.str("airbag")?;
     let veh = c.str("vehicle")?;
+    let mode = c.str("mode")?;
     let p = c.f64_required("p")?;
     let s: Vec<Vec<f64>> = s_columns()
         .iter()
@@ -298,7 +304,11 @@ fn model_cells(
             let sk: [f64; 7] = match (&simulated, term) {
                 (Some(sim), Some(t)) => {
                     let v: [f64; 7] = std::array::from_fn(|k| sim[k][r]);
-                    regions::combine(&v, &t.at_least(b, belt[r].as_deref().unwrap_or_default()))
+                    let at = t.at_least(b, belt[r].as_deref().unwrap_or_default());
+                    regions::combine(
+                        &v,
+                        &t.with_minor(at, mode[r].as_deref().unwrap_or_default()),
+                    )
                 }
                 _ => own,
             };

@@ -84,6 +84,8 @@ pub(crate) struct Plan {
     bands: usize,
     /// With the other-regions term: its P(AIS ≥ k) by belt index and band.
     term: Option<Vec<Vec<[f64; 6]>>>,
+    /// With the term: each case's minor-injury probability (its crash mode's).
+    minor: Vec<f64>,
     /// P(death | MAIS k, band b): `death[b][k]`.
     death: Vec<[f64; LEVELS]>,
     /// The case weights are used as they are (no `[harm.weights]` change).
@@ -348,6 +350,10 @@ impl Plan {
             }
             _ => None,
         };
+        let minor: Vec<f64> = match (&calibration.other_regions, with_term) {
+            (Some(t), true) => mode.iter().map(|m| t.minor(m)).collect(),
+            _ => vec![0.0; mode.len()],
+        };
         let death = (0..bands)
             .map(|b| std::array::from_fn(|k| calibration.death.p(k as u8, b)))
             .collect();
@@ -424,6 +430,7 @@ impl Plan {
             mode,
             bands,
             term,
+            minor,
             death,
             identity_weights: w.belt_rate.is_none()
                 && w.airbag_rate.is_none()
@@ -524,7 +531,7 @@ impl Plan {
                             *o += fb * a;
                         }
                     }
-                    regions::combine(&self.sim[i], &at)
+                    regions::combine(&self.sim[i], &regions::add_minor(at, self.minor[i]))
                 }
                 None => self.sim[i],
             });
@@ -824,7 +831,10 @@ impl Plan {
                     // With the term, band b's own term (`t.at_least(b, belt)`) on the simulated
                     // regions' vector; without, the case's vector.
                     let sk: [f64; LEVELS] = match &self.term {
-                        Some(t) => regions::combine(&self.sim[i], &t[bl_i[i]][b]),
+                        Some(t) => regions::combine(
+                            &self.sim[i],
+                            &regions::add_minor(t[bl_i[i]][b], self.minor[i]),
+                        ),
                         None => parsed.s[i],
                     };
                     let mut ge = [0.0; LEVELS];

@@ -2,7 +2,8 @@
 //!
 //! `fsm calibrate` fits every field-fitted quantity on the fit years alone: P(death | MAIS,
 //! band) from the field, then the unsimulated regions' term from a run of the physics alone on
-//! those years (case weights of the fit years, MAIS from the simulated regions only). `fsm
+//! those years (case weights of the fit years, MAIS from the simulated regions only), and last
+//! its minor-injury part by crash mode from a run with everything else in place. `fsm
 //! loyo` repeats the whole fit leaving out one accident year at a time and applies each fit,
 //! unchanged, to the year it never saw: `loyo.parquet`. The physics (vehicle sweep, occupant
 //! functions, injury) does not depend on the accident years, so it is computed once.
@@ -186,7 +187,78 @@ pub(crate) fn fit(
             }
         }
     }
+    fit_minor(p, &occ, fit_years, physics, &mut cal)?;
     Ok(cal)
+}
+
+/// The minor-injury part of the unsimulated regions' term, by crash mode, from a run on the fit
+/// years with everything else fitted (it moves MAIS 0 to 1 only, so nothing fitted before it
+/// depends on it).
+fn fit_minor(
+    p: &Pipeline,
+    occ: &DataFrame,
+    fit_years: &Years,
+    physics: &Physics,
+    cal: &mut FieldCalibration,
+) -> Result<(), PipelineError> {
+    if cal.other_regions.is_none() {
+        return Ok(());
+    }
+    let h = harm_on(p, occ, fit_years, physics, cal, false)?;
+    let mut modes = Vec::new();
+    for m in <crate::domain::Mode as crate::domain::Label>::ALL {
+        modes.push(
+            mode_mais1plus(&h.validation, &m.to_string())
+                .map_err(PipelineError::stage_fn("calibrate"))?,
+        );
+    }
+    if let Some(t) = cal.other_regions.as_mut() {
+        t.minor = field_fit::regions::fit_minor(&modes, t.min_rows);
+        t.check()
+            .map_err(|e| PipelineError::in_stage("calibrate", FieldFitError::from(e)))?;
+    }
+    Ok(())
+}
+
+/// One crash mode's MAIS 1+ shares (model, field) and field rows (every level) in a validation
+/// table, sample `all`, every vehicle and partner.
+fn mode_mais1plus(
+    validation: &DataFrame,
+    mode: &str,
+) -> PolarsResult<field_fit::regions::ModeShares> {
+    let all = crate::harm::ALL;
+    let group = validation
+        .clone()
+        .lazy()
+        .filter(
+            col("sample")
+                .eq(lit("all"))
+                .and(col("mode").eq(lit(mode)))
+                .and(col("vehicle").eq(lit(all)))
+                .and(col("partner").eq(lit(all))),
+        )
+        .collect()?;
+    let level = group.column("mais")?.i32()?;
+    let rows = group.column("field_rows")?.cast(&DataType::Int64)?;
+    let rows = rows.i64()?;
+    let (model, field) = (
+        group.column("model_at_least")?.f64()?,
+        group.column("field_at_least")?.f64()?,
+    );
+    let at1 = (0..group.height())
+        .find(|&i| level.get(i) == Some(1))
+        .ok_or_else(|| polars_err!(ComputeError: "validation has no {mode} MAIS 1 row"))?;
+    let field_rows: i64 = rows.iter().flatten().sum();
+    Ok(field_fit::regions::ModeShares {
+        mode: mode.to_string(),
+        model: model
+            .get(at1)
+            .ok_or_else(|| polars_err!(ComputeError: "{mode} MAIS 1+: no model share"))?,
+        field: field
+            .get(at1)
+            .ok_or_else(|| polars_err!(ComputeError: "{mode} MAIS 1+: no field share"))?,
+        field_rows: field_rows.max(0) as usize,
+    })
 }
 
 /// The unsimulated regions' term, from a run of the physics alone on the fit years with the

@@ -499,8 +499,9 @@ pub(crate) fn regions_section(doc: &mut Document, src: &Sources) {
                 doc.p(
                     "The unsimulated regions (abdomen, spine, pelvis, upper and lower extremities \
                      below the knee, face) enter as one more independent region whose serious-injury \
-                     probability by delta-V band and belt was fitted on the fit years \
-                     (`fsm calibrate`, see the field-fitted parameters below). `physics / field` \
+                     probability by delta-V band and belt, and minor-injury probability by crash \
+                     mode, were fitted on the fit years (`fsm calibrate`, see the field-fitted \
+                     parameters below). `physics / field` \
                      is how much of the field's MAIS k+ the simulated regions explain alone; \
                      `term adds` what the field-fitted term adds on top.",
                 );
@@ -530,15 +531,18 @@ pub(crate) fn field_terms_section(doc: &mut Document, src: &Sources) {
             strs(&df, "fit_years")?,
         );
         let pooled = bools(&df, "pooled")?;
+        // a run written before the minor-injury part has no `mode` column
+        let mode = strs(&df, "mode").unwrap_or_else(|_| vec![String::new(); df.height()]);
         let mut t = Table::new(
             "Field-fitted parameters applied by this run (pipelines/tables/field_calibration.toml, written by `fsm calibrate`)",
-            &["parameter", "band", "belt", "MAIS", "value", "field rows", "fitted on"],
+            &["parameter", "band", "belt", "mode", "MAIS", "value", "field rows", "fitted on"],
         );
         for i in 0..df.height() {
             let what = match quantity[i].as_str() {
                 "death" => "P(death | MAIS, band)",
                 "other_regions_q" => "P(serious unsimulated-region injury | band, belt)",
                 "other_regions_given_serious" => "P(AIS ≥ k | serious), unsimulated regions",
+                "other_regions_minor" => "P(minor unsimulated-region injury | crash mode)",
                 "unknown_delta_v_scale" => "severity scale of the crashes without a delta-V",
                 q => q,
             };
@@ -547,6 +551,7 @@ pub(crate) fn field_terms_section(doc: &mut Document, src: &Sources) {
                 what.into(),
                 band[i].clone(),
                 belt[i].clone(),
+                mode[i].clone(),
                 mais[i].map_or(String::new(), |m| format!("{m:.0}")),
                 format!("{:.4}", v),
                 rows[i].map_or(String::new(), |r| {

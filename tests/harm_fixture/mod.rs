@@ -220,12 +220,12 @@ impl Fixture {
     }
 
     /// `field_dose` rows of every band (and `all`) × belt (and `all`), both air bag states and
-    /// vehicles marginalised, for MAIS 3+ and death: share 5% ± 2%.
+    /// vehicles marginalised, for MAIS 1+, MAIS 3+ and death: share 5% ± 2%.
     pub fn field_dose(&self) -> DataFrame {
         let mut rows: Vec<(String, &str, &str)> = Vec::new();
         for b in BANDS.iter().copied().chain(["all"]) {
             for belt in ["belted", "unbelted", "all"] {
-                for outcome in ["mais3plus", "death"] {
+                for outcome in ["mais1plus", "mais3plus", "death"] {
                     rows.push((b.to_string(), belt, outcome));
                 }
             }
