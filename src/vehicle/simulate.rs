@@ -140,6 +140,10 @@ struct Body<'m> {
     fa: Vec<f64>,
     rate_work: f64,
     v0: f64,
+    /// 1 / mass of each mass (a multiplication a step instead of a division).
+    inv_mass: Vec<f64>,
+    /// The links whose front is the barrier or interface.
+    barrier_links: Vec<usize>,
 }
 
 impl<'m> Body<'m> {
@@ -157,6 +161,10 @@ impl<'m> Body<'m> {
             fa: vec![0.0; l],
             rate_work: 0.0,
             v0,
+            inv_mass: model.mass_kg.iter().map(|m| 1.0 / m).collect(),
+            barrier_links: (0..l)
+                .filter(|&li| model.links[li].front == Node::Barrier)
+                .collect(),
         }
     }
 
@@ -171,13 +179,13 @@ impl<'m> Body<'m> {
 
     /// Σ force of the barrier springs with the wall at `wall`, without changing any state.
     fn wall_force(&self, wall: f64, dt: f64) -> f64 {
+        let inv_dt = 1.0 / dt;
         let mut sum = 0.0;
-        for (li, link) in self.model.links.iter().enumerate() {
-            if link.front == Node::Barrier {
-                let d = self.deflection(li, wall);
-                let rate = (d - self.delta[li]) / dt;
-                sum += link.spring.force(&self.state[li], d, rate).0;
-            }
+        for &li in &self.barrier_links {
+            let link = &self.model.links[li];
+            let d = self.x[link.rear] - wall;
+            let rate = (d - self.delta[li]) * inv_dt;
+            sum += link.spring.force(&self.state[li], d, rate).0;
         }
         sum
     }
@@ -198,11 +206,12 @@ impl<'m> Body<'m> {
     /// barrier force.
     fn apply(&mut self, wall: f64, wall_scale: f64, dt: f64) -> f64 {
         self.acc.iter_mut().for_each(|a| *a = 0.0);
+        let inv_dt = 1.0 / dt;
         let mut contact = 0.0;
         for li in 0..self.model.links.len() {
             let link = &self.model.links[li];
             let d = self.deflection(li, wall);
-            let rate = (d - self.delta[li]) / dt;
+            let rate = (d - self.delta[li]) * inv_dt;
             let (mut f, fs) = link.spring.force(&self.state[li], d, rate);
             if link.front == Node::Barrier {
                 f *= wall_scale;
@@ -220,8 +229,8 @@ impl<'m> Body<'m> {
                 self.acc[j] += f;
             }
         }
-        for (a, m) in self.acc.iter_mut().zip(&self.model.mass_kg) {
-            *a /= m;
+        for (a, im) in self.acc.iter_mut().zip(&self.inv_mass) {
+            *a *= im;
         }
         contact
     }
@@ -453,7 +462,7 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
         initial_j,
         ..Default::default()
     };
-    let mut plane = 0.0;
+    let mut plane = Plane::default();
     let mut separated_at_s = None;
 
     let mut record = |bodies: &[Body], rec: &mut [Recorder], t: f64, contact: f64| {
@@ -495,9 +504,11 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
         for b in bodies.iter_mut() {
             b.kick(dt);
         }
-        if !bodies.iter().all(|b| b.finite()) {
+        // a non-finite state stays non-finite: testing it on the recorded samples (and at the
+        // end) finds it within one sample, without a test every step
+        if (at_sample || step == n_steps) && !bodies.iter().all(|b| b.finite()) {
             return Err(fail(format!(
-                "state became non-finite at t = {:.6} s",
+                "state became non-finite by t = {:.6} s",
                 step as f64 * dt
             )));
         }
@@ -541,25 +552,33 @@ fn run(mut bodies: Vec<Body>, setup: Setup, opts: &SimOptions) -> Result<CrashRu
     })
 }
 
+/// The interface plane of a head-on between steps: where it balanced last, and how far it moved
+/// in that step (the start of the next search is the plane carried on by that move).
+#[derive(Debug, Clone, Copy, Default)]
+struct Plane {
+    at: f64,
+    moved: f64,
+}
+
 /// The contact forces of one step, applied to the bodies: the barrier's on the one body, or
 /// the two front ends' at the interface `plane` (moved to where they balance). Returns the
 /// contact force on the first body, N.
-fn apply_contact(bodies: &mut [Body], setup: Setup, plane: &mut f64, dt: f64) -> f64 {
+fn apply_contact(bodies: &mut [Body], setup: Setup, plane: &mut Plane, dt: f64) -> f64 {
     match setup {
         Setup::Barrier => bodies[0].apply(0.0, 1.0, dt),
         Setup::HeadOn => {
             let (a, b) = bodies.split_at_mut(1);
             let (a, b) = (&mut a[0], &mut b[0]);
-            *plane = balance_plane(a, b, *plane, dt);
-            let fa = a.wall_force(*plane, dt);
-            let fb = b.wall_force(-*plane, dt);
+            let (p, fa, fb) = balance_plane(a, b, plane.at + plane.moved, dt);
+            plane.moved = p - plane.at;
+            plane.at = p;
             // Apply exactly equal and opposite interface forces: the root finder leaves a
             // residual near rounding, and momentum must be conserved to rounding.
             let target = 0.5 * (fa + fb);
             let sa = if fa > 0.0 { target / fa } else { 0.0 };
             let sb = if fb > 0.0 { target / fb } else { 0.0 };
-            let ca = a.apply(*plane, sa, dt);
-            b.apply(-*plane, sb, dt);
+            let ca = a.apply(p, sa, dt);
+            b.apply(-p, sb, dt);
             ca
         }
     }
@@ -576,61 +595,76 @@ fn separated(bodies: &[Body], setup: Setup, time_left: f64) -> bool {
 }
 
 /// Position of the interface plane (in `a`'s coordinate; `b` sees it at the negative) where the
-/// two front-end forces balance. Both forces are monotone in the plane position (a's falls, b's
-/// rises), so the root is bracketed between the positions where either side goes slack. The
-/// search starts from the previous step's root: the plane moves about a front's speed times the
-/// step, so a bracket grown outward from there is a few millionths of [`lo`, `hi`] wide and
-/// Illinois regula falsi closes it in a few evaluations (about 11 from the whole span before).
-fn balance_plane(a: &Body, b: &Body, previous: f64, dt: f64) -> f64 {
+/// two front-end forces balance, with the two forces there. Both forces are monotone in the
+/// plane position (a's falls, b's rises), so the root is bracketed between the positions where
+/// either side goes slack. The search starts from `start`, in a run the last step's root carried
+/// on by that step's move (the plane moves smoothly, so that start is off by about its change
+/// of speed times the step): a bracket grown outward from there, first by a
+/// [`BRACKET_FIRST_SHARE`] of one step's travel of the fronts, is a few billionths of
+/// [`lo`, `hi`] wide, and Illinois regula falsi closes it in one or two evaluations.
+fn balance_plane(a: &Body, b: &Body, start: f64, dt: f64) -> (f64, f64, f64) {
     // a carries no load for p ≥ hi; b carries none for p ≤ lo (b's wall is at −p).
     let hi = a.free_wall();
     let lo = -b.free_wall();
+    // The forces at the last position evaluated: the root is almost always the last one.
+    let last = std::cell::Cell::new((f64::NAN, 0.0, 0.0));
+    let forces = |p: f64| {
+        let (x, fa, fb) = last.get();
+        if x == p {
+            return (fa, fb);
+        }
+        let (fa, fb) = (a.wall_force(p, dt), b.wall_force(-p, dt));
+        last.set((p, fa, fb));
+        (fa, fb)
+    };
+    let at = |p: f64| {
+        let (fa, fb) = forces(p);
+        (p, fa, fb)
+    };
     if lo >= hi {
         // The fronts do not overlap: no force either side; keep the plane where it was.
-        return previous.clamp(hi, lo);
+        return at(start.clamp(hi, lo));
     }
-    let g = |p: f64| a.wall_force(p, dt) - b.wall_force(-p, dt);
-    let p0 = previous.clamp(lo, hi);
-    let (fa, fb) = (a.wall_force(p0, dt), b.wall_force(-p0, dt));
+    let g = |p: f64| {
+        let (fa, fb) = forces(p);
+        fa - fb
+    };
+    let p0 = start.clamp(lo, hi);
+    let (fa, fb) = forces(p0);
     let gp = fa - fb;
     if gp == 0.0 {
-        return p0;
+        return at(p0);
     }
     // The tolerance is relative to the interface force itself, not to the residuals at the
     // bracket's ends (which shrink with the bracket).
     let scale = fa.max(fb);
     // Grow a bracket from p0 toward the root (g falls with p: the root lies above p0 where
-    // g(p0) > 0), first by about one step's travel of the fronts.
+    // g(p0) > 0).
     let up = gp > 0.0;
     // A side slack at p0 may stay slack over the whole span (the fronts parting): then the
-    // span's end answers at once, as it did before the warm start.
-    if !up && fa == 0.0 {
-        let gl = g(lo);
-        if gl <= 0.0 {
-            return lo;
-        }
+    // span's end answers at once.
+    if !up && fa == 0.0 && g(lo) <= 0.0 {
+        return at(lo);
     }
-    if up && fb == 0.0 {
-        let gh = g(hi);
-        if gh >= 0.0 {
-            return hi;
-        }
+    if up && fb == 0.0 && g(hi) >= 0.0 {
+        return at(hi);
     }
-    let mut h = (a.approach_speed().abs() + b.approach_speed().abs()) * dt + BRACKET_FLOOR_M;
+    let mut h = BRACKET_FIRST_SHARE * (a.approach_speed().abs() + b.approach_speed().abs()) * dt
+        + BRACKET_FLOOR_M;
     let (mut x0, mut g0, mut x1, mut g1) = (p0, gp, p0, gp);
     loop {
         let x = if up { p0 + h } else { p0 - h };
         if up && x >= hi {
             (x1, g1) = (hi, g(hi));
             if g1 >= 0.0 {
-                return hi;
+                return at(hi);
             }
             break;
         }
         if !up && x <= lo {
             (x0, g0) = (lo, g(lo));
             if g0 <= 0.0 {
-                return lo;
+                return at(lo);
             }
             break;
         }
@@ -651,14 +685,17 @@ fn balance_plane(a: &Body, b: &Body, previous: f64, dt: f64) -> f64 {
         h *= BRACKET_GROWTH;
     }
     if g0 == 0.0 {
-        return x0;
+        return at(x0);
     }
     if g1 == 0.0 {
-        return x1;
+        return at(x1);
     }
-    illinois(&g, (x0, g0), (x1, g1), scale)
+    at(illinois(&g, (x0, g0), (x1, g1), scale))
 }
 
+/// The first step of the bracket search as a share of one step's travel of the fronts: the
+/// carried-on start is off by far less than a step's travel.
+const BRACKET_FIRST_SHARE: f64 = 1.0 / 256.0;
 /// Smallest first step of the bracket search, m (fronts at rest).
 const BRACKET_FLOOR_M: f64 = 1e-9;
 /// Factor by which the bracket search's step grows.
@@ -719,7 +756,7 @@ mod tests {
         let (car, ltv) = (model(CAR_TOML), model(LTV_TOML));
         let mut bodies = vec![Body::new(&car, 58.0 / 3.6), Body::new(&ltv, 58.0 / 3.6)];
         let dt = 1e-5;
-        let mut plane = 0.0;
+        let mut plane = Plane::default();
         let mut checked = 0;
         for step in 1..=12_000 {
             for b in bodies.iter_mut() {
@@ -730,13 +767,24 @@ mod tests {
                 let (a, b) = (&bodies[0], &bodies[1]);
                 let (lo, hi) = (-b.free_wall(), a.free_wall());
                 if lo < hi {
-                    for start in [plane, lo, hi, 0.5 * (lo + hi), plane + 1.0, plane - 1.0] {
-                        let p = balance_plane(a, b, start, dt);
+                    let last = plane.at + plane.moved;
+                    for start in [
+                        last,
+                        plane.at,
+                        lo,
+                        hi,
+                        0.5 * (lo + hi),
+                        last + 1.0,
+                        last - 1.0,
+                    ] {
+                        let (p, fa_found, fb_found) = balance_plane(a, b, start, dt);
                         assert!((lo..=hi).contains(&p), "plane {p} outside [{lo}, {hi}]");
                         let (fa, fb) = (a.wall_force(p, dt), b.wall_force(-p, dt));
+                        // the forces it returns are the forces at the plane it returns
+                        assert_eq!((fa_found, fb_found), (fa, fb));
                         // from the last plane the tolerance is the interface force's; from
                         // elsewhere, the larger force at the start
-                        let scale = if start == plane {
+                        let scale = if start == last || start == plane.at {
                             fa.max(fb)
                         } else {
                             let s = start.clamp(lo, hi);

@@ -34,7 +34,7 @@ pub(crate) enum Magnifier {
 
 impl Magnifier {
     /// The factor on the static force at deflection rate `rate` (m/s, compression positive).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn factor(&self, rate: f64) -> f64 {
         match self {
             Magnifier::None => 1.0,
@@ -145,6 +145,9 @@ pub(crate) struct Spring {
     f: Vec<f64>,
     /// ∫₀^d[i] F_load, J.
     area: Vec<f64>,
+    /// Slope of segment i (from breakpoint i to i + 1), N/m: the curve is then one
+    /// multiply-add at any crush, no division.
+    slope: Vec<f64>,
     /// Slope beyond the last breakpoint, N/m.
     tail_slope: f64,
     /// Unloading slope, N/m.
@@ -236,11 +239,15 @@ impl Spring {
             area[i] = area[i - 1] + 0.5 * (f[i] + f[i - 1]) * (d[i] - d[i - 1]);
         }
         let tail_slope = slopes[slopes.len() - 1] * scale;
+        let slope: Vec<f64> = (1..d.len())
+            .map(|i| (f[i] - f[i - 1]) / (d[i] - d[i - 1]))
+            .collect();
         Ok(Spring {
             gap: spec.gap_m,
             d,
             f,
             area,
+            slope,
             tail_slope,
             k_u: spec.unload_kn_per_m * scale,
             magnifier: mag,
@@ -259,15 +266,19 @@ impl Spring {
     }
 
     /// The static loading curve at crush `e` ≥ 0, N.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn load(&self, e: f64) -> f64 {
-        let i = self.segment(e);
+        self.load_in(self.segment(e), e)
+    }
+
+    /// The loading curve at crush `e` in segment `i` (as [`Spring::segment`] finds it).
+    #[inline(always)]
+    fn load_in(&self, i: usize, e: f64) -> f64 {
         let n = self.d.len();
         if i == n - 1 && e > self.d[n - 1] {
             return (self.f[n - 1] + self.tail_slope * (e - self.d[n - 1])).max(0.0);
         }
-        let w = (e - self.d[i - 1]) / (self.d[i] - self.d[i - 1]);
-        self.f[i - 1] + w * (self.f[i] - self.f[i - 1])
+        self.f[i - 1] + (e - self.d[i - 1]) * self.slope[i - 1]
     }
 
     /// ∫₀^e F_load, J (exact for the piecewise-linear curve).
@@ -277,11 +288,11 @@ impl Spring {
         }
         let i = self.segment(e);
         let (d0, f0) = (self.d[i - 1], self.f[i - 1]);
-        self.area[i - 1] + 0.5 * (f0 + self.load(e)) * (e - d0)
+        self.area[i - 1] + 0.5 * (f0 + self.load_in(i, e)) * (e - d0)
     }
 
     /// Static force at deflection `delta` given the history, N.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn static_force(&self, st: &SpringState, delta: f64) -> f64 {
         let e = delta - self.gap;
         if e <= 0.0 {
@@ -294,7 +305,7 @@ impl Spring {
     }
 
     /// Total (magnified) force at deflection `delta` and rate `rate`, N.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn force(&self, st: &SpringState, delta: f64, rate: f64) -> (f64, f64) {
         let fs = self.static_force(st, delta);
         if fs == 0.0 {
