@@ -226,18 +226,7 @@ fn mode_mais1plus(
     validation: &DataFrame,
     mode: &str,
 ) -> PolarsResult<field_fit::regions::ModeShares> {
-    let all = crate::harm::ALL;
-    let group = validation
-        .clone()
-        .lazy()
-        .filter(
-            col("sample")
-                .eq(lit("all"))
-                .and(col("mode").eq(lit(mode)))
-                .and(col("vehicle").eq(lit(all)))
-                .and(col("partner").eq(lit(all))),
-        )
-        .collect()?;
+    let group = mode_group(validation, mode).collect()?;
     let level = group.column("mais")?.i32()?;
     let rows = group.column("field_rows")?.cast(&DataType::Int64)?;
     let rows = rows.i64()?;
@@ -353,16 +342,22 @@ impl argmin::core::CostFunction for ScaleCost<'_, '_> {
     }
 }
 
-/// The rows of a validation table for all occupants (every mode, vehicle, partner), sample `all`.
-fn all_occupants(validation: &DataFrame) -> LazyFrame {
+/// The rows of a validation table for the occupants of crash mode `mode` (`all`: every mode),
+/// every vehicle and partner, sample `all`.
+fn mode_group(validation: &DataFrame, mode: &str) -> LazyFrame {
     let all = crate::harm::ALL;
     validation.clone().lazy().filter(
         col("sample")
             .eq(lit("all"))
-            .and(col("mode").eq(lit(all)))
+            .and(col("mode").eq(lit(mode)))
             .and(col("vehicle").eq(lit(all)))
             .and(col("partner").eq(lit(all))),
     )
+}
+
+/// The rows of a validation table for all occupants (every mode, vehicle, partner), sample `all`.
+fn all_occupants(validation: &DataFrame) -> LazyFrame {
+    mode_group(validation, crate::harm::ALL)
 }
 
 /// (model, field) MAIS 3+ share of all occupants, sample `all`, from a validation table.
