@@ -535,4 +535,29 @@ fn restraint_scenarios_lower_serious_injury_everywhere_on_real_data() {
         .filter(|v| *v == Some("other_regions_q"))
         .count();
     assert_eq!(q, 8);
+    // The report shows the minor-injury part's own quantity, each mode's MAIS 1+ share, in every
+    // sample: in sample (fit years) beside out of sample (check years).
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let at = md
+        .find("MAIS 1+ share by crash mode")
+        .expect("the minor-injury table");
+    let table: Vec<&str> = md[at..]
+        .lines()
+        .skip(4)
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert_eq!(table.len(), 3 * 2, "{table:?}");
+    for sample in [
+        "all (partly in sample)",
+        "fit (in sample)",
+        "check (out of sample)",
+    ] {
+        for mode in ["single", "headon"] {
+            assert!(
+                table.iter().any(|l| l.starts_with(&format!("| {sample} |"))
+                    && l.contains(&format!("| {mode} |"))),
+                "{sample} {mode}: {table:?}"
+            );
+        }
+    }
 }

@@ -578,8 +578,85 @@ pub(crate) fn field_terms_section(doc: &mut Document, src: &Sources) {
                  years applies these values unchanged.",
             );
             doc.table(t);
+            let (quantity, mode) = (
+                strs(&df, "quantity").unwrap_or_default(),
+                strs(&df, "mode").unwrap_or_default(),
+            );
+            let minor_modes: Vec<String> = quantity
+                .iter()
+                .zip(&mode)
+                .filter(|(q, _)| q.as_str() == "other_regions_minor")
+                .map(|(_, m)| m.clone())
+                .collect();
+            if !minor_modes.is_empty() {
+                minor_by_sample(doc, src, &minor_modes);
+            }
         }
         Err(e) => doc.note(format!("field_terms.parquet: {e}")),
+    }
+}
+
+/// The quantity the minor-injury part is fitted to, each mode's MAIS 1+ share of all its
+/// occupants, in every sample of the run: in sample (the fit years, where it holds by
+/// construction) beside out of sample (the check years).
+fn minor_by_sample(doc: &mut Document, src: &Sources, modes: &[String]) {
+    let Ok(v) = src.table(layout::VALIDATION) else {
+        return;
+    };
+    let read = || -> Res<Table> {
+        let (sample, years, rel) = (
+            strs(&v, "sample")?,
+            strs(&v, "years")?,
+            strs(&v, "fit_relation")?,
+        );
+        let (mode, vehicle, partner) = (
+            strs(&v, "mode")?,
+            strs(&v, "vehicle")?,
+            strs(&v, "partner")?,
+        );
+        let mais = f64s(&v, "mais")?;
+        let (model, field, lo, hi) = (
+            f64s(&v, "model_at_least")?,
+            f64s(&v, "field_at_least")?,
+            f64s(&v, "at_least_ci_lo")?,
+            f64s(&v, "at_least_ci_hi")?,
+        );
+        let inside = bools(&v, "at_least_in_interval")?;
+        let mut t = Table::new(
+            "MAIS 1+ share by crash mode, the quantity the minor-injury part is fitted to on the fit years: every sample of the run",
+            &["sample", "years", "mode", "model", "field", "95% interval", "inside"],
+        );
+        for i in 0..v.height() {
+            if mais[i] != Some(1.0)
+                || !modes.contains(&mode[i])
+                || vehicle[i] != ALL
+                || partner[i] != ALL
+            {
+                continue;
+            }
+            let interval = match (lo[i], hi[i]) {
+                (Some(a), Some(b)) => format!("{} – {}", pct(a), pct(b)),
+                _ => "—".into(),
+            };
+            t.row(vec![
+                format!("{} ({})", sample[i], relation_label(&rel[i])),
+                years[i].clone(),
+                mode[i].clone(),
+                opt_pct(model[i]),
+                opt_pct(field[i]),
+                interval,
+                match inside[i] {
+                    Some(true) => "✓ inside".into(),
+                    Some(false) => "**✗ OUTSIDE**".into(),
+                    None => "—".into(),
+                },
+            ]);
+        }
+        Ok(t)
+    };
+    match read() {
+        Ok(t) => doc.table(t),
+        Err(e) => doc.note(format!("validation.parquet: {e}")),
     }
 }
 
