@@ -44,6 +44,8 @@ pub(crate) enum Command {
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Harm totals of a finished run on finer and coarser speed grids.
     Converge(cmd::converge::ConvergeArgs),
+    /// Hold a finished run's approximating functions against the surrogate on the grid's pulses.
+    ApproxCheck(cmd::approx_check::ApproxCheckArgs),
     /// Leave-one-year-out: refit the field calibration without each year, judge it on that year.
     Loyo(cmd::loyo::LoyoArgs),
     /// Compare the chest risk-curve sets out of sample (fit years against check years).
@@ -67,6 +69,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Report(a) => cmd::report::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Converge(a) => cmd::converge::run(a),
+        Command::ApproxCheck(a) => cmd::approx_check::run(a),
         Command::Loyo(a) => cmd::loyo::run(a),
         Command::Curves(a) => cmd::curves::run(a),
         Command::Export(a) => cmd::export::run(a),

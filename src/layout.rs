@@ -61,6 +61,9 @@ pub const SCENARIO_INTERVALS: &str = "scenario_intervals.parquet";
 // ---- commands that add to a run ----
 /// Harm totals on other speed grids (`fsm converge`).
 pub(crate) const CONVERGENCE: &str = "convergence.parquet";
+/// The approximating functions against the surrogate on the grid's own pulses
+/// (`fsm approx-check`).
+pub(crate) const APPROX_CHECK: &str = "approx_check.parquet";
 /// Leave-one-year-out fits of the field calibration, each judged on its held-out year
 /// (`fsm loyo`).
 pub(crate) const LOYO: &str = "loyo.parquet";

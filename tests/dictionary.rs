@@ -106,6 +106,7 @@ fn every_output_is_documented_typed_and_described() {
         &["run", "--quiet"][..],
         &["loyo", "--quiet"],
         &["curves", "--quiet"],
+        &["approx-check", "--quiet"],
         &[
             "optimise",
             "--quiet",
@@ -177,7 +178,7 @@ fn every_output_is_documented_typed_and_described() {
         }
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
-    // the run and `fsm loyo` / `fsm curves` / `fsm optimise` write every documented table but
+    // the run and `fsm loyo` / `fsm curves` / `fsm approx-check` / `fsm optimise` write every documented table but
     // `fsm converge`'s
     let unseen: Vec<&str> = d
         .tables

@@ -31,6 +31,7 @@ macro_rules! out {
     }};
 }
 
+pub(crate) mod approx_check;
 pub(crate) mod calibrate;
 pub(crate) mod converge;
 pub(crate) mod curves;

@@ -80,7 +80,8 @@ pub(crate) struct Observation {
 }
 
 impl Observation {
-    fn y(&self, t: Target) -> Option<f64> {
+    /// The value a fit of `t` is fitted to (on its scale: ln for HIC and femur load).
+    pub(crate) fn y(&self, t: Target) -> Option<f64> {
         Some(match t {
             // HIC below 1 carries no risk; the floor keeps ln finite for trivial pulses
             Target::LnHic15 => self.hic15.max(1.0).ln(),
@@ -411,6 +412,24 @@ impl ApproxFunctions {
         Ok(out)
     }
 
+    /// The fitted function of `cfg` and `t` at pulse features `x`, on the fitted scale (ln for
+    /// HIC and femur load), before any floor.
+    pub(crate) fn linear(
+        &self,
+        cfg: &OccupantConfig,
+        t: Target,
+        x: &[f64; 5],
+    ) -> Result<f64, OccupantError> {
+        let c = self
+            .coef
+            .get(&(*cfg, t))
+            .ok_or_else(|| OccupantError::MissingFit {
+                config: cfg.label(),
+                target: t.as_str().into(),
+            })?;
+        Ok(c[0] + (0..5).map(|j| c[j + 1] * x[j]).sum::<f64>())
+    }
+
     /// Apply the fitted functions of `cfg` to pulse features `x` (in [`FEATURES`] order).
     /// Chest g and deflection are floored at 0 (a linear fit can dip below at mild pulses).
     pub(crate) fn predict(
@@ -418,16 +437,7 @@ impl ApproxFunctions {
         cfg: &OccupantConfig,
         x: &[f64; 5],
     ) -> Result<Prediction, OccupantError> {
-        let eval = |t: Target| {
-            let c = self
-                .coef
-                .get(&(*cfg, t))
-                .ok_or_else(|| OccupantError::MissingFit {
-                    config: cfg.label(),
-                    target: t.as_str().into(),
-                })?;
-            Ok::<f64, OccupantError>(c[0] + (0..5).map(|j| c[j + 1] * x[j]).sum::<f64>())
-        };
+        let eval = |t: Target| self.linear(cfg, t, x);
         let femur = if self.coef.contains_key(&(*cfg, Target::LnFemurKn)) {
             let f = eval(Target::LnFemurKn)?.exp();
             if f > FEMUR_FLOOR_KN {

@@ -28,7 +28,7 @@ pub struct DesignSettings {
 impl Default for DesignSettings {
     fn default() -> Self {
         DesignSettings {
-            stiffness_factors: vec![0.8, 0.9, 1.0, 1.1, 1.25],
+            stiffness_factors: vec![0.8, 1.0, 1.25],
             // From 8 km/h, so the lowest simulated cases are inside the training range.
             barrier_speeds_kph: vec![
                 8.0, 16.0, 24.0, 32.0, 40.0, 48.0, 56.0, 64.0, 72.0, 80.0, 88.0,

@@ -2,10 +2,12 @@
 //! [`params`], elements in [`restraint`]), its calibration to published dummy responses
 //! ([`calibrate`]), the designed training pulses ([`design`]) and the approximating functions
 //! fitted on them — pulse features → ln HIC, chest g, chest deflection, one set per occupant
-//! configuration ([`approx`]).
+//! configuration ([`approx`]) — and those functions held against the surrogate on the grid's
+//! own pulses ([`check`]).
 
 pub mod approx;
 pub mod calibrate;
+pub mod check;
 pub(crate) mod design;
 pub(crate) mod figures;
 pub(crate) mod params;
@@ -87,6 +89,9 @@ pub enum OccupantError {
     /// The optimiser's own failure.
     #[error("calibration: {0}")]
     CalibrationSolver(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// The approximating functions cannot be held against the surrogate (`check`).
+    #[error("approximation check: {0}")]
+    Check(String),
     #[error("occupant response signal: {0}")]
     Signal(crate::injury::SignalError),
 }

@@ -42,6 +42,23 @@ pub(crate) fn grid_configs(grid: &GridLevels) -> Vec<OccupantConfig> {
         .collect()
 }
 
+/// The surrogate of every configuration, each starting the crash where `precrash` braking
+/// leaves the occupant.
+pub(crate) fn surrogate_models(
+    params: &SurrogateParams,
+    dummies: &DummyTable,
+    configs: &[OccupantConfig],
+    precrash: Option<&super::Precrash>,
+) -> HashMap<OccupantConfig, Model> {
+    configs
+        .par_iter()
+        .map(|c| {
+            let m = Model::new(params, dummies.get(c.size), c);
+            (*c, precrash.map_or(m.clone(), |b| m.after_precrash(b)))
+        })
+        .collect()
+}
+
 /// Run the surrogate of every configuration on every designed pulse of its vehicle class, each
 /// run starting where `precrash` braking leaves the occupant (computed once per configuration).
 pub(crate) fn surrogate_observations(
@@ -52,13 +69,7 @@ pub(crate) fn surrogate_observations(
     precrash: Option<&super::Precrash>,
     progress: &ProgressBar,
 ) -> Result<Vec<Observation>, OccupantError> {
-    let models: HashMap<OccupantConfig, Model> = configs
-        .par_iter()
-        .map(|c| {
-            let m = Model::new(params, dummies.get(c.size), c);
-            (*c, precrash.map_or(m.clone(), |b| m.after_precrash(b)))
-        })
-        .collect();
+    let models = surrogate_models(params, dummies, configs, precrash);
     let jobs: Vec<(&OccupantConfig, usize)> = configs
         .iter()
         .flat_map(|c| {

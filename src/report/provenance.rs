@@ -8,6 +8,7 @@ use super::frame::{bools, count, f64s, number, render, strs, yes_no, Res};
 use super::sources::Sources;
 
 use crate::layout;
+use std::path::Path;
 
 const REPORT_FIGURE_PREFIX: &str = "fig";
 const APPROX_FIGURE_PREFIX: &str = "approx_quality";
@@ -73,6 +74,7 @@ pub(crate) fn occupant(doc: &mut Document, src: &Sources) {
         }
         Err(e) => doc.note(format!("No approximating functions: {e}")),
     }
+    approx_check(doc, src);
     for f in src
         .svg_files()
         .into_iter()
@@ -85,6 +87,62 @@ pub(crate) fn occupant(doc: &mut Document, src: &Sources) {
                 format!("{f}: predicted against training, by restraint"),
             );
         }
+    }
+}
+
+/// The approximating functions against the surrogate on the grid's pulses, when `fsm
+/// approx-check` has written `approx_check.parquet`.
+fn approx_check(doc: &mut Document, src: &Sources) {
+    let Ok(df) = src.table(layout::APPROX_CHECK) else {
+        return;
+    };
+    let summary = crate::occupant::check::summarise(&df, Path::new(layout::APPROX_CHECK));
+    let loo = src
+        .table(layout::APPROX_FITS)
+        .ok()
+        .and_then(|df| {
+            crate::occupant::check::loo_rmse_pooled(&df, Path::new(layout::APPROX_FITS)).ok()
+        })
+        .unwrap_or_default();
+    match summary {
+        Ok(rows) => {
+            doc.p(
+                "The fitted functions against the surrogate itself on the grid's own crash \
+                 pulses (none of them a training pulse): every crash of the sweep, every \
+                 configuration of its vehicle class, error = predicted − surrogate on the \
+                 fitted scale (ln for HIC and femur load). Beside it, the fits' own \
+                 leave-one-out RMSE on the designed pulses, pooled over configurations as \
+                 the RMS error is.",
+            );
+            let mut t = Table::new(
+                "Approximating functions against the surrogate on the grid's pulses (approx_check.parquet)",
+                &[
+                    "target",
+                    "comparisons",
+                    "median |error|",
+                    "95th percentile |error|",
+                    "RMS error",
+                    "mean error",
+                    "fits' pooled LOO RMSE",
+                ],
+            );
+            for r in rows {
+                let l = loo
+                    .get(&r.target)
+                    .map_or("–".to_string(), |v| format!("{v:.3}"));
+                t.row(vec![
+                    r.target.clone(),
+                    r.n.to_string(),
+                    format!("{:.3}", r.median_abs),
+                    format!("{:.3}", r.p95_abs),
+                    format!("{:.3}", r.rms),
+                    format!("{:+.3}", r.bias),
+                    l,
+                ]);
+            }
+            doc.table(t);
+        }
+        Err(e) => doc.note(format!("approx_check.parquet: {e}")),
     }
 }
 
