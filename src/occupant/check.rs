@@ -13,10 +13,10 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::approx::{ApproxFunctions, Observation, Target};
-use super::stage::{features_by_key, grid_configs, surrogate_models};
+use super::stage::{crash_keys, features_by_key, grid_configs, surrogate_models};
 use super::surrogate::{CompartmentPulse, PreparedPulse};
 use super::{OccupantError, OccupantSettings, SurrogateParams};
-use crate::domain::{CrashKey, GridLevels, Label, Mode, Partner, VehicleClass};
+use crate::domain::{CrashKey, GridLevels, Label};
 use crate::dummy::DummyTable;
 use crate::table::{Columns, TableError};
 
@@ -26,28 +26,12 @@ pub(crate) fn pulses_by_key(
     pulses: &DataFrame,
     path: &Path,
 ) -> Result<BTreeMap<CrashKey, CompartmentPulse>, OccupantError> {
+    let keys = crash_keys(pulses, path)?;
     let c = Columns::new(pulses, path);
-    let mode: Vec<Mode> = c.label("mode")?;
-    let vehicle: Vec<VehicleClass> = c.label("vehicle")?;
-    let partner: Vec<Partner> = c.label("partner")?;
-    let speed = c.i64("speed_index")?;
     let t = c.f64_required("t_s")?;
     let a = c.f64_required("accel_g")?;
     let mut out: BTreeMap<CrashKey, CompartmentPulse> = BTreeMap::new();
-    for r in 0..pulses.height() {
-        let s = speed[r]
-            .filter(|s| *s >= 0)
-            .ok_or_else(|| TableError::Column {
-                path: path.to_path_buf(),
-                column: "speed_index".into(),
-                problem: format!("row {}: missing or negative", r + 1),
-            })?;
-        let key = CrashKey {
-            mode: mode[r],
-            vehicle: vehicle[r],
-            partner: partner[r],
-            speed_index: s as usize,
-        };
+    for (r, key) in keys.into_iter().enumerate() {
         let p = out.entry(key).or_insert_with(|| CompartmentPulse {
             t_s: Vec::new(),
             decel_g: Vec::new(),
@@ -279,7 +263,7 @@ pub fn loo_rmse_pooled(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::domain::{Seat, Size};
+    use crate::domain::{Mode, Partner, Seat, Size, VehicleClass};
     use crate::occupant::surrogate::Model;
 
     /// Functions with known coefficients: intercept `a`, every feature slope `b`.

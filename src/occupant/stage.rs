@@ -110,41 +110,55 @@ pub(crate) fn surrogate_observations(
         .collect()
 }
 
+/// The crash key of every row of a table with `mode`, `vehicle`, `partner` and `speed_index`
+/// columns (`pulses`, `pulse_features`); `path` labels errors.
+pub(crate) fn crash_keys(df: &DataFrame, path: &Path) -> Result<Vec<CrashKey>, OccupantError> {
+    let c = Columns::new(df, path);
+    let mode: Vec<Mode> = c.label("mode")?;
+    let vehicle: Vec<VehicleClass> = c.label("vehicle")?;
+    let partner: Vec<Partner> = c.label("partner")?;
+    let speed = c.i64("speed_index")?;
+    (0..df.height())
+        .map(|r| {
+            let s =
+                speed[r]
+                    .filter(|s| *s >= 0)
+                    .ok_or_else(|| crate::table::TableError::Column {
+                        path: path.to_path_buf(),
+                        column: "speed_index".into(),
+                        problem: format!("row {}: missing or negative", r + 1),
+                    })?;
+            Ok(CrashKey {
+                mode: mode[r],
+                vehicle: vehicle[r],
+                partner: partner[r],
+                speed_index: s as usize,
+            })
+        })
+        .collect()
+}
+
 /// Features of every crash key in a `pulse_features` table.
 pub(crate) fn features_by_key(
     pulse_features: &DataFrame,
 ) -> Result<HashMap<CrashKey, [f64; 5]>, OccupantError> {
     let path = Path::new("pulse_features.parquet");
+    let keys = crash_keys(pulse_features, path)?;
     let c = Columns::new(pulse_features, path);
-    let mode: Vec<Mode> = c.label("mode")?;
-    let vehicle: Vec<VehicleClass> = c.label("vehicle")?;
-    let partner: Vec<Partner> = c.label("partner")?;
-    let speed = c.i64("speed_index")?;
     let cols: Vec<Vec<f64>> = FEATURES
         .iter()
         .map(|n| c.f64_required(n))
         .collect::<Result<_, _>>()?;
-    let mut out = HashMap::new();
-    for r in 0..pulse_features.height() {
-        let s = speed[r]
-            .filter(|s| *s >= 0)
-            .ok_or_else(|| crate::table::TableError::Column {
-                path: path.to_path_buf(),
-                column: "speed_index".into(),
-                problem: format!("row {}: missing or negative", r + 1),
-            })?;
-        let key = CrashKey {
-            mode: mode[r],
-            vehicle: vehicle[r],
-            partner: partner[r],
-            speed_index: s as usize,
-        };
-        out.insert(
-            key,
-            [cols[0][r], cols[1][r], cols[2][r], cols[3][r], cols[4][r]],
-        );
-    }
-    Ok(out)
+    Ok(keys
+        .into_iter()
+        .enumerate()
+        .map(|(r, key)| {
+            (
+                key,
+                [cols[0][r], cols[1][r], cols[2][r], cols[3][r], cols[4][r]],
+            )
+        })
+        .collect())
 }
 
 /// `occupant_response`: every case of the grid, predicted from its subject pulse's features.
