@@ -37,7 +37,18 @@ pub fn run(args: ApproxCheckArgs) -> anyhow::Result<()> {
             bar,
         )
         .map_err(|e| PipelineError::in_stage("approx_check", e))?;
-        Ok(vec![(layout::APPROX_CHECK.into(), Output::Table(table))])
+        let figures = crate::occupant::figures::check_figures(
+            &table,
+            std::path::Path::new(layout::APPROX_CHECK),
+        )
+        .map_err(|e| PipelineError::in_stage("approx_check", e))?;
+        let mut out = vec![(layout::APPROX_CHECK.into(), Output::Table(table))];
+        out.extend(
+            figures
+                .into_iter()
+                .map(|(name, svg)| (name, Output::File(svg.into_bytes()))),
+        );
+        Ok(out)
     })?;
     pipeline::finish_with_report(run, &p)?;
     let path = out.join(layout::APPROX_CHECK);

@@ -396,6 +396,15 @@ mod tests {
         }
         assert!(checked > 100, "{checked}");
 
+        // one figure per charted response, each with every comparison of its target
+        let figures = super::super::figures::check_figures(&df, Path::new("approx_check")).unwrap();
+        assert_eq!(figures.len(), 3);
+        let n = sweep.subjects.len() * per_class;
+        for (name, svg) in &figures {
+            assert!(name.starts_with("approx_check_") && name.ends_with(".svg"));
+            assert!(svg.contains(&format!("({n} comparisons)")), "{name}");
+        }
+
         // functions fitted on test results have no surrogate to be held against
         let trained = OccupantSettings {
             training: Some("tests.csv".into()),

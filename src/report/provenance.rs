@@ -12,6 +12,8 @@ use std::path::Path;
 
 const REPORT_FIGURE_PREFIX: &str = "fig";
 const APPROX_FIGURE_PREFIX: &str = "approx_quality";
+/// The figures of `fsm approx-check`.
+const APPROX_CHECK_FIGURE_PREFIX: &str = "approx_check_";
 
 /// The surrogate-vs-target table of the occupant stage and the regression quality of the
 /// approximating functions, with their predicted-vs-training figures.
@@ -74,7 +76,6 @@ pub(crate) fn occupant(doc: &mut Document, src: &Sources) {
         }
         Err(e) => doc.note(format!("No approximating functions: {e}")),
     }
-    approx_check(doc, src);
     for f in src
         .svg_files()
         .into_iter()
@@ -88,6 +89,7 @@ pub(crate) fn occupant(doc: &mut Document, src: &Sources) {
             );
         }
     }
+    approx_check(doc, src);
 }
 
 /// The approximating functions against the surrogate on the grid's pulses, when `fsm
@@ -143,6 +145,19 @@ fn approx_check(doc: &mut Document, src: &Sources) {
             doc.table(t);
         }
         Err(e) => doc.note(format!("approx_check.parquet: {e}")),
+    }
+    for f in src
+        .svg_files()
+        .into_iter()
+        .filter(|f| f.starts_with(APPROX_CHECK_FIGURE_PREFIX))
+    {
+        if let Ok(svg) = src.text(&f) {
+            doc.external_figure(
+                &f,
+                svg,
+                format!("{f}: predicted against the surrogate on the grid's pulses, by restraint"),
+            );
+        }
     }
 }
 
@@ -374,6 +389,7 @@ pub(crate) fn stage_figures(doc: &mut Document, src: &Sources) {
         .filter(|f| {
             !f.starts_with(REPORT_FIGURE_PREFIX)
                 && !f.starts_with(APPROX_FIGURE_PREFIX)
+                && !f.starts_with(APPROX_CHECK_FIGURE_PREFIX)
                 && !is_pdf_figure(f)
         })
         .collect();
