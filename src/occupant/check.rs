@@ -84,14 +84,8 @@ pub fn grid_check(
             csv.display()
         )));
     }
-    let surrogate = settings.surrogate.as_ref().map(|p| {
-        if p.is_absolute() {
-            p.clone()
-        } else {
-            base_dir.join(p)
-        }
-    });
-    let params = SurrogateParams::load_or_embedded(surrogate.as_deref())?;
+    let params =
+        SurrogateParams::load_or_embedded(settings.resolved(base_dir).surrogate.as_deref())?;
     let dummies = DummyTable::embedded();
     let configs = grid_configs(grid);
     let models = surrogate_models(&params, &dummies, &configs, params.precrash.as_ref());

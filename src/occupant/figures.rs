@@ -3,7 +3,7 @@
 //! grid's own pulses (`fsm approx-check`) — one chart per response, points coloured by
 //! restraint, with the line of equality.
 
-use super::approx::{ApproxFunctions, Observation};
+use super::approx::{ApproxFunctions, Observation, Target};
 use super::OccupantError;
 use crate::chart::{LineChart, Series, SeriesKind};
 use crate::domain::{Airbag, Belt};
@@ -14,6 +14,9 @@ pub(crate) const FIGURES: [&str; 3] = [
     "approx_quality_chest_g.svg",
     "approx_quality_chest_d_mm.svg",
 ];
+
+/// The responses charted, in the order of [`FIGURES`] and [`CHECK_FIGURES`].
+const CHARTED: [Target; 3] = [Target::LnHic36, Target::ChestG, Target::ChestDmm];
 
 /// File names of the figures of `fsm approx-check`.
 pub(crate) const CHECK_FIGURES: [&str; 3] = [
@@ -62,11 +65,11 @@ pub(crate) fn check_figures(
     let predicted = c.f64_required("predicted")?;
     let mut pairs: [Vec<(usize, f64, f64)>; 3] = Default::default();
     for r in 0..check.height() {
-        let k = match target[r].as_deref() {
-            Some("ln_hic36") => 0,
-            Some("chest_g") => 1,
-            Some("chest_d_mm") => 2,
-            _ => continue,
+        let Some(k) = CHARTED
+            .iter()
+            .position(|t| target[r].as_deref() == Some(t.as_str()))
+        else {
+            continue;
         };
         pairs[k].push((
             restraint_group(belt[r], airbag[r]),

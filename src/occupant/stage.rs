@@ -259,18 +259,11 @@ pub fn run(
     base_dir: &Path,
     progress: &ProgressBar,
 ) -> Result<OccupantTables, OccupantError> {
-    let resolve = |p: &Path| {
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            base_dir.join(p)
-        }
-    };
-    let params =
-        SurrogateParams::load_or_embedded(settings.surrogate.as_deref().map(resolve).as_deref())?;
+    let settings = settings.resolved(base_dir);
+    let params = SurrogateParams::load_or_embedded(settings.surrogate.as_deref())?;
     let dummies = DummyTable::embedded();
     let (obs, plausibility) = match &settings.training {
-        Some(csv) => (training::read_training_csv(&resolve(csv))?, None),
+        Some(csv) => (training::read_training_csv(csv)?, None),
         None => {
             let pulses =
                 design::design_pulses(&settings.design, vs, &grid.vehicles, base_dir, progress)?;
