@@ -152,6 +152,20 @@ pub fn write_parquet(path: impl AsRef<Path>, df: &mut DataFrame) -> Result<(), T
 }
 
 /// Write one text file atomically.
+/// A text column made of runs, each one value repeated: every run's value is stored once and
+/// its rows share the view (a row-by-row builder copies the value into every row's view, the
+/// larger part of building the `pulses` table's 84,000 rows).
+pub(crate) fn text_runs<'a>(
+    name: &str,
+    runs: impl IntoIterator<Item = (&'a str, usize)>,
+) -> PolarsResult<Column> {
+    let mut out = StringChunked::full_null(name.into(), 0);
+    for (value, len) in runs {
+        out.append_owned(StringChunked::full(name.into(), value, len))?;
+    }
+    Ok(out.rechunk().into_owned().into_column())
+}
+
 pub(crate) fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> {
     let mut set = OutputSet::new();
     set.bytes(path, text.as_bytes())?;
@@ -362,14 +376,24 @@ impl<'a> Columns<'a> {
         Ok(ca.iter().map(|v| v.map(str::to_string)).collect())
     }
 
+    /// A string column borrowed from the frame, nulls as `None` (no string copied: the tables
+    /// read per row in the harm stage's loops are tens of thousands of rows).
+    pub(crate) fn strs(&self, name: &str) -> Result<Vec<Option<&'a str>>, TableError> {
+        let col = self.column(name)?;
+        let ca = col
+            .str()
+            .map_err(|_| self.wrong_type(name, "a string", col.dtype()))?;
+        Ok(ca.iter().collect())
+    }
+
     /// A string column parsed into a category, erroring on the first row that is not a level.
     pub fn label<L: crate::domain::Label>(&self, name: &str) -> Result<Vec<L>, TableError> {
-        self.str(name)?
+        self.strs(name)?
             .into_iter()
             .enumerate()
             .map(|(i, v)| {
                 let s = v.unwrap_or_default();
-                L::parse_label(&s).ok_or_else(|| TableError::Column {
+                L::parse_label(s).ok_or_else(|| TableError::Column {
                     path: self.path.to_path_buf(),
                     column: name.to_string(),
                     problem: format!(

@@ -49,6 +49,29 @@ impl Magnifier {
         }
     }
 
+    /// [`Magnifier::factor`] and its derivative in the rate (0 where the factor is held or
+    /// floored), for the interface balance's Newton steps.
+    #[inline(always)]
+    pub(crate) fn factor_slope(&self, rate: f64) -> (f64, f64) {
+        match self {
+            Magnifier::None => (1.0, 0.0),
+            Magnifier::Linear { c_s_per_m } => {
+                let x = (1.0 + c_s_per_m * rate).max(0.0);
+                (x, if x > 0.0 { *c_s_per_m } else { 0.0 })
+            }
+            Magnifier::Table { rate_mps, factor } => {
+                if rate <= 0.0 {
+                    (1.0, 0.0)
+                } else {
+                    (
+                        interp(rate_mps, factor, rate),
+                        interp_slope(rate_mps, factor, rate),
+                    )
+                }
+            }
+        }
+    }
+
     pub(crate) fn validate(&self) -> Result<(), InvalidSpec> {
         match self {
             Magnifier::None => Ok(()),
@@ -98,6 +121,20 @@ fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
         }
     }
     y[y.len() - 1]
+}
+
+/// The slope of [`interp`] at `at` (0 outside the table; at a breakpoint, the segment's that
+/// `interp` reads there).
+fn interp_slope(x: &[f64], y: &[f64], at: f64) -> f64 {
+    if at <= x[0] {
+        return 0.0;
+    }
+    for i in 1..x.len() {
+        if at <= x[i] {
+            return (y[i] - y[i - 1]) / (x[i] - x[i - 1]);
+        }
+    }
+    0.0
 }
 
 /// A spring as written in a model file (forces in kN, deflections in m).
@@ -314,6 +351,57 @@ impl Spring {
         (fs * self.magnifier.factor(rate), fs)
     }
 
+    /// [`Spring::force`]'s total force (the same value to the bit) with its derivative in the
+    /// deflection, the rate being `(delta − last deflection) · inv_dt`: the slope of the
+    /// branch the static force takes (0 where it is floored at zero) times the magnifier, plus
+    /// the static force times the magnifier's slope in the rate times `inv_dt`.
+    #[inline(always)]
+    pub(crate) fn force_slope(
+        &self,
+        st: &SpringState,
+        delta: f64,
+        rate: f64,
+        inv_dt: f64,
+    ) -> (f64, f64) {
+        let (fs, ks) = self.static_force_slope(st, delta);
+        if fs == 0.0 {
+            return (0.0, 0.0);
+        }
+        let (m, dm) = self.magnifier.factor_slope(rate);
+        (fs * m, ks * m + fs * dm * inv_dt)
+    }
+
+    /// [`Spring::static_force`] (the same value to the bit) and its slope dF/dδ.
+    #[inline(always)]
+    fn static_force_slope(&self, st: &SpringState, delta: f64) -> (f64, f64) {
+        let e = delta - self.gap;
+        if e <= 0.0 {
+            return (0.0, 0.0);
+        }
+        if e >= st.e_max {
+            let i = self.segment(e);
+            let n = self.d.len();
+            if i == n - 1 && e > self.d[n - 1] {
+                let f = (self.f[n - 1] + self.tail_slope * (e - self.d[n - 1])).max(0.0);
+                return if f > 0.0 {
+                    (f, self.tail_slope)
+                } else {
+                    (0.0, 0.0)
+                };
+            }
+            return (
+                self.f[i - 1] + (e - self.d[i - 1]) * self.slope[i - 1],
+                self.slope[i - 1],
+            );
+        }
+        let f = (st.f_max - self.k_u * (st.e_max - e)).max(0.0);
+        if f > 0.0 {
+            (f, self.k_u)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
     /// Advance the history to deflection `delta` (called once per accepted step), given the
     /// static force `fs` this step's [`Spring::force`] returned there: on new crush that force
     /// is the loading curve's value at `delta` (`static_force`'s first branch), so the curve is
@@ -481,5 +569,62 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("last segment falls"), "{e}");
+    }
+
+    /// The force with its slope is the force to the bit, and the slope is the derivative: a
+    /// central difference inside every branch (gap, loading segments and tail, unloading,
+    /// unloading floored at zero) for each magnifier form, the rate moving with the deflection.
+    #[test]
+    fn the_force_slope_is_the_derivative_of_the_force() {
+        let curve = vec![[0.0, 0.0], [0.1, 200.0], [0.2, 120.0], [0.4, 180.0]];
+        let magnifiers = [
+            Magnifier::None,
+            Magnifier::Linear { c_s_per_m: 0.01 },
+            Magnifier::Table {
+                rate_mps: vec![0.0, 5.0, 20.0],
+                factor: vec![1.0, 1.2, 1.5],
+            },
+        ];
+        let inv_dt = 1e5;
+        let last = 0.02; // the deflection of the step before: rates of 0.3 to 50 m/s
+        for mag in &magnifiers {
+            let s = Spring::compile(&spec(curve.clone(), 3000.0, 0.02), mag, 1.0).unwrap();
+            let fresh = SpringState::default();
+            let crushed = SpringState {
+                e_max: 0.3,
+                f_max: s.load(0.3),
+            };
+            // (history, deflection, expected branch slope of the static force)
+            let cases = [
+                (fresh, 0.01, Some(0.0)),  // inside the gap
+                (fresh, 0.07, None),       // first segment
+                (fresh, 0.17, None),       // falling segment
+                (fresh, 0.5, None),        // beyond the last point
+                (crushed, 0.31, None),     // unloading line near e_max
+                (crushed, 0.3, None),      // unloading
+                (crushed, 0.4, None),      // reloaded beyond e_max
+                (crushed, 0.1, Some(0.0)), // unloading floored at zero
+            ];
+            for (st, d, ks) in cases {
+                let rate = (d - last) * inv_dt;
+                let (f, slope) = s.force_slope(&st, d, rate, inv_dt);
+                assert_eq!(
+                    f.to_bits(),
+                    s.force(&st, d, rate).0.to_bits(),
+                    "{mag:?} at {d}"
+                );
+                let h = 1e-9;
+                let at = |x: f64| s.force(&st, x, (x - last) * inv_dt).0;
+                let numeric = (at(d + h) - at(d - h)) / (2.0 * h);
+                let tol = 1e-6 * numeric.abs().max(1e3);
+                assert!(
+                    (slope - numeric).abs() <= tol,
+                    "{mag:?} at {d}: slope {slope}, difference quotient {numeric}"
+                );
+                if ks == Some(0.0) {
+                    assert_eq!(slope, 0.0, "{mag:?} at {d}");
+                }
+            }
+        }
     }
 }

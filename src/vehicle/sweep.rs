@@ -203,9 +203,11 @@ pub fn run_sweep(
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let (pulses, pulse_features) =
+        rayon::join(|| pulses_table(&subjects), || features_table(&subjects));
     Ok(SweepTables {
-        pulses: pulses_table(&subjects)?,
-        pulse_features: features_table(&subjects)?,
+        pulses: pulses?,
+        pulse_features: pulse_features?,
         subjects,
     })
 }
@@ -286,12 +288,8 @@ fn features_table(subjects: &[SubjectPulse]) -> Result<DataFrame, VehicleError> 
 
 fn pulses_table(subjects: &[SubjectPulse]) -> Result<DataFrame, VehicleError> {
     let n: usize = subjects.iter().map(|s| s.t_s.len()).sum();
-    let rep = |f: &dyn Fn(&SubjectPulse) -> &'static str| {
-        let mut v = Vec::with_capacity(n);
-        for s in subjects {
-            v.extend(std::iter::repeat_n(f(s), s.t_s.len()));
-        }
-        v
+    let rep = |name: &str, f: &dyn Fn(&SubjectPulse) -> &'static str| {
+        crate::table::text_runs(name, subjects.iter().map(|s| (f(s), s.t_s.len())))
     };
     let rep_f = |f: &dyn Fn(&SubjectPulse) -> f64| {
         let mut v = Vec::with_capacity(n);
@@ -311,18 +309,49 @@ fn pulses_table(subjects: &[SubjectPulse]) -> Result<DataFrame, VehicleError> {
     for s in subjects {
         speed_index.extend(std::iter::repeat_n(s.key.speed_index as i32, s.t_s.len()));
     }
-    df!(
-        "mode" => rep(&|s| s.key.mode.as_str()),
-        "vehicle" => rep(&|s| s.key.vehicle.as_str()),
-        "partner" => rep(&|s| s.key.partner.as_str()),
-        "speed_index" => speed_index,
-        "impact_speed_kph" => rep_f(&|s| s.impact_speed_kph),
-        "closing_speed_kph" => rep_f(&|s| s.closing_speed_kph),
-        "t_s" => cat(&|s| &s.t_s),
-        "accel_g" => cat(&|s| &s.accel_g),
-        "accel_g_cfc60" => cat(&|s| &s.accel_g_cfc60),
-        "velocity_mps" => cat(&|s| &s.velocity_mps),
-        "disp_m" => cat(&|s| &s.disp_m),
-    )
-    .map_err(polars_err("pulses"))
+    type Build<'b> = Box<dyn Fn() -> PolarsResult<Column> + Send + Sync + 'b>;
+    let speed_index = &speed_index;
+    let (rep, rep_f, cat) = (&rep, &rep_f, &cat);
+    // The columns are built on the thread pool: the table is 84,000 rows by default, and
+    // allocating and filling its columns one after the other was a quarter of the sweep.
+    let columns: Vec<Build> = vec![
+        Box::new(move || rep("mode", &|s| s.key.mode.as_str())),
+        Box::new(move || rep("vehicle", &|s| s.key.vehicle.as_str())),
+        Box::new(move || rep("partner", &|s| s.key.partner.as_str())),
+        Box::new(move || Ok(Column::new("speed_index".into(), speed_index.clone()))),
+        Box::new(move || {
+            Ok(Column::new(
+                "impact_speed_kph".into(),
+                rep_f(&|s| s.impact_speed_kph),
+            ))
+        }),
+        Box::new(move || {
+            Ok(Column::new(
+                "closing_speed_kph".into(),
+                rep_f(&|s| s.closing_speed_kph),
+            ))
+        }),
+        Box::new(move || Ok(Column::new("t_s".into(), cat(&|s| &s.t_s)))),
+        Box::new(move || Ok(Column::new("accel_g".into(), cat(&|s| &s.accel_g)))),
+        Box::new(move || {
+            Ok(Column::new(
+                "accel_g_cfc60".into(),
+                cat(&|s| &s.accel_g_cfc60),
+            ))
+        }),
+        Box::new(move || {
+            Ok(Column::new(
+                "velocity_mps".into(),
+                cat(&|s| &s.velocity_mps),
+            ))
+        }),
+        Box::new(move || Ok(Column::new("disp_m".into(), cat(&|s| &s.disp_m)))),
+    ];
+    let err = polars_err("pulses");
+    let columns = columns
+        .par_iter()
+        .map(|build| build())
+        .collect::<PolarsResult<Vec<Column>>>()
+        .map_err(&err)?;
+    DataFrame::new_infer_height(columns).map_err(err)
 }
