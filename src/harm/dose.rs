@@ -39,10 +39,10 @@ pub(crate) struct SampleCases {
 pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmError> {
     let path = Path::new(layout::CASE_BANDS);
     let c = Columns::new(df, path);
-    let sample = c.str("sample")?;
-    let years = c.str("years")?;
+    let sample = c.strs("sample")?;
+    let years = c.strs("years")?;
     let id = c.i64("case_id")?;
-    let band = c.str("band")?;
+    let band = c.strs("band")?;
     let p = c.f64_required("p")?;
     let n = c.f64_required("environment_occupants")?;
     let frac = c.f64_required("fraction")?;
@@ -53,10 +53,8 @@ pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmEr
             column: col.into(),
             problem: format!("row {}: {what}", r + 1),
         };
-        let s = sample[r]
-            .as_deref()
-            .ok_or_else(|| bad("sample", "is null"))?;
-        let b = band[r].as_deref().ok_or_else(|| bad("band", "is null"))?;
+        let s = sample[r].ok_or_else(|| bad("sample", "is null"))?;
+        let b = band[r].ok_or_else(|| bad("band", "is null"))?;
         let i = id[r].ok_or_else(|| bad("case_id", "is null"))?;
         if !(frac[r].is_finite() && (0.0..=1.0 + 1e-12).contains(&frac[r])) {
             return Err(bad("fraction", "is not a share in [0, 1]"));
@@ -67,7 +65,7 @@ pub(crate) fn read_case_bands(df: &DataFrame) -> Result<Vec<SampleCases>, HarmEr
             }
             out.push(SampleCases {
                 sample: s.to_string(),
-                years: years[r].clone().unwrap_or_default(),
+                years: years[r].unwrap_or_default().to_string(),
                 environment_occupants: n[r],
                 cases: BTreeMap::new(),
                 bands: Vec::new(),
@@ -124,16 +122,13 @@ impl SampleCases {
     /// Per case, P(death | MAIS k) for k = 0..6: P(death | k, band) averaged over the bands
     /// with the case's band fractions.
     pub(crate) fn death_given_level(&self, table: &DeathTable) -> HashMap<i64, [f64; 7]> {
+        let by_band = death_by_band(table, self.bands.len());
         self.cases
             .iter()
             .map(|(id, (_, f))| {
                 let mut d = [0.0; 7];
                 for (k, dk) in d.iter_mut().enumerate() {
-                    *dk = f
-                        .iter()
-                        .enumerate()
-                        .map(|(b, fb)| fb * table.p(k as u8, b))
-                        .sum();
+                    *dk = f.iter().zip(&by_band).map(|(fb, pb)| fb * pb[k]).sum();
                 }
                 (*id, d)
             })
@@ -239,6 +234,14 @@ pub(crate) fn with_death_columns(
     Ok(out)
 }
 
+/// P(death | MAIS k, band b) of every band, k = 0..6: the table's lookups (by band label)
+/// done once, not per case and band.
+fn death_by_band(table: &DeathTable, bands: usize) -> Vec<[f64; 7]> {
+    (0..bands)
+        .map(|b| std::array::from_fn(|k| table.p(k as u8, b)))
+        .collect()
+}
+
 /// The model's side of one cell: Σ p_iB, Σ p_iB P(MAIS ≥ k) (k = 1..6), Σ p_iB P(death).
 #[derive(Debug, Clone, Default)]
 struct Sums {
@@ -261,10 +264,10 @@ fn model_cells(
     let path = Path::new("joined cases");
     let c = Columns::new(cases, path);
     let id = c.i64("case_id")?;
-    let belt = c.str("belt")?;
-    let bag = c.str("airbag")?;
-    let veh = c.str("vehicle")?;
-    let mode = c.str("mode")?;
+    let belt = c.strs("belt")?;
+    let bag = c.strs("airbag")?;
+    let veh = c.strs("vehicle")?;
+    let mode = c.strs("mode")?;
     let p = c.f64_required("p")?;
     let s: Vec<Vec<f64>> = s_columns()
         .iter()
@@ -284,6 +287,19 @@ fn model_cells(
     // cost an allocation per label per addition), owned once at the end. Each cell's additions
     // run in the same case and band order either way.
     let mut cells: HashMap<(&str, &str, &str, &str), Sums> = HashMap::new();
+    let death_p = death_by_band(table, sc.bands.len());
+    // The term of each band for each belt state the cases carry, looked up once.
+    let mut term_at: HashMap<&str, Vec<[f64; 6]>> = HashMap::new();
+    if let Some(t) = term {
+        for b in &belt {
+            let key = b.unwrap_or_default();
+            term_at.entry(key).or_insert_with(|| {
+                (0..sc.bands.len())
+                    .map(|band| t.at_least(band, key))
+                    .collect()
+            });
+        }
+    }
     for r in 0..cases.height() {
         let i = id[r].unwrap_or_default();
         let (_, f) = sc.cases.get(&i).ok_or_else(|| {
@@ -293,8 +309,8 @@ fn model_cells(
             )
         })?;
         let own: [f64; 7] = std::array::from_fn(|k| s[k][r]);
-        fn labels(v: &Option<String>) -> [&str; 2] {
-            [v.as_deref().unwrap_or_default(), ALL]
+        fn labels(v: Option<&str>) -> [&str; 2] {
+            [v.unwrap_or_default(), ALL]
         }
         for (b, fb) in f.iter().enumerate() {
             let pb = p[r] * fb;
@@ -304,11 +320,8 @@ fn model_cells(
             let sk: [f64; 7] = match (&simulated, term) {
                 (Some(sim), Some(t)) => {
                     let v: [f64; 7] = std::array::from_fn(|k| sim[k][r]);
-                    let at = t.at_least(b, belt[r].as_deref().unwrap_or_default());
-                    regions::combine(
-                        &v,
-                        &t.with_minor(at, mode[r].as_deref().unwrap_or_default()),
-                    )
+                    let at = term_at[belt[r].unwrap_or_default()][b];
+                    regions::combine(&v, &t.with_minor(at, mode[r].unwrap_or_default()))
                 }
                 _ => own,
             };
@@ -318,11 +331,11 @@ fn model_cells(
                 acc += sk[k];
                 ge[k] = acc;
             }
-            let death: f64 = (0..7).map(|k| sk[k] * table.p(k as u8, b)).sum();
+            let death: f64 = (0..7).map(|k| sk[k] * death_p[b][k]).sum();
             for band in [sc.bands[b].as_str(), ALL] {
-                for bl in labels(&belt[r]) {
-                    for ab in labels(&bag[r]) {
-                        for vh in labels(&veh[r]) {
+                for bl in labels(belt[r]) {
+                    for ab in labels(bag[r]) {
+                        for vh in labels(veh[r]) {
                             let e = cells.entry((band, bl, ab, vh)).or_default();
                             e.weight += pb;
                             for (acc, g) in e.at_least.iter_mut().zip(&ge) {
