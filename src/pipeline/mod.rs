@@ -382,6 +382,21 @@ impl StatsJob {
     }
 }
 
+/// The statistics stage's tables for pipeline `p` from the inputs in the output folder `dir`
+/// (its occupants and pulse features), computed and not written: the stage's own work, which
+/// the `stats_stage` bench times.
+pub fn stats_tables(dir: &Path, p: &Pipeline) -> Result<stats::StatsTables, PipelineError> {
+    let job = StatsJob::new(dir, p)?;
+    let tables = job.read()?;
+    stats::run(
+        &job.settings,
+        &p.grid,
+        &job.inputs(p, &tables),
+        &indicatif::ProgressBar::hidden(),
+    )
+    .map_err(PipelineError::stage_fn("stats"))
+}
+
 /// The statistics stage: `occupants.parquet` (and `pulse_features.parquet` when the run has it)
 /// → `cpt`, `pdf_fits`, `case_weights`, `field_mais` and one SVG per fit group.
 pub fn run_stats(run: &mut Run, p: &Pipeline) -> Result<StageReport, PipelineError> {

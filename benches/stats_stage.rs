@@ -1,0 +1,50 @@
+//! The statistics stage's own work (issue 15: ≤ 50 ms) on a finished run's inputs: its three
+//! samples' factor tables, PDF fits, case weights and field tables with their design-based
+//! intervals, and the fit charts — everything but reading the inputs and writing the tables.
+//! Data: the run folder `$FSM_BENCH_RUN`, else `derived/cds-2005-2011` (the real-data run of
+//! `.ci/run`), else `derived/baseline` (the README's first command); without one the bench says
+//! so and skips. The pipeline is `pipelines/baseline.toml` with the run folder's years.
+//!
+//!     cargo bench --bench stats_stage
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fsm::pipeline::{stats_tables, Pipeline};
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn run_dir() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let candidates = std::env::var_os("FSM_BENCH_RUN")
+        .map(|d| vec![PathBuf::from(d)])
+        .unwrap_or_else(|| {
+            vec![
+                root.join("derived/cds-2005-2011"),
+                root.join("derived/baseline"),
+            ]
+        });
+    candidates
+        .into_iter()
+        .find(|d| d.join("occupants.parquet").is_file() && d.join("manifest.json").is_file())
+}
+
+fn bench(c: &mut Criterion) {
+    let Some(dir) = run_dir() else {
+        eprintln!(
+            "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
+             skipping the statistics-stage bench"
+        );
+        return;
+    };
+    let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/baseline.toml");
+    let p = Pipeline::load(&base).unwrap();
+    eprintln!("statistics-stage bench on {}", dir.display());
+    let mut g = c.benchmark_group("stats_stage");
+    g.sample_size(20);
+    g.bench_function("all_fit_check_samples", |b| {
+        b.iter(|| stats_tables(black_box(&dir), &p).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
