@@ -1,10 +1,11 @@
 //! The harm stage's own work with and without the fleet-mix sweep, on a finished run's tables:
 //! the difference over the sweep's steps is the cost of one step (issue 15: ≤ 20 ms).
-//! Data: the run folder `$FSM_BENCH_RUN`, else `derived/cds-2005-2011` (the real-data run of
-//! `.ci/run`), else `derived/baseline` (the README's first command); without one the bench says
-//! so and skips.
+//! Data: the first run folder `common::run_dir` finds (`$FSM_BENCH_RUN`, else the real-data
+//! run of `.ci/run`, else the README's first command's); without one the bench says so and skips.
 //!
 //!     cargo bench --bench fleet_mix
+
+mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use fsm::field_fit::FieldCalibration;
@@ -14,23 +15,8 @@ use fsm::table::read_parquet;
 use std::hint::black_box;
 use std::path::PathBuf;
 
-fn run_dir() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let candidates = std::env::var_os("FSM_BENCH_RUN")
-        .map(|d| vec![PathBuf::from(d)])
-        .unwrap_or_else(|| {
-            vec![
-                root.join("derived/cds-2005-2011"),
-                root.join("derived/baseline"),
-            ]
-        });
-    candidates.into_iter().find(|d| {
-        d.join("harm_vectors.parquet").is_file() && d.join("case_bands.parquet").is_file()
-    })
-}
-
 fn bench(c: &mut Criterion) {
-    let Some(dir) = run_dir() else {
+    let Some(dir) = common::run_dir(&["harm_vectors.parquet", "case_bands.parquet"]) else {
         eprintln!(
             "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
              skipping the fleet-mix bench"

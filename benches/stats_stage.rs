@@ -1,34 +1,21 @@
 //! The statistics stage's own work (issue 15: ≤ 50 ms) on a finished run's inputs: its three
 //! samples' factor tables, PDF fits, case weights and field tables with their design-based
 //! intervals, and the fit charts — everything but reading the inputs and writing the tables.
-//! Data: the run folder `$FSM_BENCH_RUN`, else `derived/cds-2005-2011` (the real-data run of
-//! `.ci/run`), else `derived/baseline` (the README's first command); without one the bench says
-//! so and skips. The pipeline is `pipelines/baseline.toml` with the run folder's years.
+//! Data: the first run folder `common::run_dir` finds; without one the bench says so and skips.
+//! The pipeline is `pipelines/baseline.toml`, so the folder should be a run of its years and
+//! samples (2005–2011, fit years 2005–2009).
 //!
 //!     cargo bench --bench stats_stage
+
+mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use fsm::pipeline::{stats_tables, Pipeline};
 use std::hint::black_box;
 use std::path::PathBuf;
 
-fn run_dir() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let candidates = std::env::var_os("FSM_BENCH_RUN")
-        .map(|d| vec![PathBuf::from(d)])
-        .unwrap_or_else(|| {
-            vec![
-                root.join("derived/cds-2005-2011"),
-                root.join("derived/baseline"),
-            ]
-        });
-    candidates
-        .into_iter()
-        .find(|d| d.join("occupants.parquet").is_file() && d.join("manifest.json").is_file())
-}
-
 fn bench(c: &mut Criterion) {
-    let Some(dir) = run_dir() else {
+    let Some(dir) = common::run_dir(&["occupants.parquet", "manifest.json"]) else {
         eprintln!(
             "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
              skipping the statistics-stage bench"

@@ -4,6 +4,17 @@
 //! without importing each other.
 
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A path written in a settings file, resolved against that file's folder `base` unless it is
+/// absolute.
+pub(crate) fn resolve_in(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
+}
 
 // ---- ingest ----
 pub const OCCUPANTS: &str = "occupants.parquet";

@@ -107,15 +107,7 @@ impl Default for InjurySettings {
 impl InjurySettings {
     /// The settings with relative table paths resolved against `base` (the pipeline's folder).
     pub(crate) fn resolved(&self, base: &Path) -> Self {
-        let r = |p: &Option<PathBuf>| {
-            p.as_ref().map(|p| {
-                if p.is_absolute() {
-                    p.clone()
-                } else {
-                    base.join(p)
-                }
-            })
-        };
+        let r = |p: &Option<PathBuf>| p.as_deref().map(|p| crate::layout::resolve_in(base, p));
         InjurySettings {
             risk_curves: r(&self.risk_curves),
             harm_weights: r(&self.harm_weights),

@@ -56,15 +56,7 @@ impl OccupantSettings {
     /// The settings with the surrogate table and training CSV paths resolved against `base`
     /// (the pipeline's folder) unless absolute.
     pub(crate) fn resolved(&self, base: &std::path::Path) -> Self {
-        let r = |p: &Option<PathBuf>| {
-            p.as_ref().map(|p| {
-                if p.is_absolute() {
-                    p.clone()
-                } else {
-                    base.join(p)
-                }
-            })
-        };
+        let r = |p: &Option<PathBuf>| p.as_deref().map(|p| crate::layout::resolve_in(base, p));
         OccupantSettings {
             surrogate: r(&self.surrogate),
             training: r(&self.training),

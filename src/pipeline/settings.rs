@@ -281,11 +281,7 @@ impl Pipeline {
 
     /// Resolve a path written in the pipeline file.
     pub(crate) fn resolve(&self, p: &Path) -> PathBuf {
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            self.base_dir.join(p)
-        }
+        crate::layout::resolve_in(&self.base_dir, p)
     }
 
     pub fn raw_dir(&self) -> PathBuf {

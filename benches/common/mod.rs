@@ -1,0 +1,21 @@
+//! What the benches that time a stage on a finished run share: finding that run.
+
+use std::path::PathBuf;
+
+/// The run folder a bench reads: `$FSM_BENCH_RUN`, else `derived/cds-2005-2011` (the real-data
+/// run of `.ci/run`), else `derived/baseline` (the README's first command) — the first that
+/// holds every file of `needs`.
+pub fn run_dir(needs: &[&str]) -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let candidates = std::env::var_os("FSM_BENCH_RUN")
+        .map(|d| vec![PathBuf::from(d)])
+        .unwrap_or_else(|| {
+            vec![
+                root.join("derived/cds-2005-2011"),
+                root.join("derived/baseline"),
+            ]
+        });
+    candidates
+        .into_iter()
+        .find(|d| needs.iter().all(|f| d.join(f).is_file()))
+}
