@@ -10,7 +10,7 @@
 mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use fsm::pipeline::{stats_tables, Pipeline};
+use fsm::pipeline::{Pipeline, StatsStageInputs};
 use std::hint::black_box;
 use std::path::PathBuf;
 
@@ -25,10 +25,11 @@ fn bench(c: &mut Criterion) {
     let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/baseline.toml");
     let p = Pipeline::load(&base).unwrap();
     eprintln!("statistics-stage bench on {}", dir.display());
+    let inputs = StatsStageInputs::read(&dir, &p).unwrap();
     let mut g = c.benchmark_group("stats_stage");
     g.sample_size(20);
     g.bench_function("all_fit_check_samples", |b| {
-        b.iter(|| stats_tables(black_box(&dir), &p).unwrap())
+        b.iter(|| black_box(&inputs).tables(&p).unwrap())
     });
     g.finish();
 }

@@ -151,7 +151,6 @@ pub fn write_parquet(path: impl AsRef<Path>, df: &mut DataFrame) -> Result<(), T
     set.commit().map(|_| ())
 }
 
-/// Write one text file atomically.
 /// A text column made of runs, each one value repeated: every run's value is stored once and
 /// its rows share the view (a row-by-row builder copies the value into every row's view, the
 /// larger part of building the `pulses` table's 84,000 rows).
@@ -166,6 +165,7 @@ pub(crate) fn text_runs<'a>(
     Ok(out.rechunk().into_owned().into_column())
 }
 
+/// Write one text file atomically.
 pub(crate) fn write_text(path: impl AsRef<Path>, text: &str) -> Result<(), TableError> {
     let mut set = OutputSet::new();
     set.bytes(path, text.as_bytes())?;

@@ -382,19 +382,32 @@ impl StatsJob {
     }
 }
 
-/// The statistics stage's tables for pipeline `p` from the inputs in the output folder `dir`
-/// (its occupants and pulse features), computed and not written: the stage's own work, which
-/// the `stats_stage` bench times.
-pub fn stats_tables(dir: &Path, p: &Pipeline) -> Result<stats::StatsTables, PipelineError> {
-    let job = StatsJob::new(dir, p)?;
-    let tables = job.read()?;
-    stats::run(
-        &job.settings,
-        &p.grid,
-        &job.inputs(p, &tables),
-        &indicatif::ProgressBar::hidden(),
-    )
-    .map_err(PipelineError::stage_fn("stats"))
+/// The statistics stage's inputs in an output folder (its occupants and pulse features), read
+/// once: [`StatsStageInputs::tables`] computes the stage's tables from them, neither reading
+/// nor writing — the stage's own work, which the `stats_stage` bench times.
+pub struct StatsStageInputs {
+    job: StatsJob,
+    tables: (DataFrame, Option<DataFrame>),
+}
+
+impl StatsStageInputs {
+    /// Read the inputs of pipeline `p`'s statistics stage in the output folder `dir`.
+    pub fn read(dir: &Path, p: &Pipeline) -> Result<StatsStageInputs, PipelineError> {
+        let job = StatsJob::new(dir, p)?;
+        let tables = job.read()?;
+        Ok(StatsStageInputs { job, tables })
+    }
+
+    /// The stage's tables for pipeline `p` (the one the inputs were read for).
+    pub fn tables(&self, p: &Pipeline) -> Result<stats::StatsTables, PipelineError> {
+        stats::run(
+            &self.job.settings,
+            &p.grid,
+            &self.job.inputs(p, &self.tables),
+            &indicatif::ProgressBar::hidden(),
+        )
+        .map_err(PipelineError::stage_fn("stats"))
+    }
 }
 
 /// The statistics stage: `occupants.parquet` (and `pulse_features.parquet` when the run has it)

@@ -7,6 +7,7 @@
 //! are left out too (`excluded_share`). A cell with fewer than `min_cell_rows` rows of known level
 //! uses its parent margin (the cell without its last conditioning variable), and says so.
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 
 use super::input::Occ;
@@ -45,11 +46,17 @@ pub(crate) struct CptRow {
 
 /// "var=value,…" of a cell.
 pub(crate) fn given_string(vars: &[Var], values: &[&str]) -> String {
-    vars.iter()
-        .zip(values)
-        .map(|(v, x)| format!("{}={x}", v.as_str()))
-        .collect::<Vec<_>>()
-        .join(",")
+    // built in one buffer: the case keys format 4,320 cases × 8 factors of these
+    let mut s = String::with_capacity(16 * vars.len());
+    for (i, (v, x)) in vars.iter().zip(values).enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        s.push_str(v.as_str());
+        s.push('=');
+        s.push_str(x);
+    }
+    s
 }
 
 pub(crate) fn case_values(vars: &[Var], c: &Case) -> Vec<&'static str> {
@@ -60,7 +67,13 @@ pub(crate) fn case_values(vars: &[Var], c: &Case) -> Vec<&'static str> {
 pub(crate) fn in_cell(o: &Occ, vars: &[Var], values: &[&str]) -> bool {
     vars.iter()
         .zip(values)
-        .all(|(v, x)| v.of_occ(o) == Some(*x))
+        .all(|(v, x)| v.of_occ(o).is_some_and(|s| same_label(s, x)))
+}
+
+/// String equality for short labels, tested for every row against every cell: the same static
+/// label is one pointer, and otherwise a few bytes compared in place beat a library call.
+fn same_label(a: &str, b: &str) -> bool {
+    std::ptr::eq(a, b) || a.as_bytes().iter().eq(b.as_bytes())
 }
 
 /// The margin a cell resolves to: how many conditioning variables are kept, and its rows.
@@ -111,20 +124,14 @@ pub(crate) struct FactorTable {
     /// The variables forming the lookup key from a case.
     pub(crate) key_vars: Vec<Var>,
     pub(crate) rows: Vec<CptRow>,
-    map: HashMap<(String, String), f64>,
 }
 
 impl FactorTable {
     pub(crate) fn new(factor: Factor, key_vars: Vec<Var>, rows: Vec<CptRow>) -> FactorTable {
-        let map = rows
-            .iter()
-            .map(|r| ((r.given.clone(), r.level.clone()), r.probability))
-            .collect();
         FactorTable {
             factor,
             key_vars,
             rows,
-            map,
         }
     }
 
@@ -136,18 +143,26 @@ impl FactorTable {
         )
     }
 
-    /// The factor's probability at a case's key ([`FactorTable::key_of`]), `None` if the table
-    /// has no such cell/level.
-    pub(crate) fn prob_of(&self, key: &(String, String)) -> Option<f64> {
-        self.map.get(key).copied()
+    /// Each row's (given, level), in row order.
+    pub(crate) fn row_keys(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.rows
+            .iter()
+            .map(|r| (r.given.as_str(), r.level.as_str()))
+    }
+
+    /// The row of each (given, level); a key given twice names its last row.
+    pub(crate) fn row_index(&self) -> HashMap<(&str, &str), usize> {
+        self.row_keys().enumerate().map(|(i, k)| (k, i)).collect()
     }
 }
 
 /// An occupant's level of a discrete factor (`None` = unknown).
-fn level_of_occ(f: Factor, o: &Occ) -> Option<String> {
+/// Borrowed where the level is a label, so that testing every row against a cell allocates
+/// only for the one composite level.
+fn level_of_occ(f: Factor, o: &Occ) -> Option<Cow<'static, str>> {
     match f {
         Factor::Mode => Some(o.mode.as_str().into()),
-        Factor::VehiclePartner => Some(format!("{},{}", o.vehicle, o.partner)),
+        Factor::VehiclePartner => Some(format!("{},{}", o.vehicle, o.partner).into()),
         Factor::Seat => Some(o.seat.as_str().into()),
         Factor::Belt => o.belt.map(|b| b.as_str().into()),
         Factor::Airbag => o.airbag.map(|b| b.as_str().into()),
@@ -190,7 +205,7 @@ pub(crate) fn discrete(
 ) -> Result<FactorTable, EmptyFactor> {
     let mut out = Vec::new();
     for (values, levels) in grid_cells(f, vars, cases) {
-        let known = |o: &Occ| level_of_occ(f, o).is_some_and(|l| levels.contains(&l));
+        let known = |o: &Occ| level_of_occ(f, o).is_some_and(|l| levels.iter().any(|x| *x == l));
         let r = resolve(occ, vars, &values, known, min_rows);
         let given = given_string(vars, &values);
         let mut w_level = vec![0.0; levels.len()];

@@ -273,12 +273,78 @@ impl Cell {
         out
     }
 
+    /// Whether row `o` of band `band` is in the cell (the tests' definition of membership).
+    #[cfg(test)]
     fn contains(&self, o: &Occ, band: Option<usize>) -> bool {
         self.band.is_none_or(|b| band == Some(b))
             && self.belt.is_none_or(|b| o.belt == Some(b))
             && self.airbag.is_none_or(|b| o.airbag == Some(b))
             && self.vehicle.is_none_or(|v| o.vehicle == v)
     }
+}
+
+/// Each cell's rows (ascending), in the order of `cells` ([`Cell::all`]). A row belongs to the
+/// cells that take each of its levels or that level's margin, so it is placed in those (at most
+/// 16) directly instead of being tested against all of them.
+fn cell_members(
+    cells: &[Cell],
+    rows: &[Occ],
+    band: &[Option<usize>],
+    n_bands: usize,
+    vehicles: &[VehicleClass],
+) -> Vec<Vec<usize>> {
+    // a level's place in its dimension: 0 the margin, 1 + i the i-th level (Cell::all's order)
+    let (nb, nbelt, nbag) = (n_bands + 1, Belt::ALL.len() + 1, Airbag::ALL.len() + 1);
+    let slot = |veh: usize, b: usize, belt: usize, bag: usize| {
+        ((veh * nb + b) * nbelt + belt) * nbag + bag
+    };
+    let place = |x: Option<usize>| x.map_or(0, |i| i + 1);
+    let of_cell = |c: &Cell| {
+        slot(
+            place(
+                c.vehicle
+                    .and_then(|v| vehicles.iter().position(|&w| w == v)),
+            ),
+            place(c.band),
+            place(c.belt.and_then(|b| Belt::ALL.iter().position(|&x| x == b))),
+            place(
+                c.airbag
+                    .and_then(|b| Airbag::ALL.iter().position(|&x| x == b)),
+            ),
+        )
+    };
+    let mut by_slot = vec![usize::MAX; (vehicles.len() + 1) * nb * nbelt * nbag];
+    for (i, c) in cells.iter().enumerate() {
+        by_slot[of_cell(c)] = i;
+    }
+    let mut out = vec![Vec::new(); cells.len()];
+    // the margin, and the level itself when it is known
+    let options = |x: usize| if x == 0 { ([0, 0], 1) } else { ([0, x], 2) };
+    for (i, (o, &b)) in rows.iter().zip(band).enumerate() {
+        let veh = options(place(vehicles.iter().position(|&v| v == o.vehicle)));
+        let bd = options(place(b));
+        let belt = options(place(
+            o.belt.and_then(|x| Belt::ALL.iter().position(|&y| y == x)),
+        ));
+        let bag = options(place(
+            o.airbag
+                .and_then(|x| Airbag::ALL.iter().position(|&y| y == x)),
+        ));
+        for &v in &veh.0[..veh.1] {
+            for &bb in &bd.0[..bd.1] {
+                for &be in &belt.0[..belt.1] {
+                    for &ba in &bag.0[..bag.1] {
+                        if let Some(&c) = by_slot.get(slot(v, bb, be, ba)) {
+                            if c != usize::MAX {
+                                out[c].push(i);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// A sample's rows as the design-based estimates read them: each row's cluster and weight, the
@@ -343,24 +409,18 @@ pub(crate) fn field_dose_rows(
     confidence: f64,
 ) -> Vec<FieldDoseRow> {
     let banded = BandedRows::new(occ, bands, dvest, settings.dvest_rows);
-    let (design, band, weight) = (banded.design(), &banded.band, &banded.rows.weight);
+    let design = banded.design();
     let n_years = sample.years.len().max(1) as f64;
     let years = sample.years.to_string();
+    let cells = Cell::all(bands.len(), vehicles);
+    let members = cell_members(&cells, &occ.rows, &banded.band, bands.len(), vehicles);
     let mut out = Vec::new();
-    for cell in Cell::all(bands.len(), vehicles) {
-        // The cell's rows alone: a row outside adds exactly 0 to every sum and cluster total,
-        // so the design of the members gives the same estimate and SE as the whole sample's.
-        let members: Vec<usize> = (0..occ.rows.len())
-            .filter(|&i| cell.contains(&occ.rows[i], band[i]))
-            .collect();
+    for (&cell, members) in cells.iter().zip(&members) {
+        // The cell's rows alone (`RowSubset`): the same estimate and SE as the whole sample's.
         let w_cell: f64 = members.iter().map(|&i| occ.rows[i].weight).sum();
-        let cluster: Vec<usize> = members.iter().map(|&i| design.cluster[i]).collect();
-        let w: Vec<f64> = members.iter().map(|&i| weight[i]).collect();
-        let cell_design = Design {
-            cluster: &cluster,
-            weight: &w,
-            strata: design.strata,
-        };
+        let subset = design.subset(members);
+        let cell_design = subset.design();
+        let w = cell_design.weight;
         for outcome in Outcome::all() {
             let status: Vec<Option<bool>> =
                 members.iter().map(|&i| outcome.of(&occ.rows[i])).collect();
@@ -527,6 +587,46 @@ pub(crate) fn field_dose_frame(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every row is placed in exactly the cells whose definition it meets, for rows of every
+    /// combination of known and unknown belt, air bag and band.
+    #[test]
+    fn cell_members_are_the_rows_each_cell_contains() {
+        use super::super::input::testdata::{frame, row};
+        let mut rows = Vec::new();
+        for (k, vehicle) in ["car", "ltv"].into_iter().enumerate() {
+            for belt in [Some("belted"), Some("unbelted"), None] {
+                for airbag in [Some("available"), Some("unavailable"), None] {
+                    for dv in [Some(10.0), Some(30.0), Some(70.0), None] {
+                        let mut r = row();
+                        (r.vehicle, r.belt, r.airbag, r.dv) = (vehicle, belt, airbag, dv);
+                        r.psu = 1 + k as i32;
+                        rows.push(r);
+                    }
+                }
+            }
+        }
+        let occ = Occupants::from_frame(&frame(&rows)).expect("test frame");
+        let bands = ValidationSettings::default().bands();
+        let dvest = DvBands::embedded();
+        let band: Vec<Option<usize>> = occ
+            .rows
+            .iter()
+            .map(|o| bands.of_occupant(o, &dvest, true))
+            .collect();
+        let vehicles = [VehicleClass::Car, VehicleClass::Ltv];
+        let cells = Cell::all(bands.len(), &vehicles);
+        let members = cell_members(&cells, &occ.rows, &band, bands.len(), &vehicles);
+        assert_eq!(members.len(), cells.len());
+        for (c, m) in cells.iter().zip(&members) {
+            let expected: Vec<usize> = (0..occ.rows.len())
+                .filter(|&i| c.contains(&occ.rows[i], band[i]))
+                .collect();
+            assert_eq!(*m, expected, "cell {c:?}");
+        }
+        // the all-margins cell holds every row
+        assert_eq!(members[0].len(), occ.rows.len());
+    }
 
     #[test]
     fn bands_label_and_place_whole_km_h_values() {

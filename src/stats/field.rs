@@ -78,31 +78,29 @@ pub(crate) fn field_rows(
     confidence: f64,
 ) -> Vec<FieldRow> {
     let n_years = sample.years.len();
-    let rows = occ.design_rows();
-    let design = rows.design();
+    let all_rows = occ.design_rows();
+    let design = all_rows.design();
     let mut out = Vec::new();
     for g in groups(grid) {
-        let member: Vec<bool> = occ
-            .rows
-            .iter()
-            .map(|o| {
+        // The group's rows alone (`RowSubset`): the same estimates and SEs as the sample's.
+        let members: Vec<usize> = (0..occ.rows.len())
+            .filter(|&i| {
+                let o = &occ.rows[i];
                 g.mode.is_none_or(|m| o.mode == m)
                     && g.vehicle.is_none_or(|v| o.vehicle == v)
                     && g.partner.is_none_or(|p| o.partner == p)
             })
             .collect();
-        let known: Vec<f64> = occ
-            .rows
-            .iter()
-            .zip(&member)
-            .map(|(o, &m)| f64::from(u8::from(m && o.mais.is_some_and(|k| k <= 6))))
+        let subset = design.subset(&members);
+        let design = subset.design();
+        let rows_of = || members.iter().map(|&i| &occ.rows[i]);
+        let known: Vec<f64> = rows_of()
+            .map(|o| f64::from(u8::from(o.mais.is_some_and(|k| k <= 6))))
             .collect();
         let (mut w_group, mut w_known) = (0.0, 0.0);
-        for ((o, &m), &k) in occ.rows.iter().zip(&member).zip(&known) {
-            if m {
-                w_group += o.weight;
-                w_known += o.weight * k;
-            }
+        for (o, &k) in rows_of().zip(&known) {
+            w_group += o.weight;
+            w_known += o.weight * k;
         }
         let unknown_share = if w_group > 0.0 {
             1.0 - w_known / w_group
@@ -110,9 +108,7 @@ pub(crate) fn field_rows(
             0.0
         };
         for level in 0..=6u8 {
-            let y: Vec<f64> = occ
-                .rows
-                .iter()
+            let y: Vec<f64> = rows_of()
                 .zip(&known)
                 .map(|(o, &k)| k * f64::from(u8::from(o.mais == Some(level))))
                 .collect();
@@ -120,9 +116,7 @@ pub(crate) fn field_rows(
             let r = design.ratio(&y, &known);
             let share = (w_known > 0.0).then_some(r.estimate);
             let ci = r.interval(confidence);
-            let y_ge: Vec<f64> = occ
-                .rows
-                .iter()
+            let y_ge: Vec<f64> = rows_of()
                 .zip(&known)
                 .map(|(o, &k)| k * f64::from(u8::from(o.mais.is_some_and(|m| m >= level))))
                 .collect();

@@ -35,7 +35,7 @@ pub use settings::{
 };
 
 use crate::chart::ChartError;
-use crate::domain::{GridLevels, Label, Size};
+use crate::domain::{GridLevels, Label};
 use crate::dummy::DummyTable;
 use crate::table::TableError;
 use crate::years::Years;
@@ -214,58 +214,74 @@ fn estimate(
         });
     }
     let cases = grid.cases();
-    let cond = &settings.conditioning;
-    let min = settings.min_cell_rows;
-    let mut discrete = Vec::new();
-    for f in [
-        Factor::Mode,
-        Factor::VehiclePartner,
-        Factor::Seat,
-        Factor::Belt,
-        Factor::Airbag,
-        Factor::Age,
-    ] {
-        discrete.push(cpt::discrete(f, cond.of(f), &occ.rows, &cases, min)?);
-    }
     let dose_bands = validation.bands();
-    let speed = binned::speed_factor(
-        settings,
-        grid,
-        &occ.rows,
-        dvs,
-        dv_source,
-        &t.bands,
-        &dose_bands,
-        unknown_scale,
-        fitting,
-    )?;
-    let sizes: Vec<Size> = grid.sizes.clone();
-    let size = binned::size_factor(settings, &cases, &occ.rows, &t.dummies, &sizes, fitting)?;
-    let mut tables: Vec<&FactorTable> = discrete.iter().collect();
-    tables.insert(2, &speed.table);
-    tables.insert(4, &size.table);
-    let keys = keys.get_or_init(|| weights::CaseKeys::new(&cases, &tables));
-    let w = weights::case_weights(&cases, &tables, dvs, keys)?;
+    // The factor tables and case weights, and the field tables beside them: independent work,
+    // so the pool balances it over the samples (the all-years sample is the largest).
+    let factors = || -> Result<_, StatsError> {
+        let cond = &settings.conditioning;
+        let min = settings.min_cell_rows;
+        let mut discrete = Vec::new();
+        for f in [
+            Factor::Mode,
+            Factor::VehiclePartner,
+            Factor::Seat,
+            Factor::Belt,
+            Factor::Airbag,
+            Factor::Age,
+        ] {
+            discrete.push(cpt::discrete(f, cond.of(f), &occ.rows, &cases, min)?);
+        }
+        let speed = binned::speed_factor(
+            settings,
+            grid,
+            &occ.rows,
+            dvs,
+            dv_source,
+            &t.bands,
+            &dose_bands,
+            unknown_scale,
+            fitting,
+        )?;
+        let size = binned::size_factor(
+            settings,
+            &cases,
+            &occ.rows,
+            &t.dummies,
+            &grid.sizes,
+            fitting,
+        )?;
+        let mut tables: Vec<&FactorTable> = discrete.iter().collect();
+        tables.insert(2, &speed.table);
+        tables.insert(4, &size.table);
+        let keys = keys.get_or_init(|| weights::CaseKeys::new(&cases, &tables));
+        let w = weights::case_weights(&cases, &tables, dvs, keys)?;
+        Ok((discrete, speed, size, w))
+    };
+    let field_tables = || {
+        let field = field::field_rows(sample, occ, grid, settings.confidence);
+        let dose = dose::field_dose_rows(
+            sample,
+            occ,
+            &dose_bands,
+            &t.bands,
+            validation,
+            &grid.vehicles,
+            settings.confidence,
+        );
+        let ratio = dose::field_belt_ratio_rows(
+            sample,
+            occ,
+            &dose_bands,
+            &t.bands,
+            validation,
+            settings.confidence,
+        );
+        (field, dose, ratio)
+    };
+    let (factors, (field, dose, ratio)) = rayon::join(factors, field_tables);
+    let (discrete, speed, size, w) = factors?;
     let n_years = sample.years.len();
     let annual = occ.total_weight() / n_years as f64;
-    let field = field::field_rows(sample, occ, grid, settings.confidence);
-    let dose = dose::field_dose_rows(
-        sample,
-        occ,
-        &dose_bands,
-        &t.bands,
-        validation,
-        &grid.vehicles,
-        settings.confidence,
-    );
-    let ratio = dose::field_belt_ratio_rows(
-        sample,
-        occ,
-        &dose_bands,
-        &t.bands,
-        validation,
-        settings.confidence,
-    );
     Ok(Estimate {
         discrete,
         speed,
@@ -294,16 +310,20 @@ pub fn run(
         progress.set_message(format!("{} years {}", sample.name, sample.years));
         progress.inc(1);
     })?;
-    let core = prepared.core_tables(&estimates)?;
     let all = &estimates[0];
+    progress.set_message("tables and charts");
+    // the fit charts read the all-years estimate alone: drawn beside the tables
+    let (core, charts) = rayon::join(
+        || prepared.core_tables(&estimates),
+        || fit_charts(settings, grid, all, &prepared.t),
+    );
+    let (core, charts) = (core?, charts?);
     let ratio_rows: Vec<dose::BeltRatioRow> =
         estimates.iter().flat_map(|e| e.ratio.clone()).collect();
     let field_belt_ratio = dose::field_belt_ratio_frame(&ratio_rows, &prepared.dose_bands)?;
     let design_rows: Vec<design::DesignRow> = estimates.iter().map(|e| e.design.clone()).collect();
     let field_design = design::to_frame(&design_rows)?;
 
-    progress.set_message("charts");
-    let charts = fit_charts(settings, grid, all, &prepared.t)?;
     progress.inc(1);
 
     let mut tables: Vec<&FactorTable> = all.discrete.iter().collect();
@@ -476,25 +496,34 @@ impl Prepared {
     /// The harm stage's four input tables from every sample's estimate.
     fn core_tables(&self, estimates: &[Estimate]) -> Result<CoreTables, StatsError> {
         let all = &estimates[0];
-        let case_weights = weights::to_frame(&all.weights, &all.speed, all.annual)?;
-        let field_rows: Vec<field::FieldRow> =
-            estimates.iter().flat_map(|e| e.field.clone()).collect();
-        let field_mais = field::to_frame(&field_rows)?;
-        let dose_rows: Vec<dose::FieldDoseRow> =
-            estimates.iter().flat_map(|e| e.dose.clone()).collect();
-        let field_dose = dose::field_dose_frame(&dose_rows, &self.dose_bands)?;
-        let case_bands = weights::case_bands_frame(
-            self.samples
-                .iter()
-                .zip(estimates)
-                .map(|(s, e)| weights::SampleWeights {
-                    sample: s,
-                    weights: &e.weights,
-                    fractions: &e.speed.band_fractions,
-                    annual: e.annual,
-                }),
-            &self.dose_bands,
-        )?;
+        // two halves on the pool: the case-bands table alone is 51,840 rows by default
+        let (first, second) = rayon::join(
+            || -> Result<_, StatsError> {
+                let case_weights = weights::to_frame(&all.weights, &all.speed, all.annual)?;
+                let field_rows: Vec<field::FieldRow> =
+                    estimates.iter().flat_map(|e| e.field.clone()).collect();
+                Ok((case_weights, field::to_frame(&field_rows)?))
+            },
+            || -> Result<_, StatsError> {
+                let dose_rows: Vec<dose::FieldDoseRow> =
+                    estimates.iter().flat_map(|e| e.dose.clone()).collect();
+                let field_dose = dose::field_dose_frame(&dose_rows, &self.dose_bands)?;
+                let case_bands = weights::case_bands_frame(
+                    self.samples
+                        .iter()
+                        .zip(estimates)
+                        .map(|(s, e)| weights::SampleWeights {
+                            sample: s,
+                            weights: &e.weights,
+                            fractions: &e.speed.band_fractions,
+                            annual: e.annual,
+                        }),
+                    &self.dose_bands,
+                )?;
+                Ok((field_dose, case_bands))
+            },
+        );
+        let ((case_weights, field_mais), (field_dose, case_bands)) = (first?, second?);
         Ok(CoreTables {
             case_weights,
             field_mais,

@@ -146,6 +146,38 @@ pub(crate) struct Design<'a> {
     pub(crate) strata: &'a Strata,
 }
 
+/// Some rows of a design, in their order, with the design's strata: what a domain's estimates
+/// read. A row outside the domain adds exactly 0 to every sum and cluster total of its
+/// estimates, so they come out of its rows alone to the bit, at the cost of its own rows
+/// instead of the sample's. (Visiting only the domain's clusters in the variance as well was
+/// measured: finding them cost more than the pass over every cluster it saves.)
+pub(crate) struct RowSubset<'a> {
+    cluster: Vec<usize>,
+    weight: Vec<f64>,
+    strata: &'a Strata,
+}
+
+impl RowSubset<'_> {
+    pub(crate) fn design(&self) -> Design<'_> {
+        Design {
+            cluster: &self.cluster,
+            weight: &self.weight,
+            strata: self.strata,
+        }
+    }
+}
+
+impl<'a> Design<'a> {
+    /// The rows `rows` (indices into this design, ascending) of the design.
+    pub(crate) fn subset(&self, rows: &[usize]) -> RowSubset<'a> {
+        RowSubset {
+            cluster: rows.iter().map(|&i| self.cluster[i]).collect(),
+            weight: rows.iter().map(|&i| self.weight[i]).collect(),
+            strata: self.strata,
+        }
+    }
+}
+
 /// A ratio with its design-based standard error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Ratio {
@@ -594,6 +626,76 @@ mod tests {
         let mean = zc.iter().sum::<f64>() / nf;
         let ss: f64 = zc.iter().map(|z| (z - mean).powi(2)).sum();
         (nf / (nf - 1.0) * ss).sqrt()
+    }
+
+    /// A domain's ratio from its own rows: the whole design's estimate and SE to the bit, in
+    /// designs with lonely strata and clusters the domain never reaches, under either
+    /// lonely-PSU rule.
+    #[test]
+    fn a_subset_gives_the_whole_designs_ratio() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for round in 0..300 {
+            let n_strata = rng.random_range(1..12);
+            let n_clusters = rng.random_range(n_strata.max(2)..60);
+            // every stratum has a cluster; some have one alone
+            let of_cluster: Vec<usize> = (0..n_clusters)
+                .map(|c| {
+                    if c < n_strata {
+                        c
+                    } else {
+                        rng.random_range(0..n_strata)
+                    }
+                })
+                .collect();
+            let lonely = if round % 2 == 0 {
+                LonelyPsu::Adjust
+            } else {
+                LonelyPsu::Certainty
+            };
+            let strata = Strata {
+                of_cluster,
+                n: n_strata,
+                lonely,
+                variances: true,
+            };
+            let rows = rng.random_range(n_clusters..8 * n_clusters);
+            let cluster: Vec<usize> = (0..rows).map(|_| rng.random_range(0..n_clusters)).collect();
+            let weight: Vec<f64> = (0..rows).map(|_| rng.random_range(0.5..900.0)).collect();
+            let d = Design {
+                cluster: &cluster,
+                weight: &weight,
+                strata: &strata,
+            };
+            let share = rng.random_range(0.05..1.0);
+            let members: Vec<usize> = (0..rows).filter(|_| rng.random::<f64>() < share).collect();
+            let inside = |i: usize| members.binary_search(&i).is_ok();
+            let mut flag = |p: f64| f64::from(u8::from(rng.random::<f64>() < p));
+            let known: Vec<f64> = (0..rows).map(|_| flag(0.9)).collect();
+            let event: Vec<f64> = (0..rows).map(|i| known[i] * flag(0.3)).collect();
+            // the whole design, rows outside the domain at zero
+            let x: Vec<f64> = (0..rows)
+                .map(|i| if inside(i) { known[i] } else { 0.0 })
+                .collect();
+            let y: Vec<f64> = (0..rows)
+                .map(|i| if inside(i) { event[i] } else { 0.0 })
+                .collect();
+            let whole = d.ratio(&y, &x);
+            let sub = d.subset(&members);
+            let xs: Vec<f64> = members.iter().map(|&i| known[i]).collect();
+            let ys: Vec<f64> = members.iter().map(|&i| event[i]).collect();
+            let part = sub.design().ratio(&ys, &xs);
+            assert_eq!(part.df, whole.df);
+            if whole.estimate.is_nan() {
+                assert!(part.estimate.is_nan() && part.se.is_none());
+                continue;
+            }
+            assert_eq!(part.estimate.to_bits(), whole.estimate.to_bits());
+            assert_eq!(
+                part.se.map(f64::to_bits),
+                whole.se.map(f64::to_bits),
+                "round {round}"
+            );
+        }
     }
 
     #[test]

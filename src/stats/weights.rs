@@ -24,26 +24,46 @@ pub(crate) struct CaseWeight {
     pub(crate) p: f64,
 }
 
-/// Every case's lookup key (given, level) in each factor table. The keys follow from the
-/// grid and the tables' conditioning alone, so a run builds them once ([`super::Prepared`]
-/// keeps them) rather than formatting 4,320 cases × 8 factors anew for every replicate.
+/// Every case's row in each factor table. The rows follow from the grid and the tables'
+/// conditioning alone — every sample's tables have the same (given, level) rows in the same
+/// order — so a run builds the lookup once ([`super::Prepared`] keeps it) rather than formatting
+/// and hashing 4,320 cases × 8 factor keys anew for every sample and replicate.
 #[derive(Debug)]
 pub(crate) struct CaseKeys {
     /// The tables the keys were built for: factor and key variables, in order.
     tables: Vec<(Factor, Vec<Var>)>,
+    /// Each table's rows' (given, level), in order: a table with other rows gets fresh keys.
+    rows: Vec<Vec<(String, String)>>,
     n_cases: usize,
-    /// `keys[t][i]`: case i's key in table t.
-    keys: Vec<Vec<(String, String)>>,
+    /// `row[t][i]`: case i's row in table t, `None` where the table has no row for its key.
+    row: Vec<Vec<Option<usize>>>,
 }
 
 impl CaseKeys {
     pub(crate) fn new(cases: &[Case], tables: &[&FactorTable]) -> CaseKeys {
         CaseKeys {
             tables: Self::shape(tables),
-            n_cases: cases.len(),
-            keys: tables
+            rows: tables
                 .iter()
-                .map(|t| cases.iter().map(|c| t.key_of(c)).collect())
+                .map(|t| {
+                    t.row_keys()
+                        .map(|(g, l)| (g.to_string(), l.to_string()))
+                        .collect()
+                })
+                .collect(),
+            n_cases: cases.len(),
+            row: tables
+                .iter()
+                .map(|t| {
+                    let index = t.row_index();
+                    cases
+                        .iter()
+                        .map(|c| {
+                            let (given, level) = t.key_of(c);
+                            index.get(&(given.as_str(), level.as_str())).copied()
+                        })
+                        .collect()
+                })
                 .collect(),
         }
     }
@@ -55,7 +75,8 @@ impl CaseKeys {
             .collect()
     }
 
-    /// Whether these keys belong to `tables` over `n_cases` cases.
+    /// Whether these keys belong to `tables` (factors, key variables and rows) over `n_cases`
+    /// cases.
     fn fits(&self, tables: &[&FactorTable], n_cases: usize) -> bool {
         self.n_cases == n_cases
             && self.tables.len() == tables.len()
@@ -64,6 +85,13 @@ impl CaseKeys {
                 .iter()
                 .zip(tables)
                 .all(|((f, v), t)| *f == t.factor && *v == t.key_vars)
+            && self.rows.iter().zip(tables).all(|(rows, t)| {
+                rows.len() == t.rows.len()
+                    && rows
+                        .iter()
+                        .zip(t.row_keys())
+                        .all(|((g, l), (tg, tl))| g == tg && l == tl)
+            })
     }
 }
 
@@ -86,8 +114,8 @@ pub(crate) fn case_weights(
     let mut out = Vec::with_capacity(cases.len());
     for (i, c) in cases.iter().enumerate() {
         let mut p = 1.0;
-        for (t, k) in tables.iter().zip(&keys.keys) {
-            p *= t.prob_of(&k[i]).ok_or_else(|| {
+        for (t, row) in tables.iter().zip(&keys.row) {
+            p *= row[i].map(|r| t.rows[r].probability).ok_or_else(|| {
                 StatsError::Weights(format!(
                     "case {}: factor `{}` has no probability for level `{}`",
                     c.case_id,
@@ -197,31 +225,37 @@ pub(crate) fn case_bands_frame<'a>(
     let labels: Vec<String> = (0..bands.len()).map(|b| bands.label(b)).collect();
     for s in samples {
         let f: HashMap<CrashKey, &Vec<f64>> = s.fractions.iter().map(|(k, v)| (*k, v)).collect();
-        let years_s = s.sample.years.to_string();
+        let start = id.len();
         for w in s.weights {
             let fr = f.get(&w.case.crash).ok_or_else(
                 || polars_err!(ComputeError: "case {} has no band fractions", w.case.case_id),
             )?;
             for (b, &x) in fr.iter().enumerate() {
-                sample.push(s.sample.name);
-                years.push(years_s.clone());
                 id.push(w.case.case_id as i32);
-                band.push(labels.get(b).cloned().unwrap_or_default());
+                band.push(labels.get(b).map_or("", String::as_str));
                 p.push(w.p);
                 n.push(s.annual);
                 frac.push(x);
                 pb.push(w.p * x);
             }
         }
+        // one run of the sample's name and years over its rows
+        sample.push((s.sample.name, id.len() - start));
+        years.push((s.sample.years.to_string(), id.len() - start));
     }
-    df!(
-        "sample" => sample,
-        "years" => years,
-        "case_id" => id,
-        "band" => band,
-        "p" => p,
-        "environment_occupants" => n,
-        "fraction" => frac,
-        "p_band" => pb,
+    let sample = crate::table::text_runs("sample", sample.iter().copied())?;
+    let years = crate::table::text_runs("years", years.iter().map(|(y, n)| (y.as_str(), *n)))?;
+    DataFrame::new(
+        id.len(),
+        vec![
+            sample,
+            years,
+            Column::new("case_id".into(), id),
+            Column::new("band".into(), band),
+            Column::new("p".into(), p),
+            Column::new("environment_occupants".into(), n),
+            Column::new("fraction".into(), frac),
+            Column::new("p_band".into(), pb),
+        ],
     )
 }
