@@ -287,10 +287,36 @@ pub(crate) fn section(
     if let Some(d) = design {
         doc.p(d);
     }
-    let lines = group_figures(doc, rows, intervals);
+    let mut lines = group_figures(doc, rows, intervals);
+    lines.extend(vehicle_order(rows));
     serious_table(doc, rows);
     level_table(doc, rows);
     lines
+}
+
+/// Whether the model orders car and LTV occupants' AIS 3+ shares as the field does (the
+/// restraint issue's target), with whether the field's own intervals separate the two.
+fn vehicle_order(rows: &[Row]) -> Option<String> {
+    let car = serious(&of_group(rows, ALL, "car", ALL))?;
+    let ltv = serious(&of_group(rows, ALL, "ltv", ALL))?;
+    let (mc, ml) = (car.model?, ltv.model?);
+    let field_sign = (car.field - ltv.field).signum();
+    let holds = (mc - ml).signum() == field_sign && mc != ml;
+    let separated = car.hi < ltv.lo || ltv.hi < car.lo;
+    Some(format!(
+        "Car and LTV occupants ordered as in the field (AIS {SERIOUS_MIN_AIS}+): {} — model car {} \
+         against LTV {}; field car {} against LTV {} ({}).",
+        if holds { "holds" } else { "does not hold" },
+        pct(mc),
+        pct(ml),
+        pct(car.field),
+        pct(ltv.field),
+        if separated {
+            "the field's intervals do not overlap"
+        } else {
+            "the field's intervals overlap, so the field does not establish the order either"
+        }
+    ))
 }
 
 /// Figures 5–9, one a group: the AIS 3–6 shares of field (with its interval) and model; returns
@@ -705,6 +731,57 @@ fn diff(r: &Row) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The order line reads the AIS 3+ rows of the car and LTV groups: it holds only when the
+    /// model's order is the field's, and says whether the field's intervals separate them.
+    #[test]
+    fn the_vehicle_order_line_compares_model_and_field_orders() {
+        let row = |vehicle: &str, model: f64, field: f64, lo: f64, hi: f64| Row {
+            mode: ALL.into(),
+            vehicle: vehicle.into(),
+            partner: ALL.into(),
+            mais: SERIOUS_MIN_AIS,
+            model: Some(model),
+            field,
+            se: 0.01,
+            lo,
+            hi,
+            inside: None,
+            field_occupants: 1000.0,
+            rows: 100.0,
+            unknown: 0.0,
+            at_least: field,
+            at_least_lo: lo,
+            at_least_hi: hi,
+            model_at_least: Some(model),
+        };
+        let line = |car: (f64, f64, f64, f64), ltv: (f64, f64, f64, f64)| {
+            vehicle_order(&[
+                row("car", car.0, car.1, car.2, car.3),
+                row("ltv", ltv.0, ltv.1, ltv.2, ltv.3),
+            ])
+            .expect("both groups")
+        };
+        let l = line(
+            (0.0564, 0.0521, 0.043, 0.061),
+            (0.0563, 0.0573, 0.042, 0.073),
+        );
+        assert!(
+            l.contains("does not hold") && l.contains("intervals overlap"),
+            "{l}"
+        );
+        let l = line(
+            (0.050, 0.0521, 0.043, 0.061),
+            (0.0563, 0.0573, 0.042, 0.073),
+        );
+        assert!(
+            l.contains(": holds") && l.contains("model car 5.00%"),
+            "{l}"
+        );
+        let l = line((0.03, 0.03, 0.02, 0.04), (0.08, 0.08, 0.06, 0.10));
+        assert!(l.contains(": holds") && l.contains("do not overlap"), "{l}");
+        assert!(vehicle_order(&[row("car", 0.05, 0.05, 0.04, 0.06)]).is_none());
+    }
 
     /// The report says the design `field_design.parquet` states, for the `all` sample.
     #[test]

@@ -245,17 +245,14 @@ pub(crate) fn case_bands_frame<'a>(
     }
     let sample = crate::table::text_runs("sample", sample.iter().copied())?;
     let years = crate::table::text_runs("years", years.iter().map(|(y, n)| (y.as_str(), *n)))?;
-    DataFrame::new(
-        id.len(),
-        vec![
-            sample,
-            years,
-            Column::new("case_id".into(), id),
-            Column::new("band".into(), band),
-            Column::new("p".into(), p),
-            Column::new("environment_occupants".into(), n),
-            Column::new("fraction".into(), frac),
-            Column::new("p_band".into(), pb),
-        ],
-    )
+    DataFrame::new_infer_height(vec![
+        sample,
+        years,
+        Column::new("case_id".into(), id),
+        Column::new("band".into(), band),
+        Column::new("p".into(), p),
+        Column::new("environment_occupants".into(), n),
+        Column::new("fraction".into(), frac),
+        Column::new("p_band".into(), pb),
+    ])
 }
