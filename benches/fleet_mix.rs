@@ -16,11 +16,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 fn bench(c: &mut Criterion) {
-    let Some(dir) = common::run_dir(&["harm_vectors.parquet", "case_bands.parquet"]) else {
-        eprintln!(
-            "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
-             skipping the fleet-mix bench"
-        );
+    let Some(dir) =
+        common::run_dir_or_skip(&["harm_vectors.parquet", "case_bands.parquet"], "fleet-mix")
+    else {
         return;
     };
     let read = |name: &str| read_parquet(dir.join(name)).unwrap();

@@ -15,11 +15,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 fn bench(c: &mut Criterion) {
-    let Some(dir) = common::run_dir(&["occupants.parquet", "manifest.json"]) else {
-        eprintln!(
-            "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
-             skipping the statistics-stage bench"
-        );
+    let Some(dir) =
+        common::run_dir_or_skip(&["occupants.parquet", "manifest.json"], "statistics-stage")
+    else {
         return;
     };
     let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/baseline.toml");

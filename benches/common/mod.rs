@@ -1,4 +1,5 @@
-//! What the benches that time a stage on a finished run share: finding that run.
+//! What the benches that time a stage on a finished run share: finding that run, and saying
+//! so when there is none.
 
 use std::path::PathBuf;
 
@@ -18,4 +19,16 @@ pub fn run_dir(needs: &[&str]) -> Option<PathBuf> {
     candidates
         .into_iter()
         .find(|d| needs.iter().all(|f| d.join(f).is_file()))
+}
+
+/// [`run_dir`], or `None` after telling the reader that bench `bench` skips for want of a run.
+pub fn run_dir_or_skip(needs: &[&str], bench: &str) -> Option<PathBuf> {
+    let dir = run_dir(needs);
+    if dir.is_none() {
+        eprintln!(
+            "no finished run folder (set FSM_BENCH_RUN, or run the README's first command); \
+             skipping the {bench} bench"
+        );
+    }
+    dir
 }
