@@ -60,14 +60,39 @@ fn fast_hic_equals_the_reference_scan_on_random_signals() {
         for w in [HIC15_WINDOW_S, HIC36_WINDOW_S] {
             let fast = hic(&s, w).unwrap();
             let slow = hic_reference(&s, w).unwrap();
-            assert!(
-                rel(fast.value, slow.value) <= 1e-9,
+            // the same window's value, so the same bits: the search is exact, not close
+            assert_eq!(
+                fast.value, slow.value,
                 "signal {k}, W {w}: {fast:?} vs {slow:?}"
             );
             assert!(fast.t2_s - fast.t1_s <= w * (1.0 + 1e-9) && fast.t2_s > fast.t1_s);
             // the reported window gives the reported value
             let again = fsm::injury::hic::hic_of_window(&s, fast.t1_s, fast.t2_s).unwrap();
             assert!(rel(again, fast.value) <= 1e-12);
+        }
+    }
+}
+
+#[test]
+fn fast_hic_is_exact_at_extreme_scales() {
+    // The search screens windows by products (ΔV⁵ against best²·Δt³) only where they stay
+    // normal numbers; signals scaled far beyond a crash's, and sampled far finer or coarser,
+    // take the plain comparison and must still give the reference's value.
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    for k in 0..60 {
+        let (t, a) = random_signal(&mut rng, k % 2 == 1);
+        let a_scale = [1e-70, 1e-20, 1e25, 1e80][k % 4];
+        let t_scale = [1.0, 1e-28, 1e9][k % 3];
+        let t: Vec<f64> = t.iter().map(|x| x * t_scale).collect();
+        let a: Vec<f64> = a.iter().map(|x| x * a_scale).collect();
+        let s = Signal::resultant(&t, &a).unwrap();
+        for w in [HIC15_WINDOW_S * t_scale, HIC36_WINDOW_S * t_scale] {
+            let fast = hic(&s, w).unwrap();
+            let slow = hic_reference(&s, w).unwrap();
+            assert_eq!(
+                fast.value, slow.value,
+                "signal {k}, W {w}: {fast:?} vs {slow:?}"
+            );
         }
     }
 }

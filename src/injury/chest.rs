@@ -71,8 +71,20 @@ pub fn clip_cumulative(signal: &Signal, window_s: f64) -> Result<f64, SignalErro
     // lies above the peak), and `candidates` are the sample values strictly between them.
     let mut hi = signal.peak();
     let mut candidates: Vec<f64> = a.iter().copied().filter(|&x| x > lo && x < hi).collect();
+    // The first split is not at the median but near the top: the level lies where a few
+    // window-lengths of signal are above it, so a value ranked a few windows' worth of samples
+    // from the top usually falls below it, and every segment and candidate under that value
+    // goes at once. The answer does not depend on the splits (the bracketing pair of sample
+    // values is unique, and the dropped segments add exact zeros).
+    let per_window = window_s * (t.len() - 1) as f64 / signal.duration();
+    let top = (4.0 * per_window).ceil().max(64.0) as usize;
+    let mut first_split = candidates.len() > 2 * top;
     while !candidates.is_empty() {
-        let m = candidates.len() / 2;
+        let m = if std::mem::take(&mut first_split) {
+            candidates.len() - top
+        } else {
+            candidates.len() / 2
+        };
         let (_, &mut x, _) = candidates.select_nth_unstable_by(m, f64::total_cmp);
         if above(&segments, x) <= window_s {
             hi = x;

@@ -11,6 +11,9 @@
 //! order of that bound until it falls to the best value found, so only the block pairs near the
 //! peak are scanned sample by sample; the windows starting at the largest sample give the first
 //! best value, and [`hic_short_long`] starts the long window's search from the short one's.
+//! A start block's bound grows with its end block, so one test over its whole range passes
+//! over most start blocks, and a window is compared with the best as ΔV⁵ against best²·Δt³
+//! (products only), its root and division taken only for a window that may beat it.
 //! [`hic_reference`] is the plain O(n·m) scan it is checked against.
 
 use super::signal::{check_window, Signal, SignalError};
@@ -44,20 +47,68 @@ fn hic_of(dv: f64, dt: f64) -> f64 {
     }
 }
 
-/// Best window of one start sample, scanning every end within the window.
-fn scan_row(t: &[f64], v: &[f64], i: usize, w: f64) -> (f64, usize) {
-    let mut best = (0.0, i);
-    for j in i + 1..t.len() {
-        let dt = t[j] - t[i];
-        if !within(dt, w) {
-            break;
-        }
-        let h = hic_of(v[j] - v[i], dt);
+/// Every window starting at sample `i` and ending in `j0..=j_last` within the window,
+/// `best` updated in place. A window beats the best value b exactly when ΔV²·⁵/Δt¹·⁵ > b, that
+/// is ΔV⁵ > b²·Δt³: that test needs products only, so it screens each window and the value
+/// itself (a division and a root) is computed only for those it passes. It is widened by
+/// [`BOUND_SLACK`], far more than the rounding of either side, so it never turns a better
+/// window away; the stored values are those of [`hic_of`], as in the plain scan.
+#[inline]
+fn scan_row(
+    t: &[f64],
+    v: &[f64],
+    i: usize,
+    j0: usize,
+    j_last: usize,
+    window_s: f64,
+    best: &mut (f64, usize, usize),
+) {
+    if !within(t[j0] - t[i], window_s) {
+        return;
+    }
+    let mut j_end = j0;
+    while j_end < j_last && within(t[j_end + 1] - t[i], window_s) {
+        j_end += 1;
+    }
+    // with no best yet (a search's first row), the row's first window gives one, so that the
+    // rest of the row can be screened by products
+    if best.0 < 1e-60 {
+        let h = hic_of(v[j0] - v[i], t[j0] - t[i]);
         if h > best.0 {
-            best = (h, j);
+            *best = (h, i, j0);
         }
     }
-    best
+    if products_in_range(best.0, v[j_end] - v[i], t[j0] - t[i], window_s) {
+        let mut b2 = best.0 * best.0;
+        for j in j0..=j_end {
+            let (dv, dt) = (v[j] - v[i], t[j] - t[i]);
+            let dv2 = dv * dv;
+            if dv2 * dv2 * dv * (1.0 + BOUND_SLACK) > b2 * (dt * dt * dt) {
+                let h = hic_of(dv, dt);
+                if h > best.0 {
+                    *best = (h, i, j);
+                    b2 = h * h;
+                }
+            }
+        }
+    } else {
+        for j in j0..=j_end {
+            let h = hic_of(v[j] - v[i], t[j] - t[i]);
+            if h > best.0 {
+                *best = (h, i, j);
+            }
+        }
+    }
+}
+
+/// Whether ΔV⁵ and b²·Δt³ stay normal finite numbers for every window of a row (ΔV at most
+/// `dv_max`, Δt from `dt_min` to the window): b in [1e-60, 1e60], ΔV ≤ 1e30, Δt in [1e-30,
+/// 1e10] keep both sides of every comparison that can pass within [1e-210, 1e150]. Crash
+/// signals (b of 1 to 10⁴, ΔV below 10 g·s, Δt from 10⁻⁵ s) are far inside; others take the
+/// plain comparison.
+#[inline]
+fn products_in_range(best: f64, dv_max: f64, dt_min: f64, window_s: f64) -> bool {
+    (1e-60..=1e60).contains(&best) && dv_max <= 1e30 && dt_min >= 1e-30 && window_s <= 1e10
 }
 
 fn result(t: &[f64], value: f64, i: usize, j: usize) -> Hic {
@@ -92,13 +143,15 @@ pub fn hic(signal: &Signal, window_s: f64) -> Result<Hic, SignalError> {
     check_window(window_s)?;
     check_sampling(signal.t(), window_s)?;
     let v = signal.cumulative_integral();
-    let best = search(signal.t(), signal.a(), &v, window_s, (0.0, 0, 1));
+    let blocks = Blocks::new(signal.a());
+    let best = search(signal.t(), &v, &blocks, window_s, (0.0, 0, 1));
     Ok(result(signal.t(), best.0, best.1, best.2))
 }
 
 /// HIC over a short and a long window at once (HIC15 and HIC36), exact as [`hic`] each.
 /// Every window of the short search is a window of the long one, so the short answer starts
-/// the long search as its best so far, and the running integral is computed once.
+/// the long search as its best so far; the running integral and the block maxima are computed
+/// once.
 pub fn hic_short_long(
     signal: &Signal,
     short_s: f64,
@@ -110,59 +163,124 @@ pub fn hic_short_long(
         return Err(SignalError::WindowOrder { short_s, long_s });
     }
     check_sampling(signal.t(), short_s)?;
-    let (t, a) = (signal.t(), signal.a());
+    let t = signal.t();
     let v = signal.cumulative_integral();
-    let short = search(t, a, &v, short_s, (0.0, 0, 1));
-    let long = search(t, a, &v, long_s, short);
+    let blocks = Blocks::new(signal.a());
+    let short = search(t, &v, &blocks, short_s, (0.0, 0, 1));
+    let long = search(t, &v, &blocks, long_s, short);
     Ok((
         result(t, short.0, short.1, short.2),
         result(t, long.0, long.1, long.2),
     ))
 }
 
+/// The samples' blocks: each block's largest sample a and a^1.5, and the largest sample.
+struct Blocks {
+    n: usize,
+    max: Vec<f64>,
+    /// a^1.5 of each block's largest sample: a pair's bound is at most ΔV times the largest
+    /// of these over its blocks, a test with no root or division
+    max_15: Vec<f64>,
+    /// The last sample of the largest value.
+    peak: usize,
+}
+
+impl Blocks {
+    fn new(a: &[f64]) -> Blocks {
+        let max: Vec<f64> = a
+            .chunks(BLOCK)
+            .map(|b| b.iter().copied().fold(0.0, f64::max))
+            .collect();
+        let max_15 = max.iter().map(|m| m * m.sqrt()).collect();
+        let mut peak = 0;
+        for (k, &x) in a.iter().enumerate() {
+            if x >= a[peak] {
+                peak = k;
+            }
+        }
+        Blocks {
+            n: a.len(),
+            max,
+            max_15,
+            peak,
+        }
+    }
+
+    fn first(&self, k: usize) -> usize {
+        k * BLOCK
+    }
+
+    fn last(&self, k: usize) -> usize {
+        ((k + 1) * BLOCK).min(self.n) - 1
+    }
+}
+
 /// The block-pair search for the best window of at most `window_s`, from `seed` (the best
 /// value and window known so far, (0, 0, 1) for none); returns (value, i, j).
 fn search(
     t: &[f64],
-    a: &[f64],
     v: &[f64],
+    blocks: &Blocks,
     window_s: f64,
     seed: (f64, usize, usize),
 ) -> (f64, usize, usize) {
     let n = t.len();
-    let nb = n.div_ceil(BLOCK);
-    let first = |k: usize| k * BLOCK;
-    let last = |k: usize| ((k + 1) * BLOCK).min(n) - 1;
-    let block_max: Vec<f64> = (0..nb)
-        .map(|k| a[first(k)..=last(k)].iter().copied().fold(0.0, f64::max))
-        .collect();
+    let nb = blocks.max.len();
+    let (first, last) = (|k| blocks.first(k), |k| blocks.last(k));
 
     // A window starting at the largest sample is a real window: its best value is a floor
     // that discards most block pairs before their bound is even computed.
     let mut best = seed;
-    if let Some(peak) = (0..n).max_by(|&x, &y| a[x].total_cmp(&a[y])) {
-        if peak + 1 < n {
-            let (h, j) = scan_row(t, v, peak, window_s);
-            if h > best.0 {
-                best = (h, peak, j);
-            }
-        }
+    if blocks.peak + 1 < n {
+        scan_row(
+            t,
+            v,
+            blocks.peak,
+            blocks.peak + 1,
+            n - 1,
+            window_s,
+            &mut best,
+        );
     }
-    // a^1.5 of each block's largest sample: a pair's bound is at most ΔV times the largest
-    // of these over its blocks, a test with no root or division
-    let block_max_15: Vec<f64> = block_max.iter().map(|m| m * m.sqrt()).collect();
 
-    // Bound every pair of blocks (starts in I, ends in J ≥ I) that can hold a window.
+    // Bound every pair of blocks (starts in I, ends in J ≥ I) that can hold a window. A start
+    // block's bound grows with its end block (ΔV and the largest sample both do), so the
+    // bound over its whole range (ΔV to its last end block `hi`, the largest a^1.5 from I to
+    // `hi`) bounds all its pairs: a start block that cannot beat the floor is passed over in
+    // one test, and the pairs that remain are those the pair-by-pair test would keep.
+    // `range_max` holds, in order, the blocks of I..=hi that no later block of the range
+    // reaches (a monotone queue: both ends of the range only move on).
     let mut pairs = Vec::new();
+    let mut hi = 0usize;
+    let mut range_max = std::collections::VecDeque::new();
     for bi in 0..nb {
-        let (mut a_max, mut a_max_15) = (0.0f64, 0.0f64);
-        for bj in bi..nb {
-            let gap = t[first(bj)] - t[last(bi)];
-            if bj > bi && !within(gap, window_s) {
-                break;
+        while hi + 1 < nb && within(t[first(hi + 1)] - t[last(bi)], window_s) {
+            hi += 1;
+        }
+        hi = hi.max(bi);
+        while range_max.front().is_some_and(|&b| b < bi) {
+            range_max.pop_front();
+        }
+        let mut next = range_max.back().map_or(bi, |&b| b + 1).max(bi);
+        while next <= hi {
+            while range_max
+                .back()
+                .is_some_and(|&b| blocks.max_15[b] <= blocks.max_15[next])
+            {
+                range_max.pop_back();
             }
-            a_max = a_max.max(block_max[bj]);
-            a_max_15 = a_max_15.max(block_max_15[bj]);
+            range_max.push_back(next);
+            next += 1;
+        }
+        let whole = range_max.front().map_or(0.0, |&b| blocks.max_15[b]);
+        if (v[last(hi)] - v[first(bi)]) * whole * (1.0 + BOUND_SLACK) <= best.0 {
+            continue;
+        }
+        let (mut a_max, mut a_max_15) = (0.0f64, 0.0f64);
+        for bj in bi..=hi {
+            let gap = t[first(bj)] - t[last(bi)];
+            a_max = a_max.max(blocks.max[bj]);
+            a_max_15 = a_max_15.max(blocks.max_15[bj]);
             let dv = v[last(bj)] - v[first(bi)];
             if dv * a_max_15 * (1.0 + BOUND_SLACK) <= best.0 {
                 continue;
@@ -238,16 +356,7 @@ fn scan_blocks(
         if hic_of(dv_max, t[j0] - t[i]) * (1.0 + BOUND_SLACK) <= best.0 {
             continue;
         }
-        for j in j0..=j_last {
-            let dt = t[j] - t[i];
-            if !within(dt, window_s) {
-                break;
-            }
-            let h = hic_of(v[j] - v[i], dt);
-            if h > best.0 {
-                *best = (h, i, j);
-            }
-        }
+        scan_row(t, v, i, j0, j_last, window_s, best);
     }
 }
 
@@ -259,9 +368,15 @@ pub fn hic_reference(signal: &Signal, window_s: f64) -> Result<Hic, SignalError>
     let v = signal.cumulative_integral();
     let mut best = (0.0, 0usize, 1usize);
     for i in 0..t.len() - 1 {
-        let (h, j) = scan_row(t, &v, i, window_s);
-        if h > best.0 {
-            best = (h, i, j);
+        for j in i + 1..t.len() {
+            let dt = t[j] - t[i];
+            if !within(dt, window_s) {
+                break;
+            }
+            let h = hic_of(v[j] - v[i], dt);
+            if h > best.0 {
+                best = (h, i, j);
+            }
         }
     }
     Ok(result(t, best.0, best.1, best.2))

@@ -112,11 +112,20 @@ impl<'a> Signal<'a> {
 
     /// Cumulative trapezoidal integral ∫ a dt from the first sample (g·s).
     pub(crate) fn cumulative_integral(&self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(self.t.len());
-        v.push(0.0);
-        for k in 1..self.t.len() {
-            let prev = v[k - 1];
-            v.push(prev + 0.5 * (self.a[k - 1] + self.a[k]) * (self.t[k] - self.t[k - 1]));
+        // The segments' areas first, free of each other, then their running sum: the same
+        // additions in the same order as summing segment by segment.
+        let mut v: Vec<f64> = std::iter::once(0.0)
+            .chain(
+                self.t
+                    .windows(2)
+                    .zip(self.a.windows(2))
+                    .map(|(t, a)| 0.5 * (a[0] + a[1]) * (t[1] - t[0])),
+            )
+            .collect();
+        let mut sum = 0.0;
+        for x in &mut v {
+            sum += *x;
+            *x = sum;
         }
         v
     }

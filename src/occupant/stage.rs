@@ -11,7 +11,7 @@ use std::path::Path;
 use super::approx::{self, ApproxFunctions, Observation, FEATURES};
 use super::calibrate::{self, CalibrationPulses, Check};
 use super::design::{self, TrainingPulse};
-use super::lanes::{run_lanes, LANES};
+use super::lanes::{self, run_lanes};
 use super::surrogate::{CompartmentPulse, Model, OccupantConfig, PreparedPulse};
 use super::{training, OccupantError, OccupantSettings, SurrogateParams};
 use crate::domain::{CrashKey, GridLevels, Label, Mode, Partner, VehicleClass};
@@ -93,29 +93,26 @@ pub(crate) fn surrogate_observations(
         .par_iter()
         .map(|p| PreparedPulse::new(&p.pulse, any_model))
         .collect::<Result<_, _>>()?;
-    // The configurations that run on one pulse go through it in lockstep, LANES at a time
+    // The configurations that run on one pulse go through it in lockstep, as many at a time
+    // as the CPU's vectors hold
     // (`lanes::run_lanes`, the same responses to the bit); the observations keep the order of
     // `jobs`, configuration by configuration.
     let mut by_pulse: Vec<Vec<usize>> = vec![Vec::new(); pulses.len()];
     for (j, &(_, k)) in jobs.iter().enumerate() {
         by_pulse[k].push(j);
     }
+    let width = lanes::width();
     let batches: Vec<(usize, &[usize])> = by_pulse
         .iter()
         .enumerate()
-        .flat_map(|(k, js)| js.chunks(LANES).map(move |c| (k, c)))
+        .flat_map(|(k, js)| js.chunks(width).map(move |c| (k, c)))
         .collect();
     let observed = batches
         .par_iter()
         .map(|&(k, js)| {
             let tp = &pulses[k];
-            let responses = match <[usize; LANES]>::try_from(js) {
-                Ok(lanes) => run_lanes(lanes.map(|j| &models[jobs[j].0]), &prepared[k]),
-                Err(_) => js
-                    .iter()
-                    .map(|&j| models[jobs[j].0].run_prepared(&prepared[k]))
-                    .collect(),
-            };
+            let models: Vec<&Model> = js.iter().map(|&j| &models[jobs[j].0]).collect();
+            let responses = run_lanes(&models, &prepared[k]);
             progress.inc(js.len() as u64);
             js.iter()
                 .zip(responses)
