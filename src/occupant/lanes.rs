@@ -397,6 +397,41 @@ macro_rules! lockstep_impl {
     };
 }
 
+/// The arithmetic and comparisons of a vector type `V` (mask type `M`) under `$feature`:
+/// `add`, `sub`, `mul`, `div` from the four intrinsics; `min`, `max` (x86's: the second operand
+/// for a NaN or a tie); the ordered, quiet comparisons `le`, `ge`, `gt`, `lt`, `eq`.
+#[cfg(target_arch = "x86_64")]
+macro_rules! vector_ops {
+    ($feature:literal, $add:ident, $sub:ident, $mul:ident, $div:ident) => {
+        vector_ops!(@binary $feature, add $add, sub $sub, mul $mul, div $div);
+    };
+    ($feature:literal, $min:ident, $max:ident) => {
+        vector_ops!(@binary $feature, min $min, max $max);
+    };
+    ($feature:literal, compare $cmp:ident) => {
+        vector_ops!(@compare $feature, $cmp, le _CMP_LE_OQ, ge _CMP_GE_OQ, gt _CMP_GT_OQ,
+            lt _CMP_LT_OQ, eq _CMP_EQ_OQ);
+    };
+    (@binary $feature:literal, $($name:ident $op:ident),*) => {
+        $(
+            #[target_feature(enable = $feature)]
+            #[inline]
+            fn $name(a: V, b: V) -> V {
+                $op(a, b)
+            }
+        )*
+    };
+    (@compare $feature:literal, $cmp:ident, $($name:ident $predicate:ident),*) => {
+        $(
+            #[target_feature(enable = $feature)]
+            #[inline]
+            fn $name(a: V, b: V) -> M {
+                $cmp::<$predicate>(a, b)
+            }
+        )*
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     //! Four lanes of AVX2's `__m256d`; masks are vectors of all-ones or all-zeros lanes.
@@ -437,61 +472,16 @@ mod avx2 {
     fn zero() -> V {
         _mm256_setzero_pd()
     }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn add(a: V, b: V) -> V {
-        _mm256_add_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn sub(a: V, b: V) -> V {
-        _mm256_sub_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn mul(a: V, b: V) -> V {
-        _mm256_mul_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn div(a: V, b: V) -> V {
-        _mm256_div_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn min(a: V, b: V) -> V {
-        _mm256_min_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn max(a: V, b: V) -> V {
-        _mm256_max_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn le(a: V, b: V) -> M {
-        _mm256_cmp_pd::<_CMP_LE_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn ge(a: V, b: V) -> M {
-        _mm256_cmp_pd::<_CMP_GE_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn gt(a: V, b: V) -> M {
-        _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn lt(a: V, b: V) -> M {
-        _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn eq(a: V, b: V) -> M {
-        _mm256_cmp_pd::<_CMP_EQ_OQ>(a, b)
-    }
+    vector_ops!(
+        "avx2",
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_div_pd
+    );
+    vector_ops!("avx2", _mm256_min_pd, _mm256_max_pd);
+    vector_ops!("avx2", compare _mm256_cmp_pd);
+
     #[target_feature(enable = "avx2")]
     #[inline]
     fn either(a: M, b: M) -> M {
@@ -571,61 +561,16 @@ mod avx512 {
     fn zero() -> V {
         _mm512_setzero_pd()
     }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn add(a: V, b: V) -> V {
-        _mm512_add_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn sub(a: V, b: V) -> V {
-        _mm512_sub_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn mul(a: V, b: V) -> V {
-        _mm512_mul_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn div(a: V, b: V) -> V {
-        _mm512_div_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn min(a: V, b: V) -> V {
-        _mm512_min_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn max(a: V, b: V) -> V {
-        _mm512_max_pd(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn le(a: V, b: V) -> M {
-        _mm512_cmp_pd_mask::<_CMP_LE_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn ge(a: V, b: V) -> M {
-        _mm512_cmp_pd_mask::<_CMP_GE_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn gt(a: V, b: V) -> M {
-        _mm512_cmp_pd_mask::<_CMP_GT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn lt(a: V, b: V) -> M {
-        _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    fn eq(a: V, b: V) -> M {
-        _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(a, b)
-    }
+    vector_ops!(
+        "avx512f",
+        _mm512_add_pd,
+        _mm512_sub_pd,
+        _mm512_mul_pd,
+        _mm512_div_pd
+    );
+    vector_ops!("avx512f", _mm512_min_pd, _mm512_max_pd);
+    vector_ops!("avx512f", compare _mm512_cmp_pd_mask);
+
     #[inline]
     fn either(a: M, b: M) -> M {
         a | b
