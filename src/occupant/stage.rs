@@ -93,10 +93,9 @@ pub(crate) fn surrogate_observations(
         .par_iter()
         .map(|p| PreparedPulse::new(&p.pulse, any_model))
         .collect::<Result<_, _>>()?;
-    // The configurations that run on one pulse go through it in lockstep, as many at a time
-    // as the CPU's vectors hold
-    // (`lanes::run_lanes`, the same responses to the bit); the observations keep the order of
-    // `jobs`, configuration by configuration.
+    // The configurations that run on one pulse go through it in lockstep, as many at a time as
+    // the CPU's vectors hold (`lanes::run_lanes`, the same responses to the bit); the
+    // observations keep the order of `jobs`, configuration by configuration.
     let mut by_pulse: Vec<Vec<usize>> = vec![Vec::new(); pulses.len()];
     for (j, &(_, k)) in jobs.iter().enumerate() {
         by_pulse[k].push(j);
