@@ -78,10 +78,11 @@ fn in_lockstep(models: &[&Model], prepared: &PreparedPulse) -> bool {
 
 /// The lockstep run over a vector type `V` of `W` f64 lanes and its mask type `M`, for the
 /// target feature `$feature`. The invoking module supplies `W`, `V`, `M`, `available()` and the
-/// operations: `splat`, `zero`, `load`, `store`, `add`, `sub`, `mul`, `div`, `min` (x86's: the
-/// second operand for a NaN), `max_keep`, the ordered comparisons `le`, `ge`, `gt`, `lt`, `eq`,
-/// the mask operations `either`, `both`, `and_not` (not the first and the second), `all`, and
-/// `select(mask, if_set, if_clear)`, `abs`, `unit_with_sign_of` (±1 with the sign bit of x).
+/// operations: `splat`, `zero`, `load`, `store`, `add`, `sub`, `mul`, `div`, `min` and `max`
+/// (x86's: the second operand for a NaN; the body wraps `max` as `max_keep`), the ordered
+/// comparisons `le`, `ge`, `gt`, `lt`, `eq`, the mask operations `either`, `both`, `and_not`
+/// (not the first and the second), `all`, and `select(mask, if_set, if_clear)`, `abs`,
+/// `unit_with_sign_of` (±1 with the sign bit of x).
 #[cfg(target_arch = "x86_64")]
 macro_rules! lockstep_impl {
     ($feature:literal) => {
