@@ -72,7 +72,7 @@ fn scan_row(
     }
     // with no best yet (a search's first row), the row's first window gives one, so that the
     // rest of the row can be screened by products
-    if best.0 < 1e-60 {
+    if best.0 < PRODUCTS_MIN_BEST {
         let h = hic_of(v[j0] - v[i], t[j0] - t[i]);
         if h > best.0 {
             *best = (h, i, j0);
@@ -101,6 +101,9 @@ fn scan_row(
     }
 }
 
+/// The smallest best value the product screen takes (see [`products_in_range`]).
+const PRODUCTS_MIN_BEST: f64 = 1e-60;
+
 /// Whether ΔV⁵ and b²·Δt³ stay normal finite numbers for every window of a row (ΔV at most
 /// `dv_max`, Δt from `dt_min` to the window): b in [1e-60, 1e60], ΔV ≤ 1e30, Δt in [1e-30,
 /// 1e10] keep both sides of every comparison that can pass within [1e-210, 1e150]. Crash
@@ -108,7 +111,10 @@ fn scan_row(
 /// plain comparison.
 #[inline]
 fn products_in_range(best: f64, dv_max: f64, dt_min: f64, window_s: f64) -> bool {
-    (1e-60..=1e60).contains(&best) && dv_max <= 1e30 && dt_min >= 1e-30 && window_s <= 1e10
+    (PRODUCTS_MIN_BEST..=1e60).contains(&best)
+        && dv_max <= 1e30
+        && dt_min >= 1e-30
+        && window_s <= 1e10
 }
 
 fn result(t: &[f64], value: f64, i: usize, j: usize) -> Hic {

@@ -8,7 +8,6 @@
 
 use indicatif::ProgressBar;
 use polars::prelude::*;
-use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -96,71 +95,60 @@ pub fn grid_check(
             "the grid has no occupant configuration".into(),
         ));
     };
-    let keys: Vec<(&CrashKey, PreparedPulse)> = by_key
-        .iter()
-        .map(|(k, p)| Ok((k, PreparedPulse::new(p, any_model)?)))
+    let keys: Vec<&CrashKey> = by_key.keys().collect();
+    let prepared: Vec<PreparedPulse> = by_key
+        .values()
+        .map(|p| PreparedPulse::new(p, any_model))
         .collect::<Result<_, OccupantError>>()?;
-    // each pulse's configurations in batches a vector's lanes wide (`lanes::run_lanes`: the
-    // same responses to the bit), in the order key by key, configuration by configuration
-    let width = super::lanes::width();
-    let by_key: Vec<Vec<&super::surrogate::OccupantConfig>> = keys
-        .iter()
-        .map(|(k, _)| configs.iter().filter(|c| c.vehicle == k.vehicle).collect())
-        .collect();
-    let batches: Vec<(usize, &[&super::surrogate::OccupantConfig])> = by_key
+    let jobs: Vec<(usize, &super::surrogate::OccupantConfig)> = keys
         .iter()
         .enumerate()
-        .flat_map(|(i, cs)| cs.chunks(width).map(move |b| (i, b)))
+        .flat_map(|(i, k)| {
+            configs
+                .iter()
+                .filter(move |c| c.vehicle == k.vehicle)
+                .map(move |c| (i, c))
+        })
         .collect();
-    progress.set_length(by_key.iter().map(Vec::len).sum::<usize>() as u64);
+    progress.set_length(jobs.len() as u64);
     progress.set_position(0);
     progress.set_message("surrogate on the grid's pulses");
-    let rows: Vec<Vec<CheckRow>> = batches
-        .par_iter()
-        .map(|&(i, batch)| {
-            let (key, prepared) = &keys[i];
-            let x = features.get(key).ok_or_else(|| {
-                OccupantError::MissingPulse(format!(
-                    "{}/{}/{}/speed {}",
-                    key.mode, key.vehicle, key.partner, key.speed_index
-                ))
-            })?;
-            let lanes: Vec<&super::surrogate::Model> = batch.iter().map(|c| &models[*c]).collect();
-            let responses = super::lanes::run_lanes(&lanes, prepared);
-            progress.inc(batch.len() as u64);
-            batch
-                .iter()
-                .zip(responses)
-                .map(|(&cfg, r)| {
-                    let r = r?;
-                    let obs = Observation {
-                        cfg: *cfg,
-                        x: *x,
-                        hic15: r.hic15.value,
-                        hic36: r.hic36.value,
-                        chest_g: r.chest_g,
-                        chest_d_mm: r.chest_d_mm,
-                        femur_kn: Some(r.femur_kn),
-                    };
-                    let mut pairs = [(0.0, 0.0); 5];
-                    for (slot, t) in pairs.iter_mut().zip(Target::ALL) {
-                        // every target of a surrogate observation has a value
-                        let y = obs.y(t).unwrap_or(f64::NAN);
-                        *slot = (y, fns.linear(cfg, t, x)?);
-                    }
-                    Ok((i, *cfg, pairs))
-                })
-                .collect()
-        })
-        .collect::<Result<_, OccupantError>>()?;
-    let rows: Vec<CheckRow> = rows.into_iter().flatten().collect();
+    // each pulse's configurations run in lockstep (`lanes::run_jobs`), rows in the jobs' order
+    let runs: Vec<(&super::surrogate::Model, usize)> =
+        jobs.iter().map(|&(i, cfg)| (&models[cfg], i)).collect();
+    let rows: Vec<CheckRow> = super::lanes::run_jobs(&runs, &prepared, progress, |j, r| {
+        let (i, cfg) = jobs[j];
+        let key = keys[i];
+        let x = features.get(key).ok_or_else(|| {
+            OccupantError::MissingPulse(format!(
+                "{}/{}/{}/speed {}",
+                key.mode, key.vehicle, key.partner, key.speed_index
+            ))
+        })?;
+        let obs = Observation {
+            cfg: *cfg,
+            x: *x,
+            hic15: r.hic15.value,
+            hic36: r.hic36.value,
+            chest_g: r.chest_g,
+            chest_d_mm: r.chest_d_mm,
+            femur_kn: Some(r.femur_kn),
+        };
+        let mut pairs = [(0.0, 0.0); 5];
+        for (slot, t) in pairs.iter_mut().zip(Target::ALL) {
+            // every target of a surrogate observation has a value
+            let y = obs.y(t).unwrap_or(f64::NAN);
+            *slot = (y, fns.linear(cfg, t, x)?);
+        }
+        Ok((i, *cfg, pairs))
+    })?;
 
     let n = rows.len() * Target::ALL.len();
     let mut cols: [Vec<&'static str>; 8] = Default::default();
     let mut speed = Vec::with_capacity(n);
     let (mut surr, mut pred) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for (i, cfg, pairs) in &rows {
-        let key = keys[*i].0;
+        let key = keys[*i];
         for (t, (y, p)) in Target::ALL.iter().zip(pairs) {
             for (col, v) in cols.iter_mut().zip([
                 key.mode.as_str(),

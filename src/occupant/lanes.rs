@@ -12,6 +12,9 @@
 //! Without AVX2 — the release build targets baseline x86-64 — the configurations run one by
 //! one: lanes in scalar code were measured no faster (docs/performance.md).
 
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+
 use super::surrogate::{Model, PreparedPulse, Response};
 use super::OccupantError;
 
@@ -59,6 +62,44 @@ pub(crate) fn run_lanes(
         }
     }
     models.iter().map(|m| m.run_prepared(prepared)).collect()
+}
+
+/// Every job (a model on one of `prepared`'s pulses, by index) run in parallel, the jobs of a
+/// pulse in lockstep batches of [`width`] ([`run_lanes`]: the same responses to the bit).
+/// `keep` turns job j's response into what the caller keeps, inside its batch, so that the
+/// recorded samples do not outlive it. The results are in the order of `jobs`; `progress`
+/// advances by job.
+pub(crate) fn run_jobs<T: Send>(
+    jobs: &[(&Model, usize)],
+    prepared: &[PreparedPulse],
+    progress: &ProgressBar,
+    keep: impl Fn(usize, Response) -> Result<T, OccupantError> + Sync,
+) -> Result<Vec<T>, OccupantError> {
+    let mut by_pulse: Vec<Vec<usize>> = vec![Vec::new(); prepared.len()];
+    for (j, &(_, k)) in jobs.iter().enumerate() {
+        by_pulse[k].push(j);
+    }
+    let width = width();
+    let batches: Vec<(usize, &[usize])> = by_pulse
+        .iter()
+        .enumerate()
+        .flat_map(|(k, js)| js.chunks(width).map(move |c| (k, c)))
+        .collect();
+    let kept = batches
+        .par_iter()
+        .map(|&(k, js)| {
+            let models: Vec<&Model> = js.iter().map(|&j| jobs[j].0).collect();
+            let responses = run_lanes(&models, &prepared[k]);
+            progress.inc(js.len() as u64);
+            js.iter()
+                .zip(responses)
+                .map(|(&j, r)| Ok((j, keep(j, r?)?)))
+                .collect::<Result<Vec<_>, OccupantError>>()
+        })
+        .collect::<Result<Vec<_>, OccupantError>>()?;
+    let mut kept: Vec<(usize, T)> = kept.into_iter().flatten().collect();
+    kept.sort_unstable_by_key(|(j, _)| *j);
+    Ok(kept.into_iter().map(|(_, x)| x).collect())
 }
 
 /// Whether `models` can run in lockstep on `prepared`.

@@ -11,7 +11,7 @@ use std::path::Path;
 use super::approx::{self, ApproxFunctions, Observation, FEATURES};
 use super::calibrate::{self, CalibrationPulses, Check};
 use super::design::{self, TrainingPulse};
-use super::lanes::{self, run_lanes};
+use super::lanes;
 use super::surrogate::{CompartmentPulse, Model, OccupantConfig, PreparedPulse};
 use super::{training, OccupantError, OccupantSettings, SurrogateParams};
 use crate::domain::{CrashKey, GridLevels, Label, Mode, Partner, VehicleClass};
@@ -93,49 +93,20 @@ pub(crate) fn surrogate_observations(
         .par_iter()
         .map(|p| PreparedPulse::new(&p.pulse, any_model))
         .collect::<Result<_, _>>()?;
-    // The configurations that run on one pulse go through it in lockstep, as many at a time as
-    // the CPU's vectors hold (`lanes::run_lanes`, the same responses to the bit); the
-    // observations keep the order of `jobs`, configuration by configuration.
-    let mut by_pulse: Vec<Vec<usize>> = vec![Vec::new(); pulses.len()];
-    for (j, &(_, k)) in jobs.iter().enumerate() {
-        by_pulse[k].push(j);
-    }
-    let width = lanes::width();
-    let batches: Vec<(usize, &[usize])> = by_pulse
-        .iter()
-        .enumerate()
-        .flat_map(|(k, js)| js.chunks(width).map(move |c| (k, c)))
-        .collect();
-    let observed = batches
-        .par_iter()
-        .map(|&(k, js)| {
-            let tp = &pulses[k];
-            let models: Vec<&Model> = js.iter().map(|&j| &models[jobs[j].0]).collect();
-            let responses = run_lanes(&models, &prepared[k]);
-            progress.inc(js.len() as u64);
-            js.iter()
-                .zip(responses)
-                .map(|(&j, r)| {
-                    let r = r?;
-                    Ok((
-                        j,
-                        Observation {
-                            cfg: *jobs[j].0,
-                            x: tp.features,
-                            hic15: r.hic15.value,
-                            hic36: r.hic36.value,
-                            chest_g: r.chest_g,
-                            chest_d_mm: r.chest_d_mm,
-                            femur_kn: Some(r.femur_kn),
-                        },
-                    ))
-                })
-                .collect::<Result<Vec<_>, OccupantError>>()
+    // the configurations that run on one pulse go through it in lockstep (`lanes::run_jobs`)
+    let runs: Vec<(&Model, usize)> = jobs.iter().map(|&(c, k)| (&models[c], k)).collect();
+    lanes::run_jobs(&runs, &prepared, progress, |j, r| {
+        let (cfg, k) = jobs[j];
+        Ok(Observation {
+            cfg: *cfg,
+            x: pulses[k].features,
+            hic15: r.hic15.value,
+            hic36: r.hic36.value,
+            chest_g: r.chest_g,
+            chest_d_mm: r.chest_d_mm,
+            femur_kn: Some(r.femur_kn),
         })
-        .collect::<Result<Vec<_>, OccupantError>>()?;
-    let mut observed: Vec<(usize, Observation)> = observed.into_iter().flatten().collect();
-    observed.sort_unstable_by_key(|(j, _)| *j);
-    Ok(observed.into_iter().map(|(_, o)| o).collect())
+    })
 }
 
 /// The crash key of every row of a table with `mode`, `vehicle`, `partner` and `speed_index`
